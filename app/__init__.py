@@ -1,0 +1,1 @@
+"""sarplan: mission planning for search-and-rescue robot fleets."""

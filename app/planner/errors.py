@@ -1,0 +1,87 @@
+"""The one error hierarchy of sarplan.
+
+Planner errors carry no HTTP code; ``app/api/errors.py`` maps them to RFC 9457 problem documents.
+Expected outcomes (a fleet size proven infeasible, a trial stopped by its time limit) are results,
+not exceptions; an exception means the request is wrong or something broke.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+class SarplanError(Exception):
+    """Root of every error sarplan raises on purpose."""
+
+    title = "sarplan error"
+
+    def __init__(self, detail: str) -> None:
+        super().__init__(detail)
+        self.detail = detail
+
+
+@dataclass(frozen=True)
+class FieldIssue:
+    """One problem with one input field.
+
+    ``loc`` is the path to the field inside the request body, e.g. ``("fleet", "profile")`` or
+    ``("obstacles", 2, "width_m")``.
+    """
+
+    loc: tuple[str | int, ...]
+    message: str
+
+    @property
+    def field(self) -> str:
+        return ".".join(str(p) for p in self.loc) if self.loc else "(body)"
+
+    @property
+    def pointer(self) -> str:
+        """RFC 6901 JSON pointer to the field."""
+        parts = [str(p).replace("~", "~0").replace("/", "~1") for p in self.loc]
+        return "/" + "/".join(parts) if parts else ""
+
+
+class InvalidScenarioError(SarplanError):
+    """The scenario cannot be planned as given; each issue names the field and the reason."""
+
+    title = "Invalid scenario"
+
+    def __init__(self, issues: list[FieldIssue]) -> None:
+        self.issues = list(issues)
+        detail = "; ".join(f"{i.field}: {i.message}" for i in self.issues)
+        super().__init__(detail)
+
+    @classmethod
+    def single(cls, loc: tuple[str | int, ...], message: str) -> InvalidScenarioError:
+        return cls([FieldIssue(loc, message)])
+
+
+class LimitExceededError(InvalidScenarioError):
+    """The scenario is valid but larger than the configured planning limits."""
+
+    title = "Scenario exceeds the configured limits"
+
+
+class InvalidProfileError(InvalidScenarioError):
+    """An energy profile is malformed."""
+
+    title = "Invalid energy profile"
+
+
+class SolverFailure(SarplanError):
+    """The MILP solver crashed or returned something we cannot interpret (not 'infeasible')."""
+
+    title = "Solver failure"
+
+
+class PlanningCanceled(SarplanError):
+    """The caller asked the fleet search to stop."""
+
+    title = "Planning canceled"
+
+
+class GeoreferenceError(SarplanError):
+    """GeoJSON was requested for a scenario that has no geographic reference."""
+
+    title = "Scenario is not georeferenced"

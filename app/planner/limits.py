@@ -1,0 +1,18 @@
+"""Planning limits. They are settings (``app.config.Settings``), not constants: the planner takes
+them as a value so the service, the CLI and the tests can each choose their own."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class PlannerLimits:
+    max_cells: int = 10_000
+    """Most free grid cells a scenario may have."""
+    max_instants: int = 5_000
+    """Most time instants N = floor(TRT / epoch_s)."""
+    max_fleet_size: int = 100
+    """Largest total fleet size TFS."""
+    max_model_binaries: int = 3_000_000
+    """Largest MILP (binary variables of one RP trial) the planner will build."""

@@ -1,0 +1,129 @@
+"""The plan: what the Mission Planner answers (JSON-serialisable value types).
+
+Conventions (see README "Conventions"): instants are numbered 1..N, instant 1 is deployment
+(time 0 s), instant i is at (i - 1) * epoch_s seconds. Completion is the number of epochs before
+the K-th cell is explored, i.e. sum_t d_t of eqs. 7 and 9.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from app.planner.profiles import EnergyProfile
+
+TrialOutcome = Literal[
+    "infeasible_by_bound",  # ruled out by a counting bound before any solve
+    "infeasible",  # the solver proved RP(T, R, kappa) infeasible
+    "optimal",  # feasible, completion time proven optimal (within mip_rel_gap)
+    "feasible",  # feasible, stopped at the time limit with an incumbent (gap reported)
+    "unknown",  # stopped at the time limit with neither a solution nor a proof
+]
+
+PlanStatus = Literal[
+    "optimal",  # minimal fleet size proven and completion time proven optimal
+    "feasible",  # a plan meets ERR and TRT but minimality or optimality is not proven
+    "infeasible",  # proven: no fleet of at most TFS robots meets ERR within TRT
+    "unknown",  # no plan found and infeasibility not proven for every fleet size
+]
+
+
+class _Value(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class SolverStats(_Value):
+    """One MILP solve, in our own terms (no solver object leaves ``solve.py``)."""
+
+    status: Literal["optimal", "infeasible", "time_limit_feasible", "time_limit_no_solution"]
+    objective: float | None = None
+    best_bound: float | None = None
+    gap: float | None = Field(default=None, description="Relative MIP gap at the end.")
+    wall_time_s: float
+    build_time_s: float
+    variables: int
+    binaries: int
+    constraints: int
+
+
+class Trial(_Value):
+    """One fleet size tried by Algorithm 1 (the curves of the paper's Figs. 3 and 4)."""
+
+    fleet_size: int
+    outcome: TrialOutcome
+    reason: str = Field(description="Why this outcome, in words (the bound, the proof, the limit).")
+    completion_epochs: int | None = None
+    completion_s: float | None = None
+    completion_lower_bound_epochs: int | None = None
+    explored_fraction_by_instant: list[float] | None = None
+    solve_time_s: float = 0.0
+    solver: SolverStats | None = None
+
+
+class GridSummary(_Value):
+    cols: int
+    rows: int
+    cell_size_m: float
+    free_cells: int
+    required_cells: int = Field(description="K = ceil(ERR * free_cells) (eq. 1).")
+    instants: int = Field(description="N = floor(TRT / epoch_s) instants t_1..t_N.")
+    epoch_s: float
+    horizon_s: float = Field(description="(N - 1) * epoch_s: time of the last instant.")
+
+
+class PathPoint(_Value):
+    instant: int = Field(description="1-based instant index.")
+    time_s: float
+    col: int
+    row: int
+    x_m: float = Field(description="Cell centre, local frame.")
+    y_m: float
+
+
+class RobotPlan(_Value):
+    robot_id: int = Field(description="1-based robot number.")
+    path: list[PathPoint]
+    battery_j: list[float] = Field(description="Battery at each instant (eq. 8, in joules).")
+    energy_used_j: float
+    cells_explored: int = Field(description="Cells this robot explored first (sensing paid).")
+
+
+class TimelinePoint(_Value):
+    instant: int
+    time_s: float
+    explored_cells: int
+    explored_fraction: float
+
+
+class Plan(_Value):
+    """The Mission Planner's answer."""
+
+    scenario_name: str
+    status: PlanStatus
+    feasible: bool = Field(description="A plan meeting ERR within TRT was found.")
+    fleet_size: int | None = Field(description="Robots to send (None when none is feasible).")
+    fleet_size_proven_minimal: bool
+    fleet_size_lower_bound: int = Field(description="Smallest fleet size not proven infeasible.")
+    optimal: bool = Field(description="Fleet size minimal and completion time proven optimal.")
+    total_fleet_size: int
+    profile: EnergyProfile
+    grid: GridSummary
+    exploration_rate: float
+    target_response_time_s: float
+    completion_epochs: int | None
+    completion_s: float | None
+    completion_lower_bound_epochs: int | None
+    explored_cells: int = Field(description="Cells explored by the last instant t_N.")
+    explored_area_m2: float
+    explored_fraction: float
+    max_explorable_fraction: float | None = Field(
+        default=None,
+        description="When infeasible: the largest fraction all TFS robots can explore by t_N.",
+    )
+    max_explorable_fraction_upper_bound: float | None = None
+    timeline: list[TimelinePoint]
+    robots: list[RobotPlan]
+    trials: list[Trial]
+    message: str = Field(description="The answer in one or two sentences.")
+    wall_time_s: float
