@@ -7,7 +7,12 @@ not exceptions; an exception means the request is wrong or something broke.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from app.planner.plan import Trial
 
 
 class SarplanError(Exception):
@@ -76,9 +81,13 @@ class SolverFailure(SarplanError):
 
 
 class PlanningCanceled(SarplanError):
-    """The caller asked the fleet search to stop."""
+    """The caller asked the fleet search to stop; ``trials`` holds what was found so far."""
 
     title = "Planning canceled"
+
+    def __init__(self, detail: str, trials: Sequence[Trial] = ()) -> None:
+        super().__init__(detail)
+        self.trials = list(trials)
 
 
 class GeoreferenceError(SarplanError):

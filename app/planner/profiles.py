@@ -6,6 +6,7 @@ power by the epoch length ``epoch_s`` to get joules (see :mod:`app.planner.energ
 
 from __future__ import annotations
 
+import itertools
 import json
 from functools import cache
 from importlib import resources
@@ -59,9 +60,7 @@ class EnergyProfile(BaseModel):
     def _speeds_within_max(self) -> EnergyProfile:
         fastest = max(s for s, _ in self.motion_w_at_mps)
         if fastest > self.max_speed_mps:
-            raise ValueError(
-                f"a motion point at {fastest} m/s exceeds max_speed_mps {self.max_speed_mps}"
-            )
+            raise ValueError(f"a motion point at {fastest} m/s exceeds max_speed_mps {self.max_speed_mps}")
         return self
 
     def motion_w(self, speed_mps: float) -> float:
@@ -73,7 +72,7 @@ class EnergyProfile(BaseModel):
         if speed_mps < 0 or speed_mps > self.max_speed_mps:
             raise ValueError(f"speed {speed_mps} m/s outside [0, {self.max_speed_mps}]")
         points = [(0.0, 0.0), *self.motion_w_at_mps]
-        for (s0, p0), (s1, p1) in zip(points, points[1:], strict=False):
+        for (s0, p0), (s1, p1) in itertools.pairwise(points):
             if speed_mps <= s1:
                 return p0 + (p1 - p0) * (speed_mps - s0) / (s1 - s0)
         (s0, p0), (s1, p1) = points[-2], points[-1]

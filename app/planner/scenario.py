@@ -160,7 +160,8 @@ class Scenario(_Strict):
         default=None, description="Epoch length [s]; default cell_size_m / speed_mps."
     )
     start: StartPoint | None = Field(
-        default=None, description="Start point; default the centre of the free cell with lowest (row, col)."
+        default=None,
+        description="Start point; default the centre of the free cell with lowest (row, col).",
     )
     obstacles: list[RectangleObstacle | GeoJSONPolygon] = Field(default_factory=list)
     blocked_cells: list[tuple[int, int]] = Field(
@@ -184,8 +185,7 @@ class Scenario(_Strict):
             issues.append(
                 FieldIssue(
                     ("target_response_time_s",),
-                    f"{self.target_response_time_s} s is shorter than one epoch "
-                    f"({self.epoch_length_s:g} s)",
+                    f"{self.target_response_time_s} s is shorter than one epoch ({self.epoch_length_s:g} s)",
                 )
             )
         if isinstance(self.area, RectangleArea):

@@ -1,0 +1,44 @@
+"""The Mission Planner (paper Sec. IV): a pure library, scenario in, plan out.
+
+No web, queue or database code lives here (enforced by import-linter contracts).
+"""
+
+from app.planner.errors import (
+    FieldIssue,
+    GeoreferenceError,
+    InvalidProfileError,
+    InvalidScenarioError,
+    LimitExceededError,
+    PlanningCanceled,
+    SarplanError,
+    SolverFailure,
+)
+from app.planner.geojson import plan_to_geojson
+from app.planner.limits import PlannerLimits
+from app.planner.plan import Plan, Trial
+from app.planner.profiles import EnergyProfile, builtin_profiles, parse_profile
+from app.planner.scenario import Scenario, parse_scenario
+from app.planner.search import SearchProgress, plan_mission, validate_scenario
+
+__all__ = [
+    "EnergyProfile",
+    "FieldIssue",
+    "GeoreferenceError",
+    "InvalidProfileError",
+    "InvalidScenarioError",
+    "LimitExceededError",
+    "Plan",
+    "PlannerLimits",
+    "PlanningCanceled",
+    "SarplanError",
+    "Scenario",
+    "SearchProgress",
+    "SolverFailure",
+    "Trial",
+    "builtin_profiles",
+    "parse_profile",
+    "parse_scenario",
+    "plan_mission",
+    "plan_to_geojson",
+    "validate_scenario",
+]

@@ -1,0 +1,132 @@
+"""Render a plan as RFC 7946 GeoJSON (WGS84 lon/lat, at most 7 decimals, closed rings).
+
+Planning happens in the local metric frame; this is the only place that converts to lon/lat.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from shapely.geometry import MultiPolygon, Polygon
+from shapely.geometry.base import BaseGeometry
+from shapely.geometry.polygon import orient
+
+from app.planner.errors import GeoreferenceError
+from app.planner.geo import LocalFrame
+from app.planner.grid import local_geometry
+from app.planner.instance import build_instance, instants_in
+from app.planner.plan import Plan
+from app.planner.profiles import EnergyProfile
+from app.planner.scenario import Scenario
+
+_DECIMALS = 7
+
+
+def _position(frame: LocalFrame, x: float, y: float) -> list[float]:
+    lon, lat = frame.to_lonlat(x, y)
+    return [round(lon, _DECIMALS), round(lat, _DECIMALS)]
+
+
+def _ring(frame: LocalFrame, coords: Any) -> list[list[float]]:
+    ring = [_position(frame, x, y) for x, y in coords]
+    if ring[0] != ring[-1]:
+        ring.append(ring[0])
+    return ring
+
+
+def _polygons(geom: BaseGeometry) -> list[Polygon]:
+    if isinstance(geom, Polygon):
+        return [geom]
+    if isinstance(geom, MultiPolygon):
+        return list(geom.geoms)
+    return []
+
+
+def _polygon_geometry(frame: LocalFrame, geom: BaseGeometry) -> dict[str, Any]:
+    # RFC 7946 3.1.6: exterior rings counterclockwise, holes clockwise.
+    polys = [orient(p, sign=1.0) for p in _polygons(geom)]
+    rings = [[_ring(frame, p.exterior.coords), *(_ring(frame, h.coords) for h in p.interiors)] for p in polys]
+    if len(rings) == 1:
+        return {"type": "Polygon", "coordinates": rings[0]}
+    return {"type": "MultiPolygon", "coordinates": rings}
+
+
+def plan_to_geojson(
+    plan: Plan, scenario: Scenario, profiles: dict[str, EnergyProfile] | None = None
+) -> dict[str, Any]:
+    """The plan as a FeatureCollection: area, obstacles, start, one LineString per robot."""
+    area, obstacles, frame = local_geometry(scenario)
+    if frame is None:
+        raise GeoreferenceError(
+            "GeoJSON needs a georeferenced scenario: give area.origin (lon/lat of the south-west "
+            "corner) or a polygon area"
+        )
+    features: list[dict[str, Any]] = [
+        {
+            "type": "Feature",
+            "geometry": _polygon_geometry(frame, area),
+            "properties": {"kind": "area", "name": scenario.name},
+        }
+    ]
+    for i, obstacle in enumerate(obstacles):
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": _polygon_geometry(frame, obstacle),
+                "properties": {"kind": "obstacle", "index": i},
+            }
+        )
+    if plan.robots:
+        start = plan.robots[0].path[0]
+        start_xy = (start.x_m, start.y_m)
+    else:
+        instance = build_instance(scenario, profiles=profiles)
+        start_xy = instance.grid.centre_m(instance.start)
+    features.append(
+        {
+            "type": "Feature",
+            "geometry": {"type": "Point", "coordinates": _position(frame, *start_xy)},
+            "properties": {"kind": "start"},
+        }
+    )
+    for robot in plan.robots:
+        coords = [_position(frame, p.x_m, p.y_m) for p in robot.path]
+        if len(coords) == 1:
+            coords = coords * 2  # a LineString needs two positions; the robot never moves
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "LineString", "coordinates": coords},
+                "properties": {
+                    "kind": "robot_path",
+                    "robot_id": robot.robot_id,
+                    "profile": plan.profile.name,
+                    "datetimes": [p.time_s for p in robot.path],
+                    "instants": [p.instant for p in robot.path],
+                    "battery_j": robot.battery_j,
+                    "energy_used_j": robot.energy_used_j,
+                    "cells_explored": robot.cells_explored,
+                },
+            }
+        )
+    return {
+        "type": "FeatureCollection",
+        "features": features,
+        "mission": {
+            "scenario_name": plan.scenario_name,
+            "status": plan.status,
+            "feasible": plan.feasible,
+            "fleet_size": plan.fleet_size,
+            "fleet_size_proven_minimal": plan.fleet_size_proven_minimal,
+            "optimal": plan.optimal,
+            "profile": plan.profile.name,
+            "completion_epochs": plan.completion_epochs,
+            "completion_s": plan.completion_s,
+            "explored_fraction": plan.explored_fraction,
+            "exploration_rate": plan.exploration_rate,
+            "target_response_time_s": plan.target_response_time_s,
+            "epoch_s": plan.grid.epoch_s,
+            "instants": instants_in(plan.target_response_time_s, plan.grid.epoch_s),
+            "message": plan.message,
+        },
+    }

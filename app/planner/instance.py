@@ -1,0 +1,175 @@
+"""Compile a scenario into the data of RP(T, R, kappa): grid, instants, target, energy.
+
+Time (paper Sec. IV): N = floor(TRT / epoch_s) instants t_1..t_N; t_1 is deployment (0 s), t_i is
+at (i - 1) * epoch_s. Target (eq. 1): K = ceil(ERR * F) of the F free cells explored by t_N.
+Both roundings use the decimal values as written (0.7 * 10 is 7, not 7.000000000000001).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from decimal import Decimal
+
+from app.planner.energy import EnergyModel, build_energy_model
+from app.planner.errors import FieldIssue, InvalidScenarioError, LimitExceededError
+from app.planner.grid import Grid, build_grid, locate_point, start_cell
+from app.planner.limits import PlannerLimits
+from app.planner.profiles import EnergyProfile, builtin_profiles
+from app.planner.scenario import Scenario, StartPoint
+
+
+@dataclass(frozen=True)
+class Instance:
+    scenario: Scenario
+    profile: EnergyProfile
+    grid: Grid
+    energy: EnergyModel
+    epoch_s: float
+    instants: int
+    """N"""
+    required_cells: int
+    """K"""
+    start: int
+    fleet_available: int
+    distance: list[int]
+    """Moves from the start to each cell (-1 when unreachable)."""
+
+    def time_s(self, t: int) -> float:
+        """Seconds from deployment of 0-based instant t."""
+        return t * self.epoch_s
+
+
+def _dec(x: float) -> Decimal:
+    return Decimal(repr(x))
+
+
+def instants_in(trt_s: float, epoch_s: float) -> int:
+    return int((_dec(trt_s) / _dec(epoch_s)).to_integral_value(rounding="ROUND_FLOOR"))
+
+
+def required_cells(rate: float, free: int) -> int:
+    return int((_dec(rate) * free).to_integral_value(rounding="ROUND_CEILING"))
+
+
+def resolve_profile(scenario: Scenario, profiles: Mapping[str, EnergyProfile] | None) -> EnergyProfile:
+    ref = scenario.fleet.profile
+    if isinstance(ref, EnergyProfile):
+        return ref
+    known = dict(builtin_profiles())
+    if profiles is not None:
+        known.update(profiles)
+    if ref not in known:
+        raise InvalidScenarioError.single(
+            ("fleet", "profile"),
+            f"unknown energy profile {ref!r}; known profiles: {', '.join(sorted(known))}",
+        )
+    return known[ref]
+
+
+def build_instance(
+    scenario: Scenario,
+    *,
+    profiles: Mapping[str, EnergyProfile] | None = None,
+    limits: PlannerLimits | None = None,
+) -> Instance:
+    """Check everything that needs more than one field, and compile the planning data."""
+    limits = limits or PlannerLimits()
+    profile = resolve_profile(scenario, profiles)
+    issues: list[FieldIssue] = []
+    if scenario.speed_mps > profile.max_speed_mps:
+        issues.append(
+            FieldIssue(
+                ("speed_mps",),
+                f"{scenario.speed_mps:g} m/s is above the maximum speed of profile "
+                f"{profile.name!r} ({profile.max_speed_mps:g} m/s)",
+            )
+        )
+    epoch_s = scenario.epoch_length_s
+    n = instants_in(scenario.target_response_time_s, epoch_s)
+    if n < 1:
+        issues.append(
+            FieldIssue(
+                ("target_response_time_s",),
+                f"{scenario.target_response_time_s:g} s is shorter than one epoch ({epoch_s:g} s)",
+            )
+        )
+    if issues:
+        raise InvalidScenarioError(issues)
+    limit_issues: list[FieldIssue] = []
+    if n > limits.max_instants:
+        limit_issues.append(
+            FieldIssue(
+                ("target_response_time_s",),
+                f"{n} instants (TRT / epoch_s) exceed the configured limit of {limits.max_instants}",
+            )
+        )
+    if scenario.fleet.available > limits.max_fleet_size:
+        limit_issues.append(
+            FieldIssue(
+                ("fleet", "available"),
+                f"{scenario.fleet.available} robots exceed the configured limit of {limits.max_fleet_size}",
+            )
+        )
+    if limit_issues:
+        raise LimitExceededError(limit_issues)
+    try:
+        grid = build_grid(scenario, limits.max_cells)
+    except InvalidScenarioError as exc:
+        if any("configured limit" in i.message for i in exc.issues):
+            raise LimitExceededError(exc.issues) from None
+        raise
+    start = start_cell(grid, scenario)
+    bs = scenario.base_station
+    base_m = None
+    if bs is not None:
+        base_m = locate_point(
+            grid, StartPoint(x_m=bs.x_m, y_m=bs.y_m, lon=bs.lon, lat=bs.lat), ("base_station",)
+        )
+    energy = build_energy_model(
+        profile,
+        grid,
+        scenario.speed_mps,
+        epoch_s,
+        base_m,
+        bs.reference_distance_m if bs else 50.0,
+        bs.path_loss_exponent if bs else 2.0,
+    )
+    instance = Instance(
+        scenario=scenario,
+        profile=profile,
+        grid=grid,
+        energy=energy,
+        epoch_s=epoch_s,
+        instants=n,
+        required_cells=required_cells(scenario.exploration_rate, grid.free_count),
+        start=start,
+        fleet_available=scenario.fleet.available,
+        distance=grid.distances_from(start),
+    )
+    return instance
+
+
+def paper_model_binaries(instance: Instance, robots: int) -> int:
+    """Binaries of RP(T, R, kappa) after pruning unreachable l and e (for the size limit)."""
+    n = instance.instants
+    reach = sum(sum(1 for d in instance.distance if 0 <= d <= t) for t in range(n))
+    return robots * reach + reach + n
+
+
+def check_model_size(instance: Instance, limits: PlannerLimits) -> None:
+    size = paper_model_binaries(instance, instance.fleet_available)
+    if size > limits.max_model_binaries:
+        raise LimitExceededError(
+            [
+                FieldIssue(
+                    ("fleet", "available"),
+                    f"the model for {instance.fleet_available} robots over {instance.instants} "
+                    f"instants and {instance.grid.free_count} cells has {size} binaries, above the "
+                    f"configured limit of {limits.max_model_binaries}",
+                )
+            ]
+        )
+
+
+__all__ = ["Instance", "build_instance", "check_model_size"]
