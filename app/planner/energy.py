@@ -52,7 +52,7 @@ def tx_power_w(
         return profile.tx_w
     d = math.dist(centre_m, base_station_m)
     ratio: float = max(d, reference_distance_m) / reference_distance_m
-    return profile.tx_w * ratio**path_loss_exponent
+    return profile.tx_w * math.pow(ratio, path_loss_exponent)
 
 
 def build_energy_model(

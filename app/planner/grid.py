@@ -203,5 +203,5 @@ def start_cell(grid: Grid, scenario: Scenario) -> int:
     elif cell in {tuple(b) for b in scenario.blocked_cells}:
         reason = f"({x:g}, {y:g}) m is in blocked cell [{c}, {r}]"
     else:
-        reason = f"({x:g}, {y:g}) m lies in cell [{c}, {r}], which is not free (obstacle or outside the area)"
+        reason = f"({x:g}, {y:g}) m lies in cell [{c}, {r}], which is in an obstacle or outside the area"
     raise InvalidScenarioError([FieldIssue(("start",), reason)])

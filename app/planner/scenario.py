@@ -9,12 +9,14 @@ bounding box is the origin (see :mod:`app.planner.geo`).
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import (
     BaseModel,
     ConfigDict,
+    Discriminator,
     Field,
+    Tag,
     ValidationError,
     field_validator,
     model_validator,
@@ -129,10 +131,36 @@ class StartPoint(_Strict):
         return self
 
 
+def _tag_by_key(key: str, present: str, absent: str) -> Any:
+    def pick(value: Any) -> str:
+        has = key in value if isinstance(value, dict) else hasattr(value, key)
+        return present if has else absent
+
+    return Discriminator(pick)
+
+
+def _tag_profile(value: Any) -> str:
+    return "Name" if isinstance(value, str) else "Inline"
+
+
+AreaSpec = Annotated[
+    Annotated[RectangleArea, Tag("Rectangle")] | Annotated[PolygonArea, Tag("Polygon")],
+    _tag_by_key("polygon", "Polygon", "Rectangle"),
+]
+ObstacleSpec = Annotated[
+    Annotated[RectangleObstacle, Tag("Rectangle")] | Annotated[GeoJSONPolygon, Tag("GeoJSON")],
+    _tag_by_key("type", "GeoJSON", "Rectangle"),
+]
+ProfileSpec = Annotated[
+    Annotated[str, Tag("Name")] | Annotated[EnergyProfile, Tag("Inline")],
+    Discriminator(_tag_profile),
+]
+
+
 class Fleet(_Strict):
     """The fleet: one energy profile (a name or inline) and the total fleet size TFS."""
 
-    profile: str | EnergyProfile = Field(description="A profile name or an inline profile.")
+    profile: ProfileSpec = Field(description="A profile name or an inline profile.")
     available: int = Field(ge=1, description="Total fleet size TFS: robots that may be sent.")
 
 
@@ -153,7 +181,7 @@ class Scenario(_Strict):
 
     name: str = Field(min_length=1, max_length=200)
     description: str | None = Field(default=None, max_length=5000)
-    area: RectangleArea | PolygonArea
+    area: AreaSpec
     cell_size_m: PositiveM
     speed_mps: PositiveM
     epoch_s: PositiveM | None = Field(
@@ -163,7 +191,7 @@ class Scenario(_Strict):
         default=None,
         description="Start point; default the centre of the free cell with lowest (row, col).",
     )
-    obstacles: list[RectangleObstacle | GeoJSONPolygon] = Field(default_factory=list)
+    obstacles: list[ObstacleSpec] = Field(default_factory=list)
     blocked_cells: list[tuple[int, int]] = Field(
         default_factory=list, description="Cells removed from the grid, as [col, row]."
     )
@@ -185,7 +213,7 @@ class Scenario(_Strict):
             issues.append(
                 FieldIssue(
                     ("target_response_time_s",),
-                    f"{self.target_response_time_s} s is shorter than one epoch ({self.epoch_length_s:g} s)",
+                    f"{self.target_response_time_s:g} s is shorter than one epoch ({self.epoch_length_s:g} s)",
                 )
             )
         if isinstance(self.area, RectangleArea):
@@ -218,7 +246,7 @@ class _ScenarioIssues(ValueError):
 
 def _loc(raw: tuple[int | str, ...]) -> tuple[str | int, ...]:
     # pydantic puts the union member's class name in the path; users never typed it.
-    return tuple(p for p in raw if not (isinstance(p, str) and p[:1].isupper()))
+    return tuple(p for p in raw if not (isinstance(p, str) and (p[:1].isupper() or "[" in p)))
 
 
 def parse_scenario(data: object) -> Scenario:
@@ -233,6 +261,8 @@ def parse_scenario(data: object) -> Scenario:
                 issues.extend(ctx_error.issues)
                 continue
             message = err["msg"]
+            if err["type"] == "value_error" and ctx_error is not None:
+                message = str(ctx_error)
             if err["type"] == "extra_forbidden":
                 message = "unknown field"
             elif err["type"] == "missing":

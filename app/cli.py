@@ -1,0 +1,155 @@
+"""The ``sarplan`` command line: plan a scenario, list profiles, run the service or a worker."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from app.planner import (
+    InvalidScenarioError,
+    Plan,
+    SarplanError,
+    SearchProgress,
+    builtin_profiles,
+    parse_scenario,
+    plan_mission,
+    plan_to_geojson,
+)
+
+
+def _load_json(path: str) -> Any:
+    try:
+        return json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise SystemExit(f"sarplan: {path}: no such file") from None
+    except json.JSONDecodeError as exc:
+        raise SystemExit(f"sarplan: {path}: not valid JSON ({exc})") from None
+
+
+def _progress(event: SearchProgress) -> None:
+    if event.trying_fleet_size is not None:
+        print(f"  trying {event.trying_fleet_size} robot(s)...", file=sys.stderr, flush=True)
+        return
+    if event.trials:
+        t = event.trials[-1]
+        print(f"  R={t.fleet_size}: {t.outcome} ({t.solve_time_s:.2f} s)", file=sys.stderr, flush=True)
+
+
+def _summary(plan: Plan) -> str:
+    g = plan.grid
+    lines = [
+        f"Scenario {plan.scenario_name}: {g.cols} x {g.rows} cells of {g.cell_size_m:g} m, "
+        f"{g.free_cells} free, {g.required_cells} required (ERR {plan.exploration_rate:.0%}), "
+        f"{g.instants} instants of {g.epoch_s:g} s, profile {plan.profile.name}",
+        f"Status: {plan.status}",
+        plan.message,
+    ]
+    if plan.feasible:
+        lines.append(
+            f"Fleet size: {plan.fleet_size}"
+            + ("" if plan.fleet_size_proven_minimal else f" (lower bound {plan.fleet_size_lower_bound})")
+        )
+        lines.append(
+            f"Completion: {plan.completion_epochs} epochs ({plan.completion_s:g} s), "
+            f"lower bound {plan.completion_lower_bound_epochs} epochs"
+        )
+    lines.append(
+        f"Explored by t_N: {plan.explored_cells} cells, {plan.explored_area_m2:g} m2, "
+        f"{plan.explored_fraction:.1%}"
+    )
+    lines.append("")
+    lines.append(f"{'R':>3}  {'outcome':<20} {'completion':>10}  {'time s':>8}  reason")
+    for t in plan.trials:
+        completion = "-" if t.completion_epochs is None else str(t.completion_epochs)
+        lines.append(f"{t.fleet_size:>3}  {t.outcome:<20} {completion:>10}  {t.solve_time_s:>8.2f}  {t.reason}")
+    for robot in plan.robots:
+        lines.append(
+            f"robot {robot.robot_id}: {robot.cells_explored} cells explored, "
+            f"{robot.energy_used_j:.0f} J used, {robot.battery_j[-1]:.0f} J left"
+        )
+    lines.append(f"Planning time: {plan.wall_time_s:.2f} s")
+    return "\n".join(lines)
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    try:
+        scenario = parse_scenario(_load_json(args.scenario))
+        print(f"Planning {scenario.name}...", file=sys.stderr, flush=True)
+        plan = plan_mission(scenario, on_progress=_progress)
+        geojson = plan_to_geojson(plan, scenario) if args.geojson else None
+    except InvalidScenarioError as exc:
+        print(f"sarplan: invalid scenario {args.scenario}:", file=sys.stderr)
+        for issue in exc.issues:
+            print(f"  {issue.field}: {issue.message}", file=sys.stderr)
+        return 2
+    except SarplanError as exc:
+        print(f"sarplan: {exc.title}: {exc.detail}", file=sys.stderr)
+        return 1
+    print(_summary(plan))
+    if args.out:
+        Path(args.out).write_text(plan.model_dump_json(indent=2))
+        print(f"Plan written to {args.out}")
+    if geojson is not None:
+        Path(args.geojson).write_text(json.dumps(geojson, indent=2))
+        print(f"GeoJSON written to {args.geojson}")
+    return 0 if plan.feasible else 3
+
+
+def _cmd_profiles(args: argparse.Namespace) -> int:
+    profiles = builtin_profiles()
+    if args.json:
+        print(json.dumps([p.model_dump(exclude_none=True) for p in profiles.values()], indent=2))
+        return 0
+    print(f"{'name':<12} {'rx W':>7} {'tx W':>7} {'sens W':>7} {'idle W':>7} {'battery kJ':>11} {'vmax':>5}  motion W@m/s")
+    for p in profiles.values():
+        motion = ", ".join(f"{w:g}@{v:g}" for v, w in p.motion_w_at_mps)
+        print(
+            f"{p.name:<12} {p.rx_w:>7g} {p.tx_w:>7g} {p.sensing_w:>7g} {p.idle_w:>7g} "
+            f"{p.battery_j / 1000:>11g} {p.max_speed_mps:>5g}  {motion}"
+        )
+    return 0
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from app.api.server import serve
+
+    serve(host=args.host, port=args.port)
+    return 0
+
+
+def _cmd_worker(args: argparse.Namespace) -> int:
+    from app.config import get_settings
+    from app.services.worker_cmd import worker_argv
+
+    argv = worker_argv(get_settings())
+    os.execvp(argv[0], argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="sarplan", description="Search-and-rescue fleet mission planner")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p_plan = sub.add_parser("plan", help="plan a scenario file and print a summary")
+    p_plan.add_argument("scenario", help="scenario JSON file")
+    p_plan.add_argument("--out", help="write the plan JSON here")
+    p_plan.add_argument("--geojson", help="write the plan GeoJSON here (needs a georeferenced area)")
+    p_plan.set_defaults(func=_cmd_plan)
+    p_prof = sub.add_parser("profiles", help="list the built-in energy profiles")
+    p_prof.add_argument("--json", action="store_true", help="print them as JSON")
+    p_prof.set_defaults(func=_cmd_profiles)
+    p_serve = sub.add_parser("serve", help="apply migrations and start the API")
+    p_serve.add_argument("--host", default="127.0.0.1")
+    p_serve.add_argument("--port", type=int, default=8000)
+    p_serve.set_defaults(func=_cmd_serve)
+    p_worker = sub.add_parser("worker", help="start a Celery worker with the service settings")
+    p_worker.set_defaults(func=_cmd_worker)
+    args = parser.parse_args(argv)
+    result: int = args.func(args)
+    return result
+
+
+if __name__ == "__main__":
+    sys.exit(main())
