@@ -65,7 +65,9 @@ def _summary(plan: Plan) -> str:
     lines.append(f"{'R':>3}  {'outcome':<20} {'completion':>10}  {'time s':>8}  reason")
     for t in plan.trials:
         completion = "-" if t.completion_epochs is None else str(t.completion_epochs)
-        lines.append(f"{t.fleet_size:>3}  {t.outcome:<20} {completion:>10}  {t.solve_time_s:>8.2f}  {t.reason}")
+        lines.append(
+            f"{t.fleet_size:>3}  {t.outcome:<20} {completion:>10}  {t.solve_time_s:>8.2f}  {t.reason}"
+        )
     for robot in plan.robots:
         lines.append(
             f"robot {robot.robot_id}: {robot.cells_explored} cells explored, "
@@ -104,7 +106,10 @@ def _cmd_profiles(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps([p.model_dump(exclude_none=True) for p in profiles.values()], indent=2))
         return 0
-    print(f"{'name':<12} {'rx W':>7} {'tx W':>7} {'sens W':>7} {'idle W':>7} {'battery kJ':>11} {'vmax':>5}  motion W@m/s")
+    print(
+        f"{'name':<12} {'rx W':>7} {'tx W':>7} {'sens W':>7} {'idle W':>7} "
+        f"{'battery kJ':>11} {'vmax':>5}  motion W@m/s"
+    )
     for p in profiles.values():
         motion = ", ".join(f"{w:g}@{v:g}" for v, w in p.motion_w_at_mps)
         print(

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
+import numpy as np
+import numpy.typing as npt
 from pyproj import CRS, Transformer
 
 
@@ -39,6 +41,11 @@ class LocalFrame:
     def to_local(self, lon: float, lat: float) -> tuple[float, float]:
         x, y = self._forward.transform(lon, lat)
         return float(x) - self.x0_m, float(y) - self.y0_m
+
+    def to_local_array(self, lonlat: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """Vectorised :meth:`to_local` for an (n, 2) array of lon/lat rows."""
+        x, y = self._forward.transform(lonlat[:, 0], lonlat[:, 1])
+        return np.column_stack([np.asarray(x) - self.x0_m, np.asarray(y) - self.y0_m])
 
     def to_lonlat(self, x_m: float, y_m: float) -> tuple[float, float]:
         lon, lat = self._inverse.transform(x_m + self.x0_m, y_m + self.y0_m)

@@ -11,10 +11,10 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
+import shapely
 from shapely import intersects_xy
 from shapely.geometry import Polygon, box
 from shapely.geometry.base import BaseGeometry
-from shapely.ops import transform as shapely_transform
 
 from app.planner.errors import FieldIssue, InvalidScenarioError
 from app.planner.geo import LocalFrame
@@ -112,28 +112,18 @@ def local_geometry(
         )
     centre = lonlat.centroid
     projected_frame = LocalFrame(centre.x, centre.y)
-    projected = shapely_transform(lambda x, y: _project(projected_frame, x, y), lonlat)
+    projected = shapely.transform(lonlat, projected_frame.to_local_array)
     minx, miny, _, _ = projected.bounds
     frame = projected_frame.shifted(minx, miny)
-    area_local = shapely_transform(lambda x, y: _project(frame, x, y), lonlat)
+    area_local = shapely.transform(lonlat, frame.to_local_array)
     obstacles_local: list[BaseGeometry] = []
     for o in scenario.obstacles:
         if isinstance(o, RectangleObstacle):
             obstacles_local.append(box(o.x_m, o.y_m, o.x_m + o.width_m, o.y_m + o.height_m))
         else:
             geo = _polygon_from_geojson(o)
-            obstacles_local.append(shapely_transform(lambda x, y: _project(frame, x, y), geo))
+            obstacles_local.append(shapely.transform(geo, frame.to_local_array))
     return area_local, obstacles_local, frame
-
-
-def _project(frame: LocalFrame, xs: object, ys: object) -> tuple[list[float], list[float]]:
-    out_x: list[float] = []
-    out_y: list[float] = []
-    for lon, lat in zip(xs, ys, strict=True):  # type: ignore[call-overload]
-        x, y = frame.to_local(float(lon), float(lat))
-        out_x.append(x)
-        out_y.append(y)
-    return out_x, out_y
 
 
 def build_grid(scenario: Scenario, max_cells: int) -> Grid:

@@ -213,7 +213,8 @@ class Scenario(_Strict):
             issues.append(
                 FieldIssue(
                     ("target_response_time_s",),
-                    f"{self.target_response_time_s:g} s is shorter than one epoch ({self.epoch_length_s:g} s)",
+                    f"{self.target_response_time_s:g} s is shorter than one epoch "
+                    f"({self.epoch_length_s:g} s)",
                 )
             )
         if isinstance(self.area, RectangleArea):

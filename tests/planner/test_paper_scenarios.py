@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from app.planner import plan_mission, parse_scenario
+from app.planner import parse_scenario, plan_mission
 from tests.planner.conftest import EXAMPLES, load_example
 
 EXPECTED = json.loads((EXAMPLES / "paper-expected.json").read_text())

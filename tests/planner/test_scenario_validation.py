@@ -99,9 +99,7 @@ def test_unknown_profile(base_scenario: dict[str, Any]) -> None:
 def test_speed_above_profile_maximum(base_scenario: dict[str, Any]) -> None:
     base_scenario["speed_mps"] = 2.5
     issues = _issues(base_scenario)
-    assert issues == {
-        "speed_mps": "2.5 m/s is above the maximum speed of profile 'wheeled' (2 m/s)"
-    }
+    assert issues == {"speed_mps": "2.5 m/s is above the maximum speed of profile 'wheeled' (2 m/s)"}
 
 
 def test_area_without_free_cell(base_scenario: dict[str, Any]) -> None:
@@ -126,8 +124,7 @@ def test_model_too_large(base_scenario: dict[str, Any]) -> None:
     assert issue.field == "fleet.available"
     # 2 robots, 4 instants, reach 1 + 4 + 9 + 9 = 23 (robot, instant, cell) triples per robot
     assert issue.message == (
-        "the model for 2 robots over 4 instants and 9 cells has 73 binaries, above the configured "
-        "limit of 50"
+        "the model for 2 robots over 4 instants and 9 cells has 73 binaries, above the configured limit of 50"
     )
 
 
@@ -185,9 +182,7 @@ def test_geojson_obstacle_needs_polygon_area(base_scenario: dict[str, Any]) -> N
         {"type": "Polygon", "coordinates": [[[0, 0], [0.001, 0], [0.001, 0.001], [0, 0]]]}
     ]
     issues = _issues(base_scenario)
-    assert issues == {
-        "obstacles.0": "a GeoJSON obstacle needs a polygon area; use a local rectangle here"
-    }
+    assert issues == {"obstacles.0": "a GeoJSON obstacle needs a polygon area; use a local rectangle here"}
 
 
 def test_lonlat_start_needs_georeferenced_area(base_scenario: dict[str, Any]) -> None:
@@ -198,7 +193,10 @@ def test_lonlat_start_needs_georeferenced_area(base_scenario: dict[str, Any]) ->
 
 def test_unclosed_polygon_ring(base_scenario: dict[str, Any]) -> None:
     base_scenario["area"] = {
-        "polygon": {"type": "Polygon", "coordinates": [[[2.0, 41.0], [2.001, 41.0], [2.001, 41.001], [2.0, 41.001]]]}
+        "polygon": {
+            "type": "Polygon",
+            "coordinates": [[[2.0, 41.0], [2.001, 41.0], [2.001, 41.001], [2.0, 41.001]]],
+        }
     }
     del base_scenario["start"]
     issues = _issues(base_scenario)
