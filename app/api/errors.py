@@ -1,0 +1,192 @@
+"""RFC 9457 problem details for every error the API returns, and the one place that maps the
+error hierarchy (:class:`SarplanError`) to HTTP status codes.
+
+Handlers cover our errors, FastAPI's request validation, Starlette's HTTP errors (404 for an
+unknown route, 405) and anything unexpected (500, logged, no stack trace in the response).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from http import HTTPStatus
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from app.planner import (
+    FieldIssue,
+    GeoreferenceError,
+    InvalidScenarioError,
+    SarplanError,
+    SolverFailure,
+)
+from app.services.errors import (
+    ConflictError,
+    IdempotencyKeyReusedError,
+    InvalidCursorError,
+    NotFoundError,
+    NotReadyError,
+    ServiceUnavailableError,
+    problem_document,
+)
+
+log = logging.getLogger(__name__)
+
+PROBLEM_JSON = "application/problem+json"
+
+# Most specific class first; the first match wins.
+STATUS_OF: tuple[tuple[type[SarplanError], HTTPStatus], ...] = (
+    (InvalidScenarioError, HTTPStatus.UNPROCESSABLE_ENTITY),
+    (IdempotencyKeyReusedError, HTTPStatus.UNPROCESSABLE_ENTITY),
+    (InvalidCursorError, HTTPStatus.BAD_REQUEST),
+    (NotFoundError, HTTPStatus.NOT_FOUND),
+    (NotReadyError, HTTPStatus.CONFLICT),
+    (ConflictError, HTTPStatus.CONFLICT),
+    (GeoreferenceError, HTTPStatus.CONFLICT),
+    (ServiceUnavailableError, HTTPStatus.SERVICE_UNAVAILABLE),
+    (SolverFailure, HTTPStatus.INTERNAL_SERVER_ERROR),
+)
+
+
+class InvalidParam(BaseModel):
+    """One bad input: ``pointer`` (RFC 6901, into the body) or ``parameter`` (query/header/path)."""
+
+    detail: str
+    pointer: str | None = None
+    parameter: str | None = None
+
+
+class Problem(BaseModel):
+    """An RFC 9457 problem document."""
+
+    type: str = Field(examples=["urn:sarplan:problem:invalid-scenario"])
+    title: str
+    status: int
+    detail: str
+    instance: str | None = None
+    errors: list[InvalidParam] | None = None
+
+
+def status_of(error: SarplanError) -> HTTPStatus:
+    for cls, status in STATUS_OF:
+        if isinstance(error, cls):
+            return status
+    return HTTPStatus.INTERNAL_SERVER_ERROR
+
+
+def _issues(issues: Sequence[FieldIssue]) -> list[InvalidParam]:
+    return [InvalidParam(pointer=issue.pointer, detail=issue.message) for issue in issues]
+
+
+def problem_response(
+    status: int,
+    *,
+    type_: str,
+    title: str,
+    detail: str,
+    request: Request | None = None,
+    errors: list[InvalidParam] | None = None,
+    headers: dict[str, str] | None = None,
+) -> JSONResponse:
+    problem = Problem(
+        type=type_,
+        title=title,
+        status=status,
+        detail=detail,
+        instance=request.url.path if request is not None else None,
+        errors=errors,
+    )
+    return JSONResponse(
+        problem.model_dump(exclude_none=True),
+        status_code=status,
+        media_type=PROBLEM_JSON,
+        headers=headers,
+    )
+
+
+def sarplan_error_response(error: SarplanError, request: Request | None = None) -> JSONResponse:
+    doc = problem_document(error)
+    headers = {"Retry-After": str(error.retry_after_s)} if isinstance(error, NotReadyError) else None
+    errors = _issues(error.issues) if isinstance(error, InvalidScenarioError) else None
+    return problem_response(
+        status_of(error),
+        type_=str(doc["type"]),
+        title=error.title,
+        detail=error.detail,
+        request=request,
+        errors=errors,
+        headers=headers,
+    )
+
+
+def _http_problem(status: int, detail: str, request: Request, **extra: Any) -> JSONResponse:
+    return problem_response(
+        status,
+        type_="about:blank",
+        title=HTTPStatus(status).phrase,
+        detail=detail,
+        request=request,
+        **extra,
+    )
+
+
+async def _on_sarplan_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, SarplanError)
+    return sarplan_error_response(exc, request)
+
+
+async def _on_validation_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, RequestValidationError)
+    errors: list[InvalidParam] = []
+    for err in exc.errors():
+        where, *loc = err["loc"]
+        if where == "body":
+            errors.append(InvalidParam(pointer=FieldIssue(tuple(loc), "").pointer, detail=err["msg"]))
+        else:
+            errors.append(InvalidParam(parameter=".".join(str(p) for p in loc), detail=err["msg"]))
+    detail = "; ".join(f"{e.pointer or e.parameter}: {e.detail}" for e in errors)
+    return problem_response(
+        HTTPStatus.UNPROCESSABLE_ENTITY,
+        type_="urn:sarplan:problem:invalid-request",
+        title="Invalid request",
+        detail=detail,
+        request=request,
+        errors=errors,
+    )
+
+
+async def _on_http_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, StarletteHTTPException)
+    detail = exc.detail if isinstance(exc.detail, str) else HTTPStatus(exc.status_code).description
+    if exc.status_code == HTTPStatus.NOT_FOUND and exc.detail == "Not Found":
+        detail = f"no route matches {request.url.path}"
+    elif exc.status_code == HTTPStatus.METHOD_NOT_ALLOWED:
+        detail = f"{request.method} is not allowed on {request.url.path}"
+    return _http_problem(exc.status_code, detail, request, headers=exc.headers)
+
+
+async def _on_unexpected(request: Request, exc: Exception) -> JSONResponse:
+    log.exception("unhandled error on %s %s", request.method, request.url.path)
+    return _http_problem(
+        HTTPStatus.INTERNAL_SERVER_ERROR,
+        "the server failed to handle this request; the error is logged",
+        request,
+    )
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    app.add_exception_handler(SarplanError, _on_sarplan_error)
+    app.add_exception_handler(RequestValidationError, _on_validation_error)
+    app.add_exception_handler(StarletteHTTPException, _on_http_error)
+    app.add_exception_handler(Exception, _on_unexpected)
+
+
+PROBLEM_RESPONSES: dict[int | str, dict[str, Any]] = {
+    "4XX": {"model": Problem, "content": {PROBLEM_JSON: {}}, "description": "Client error"},
+    "5XX": {"model": Problem, "content": {PROBLEM_JSON: {}}, "description": "Server error"},
+}

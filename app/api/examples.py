@@ -1,0 +1,55 @@
+"""OpenAPI examples: the paper's 50x50 m scenarios (Sec. VI-B, Fig. 3), georeferenced.
+
+``tests/api/test_openapi.py`` checks that they equal ``../shared/scenarios`` plus the origin.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+# An arbitrary south-west corner, so that the examples can also be fetched as GeoJSON.
+EXAMPLE_ORIGIN = {"lon": 11.3426, "lat": 44.4949}
+
+
+def _paper_50x50(profile: str, description: str) -> dict[str, Any]:
+    return {
+        "name": f"paper-50x50-{profile}",
+        "description": description,
+        "area": {"width_m": 50, "height_m": 50, "origin": EXAMPLE_ORIGIN},
+        "cell_size_m": 10,
+        "speed_mps": 1.0,
+        "start": {"x_m": 5.0, "y_m": 5.0},
+        "exploration_rate": 0.7,
+        "target_response_time_s": 90,
+        "fleet": {"profile": profile, "available": 10},
+    }
+
+
+SCENARIO_EXAMPLES: dict[str, dict[str, Any]] = {
+    "paper-50x50-wheeled": {
+        "summary": "Paper Fig. 3a: 10 wheeled robots available (answer: 3)",
+        "value": _paper_50x50(
+            "wheeled",
+            "Paper Sec. VI-B, Fig. 3a: 50x50 m, 10 wheeled robots available, ERR 70%, TRT 90 s, "
+            "1 m/s, 10 s epochs. Paper result: 3 robots.",
+        ),
+    },
+    "paper-50x50-quadruped": {
+        "summary": "Paper Fig. 3b: 10 quadrupeds available (answer: 3)",
+        "value": _paper_50x50(
+            "quadruped",
+            "Paper Sec. VI-B, Fig. 3b: as above with quadrupeds. Paper result: 3 robots.",
+        ),
+    },
+}
+
+PROFILE_EXAMPLE: dict[str, Any] = {
+    "name": "tiny",
+    "rx_w": 1.0,
+    "tx_w": 1.0,
+    "sensing_w": 3.0,
+    "idle_w": 1.0,
+    "motion_w_at_mps": [[1.0, 2.0]],
+    "battery_j": 400.0,
+    "max_speed_mps": 2.0,
+}

@@ -1,0 +1,104 @@
+"""The FastAPI application: settings, engine and dispatcher live on ``app.state``.
+
+Broker configured: missions go to Celery workers by task name. No broker (embedded mode): the
+same runner plans them in a thread pool inside this process. Either way the lifespan re-sends
+orphaned missions at start-up and then every ``recovery_interval_s``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import AsyncIterator
+from typing import Any
+
+from fastapi import FastAPI
+from fastapi.openapi.utils import get_openapi
+from pydantic.json_schema import models_json_schema
+from starlette.concurrency import run_in_threadpool
+
+from app.api.errors import install_error_handlers
+from app.api.routes import health, missions, profiles
+from app.config import Settings, get_settings
+from app.db.engine import make_engine
+from app.planner import EnergyProfile, Scenario
+from app.services.embedded import EmbeddedDispatcher
+from app.services.queue import CeleryDispatcher, Dispatcher
+from app.services.recovery import resend_orphans
+
+log = logging.getLogger(__name__)
+
+DESCRIPTION = """Mission planning for search-and-rescue robot fleets (minimum fleet size, paths,
+battery plans). POST a scenario to /missions, poll the mission, then fetch its plan as JSON or
+GeoJSON. Every error is an RFC 9457 problem document."""
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or get_settings()
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        engine = make_engine(settings.database_url)
+        dispatcher: Dispatcher = (
+            EmbeddedDispatcher(engine, settings) if settings.embedded else CeleryDispatcher(settings)
+        )
+        app.state.settings = settings
+        app.state.engine = engine
+        app.state.dispatcher = dispatcher
+        log.info("sarplan API starting (%s mode)", "embedded" if settings.embedded else "broker")
+        recovery = asyncio.create_task(_recover_forever(engine, dispatcher, settings))
+        try:
+            yield
+        finally:
+            recovery.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await recovery
+            close = getattr(dispatcher, "close", None)
+            if close is not None:
+                await run_in_threadpool(close)
+            engine.dispose()
+
+    app = FastAPI(
+        title="sarplan",
+        version="0.1.0",
+        description=DESCRIPTION,
+        lifespan=lifespan,
+    )
+    # Routes need the state before the lifespan runs only in tests that skip it; keep it honest.
+    app.state.settings = settings
+    install_error_handlers(app)
+    app.include_router(missions.router)
+    app.include_router(profiles.router)
+    app.include_router(health.router)
+    app.openapi = lambda: _openapi(app)  # type: ignore[method-assign]
+    return app
+
+
+async def _recover_forever(engine: Any, dispatcher: Dispatcher, settings: Settings) -> None:
+    at_startup = True
+    while True:
+        try:
+            await run_in_threadpool(resend_orphans, engine, dispatcher, settings, at_startup=at_startup)
+            at_startup = False
+        except Exception:
+            log.exception("mission recovery failed; retrying in %g s", settings.recovery_interval_s)
+        await asyncio.sleep(settings.recovery_interval_s)
+
+
+def _openapi(app: FastAPI) -> dict[str, Any]:
+    """FastAPI's schema plus the request bodies the routes parse themselves (so that the
+    planner, not FastAPI, reports invalid fields)."""
+    if app.openapi_schema is None:
+        schema = get_openapi(
+            title=app.title, version=app.version, description=app.description, routes=app.routes
+        )
+        _, defs = models_json_schema(
+            [(Scenario, "validation"), (EnergyProfile, "validation")],
+            ref_template="#/components/schemas/{model}",
+        )
+        components = schema.setdefault("components", {}).setdefault("schemas", {})
+        for name, definition in defs.get("$defs", {}).items():
+            components.setdefault(name, definition)
+        app.openapi_schema = schema
+    return app.openapi_schema

@@ -1,0 +1,135 @@
+"""Mission routes: thin wrappers around :mod:`app.services.missions`."""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Header, Query, Request, Response
+from fastapi.responses import JSONResponse
+from starlette.concurrency import run_in_threadpool
+
+from app.api.deps import DispatcherDep, EngineDep, SettingsDep
+from app.api.errors import PROBLEM_RESPONSES
+from app.api.examples import SCENARIO_EXAMPLES
+from app.api.schemas import MissionPage, MissionPublic
+from app.db.models import MissionStatus
+from app.planner import InvalidScenarioError
+from app.services import missions as service
+
+router = APIRouter(prefix="/missions", tags=["missions"], responses=PROBLEM_RESPONSES)
+
+GEOJSON = "application/geo+json"
+
+
+def _mission_headers(mission: MissionPublic, settings: SettingsDep) -> dict[str, str]:
+    headers = {"Location": mission.links.self}
+    if not mission.status.finished:
+        headers["Retry-After"] = str(settings.retry_after_s)
+    return headers
+
+
+async def _json_body(request: Request) -> Any:
+    raw = await request.body()
+    try:
+        return json.loads(raw)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InvalidScenarioError.single((), f"the body is not valid JSON: {exc}") from None
+
+
+@router.post(
+    "",
+    status_code=202,
+    summary="Accept a mission: validate, store, queue",
+    response_description="The mission was stored and queued (or an identical request replayed).",
+    openapi_extra={
+        "requestBody": {
+            "required": True,
+            "content": {
+                "application/json": {
+                    "schema": {"$ref": "#/components/schemas/Scenario"},
+                    "examples": SCENARIO_EXAMPLES,
+                }
+            },
+        }
+    },
+)
+async def create_mission(
+    request: Request,
+    response: Response,
+    engine: EngineDep,
+    dispatcher: DispatcherDep,
+    settings: SettingsDep,
+    idempotency_key: Annotated[
+        str | None,
+        Header(
+            max_length=255,
+            description="Retry-safe POST: the same key and body return the original mission.",
+        ),
+    ] = None,
+) -> MissionPublic:
+    body = await _json_body(request)
+    accepted = await run_in_threadpool(
+        service.accept_mission, engine, dispatcher, settings, body, idempotency_key=idempotency_key
+    )
+    mission = MissionPublic.of(accepted.record)
+    response.headers.update(_mission_headers(mission, settings))
+    if accepted.replayed:
+        response.headers["Idempotent-Replayed"] = "true"
+    return mission
+
+
+@router.get("", summary="Missions, newest first")
+def list_missions(
+    engine: EngineDep,
+    settings: SettingsDep,
+    status: MissionStatus | None = None,
+    limit: Annotated[int | None, Query(ge=1)] = None,
+    cursor: Annotated[str | None, Query(max_length=500)] = None,
+) -> MissionPage:
+    size = min(limit or settings.page_size, settings.max_page_size)
+    page = service.list_missions(engine, status=status, limit=size, cursor=cursor)
+    return MissionPage(items=[MissionPublic.of(r) for r in page.records], next_cursor=page.next_cursor)
+
+
+@router.get("/{mission_id}", summary="A mission: status, progress, timestamps, links")
+def get_mission(
+    mission_id: str, response: Response, engine: EngineDep, settings: SettingsDep
+) -> MissionPublic:
+    mission = MissionPublic.of(service.get_mission(engine, mission_id))
+    if not mission.status.finished:
+        response.headers["Retry-After"] = str(settings.retry_after_s)
+    return mission
+
+
+@router.post(
+    "/{mission_id}/cancel",
+    status_code=202,
+    summary="Cancel: a queued mission ends now, a running one at its next trial",
+)
+def cancel_mission(
+    mission_id: str, response: Response, engine: EngineDep, settings: SettingsDep
+) -> MissionPublic:
+    mission = MissionPublic.of(service.cancel_mission(engine, mission_id))
+    response.headers.update(_mission_headers(mission, settings))
+    return mission
+
+
+@router.get(
+    "/{mission_id}/plan",
+    summary="The plan document (409 with Retry-After while it is not ready)",
+    response_model=None,
+    responses={200: {"description": "The planner's Plan", "content": {"application/json": {}}}},
+)
+def get_plan(mission_id: str, engine: EngineDep, settings: SettingsDep) -> JSONResponse:
+    return JSONResponse(service.get_plan(engine, mission_id, settings))
+
+
+@router.get(
+    "/{mission_id}/plan.geojson",
+    summary="The plan as RFC 7946 GeoJSON",
+    response_model=None,
+    responses={200: {"description": "A FeatureCollection", "content": {GEOJSON: {}}}},
+)
+def get_plan_geojson(mission_id: str, engine: EngineDep, settings: SettingsDep) -> JSONResponse:
+    return JSONResponse(service.get_plan_geojson(engine, mission_id, settings), media_type=GEOJSON)

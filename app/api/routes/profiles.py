@@ -1,0 +1,75 @@
+"""Energy profile routes: thin wrappers around :mod:`app.services.profiles`."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from fastapi import APIRouter, Request, Response
+from starlette.concurrency import run_in_threadpool
+
+from app.api.deps import EngineDep
+from app.api.errors import PROBLEM_RESPONSES
+from app.api.examples import PROFILE_EXAMPLE
+from app.api.schemas import ProfilePublic
+from app.planner import InvalidProfileError
+from app.services import profiles as service
+
+router = APIRouter(prefix="/profiles", tags=["profiles"], responses=PROBLEM_RESPONSES)
+
+_PROFILE_BODY = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "application/json": {
+                "schema": {"$ref": "#/components/schemas/EnergyProfile"},
+                "example": PROFILE_EXAMPLE,
+            }
+        },
+    }
+}
+
+
+async def _json_body(request: Request) -> Any:
+    try:
+        return json.loads(await request.body())
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InvalidProfileError.single((), f"the body is not valid JSON: {exc}") from None
+
+
+@router.get("", summary="All energy profiles, the paper's and custom ones")
+def list_profiles(engine: EngineDep) -> list[ProfilePublic]:
+    return [ProfilePublic.of(p) for p in service.list_profiles(engine)]
+
+
+@router.get("/{name}", summary="One energy profile")
+def get_profile(name: str, engine: EngineDep) -> ProfilePublic:
+    return ProfilePublic.of(service.get_profile(engine, name))
+
+
+@router.post("", status_code=201, summary="Store a custom profile", openapi_extra=_PROFILE_BODY)
+async def create_profile(request: Request, response: Response, engine: EngineDep) -> ProfilePublic:
+    body = await _json_body(request)
+    stored = await run_in_threadpool(service.create_profile, engine, body)
+    response.headers["Location"] = f"/profiles/{stored.profile.name}"
+    return ProfilePublic.of(stored)
+
+
+@router.put(
+    "/{name}",
+    summary="Create or replace a custom profile (200 replaced, 201 created)",
+    openapi_extra=_PROFILE_BODY,
+)
+async def put_profile(name: str, request: Request, response: Response, engine: EngineDep) -> ProfilePublic:
+    body = await _json_body(request)
+    stored, created = await run_in_threadpool(service.put_profile, engine, name, body)
+    if created:
+        response.status_code = 201
+        response.headers["Location"] = f"/profiles/{name}"
+    return ProfilePublic.of(stored)
+
+
+@router.delete("/{name}", status_code=204, summary="Delete a custom profile no active mission uses")
+def delete_profile(name: str, engine: EngineDep) -> Response:
+    service.delete_profile(engine, name)
+    return Response(status_code=204)

@@ -1,0 +1,112 @@
+"""Response schemas of the API (requests are the planner's own Scenario and EnergyProfile)."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from pydantic import BaseModel, Field
+
+from app.db.models import MissionStatus
+from app.planner import EnergyProfile, Trial
+from app.services.missions import MissionRecord
+from app.services.profiles import StoredProfile
+
+
+class Progress(BaseModel):
+    trying_fleet_size: int | None = Field(
+        description="Fleet size whose model is being solved now (None between trials)."
+    )
+    trials_finished: int
+    trials: list[Trial] = Field(description="Each fleet size tried so far and its outcome.")
+
+
+class PlanSummary(BaseModel):
+    status: str
+    feasible: bool
+    fleet_size: int | None
+    completion_s: float | None
+    explored_fraction: float
+    optimal: bool
+
+
+class MissionLinks(BaseModel):
+    self: str
+    plan: str
+    plan_geojson: str
+    cancel: str
+
+
+class MissionPublic(BaseModel):
+    id: str
+    name: str
+    status: MissionStatus
+    profile: str = Field(description="Name of the energy profile the mission uses.")
+    progress: Progress
+    attempt: int = Field(description="How many times a worker has started this mission.")
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+    error: dict[str, Any] | None = Field(
+        default=None, description="RFC 9457 problem document when the mission failed."
+    )
+    result: PlanSummary | None = Field(
+        default=None, description="Summary of the plan once the mission succeeded."
+    )
+    links: MissionLinks
+
+    @classmethod
+    def of(cls, record: MissionRecord) -> MissionPublic:
+        mission = record.mission
+        base = f"/missions/{mission.id}"
+        plan = record.plan
+        return cls(
+            id=mission.id,
+            name=mission.name,
+            status=record.status,
+            profile=str(mission.profile["name"]),
+            progress=Progress(
+                trying_fleet_size=mission.trying_fleet_size,
+                trials_finished=len(record.trials),
+                trials=record.trials,
+            ),
+            attempt=mission.attempt,
+            created_at=mission.created_at,
+            started_at=mission.started_at,
+            finished_at=mission.finished_at,
+            error=mission.error,
+            result=PlanSummary(
+                status=plan.status,
+                feasible=plan.feasible,
+                fleet_size=plan.fleet_size,
+                completion_s=plan.completion_s,
+                explored_fraction=plan.explored_fraction,
+                optimal=plan.optimal,
+            )
+            if plan is not None
+            else None,
+            links=MissionLinks(
+                self=base,
+                plan=f"{base}/plan",
+                plan_geojson=f"{base}/plan.geojson",
+                cancel=f"{base}/cancel",
+            ),
+        )
+
+
+class MissionPage(BaseModel):
+    items: list[MissionPublic]
+    next_cursor: str | None = Field(description="Pass as ?cursor= for the next page; None at the end.")
+
+
+class ProfilePublic(EnergyProfile):
+    read_only: bool = Field(description="The paper's profiles cannot be changed or deleted.")
+
+    @classmethod
+    def of(cls, stored: StoredProfile) -> ProfilePublic:
+        return cls(**stored.profile.model_dump(), read_only=stored.read_only)
+
+
+class Health(BaseModel):
+    status: str
+    checks: dict[str, str] = Field(default_factory=dict)

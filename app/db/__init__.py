@@ -1,0 +1,1 @@
+"""Persistence: SQLModel tables, the engine and the repository (every query lives here)."""

@@ -1,0 +1,39 @@
+"""Apply Alembic migrations from code (``sarplan serve``, the Docker entrypoint, the tests)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from alembic import command
+from alembic.config import Config
+
+_REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def _find_migrations(migrations_dir: Path | None) -> Path:
+    candidates = (
+        [migrations_dir] if migrations_dir else [_REPO_ROOT / "migrations", Path.cwd() / "migrations"]
+    )
+    for candidate in candidates:
+        if (candidate / "env.py").is_file():
+            return candidate
+    tried = ", ".join(str(c) for c in candidates)
+    raise FileNotFoundError(f"no Alembic migrations folder found (tried {tried})")
+
+
+def alembic_config(database_url: str, migrations_dir: Path | None = None) -> Config:
+    """An Alembic Config for ``database_url`` that leaves the application's logging alone."""
+    config = Config()
+    config.set_main_option("script_location", str(_find_migrations(migrations_dir)))
+    # ConfigParser interpolation: a literal % in a password must be doubled.
+    config.set_main_option("sqlalchemy.url", database_url.replace("%", "%%"))
+    config.attributes["configure_logger"] = False
+    return config
+
+
+def upgrade(database_url: str, revision: str = "head", migrations_dir: Path | None = None) -> None:
+    command.upgrade(alembic_config(database_url, migrations_dir), revision)
+
+
+def downgrade(database_url: str, revision: str, migrations_dir: Path | None = None) -> None:
+    command.downgrade(alembic_config(database_url, migrations_dir), revision)

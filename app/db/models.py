@@ -1,0 +1,156 @@
+"""SQLModel tables. Alembic (``migrations/``) is the only thing that creates them.
+
+Timestamps are timezone-aware UTC on both PostgreSQL and SQLite (see :class:`UTCDateTime`).
+Large documents (the scenario, the plan, each trial) are JSON columns (JSONB on PostgreSQL);
+the columns the API filters or summarises on are real columns.
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from enum import StrEnum
+from typing import Any
+
+import sqlalchemy as sa
+from sqlalchemy.dialects.postgresql import JSONB
+from sqlalchemy.engine import Dialect
+from sqlmodel import Field, SQLModel
+
+NAMING_CONVENTION = {
+    "ix": "ix_%(column_0_label)s",
+    "uq": "uq_%(table_name)s_%(column_0_N_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+SQLModel.metadata.naming_convention = NAMING_CONVENTION
+
+
+class UTCDateTime(sa.types.TypeDecorator[datetime]):
+    """Aware UTC datetimes in, aware UTC datetimes out (SQLite drops the zone otherwise)."""
+
+    impl = sa.DateTime(timezone=True)
+    cache_ok = True
+
+    def process_bind_param(self, value: datetime | None, dialect: Dialect) -> datetime | None:
+        if value is None:
+            return None
+        if value.tzinfo is None:
+            raise ValueError("naive datetime; use datetime.now(UTC)")
+        return value.astimezone(UTC)
+
+    def process_result_value(self, value: datetime | None, dialect: Dialect) -> datetime | None:
+        if value is None:
+            return None
+        return value.replace(tzinfo=UTC) if value.tzinfo is None else value.astimezone(UTC)
+
+
+JSONDocument = sa.JSON().with_variant(JSONB(), "postgresql")
+
+
+def utcnow() -> datetime:
+    return datetime.now(UTC)
+
+
+class MissionStatus(StrEnum):
+    queued = "queued"
+    running = "running"
+    succeeded = "succeeded"
+    failed = "failed"
+    canceling = "canceling"
+    canceled = "canceled"
+
+    @property
+    def finished(self) -> bool:
+        return self in FINISHED
+
+
+FINISHED = frozenset({MissionStatus.succeeded, MissionStatus.failed, MissionStatus.canceled})
+ACTIVE = frozenset({MissionStatus.queued, MissionStatus.running, MissionStatus.canceling})
+_STATUS_CHECK = "status IN (" + ", ".join(f"'{s.value}'" for s in MissionStatus) + ")"
+
+
+class Profile(SQLModel, table=True):
+    """An energy profile; ``builtin`` rows are the paper's, seeded by a migration, read-only."""
+
+    __tablename__ = "profiles"
+
+    name: str = Field(primary_key=True, max_length=64)
+    builtin: bool = Field(default=False)
+    document: dict[str, Any] = Field(sa_type=JSONDocument)
+    created_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
+    updated_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
+
+
+class Mission(SQLModel, table=True):
+    """A mission request and its life: status, progress, attempts and the outcome."""
+
+    __tablename__ = "missions"
+    __table_args__ = (
+        sa.CheckConstraint(_STATUS_CHECK, name="status"),
+        sa.CheckConstraint("attempt >= 0", name="attempt"),
+        sa.Index("ix_missions_created_at_id", "created_at", "id"),
+        sa.Index("ix_missions_status_created_at", "status", "created_at"),
+    )
+
+    id: str = Field(primary_key=True, max_length=36)
+    name: str = Field(max_length=200)
+    status: str = Field(default=MissionStatus.queued.value, max_length=16)
+    scenario: dict[str, Any] = Field(sa_type=JSONDocument)
+    request_hash: str = Field(max_length=64, description="sha256 of the canonical request body")
+    idempotency_key: str | None = Field(default=None, max_length=255, unique=True)
+    profile_name: str | None = Field(
+        default=None, max_length=64, index=True, description="Stored profile the mission names."
+    )
+    profile: dict[str, Any] = Field(
+        sa_type=JSONDocument, description="The profile as resolved when the mission was accepted."
+    )
+    trying_fleet_size: int | None = Field(default=None)
+    attempt: int = Field(default=0)
+    error: dict[str, Any] | None = Field(default=None, sa_type=JSONDocument)
+    created_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
+    enqueued_at: datetime | None = Field(default=None, sa_type=UTCDateTime)
+    started_at: datetime | None = Field(default=None, sa_type=UTCDateTime)
+    finished_at: datetime | None = Field(default=None, sa_type=UTCDateTime)
+    lease_expires_at: datetime | None = Field(default=None, sa_type=UTCDateTime)
+
+
+class PlanRow(SQLModel, table=True):
+    """The plan of a succeeded mission: summary columns and the full plan document."""
+
+    __tablename__ = "plans"
+
+    mission_id: str = Field(
+        primary_key=True,
+        max_length=36,
+        foreign_key="missions.id",
+        ondelete="CASCADE",
+    )
+    status: str = Field(max_length=16)
+    feasible: bool
+    fleet_size: int | None
+    completion_s: float | None
+    explored_fraction: float
+    optimal: bool = Field(description="Fleet size minimal and completion time proven optimal.")
+    document: dict[str, Any] = Field(sa_type=JSONDocument)
+    created_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
+
+
+class TrialRow(SQLModel, table=True):
+    """One fleet size tried by the search (written after each trial, so progress is visible)."""
+
+    __tablename__ = "trials"
+    __table_args__ = (sa.UniqueConstraint("mission_id", "fleet_size"),)
+
+    id: int | None = Field(default=None, primary_key=True)
+    mission_id: str = Field(
+        max_length=36,
+        index=True,
+        foreign_key="missions.id",
+        ondelete="CASCADE",
+    )
+    fleet_size: int
+    outcome: str = Field(max_length=32)
+    completion_s: float | None = None
+    solve_time_s: float
+    document: dict[str, Any] = Field(sa_type=JSONDocument)

@@ -1,0 +1,1 @@
+"""Orchestration used by the API and the workers: create, run, cancel and read missions."""

@@ -1,0 +1,73 @@
+"""The service's own errors, in the one hierarchy rooted at :class:`SarplanError`.
+
+They carry no HTTP code either: ``app/api/errors.py`` maps every class to a status.
+"""
+
+from __future__ import annotations
+
+import re
+
+from app.planner.errors import SarplanError
+
+
+class NotFoundError(SarplanError):
+    title = "Not found"
+
+
+class ConflictError(SarplanError):
+    """The request contradicts the resource's state (read-only profile, profile in use, ...)."""
+
+    title = "Conflict"
+
+
+class NotReadyError(ConflictError):
+    """The resource will exist later; ask again after ``retry_after_s`` seconds."""
+
+    title = "Not ready yet"
+
+    def __init__(self, detail: str, retry_after_s: int) -> None:
+        super().__init__(detail)
+        self.retry_after_s = retry_after_s
+
+
+class IdempotencyKeyReusedError(SarplanError):
+    """An Idempotency-Key was sent again with a different request body."""
+
+    title = "Idempotency-Key reused with a different request"
+
+
+class InvalidCursorError(SarplanError):
+    title = "Invalid cursor"
+
+
+class ServiceUnavailableError(SarplanError):
+    title = "Service unavailable"
+
+
+class WorkerLostError(SarplanError):
+    """A mission's worker died (or hit its hard time limit) on every attempt."""
+
+    title = "Worker lost"
+
+
+class PlanningTimeLimitError(SarplanError):
+    """The fleet search used up the mission's planning budget."""
+
+    title = "Planning time limit exceeded"
+
+
+class InternalError(SarplanError):
+    title = "Internal error"
+
+
+def problem_type(error: SarplanError) -> str:
+    """A stable URI naming the kind of problem, derived from the error's class name:
+    ``InvalidScenarioError`` -> ``urn:sarplan:problem:invalid-scenario``."""
+    name = type(error).__name__.removesuffix("Error")
+    slug = re.sub(r"(?<!^)(?=[A-Z])", "-", name).lower()
+    return f"urn:sarplan:problem:{slug}"
+
+
+def problem_document(error: SarplanError) -> dict[str, object]:
+    """The parts of a problem document that do not depend on HTTP (stored on failed missions)."""
+    return {"type": problem_type(error), "title": error.title, "detail": error.detail}

@@ -1,0 +1,260 @@
+"""Mission use cases: accept (validate, store, commit, then send), read, list, cancel, plans."""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import hashlib
+import json
+import logging
+import uuid
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy.engine import Engine
+from sqlalchemy.exc import IntegrityError
+from sqlmodel import Session
+
+from app.config import Settings
+from app.db import repository as repo
+from app.db.engine import session_scope
+from app.db.models import Mission, MissionStatus, PlanRow, utcnow
+from app.planner import (
+    EnergyProfile,
+    InvalidScenarioError,
+    Plan,
+    Scenario,
+    Trial,
+    parse_profile,
+    parse_scenario,
+    plan_to_geojson,
+    validate_scenario,
+)
+from app.services.errors import (
+    ConflictError,
+    IdempotencyKeyReusedError,
+    InvalidCursorError,
+    NotFoundError,
+    NotReadyError,
+)
+from app.services.queue import Dispatcher
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class MissionRecord:
+    """A mission with what the API shows of it."""
+
+    mission: Mission
+    trials: list[Trial]
+    plan: PlanRow | None = None
+
+    @property
+    def status(self) -> MissionStatus:
+        return MissionStatus(self.mission.status)
+
+
+@dataclass(frozen=True)
+class Accepted:
+    record: MissionRecord
+    replayed: bool
+    """True when an Idempotency-Key matched an earlier, identical request."""
+
+
+def request_hash(body: object) -> str:
+    """sha256 of the body's canonical JSON (key order and whitespace do not matter)."""
+    canonical = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def check_service_limits(scenario: Scenario, settings: Settings) -> None:
+    """Limits of this service that the planner does not know about."""
+    if scenario.solver.time_limit_s > settings.solver_time_limit_s:
+        raise InvalidScenarioError.single(
+            ("solver", "time_limit_s"),
+            f"{scenario.solver.time_limit_s:g} s per trial exceeds this service's limit of "
+            f"{settings.solver_time_limit_s:g} s",
+        )
+
+
+def accept_mission(
+    engine: Engine,
+    dispatcher: Dispatcher,
+    settings: Settings,
+    body: object,
+    *,
+    idempotency_key: str | None,
+) -> Accepted:
+    """Validate ``body`` completely, store the mission, commit, and only then send it.
+
+    Nothing is stored or sent when the body is invalid. If sending fails the mission stays
+    ``queued`` in the database and :func:`app.services.recovery.resend_orphans` sends it later.
+    """
+    scenario = parse_scenario(body)
+    check_service_limits(scenario, settings)
+    digest = request_hash(body)
+    if idempotency_key is not None:
+        earlier = _replay(engine, idempotency_key, digest)
+        if earlier is not None:
+            return Accepted(earlier, replayed=True)
+    try:
+        with session_scope(engine) as session:
+            profile, stored_name = _resolve_profile(session, scenario, settings)
+            now = utcnow()
+            mission = Mission(
+                id=str(uuid.uuid4()),
+                name=scenario.name,
+                status=MissionStatus.queued.value,
+                scenario=body,  # type: ignore[arg-type]  # parse_scenario accepted it: a dict
+                request_hash=digest,
+                idempotency_key=idempotency_key,
+                profile_name=stored_name,
+                profile=profile.model_dump(mode="json"),
+                created_at=now,
+                enqueued_at=now,
+            )
+            repo.add_mission(session, mission)
+    except IntegrityError:
+        # A concurrent request with the same Idempotency-Key committed first.
+        if idempotency_key is None:
+            raise
+        earlier = _replay(engine, idempotency_key, digest)
+        if earlier is None:
+            raise
+        return Accepted(earlier, replayed=True)
+    try:
+        dispatcher.send(mission.id)
+    except Exception:
+        log.exception("mission %s is stored but could not be sent; recovery will resend it", mission.id)
+    return Accepted(MissionRecord(mission, trials=[]), replayed=False)
+
+
+def _replay(engine: Engine, key: str, digest: str) -> MissionRecord | None:
+    with session_scope(engine) as session:
+        mission = repo.get_mission_by_idempotency_key(session, key)
+        if mission is None:
+            return None
+        if mission.request_hash != digest:
+            raise IdempotencyKeyReusedError(
+                f"Idempotency-Key {key!r} was first used with a different request body (mission {mission.id})"
+            )
+        return _record(session, mission)
+
+
+def _resolve_profile(
+    session: Session, scenario: Scenario, settings: Settings
+) -> tuple[EnergyProfile, str | None]:
+    """The mission's profile as it is now (it is stored with the mission, so a later change of
+    the profile does not change a queued mission), and the stored profile's name if it names one.
+    The named profile's row stays locked until the mission is committed (see delete_profile)."""
+    named = scenario.fleet.profile
+    if isinstance(named, str):
+        # Lock before reading, so that a concurrent delete either finishes first (and the name
+        # is unknown below) or waits for this mission to be committed (and sees it in use).
+        repo.get_profile(session, named, for_update=True)
+    stored = {row.name: parse_profile(row.document) for row in repo.list_profiles(session)}
+    validate_scenario(scenario, profiles=stored, limits=settings.planner_limits)
+    if isinstance(named, EnergyProfile):
+        return named, None
+    return stored[named], named
+
+
+def _record(session: Session, mission: Mission) -> MissionRecord:
+    trials = [Trial.model_validate(t.document) for t in repo.list_trials(session, mission.id)]
+    return MissionRecord(mission, trials, repo.get_plan(session, mission.id))
+
+
+def _load(session: Session, mission_id: str) -> Mission:
+    mission = repo.get_mission(session, mission_id)
+    if mission is None:
+        raise NotFoundError(f"no mission with id {mission_id!r}")
+    return mission
+
+
+def get_mission(engine: Engine, mission_id: str) -> MissionRecord:
+    with session_scope(engine) as session:
+        return _record(session, _load(session, mission_id))
+
+
+@dataclass(frozen=True)
+class MissionPage:
+    records: list[MissionRecord]
+    next_cursor: str | None
+
+
+def _encode_cursor(mission: Mission) -> str:
+    raw = json.dumps([mission.created_at.isoformat(), mission.id]).encode()
+    return base64.urlsafe_b64encode(raw).decode().rstrip("=")
+
+
+def _decode_cursor(cursor: str) -> repo.PageKey:
+    try:
+        raw = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4))
+        created_at, mission_id = json.loads(raw)
+        key = repo.PageKey(datetime.fromisoformat(created_at), str(mission_id))
+    except (binascii.Error, ValueError, TypeError) as exc:
+        raise InvalidCursorError(f"cursor {cursor!r} is not one this service issued") from exc
+    if key.created_at.tzinfo is None:
+        raise InvalidCursorError(f"cursor {cursor!r} is not one this service issued")
+    return key
+
+
+def list_missions(
+    engine: Engine, *, status: MissionStatus | None, limit: int, cursor: str | None
+) -> MissionPage:
+    """Newest first; ``next_cursor`` is None on the last page."""
+    after = _decode_cursor(cursor) if cursor else None
+    with session_scope(engine) as session:
+        missions = list(repo.list_missions(session, status=status, limit=limit + 1, after=after))
+        more = len(missions) > limit
+        missions = missions[:limit]
+        trials = repo.list_trials_of(session, [m.id for m in missions])
+        records = [
+            MissionRecord(m, [Trial.model_validate(t.document) for t in trials[m.id]]) for m in missions
+        ]
+    return MissionPage(records, _encode_cursor(missions[-1]) if more else None)
+
+
+def cancel_mission(engine: Engine, mission_id: str) -> MissionRecord:
+    """Queued missions end canceled now; running ones become canceling and stop at the next
+    trial; canceling ones stay so. Finished missions cannot be canceled (ConflictError)."""
+    with session_scope(engine) as session:
+        mission = _load(session, mission_id)
+        if mission.status == MissionStatus.canceling.value:
+            return _record(session, mission)
+        if not repo.request_cancel(session, mission_id, now=utcnow()):
+            mission = _load(session, mission_id)
+            raise ConflictError(f"mission {mission_id} is {mission.status} and cannot be canceled")
+        return _record(session, _load(session, mission_id))
+
+
+def _ready_plan(session: Session, mission_id: str, settings: Settings) -> tuple[Mission, PlanRow]:
+    mission = _load(session, mission_id)
+    status = MissionStatus(mission.status)
+    if status is MissionStatus.succeeded:
+        plan = repo.get_plan(session, mission_id)
+        assert plan is not None, "a succeeded mission always has its plan (same transaction)"
+        return mission, plan
+    if status.finished:
+        raise ConflictError(f"mission {mission_id} ended {status.value}; it has no plan")
+    raise NotReadyError(
+        f"mission {mission_id} is {status.value}; its plan is not ready yet",
+        retry_after_s=settings.retry_after_s,
+    )
+
+
+def get_plan(engine: Engine, mission_id: str, settings: Settings) -> dict[str, Any]:
+    with session_scope(engine) as session:
+        _, plan = _ready_plan(session, mission_id, settings)
+        return plan.document
+
+
+def get_plan_geojson(engine: Engine, mission_id: str, settings: Settings) -> dict[str, Any]:
+    """The planner's RFC 7946 rendering (GeoreferenceError if the scenario has no origin)."""
+    with session_scope(engine) as session:
+        mission, plan = _ready_plan(session, mission_id, settings)
+        scenario = parse_scenario(mission.scenario)
+        document = plan.document
+    return plan_to_geojson(Plan.model_validate(document), scenario)
