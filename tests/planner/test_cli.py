@@ -1,0 +1,90 @@
+"""The ``sarplan`` command line, run as a user would (a subprocess)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from tests.planner.conftest import EXAMPLES
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=600
+    )
+
+
+def test_plan_prints_summary_and_writes_files(tmp_path: Path) -> None:
+    out, geo = tmp_path / "plan.json", tmp_path / "plan.geojson"
+    result = _run(
+        "plan", str(EXAMPLES / "georeferenced-obstacles.json"), "--out", str(out), "--geojson", str(geo)
+    )
+    assert result.returncode == 0, result.stderr
+    assert "Status: optimal" in result.stdout
+    assert "Fleet size: 2" in result.stdout
+    assert "Completion: 8 epochs (80 s), lower bound 8 epochs" in result.stdout
+    assert "  1  infeasible_by_bound" in result.stdout
+    assert "trying 2 robot(s)..." in result.stderr  # progress while the search runs
+    plan = json.loads(out.read_text())
+    assert plan["fleet_size"] == 2 and plan["status"] == "optimal"
+    assert json.loads(geo.read_text())["type"] == "FeatureCollection"
+
+
+def test_plan_invalid_scenario_exits_2_naming_fields(tmp_path: Path) -> None:
+    bad = json.loads((EXAMPLES / "paper-50x50-wheeled.json").read_text())
+    bad["exploration_rate"] = 1.5
+    bad["fleet"]["profile"] = "hovercraft"
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(bad))
+    result = _run("plan", str(path))
+    assert result.returncode == 2
+    assert "exploration_rate: Input should be less than or equal to 1" in result.stderr
+    assert result.stdout == ""
+
+
+def test_plan_unknown_profile_exits_2(tmp_path: Path) -> None:
+    bad = json.loads((EXAMPLES / "paper-50x50-wheeled.json").read_text())
+    bad["fleet"]["profile"] = "hovercraft"
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(bad))
+    result = _run("plan", str(path))
+    assert result.returncode == 2
+    assert "fleet.profile: unknown energy profile 'hovercraft'" in result.stderr
+
+
+def test_plan_missing_file_and_bad_json(tmp_path: Path) -> None:
+    result = _run("plan", str(tmp_path / "nope.json"))
+    assert result.returncode == 1 and "no such file" in result.stderr
+    broken = tmp_path / "broken.json"
+    broken.write_text("{not json")
+    result = _run("plan", str(broken))
+    assert result.returncode == 1 and "not valid JSON" in result.stderr
+
+
+def test_plan_infeasible_exits_3(tmp_path: Path) -> None:
+    data = json.loads((EXAMPLES / "paper-50x50-wheeled.json").read_text())
+    data["fleet"]["available"] = 2
+    path = tmp_path / "two.json"
+    path.write_text(json.dumps(data))
+    result = _run("plan", str(path))
+    assert result.returncode == 3
+    assert "Status: infeasible" in result.stdout
+    assert "No fleet of at most 2 robots explores 18 of 25 cells within 90 s." in result.stdout
+    # Two robots explore at most 1 + 2 x 8 = 17 cells; the planner proves 17 is reached.
+    assert "All 2 robots can explore 17 cells (68.0%)." in result.stdout
+
+
+def test_geojson_without_georeference_exits_1(tmp_path: Path) -> None:
+    result = _run("plan", str(EXAMPLES / "paper-50x50-wheeled.json"), "--geojson", str(tmp_path / "g.json"))
+    assert result.returncode == 1
+    assert "GeoJSON needs a georeferenced scenario" in result.stderr
+
+
+def test_profiles_lists_builtins() -> None:
+    result = _run("profiles")
+    assert result.returncode == 0
+    assert result.stdout.splitlines()[1].split()[:2] == ["wheeled", "4"]
+    as_json = json.loads(_run("profiles", "--json").stdout)
+    assert [p["name"] for p in as_json] == ["wheeled", "quadruped"]
