@@ -15,4 +15,9 @@ class PlannerLimits:
     max_fleet_size: int = 100
     """Largest total fleet size TFS."""
     max_model_binaries: int = 3_000_000
-    """Largest MILP (binary variables of one RP trial) the planner will build."""
+    """Largest MILP (binary variables of one RP trial) the 'paper' formulation will build."""
+    max_exact_binaries: int = 60_000
+    """Largest MILP the 'default' formulation builds to close a gap the bounds leave open;
+    above it the answer rests on bounds and the constructive plan, with the gap reported."""
+    construct_time_s: float = 5.0
+    """Time budget of the randomised constructive plan for one fleet size."""

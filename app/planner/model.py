@@ -271,3 +271,41 @@ def robot_paths(m: pyo.ConcreteModel, robots: int, instants: int) -> list[list[i
         if value is not None and value > 0.5:
             paths[r][t] = c
     return paths
+
+
+def set_start_values(m: pyo.ConcreteModel, instance: Instance, paths: list[list[int]]) -> None:
+    """Give every variable its value in the plan ``paths`` (a MIP start for HiGHS).
+
+    ``paths`` must respect the symmetry order (robots by cells explored first, non-increasing)."""
+    robots, n = len(paths), instance.instants
+    explored_at: list[set[int]] = []
+    seen: set[int] = set()
+    for t in range(n):
+        seen |= {paths[r][t] for r in range(robots)}
+        explored_at.append(set(seen))
+    for r, t, c in m.L_INDEX:
+        if not m.l[r, t, c].fixed:
+            m.l[r, t, c].set_value(1 if paths[r][t] == c else 0)
+    for r, t, c, j in m.X_INDEX:
+        m.x[r, t, c, j].set_value(1 if paths[r][t] == c and paths[r][t + 1] == j else 0)
+    for t, c in m.E_INDEX:
+        if not m.e[t, c].fixed:
+            m.e[t, c].set_value(1 if c in explored_at[t] else 0)
+    for r, t, c in m.S_INDEX:
+        m.s[r, t, c].set_value(1 if paths[r][t] == c and c not in explored_at[t - 1] else 0)
+    battery = [[instance.energy.battery_j] * n for _ in range(robots)]
+    for r in range(robots):
+        for t in range(n - 1):
+            c, j = paths[r][t], paths[r][t + 1]
+            cost = instance.energy.fixed_j + instance.energy.move_j(instance.grid, c, j)
+            if j not in explored_at[t]:
+                cost += instance.energy.explore_j[j]
+            battery[r][t + 1] = battery[r][t] - cost
+    for r in range(robots):
+        for t in range(1, n):
+            m.b[r, t].set_value(max(0.0, battery[r][t]))
+    if hasattr(m, "d"):
+        k = instance.required_cells
+        for t in range(n):
+            if not m.d[t].fixed:
+                m.d[t].set_value(1 if len(explored_at[t]) < k else 0)

@@ -164,7 +164,7 @@ class Fleet(_Strict):
     available: int = Field(ge=1, description="Total fleet size TFS: robots that may be sent.")
 
 
-Formulation = Literal["paper"]
+Formulation = Literal["default", "paper"]
 
 
 class SolverOptions(_Strict):
@@ -173,7 +173,14 @@ class SolverOptions(_Strict):
     time_limit_s: float = Field(default=120.0, gt=0, allow_inf_nan=False, description="Per trial.")
     mip_rel_gap: float = Field(default=0.0, ge=0, lt=1)
     threads: int = Field(default=1, ge=1, le=64)
-    formulation: Formulation = "paper"
+    formulation: Formulation = Field(
+        default="default",
+        description=(
+            "'default': counting bounds, a constructive plan, then the MILP only where a gap "
+            "remains; 'paper': the RP MILP of the paper for every fleet size (the reference)."
+        ),
+    )
+    seed: int = Field(default=0, ge=0, description="Seed of the randomised constructive plan.")
 
 
 class Scenario(_Strict):

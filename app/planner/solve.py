@@ -11,6 +11,7 @@ import time
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
 import pyomo.environ as pyo
 from pyomo.contrib.solver.common.results import SolutionStatus, TerminationCondition
 from pyomo.contrib.solver.solvers.highs import Highs
@@ -51,12 +52,37 @@ def _size(model: pyo.ConcreteModel) -> tuple[int, int, int]:
     return variables, binaries, constraints
 
 
-def solve(model: pyo.ConcreteModel, options: SolveOptions, build_time_s: float) -> SolveOutcome:
-    """Solve ``model`` with HiGHS within ``options``; load the incumbent if there is one."""
+def _set_mip_start(solver: Highs, model: pyo.ConcreteModel) -> None:
+    """Hand the variables' current values to HiGHS as a MIP start.
+
+    The Pyomo interface has no warm-start option, so this reaches into its persistent instance:
+    the column of each variable is in its variable map."""
+    solver.set_instance(model)
+    columns = solver._pyomo_var_to_solver_var_map
+    index: list[int] = []
+    values: list[float] = []
+    for var in model.component_data_objects(pyo.Var, active=True):
+        col = columns.get(id(var))
+        if col is not None and var.value is not None:
+            index.append(col)
+            values.append(float(var.value))
+    solver._solver_model.setSolution(
+        len(index), np.asarray(index, dtype=np.int32), np.asarray(values, dtype=np.float64)
+    )
+
+
+def solve(
+    model: pyo.ConcreteModel, options: SolveOptions, build_time_s: float, *, warm_start: bool = False
+) -> SolveOutcome:
+    """Solve ``model`` with HiGHS within ``options``; load the incumbent if there is one.
+
+    With ``warm_start`` the variables' current values are given to HiGHS as a MIP start."""
     variables, binaries, constraints = _size(model)
     solver = Highs()
     started = time.perf_counter()
     try:
+        if warm_start:
+            _set_mip_start(solver, model)
         results = solver.solve(
             model,
             time_limit=options.time_limit_s,

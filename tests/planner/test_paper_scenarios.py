@@ -22,9 +22,12 @@ COMPLETION = {
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("formulation", ["default", "paper"])
 @pytest.mark.parametrize("name", sorted(EXPECTED))
-def test_paper_fleet_sizes(name: str) -> None:
-    plan = plan_mission(parse_scenario(load_example(name)))
+def test_paper_fleet_sizes(name: str, formulation: str) -> None:
+    data = load_example(name)
+    data["solver"] = {"formulation": formulation}
+    plan = plan_mission(parse_scenario(data))
     assert plan.fleet_size == EXPECTED[name]["fleet_size"]
     assert plan.status == "optimal"
     assert plan.fleet_size_proven_minimal

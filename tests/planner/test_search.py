@@ -42,7 +42,7 @@ def test_cancel_between_trials_keeps_what_was_found() -> None:
 def test_time_limited_trial_is_unknown_never_infeasible() -> None:
     # R = 2 needs ~a minute to find its first plan; with 1 s per trial it cannot be decided.
     data: dict[str, Any] = load_example("paper-500x500-quadruped")
-    data["solver"] = {"time_limit_s": 1.0}
+    data["solver"] = {"time_limit_s": 1.0, "formulation": "paper"}
     data["fleet"]["available"] = 2
     plan = plan_mission(parse_scenario(data))
     outcomes = [t.outcome for t in plan.trials]
