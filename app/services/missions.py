@@ -22,7 +22,7 @@ from app.db.engine import session_scope
 from app.db.models import Mission, MissionStatus, PlanRow, utcnow
 from app.planner import (
     EnergyProfile,
-    InvalidScenarioError,
+    LimitExceededError,
     Plan,
     Scenario,
     Trial,
@@ -72,7 +72,7 @@ def request_hash(body: object) -> str:
 def check_service_limits(scenario: Scenario, settings: Settings) -> None:
     """Limits of this service that the planner does not know about."""
     if scenario.solver.time_limit_s > settings.solver_time_limit_s:
-        raise InvalidScenarioError.single(
+        raise LimitExceededError.single(
             ("solver", "time_limit_s"),
             f"{scenario.solver.time_limit_s:g} s per trial exceeds this service's limit of "
             f"{settings.solver_time_limit_s:g} s",

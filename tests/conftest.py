@@ -1,0 +1,252 @@
+"""Fixtures for the service tests: real PostgreSQL, real Redis, a real Celery worker subprocess.
+
+A missing service is an error, never a skip. Planner tests (tests/planner) use none of these.
+
+Environment:
+- ``SARPLAN_TEST_DATABASE_URL`` (default ``postgresql+psycopg://postgres@127.0.0.1:5432/sarplan_test``):
+  the database is dropped and created afresh at the start of the session.
+- ``SARPLAN_TEST_REDIS_URL`` (default ``redis://127.0.0.1:6379/15``): this Redis database is
+  flushed at the start of the session.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import psycopg
+import pytest
+import redis
+import sqlalchemy as sa
+from fastapi.testclient import TestClient
+from sqlalchemy.engine import Engine
+
+from app.api.main import create_app
+from app.config import Settings
+from app.db.engine import make_engine
+from app.db.migrate import upgrade
+from app.services.worker_cmd import worker_argv
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIO_DIRS = (REPO / "examples", REPO.parent / "shared" / "scenarios")
+TEST_QUEUE = "sarplan-test"
+# Georeference for the paper's (local-frame) scenarios, so that their plans render as GeoJSON.
+TEST_ORIGIN = {"lon": 11.3426, "lat": 44.4949}
+FINISHED = {"succeeded", "failed", "canceled"}
+
+PG_URL = os.environ.get(
+    "SARPLAN_TEST_DATABASE_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/sarplan_test"
+)
+REDIS_URL = os.environ.get("SARPLAN_TEST_REDIS_URL", "redis://127.0.0.1:6379/15")
+
+
+def recreate_database(url: str) -> str:
+    """Drop and create the PostgreSQL database named in ``url``; raise if the server is down."""
+    parsed = sa.engine.make_url(url)
+    admin = parsed.set(drivername="postgresql", database="postgres")
+    conninfo = admin.render_as_string(hide_password=False)
+    with psycopg.connect(conninfo, autocommit=True, connect_timeout=5) as conn:
+        conn.execute(f'DROP DATABASE IF EXISTS "{parsed.database}" WITH (FORCE)')
+        conn.execute(f'CREATE DATABASE "{parsed.database}"')
+    return url
+
+
+def load_scenario(name: str, *, georeferenced: bool = True) -> dict[str, Any]:
+    """A scenario from examples/ (else ../shared/scenarios), with an origin added if asked."""
+    for folder in SCENARIO_DIRS:
+        path = folder / f"{name}.json"
+        if path.is_file():
+            data: dict[str, Any] = json.loads(path.read_text())
+            if georeferenced and "polygon" not in data["area"]:
+                data["area"].setdefault("origin", dict(TEST_ORIGIN))
+            return data
+    raise FileNotFoundError(f"scenario {name} not found in {SCENARIO_DIRS}")
+
+
+def slow_scenario() -> dict[str, Any]:
+    """Many fleet sizes, each stopped by a 2 s solver limit without an answer (measured: trials
+    3..10 'unknown', about 3 s each, about 30 s in all), so a cancel lands mid-search."""
+    return {
+        "name": "slow-search",
+        "area": {"width_m": 500, "height_m": 500},
+        "cell_size_m": 100,
+        "speed_mps": 1.0,
+        "start": {"x_m": 50, "y_m": 50},
+        "exploration_rate": 0.9,
+        "target_response_time_s": 1800,
+        "fleet": {"profile": "quadruped", "available": 10},
+        "solver": {"time_limit_s": 2},
+    }
+
+
+def small_scenario(**changes: Any) -> dict[str, Any]:
+    """A valid 3x3 scenario (plans in well under a second) to vary field by field."""
+    data: dict[str, Any] = {
+        "name": "small",
+        "area": {"width_m": 30, "height_m": 30, "origin": dict(TEST_ORIGIN)},
+        "cell_size_m": 10,
+        "speed_mps": 1.0,
+        "epoch_s": 10,
+        "start": {"x_m": 5, "y_m": 5},
+        "exploration_rate": 0.5,
+        "target_response_time_s": 40,
+        "fleet": {"profile": "wheeled", "available": 2},
+    }
+    data = copy.deepcopy(data)
+    for key, value in changes.items():
+        if value is None:
+            data.pop(key, None)
+        else:
+            data[key] = value
+    return data
+
+
+def wait_for_status(
+    client: TestClient,
+    mission_id: str,
+    statuses: set[str],
+    *,
+    timeout_s: float = 120.0,
+    until: Callable[[dict[str, Any]], bool] | None = None,
+) -> dict[str, Any]:
+    """Poll GET /missions/{id} until its status is in ``statuses`` (and ``until`` holds)."""
+    deadline = time.monotonic() + timeout_s
+    body: dict[str, Any] = {}
+    while time.monotonic() < deadline:
+        response = client.get(f"/missions/{mission_id}")
+        assert response.status_code == 200, response.text
+        body = response.json()
+        if body["status"] in statuses and (until is None or until(body)):
+            return body
+        time.sleep(0.2)
+    raise AssertionError(f"mission {mission_id} never reached {statuses}; last: {body}")
+
+
+# --- PostgreSQL and Redis -----------------------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def pg_url() -> str:
+    """A fresh test database on the real PostgreSQL, migrated to head by Alembic."""
+    recreate_database(PG_URL)
+    upgrade(PG_URL)
+    return PG_URL
+
+
+@pytest.fixture(scope="session")
+def pg_engine(pg_url: str) -> Iterator[Engine]:
+    engine = make_engine(pg_url)
+    yield engine
+    engine.dispose()
+
+
+def clear_missions(engine: Engine) -> None:
+    with engine.begin() as conn:
+        conn.execute(sa.text("DELETE FROM trials"))
+        conn.execute(sa.text("DELETE FROM plans"))
+        conn.execute(sa.text("DELETE FROM missions"))
+        conn.execute(sa.text("DELETE FROM profiles WHERE NOT builtin"))
+
+
+@pytest.fixture
+def clean_pg(pg_engine: Engine) -> Iterator[Engine]:
+    clear_missions(pg_engine)
+    yield pg_engine
+    clear_missions(pg_engine)
+
+
+@pytest.fixture(scope="session")
+def redis_url() -> str:
+    client = redis.Redis.from_url(REDIS_URL, socket_connect_timeout=5)
+    client.ping()
+    client.flushdb()
+    client.close()
+    return REDIS_URL
+
+
+@pytest.fixture(scope="session")
+def broker_settings(pg_url: str, redis_url: str) -> Settings:
+    return Settings(database_url=pg_url, broker_url=redis_url, task_queue=TEST_QUEUE)
+
+
+# --- a real Celery worker -----------------------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def celery_worker(
+    broker_settings: Settings, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[Path]:
+    """``celery -A workers.celery_app worker`` as a subprocess on the test database and queue,
+    with the argv that ``sarplan worker`` execs. Yields the worker's log file."""
+    log_path = tmp_path_factory.mktemp("celery") / "worker.log"
+    env = {
+        **os.environ,
+        "SARPLAN_DATABASE_URL": broker_settings.database_url,
+        "SARPLAN_BROKER_URL": str(broker_settings.broker_url),
+        "SARPLAN_TASK_QUEUE": TEST_QUEUE,
+    }
+    argv = worker_argv(broker_settings, concurrency=2, loglevel="INFO")
+    with log_path.open("wb") as log:
+        process = subprocess.Popen(
+            [*argv, "--hostname", f"sarplan-test-{os.getpid()}@%h", "--without-gossip"],
+            cwd=REPO,
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
+    try:
+        deadline = time.monotonic() + 60
+        while "ready." not in log_path.read_text(errors="replace"):
+            if process.poll() is not None:
+                raise RuntimeError(f"the Celery worker exited:\n{log_path.read_text()}")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the Celery worker did not start:\n{log_path.read_text()}")
+            time.sleep(0.2)
+        yield log_path
+    finally:
+        process.send_signal(signal.SIGTERM)
+        try:
+            process.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+        sys.stderr.write(f"\n--- Celery worker log ({log_path}) kept for inspection ---\n")
+
+
+@pytest.fixture
+def broker_client(
+    broker_settings: Settings, clean_pg: Engine, celery_worker: Path
+) -> Iterator[TestClient]:
+    """The API in broker mode (PostgreSQL + Redis), with the Celery worker running."""
+    with TestClient(create_app(broker_settings)) as client:
+        yield client
+
+
+# --- embedded mode ------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def sqlite_url(tmp_path: Path) -> str:
+    url = f"sqlite:///{tmp_path / 'sarplan.db'}"
+    upgrade(url)
+    return url
+
+
+@pytest.fixture
+def embedded_settings(sqlite_url: str) -> Settings:
+    return Settings(database_url=sqlite_url, broker_url=None)
+
+
+@pytest.fixture
+def embedded_client(embedded_settings: Settings) -> Iterator[TestClient]:
+    """The API in embedded mode: SQLite file, planning threads in-process, no broker."""
+    with TestClient(create_app(embedded_settings)) as client:
+        yield client
