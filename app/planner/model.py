@@ -203,6 +203,8 @@ def add_exploration_count_cut(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
         sensed = sum(m.s[k] for tt in range(1, t + 1) for k in by_t.get(tt, []))
         return sum(m.e[t, c] for c in ix.reach[t]) <= 1 + sensed
 
+    if not m.S_INDEX:
+        return
     m.exploration_count = pyo.Constraint(range(1, ix.instants), rule=rule)
 
 
@@ -212,6 +214,8 @@ def add_symmetry_breaking(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
     per_robot: dict[int, list[tuple[int, int, int]]] = {r: [] for r in range(ix.robots)}
     for key in m.S_INDEX:
         per_robot[key[0]].append(key)
+    if not m.S_INDEX:
+        return  # no cell besides the start is reachable: nothing to order
     m.symmetry = pyo.Constraint(
         range(ix.robots - 1),
         rule=lambda m, r: sum(m.s[k] for k in per_robot[r]) >= sum(m.s[k] for k in per_robot[r + 1]),
@@ -224,6 +228,8 @@ def add_energy_cut(m: pyo.ConcreteModel, ix: ModelIndex, bound: ExplorationBound
     for key in m.S_INDEX:
         per_robot[key[0]].append(key)
     cap = bound.exploring_moves_per_robot
+    if not m.S_INDEX:
+        return
     m.energy_cap = pyo.Constraint(
         range(ix.robots), rule=lambda m, r: sum(m.s[k] for k in per_robot[r]) <= cap
     )
