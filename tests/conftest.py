@@ -72,17 +72,20 @@ def load_scenario(name: str, *, georeferenced: bool = True) -> dict[str, Any]:
 
 
 def slow_scenario() -> dict[str, Any]:
-    """Many fleet sizes, each stopped by a 2 s solver limit without an answer (measured: trials
-    3..10 'unknown', about 3 s each, about 30 s in all), so a cancel lands mid-search."""
+    """A serpentine maze where energy binds: fleet sizes 1-4 fall to the counting bounds, then
+    HiGHS proves 5, 6, ... 16 infeasible one by one (measured: about 1-3 s each, 27 s in all),
+    so a cancel lands in the middle of the search."""
+    walls = [(100, 0), (300, 100), (500, 0)]
     return {
         "name": "slow-search",
-        "area": {"width_m": 500, "height_m": 500},
+        "area": {"width_m": 700, "height_m": 700},
         "cell_size_m": 100,
         "speed_mps": 1.0,
         "start": {"x_m": 50, "y_m": 50},
-        "exploration_rate": 0.9,
-        "target_response_time_s": 1800,
-        "fleet": {"profile": "quadruped", "available": 10},
+        "obstacles": [{"x_m": x, "y_m": y, "width_m": 100, "height_m": 600} for x, y in walls],
+        "exploration_rate": 0.95,
+        "target_response_time_s": 2400,
+        "fleet": {"profile": "quadruped", "available": 16},
         "solver": {"time_limit_s": 2},
     }
 

@@ -1,0 +1,188 @@
+"""Mission resource behaviour on PostgreSQL + Redis + Celery: idempotency, cancel, unknown ids,
+plans before they are ready, pagination."""
+
+from __future__ import annotations
+
+import pytest
+from fastapi.testclient import TestClient
+
+from tests.conftest import FINISHED, load_scenario, slow_scenario, small_scenario, wait_for_status
+
+UNKNOWN = "00000000-0000-4000-8000-000000000000"
+
+
+def test_same_idempotency_key_and_body_returns_the_original_mission(
+    broker_client: TestClient,
+) -> None:
+    body = small_scenario()
+    first = broker_client.post("/missions", json=body, headers={"Idempotency-Key": "abc-1"})
+    # Same document, other key order: the same request.
+    reordered = dict(reversed(list(body.items())))
+    again = broker_client.post("/missions", json=reordered, headers={"Idempotency-Key": "abc-1"})
+    assert first.status_code == again.status_code == 202
+    assert again.json()["id"] == first.json()["id"]
+    assert again.headers["Idempotent-Replayed"] == "true"
+    assert "Idempotent-Replayed" not in first.headers
+    assert len(broker_client.get("/missions").json()["items"]) == 1
+
+
+def test_same_idempotency_key_with_another_body_is_rejected(broker_client: TestClient) -> None:
+    first = broker_client.post(
+        "/missions", json=small_scenario(), headers={"Idempotency-Key": "abc-2"}
+    )
+    other = broker_client.post(
+        "/missions",
+        json=small_scenario(exploration_rate=0.6),
+        headers={"Idempotency-Key": "abc-2"},
+    )
+    assert other.status_code == 422
+    assert other.headers["content-type"] == "application/problem+json"
+    assert other.json() == {
+        "type": "urn:sarplan:problem:idempotency-key-reused",
+        "title": "Idempotency-Key reused with a different request",
+        "status": 422,
+        "detail": "Idempotency-Key 'abc-2' was first used with a different request body "
+        f"(mission {first.json()['id']})",
+        "instance": "/missions",
+    }
+
+
+@pytest.mark.parametrize(
+    ("method", "path"),
+    [
+        ("GET", f"/missions/{UNKNOWN}"),
+        ("GET", f"/missions/{UNKNOWN}/plan"),
+        ("GET", f"/missions/{UNKNOWN}/plan.geojson"),
+        ("POST", f"/missions/{UNKNOWN}/cancel"),
+    ],
+)
+def test_unknown_mission_is_404(broker_client: TestClient, method: str, path: str) -> None:
+    response = broker_client.request(method, path)
+    assert response.status_code == 404
+    assert response.headers["content-type"] == "application/problem+json"
+    assert response.json() == {
+        "type": "urn:sarplan:problem:not-found",
+        "title": "Not found",
+        "status": 404,
+        "detail": f"no mission with id '{UNKNOWN}'",
+        "instance": path,
+    }
+
+
+def test_cancel_while_running_keeps_the_trials_found_so_far(broker_client: TestClient) -> None:
+    mission_id = broker_client.post("/missions", json=slow_scenario()).json()["id"]
+    running = wait_for_status(
+        broker_client,
+        mission_id,
+        {"running"},
+        timeout_s=60,
+        until=lambda m: m["progress"]["trials_finished"] >= 5,
+    )
+    assert [t["outcome"] for t in running["progress"]["trials"][:5]] == [
+        *["infeasible_by_bound"] * 4,
+        "infeasible",
+    ]
+
+    plan = broker_client.get(f"/missions/{mission_id}/plan")
+    assert plan.status_code == 409
+    assert plan.headers["Retry-After"] == "2"
+    assert plan.json()["type"] == "urn:sarplan:problem:not-ready"
+
+    cancel = broker_client.post(f"/missions/{mission_id}/cancel")
+    assert cancel.status_code == 202
+    assert cancel.json()["status"] == "canceling"
+
+    done = wait_for_status(broker_client, mission_id, FINISHED, timeout_s=30)
+    assert done["status"] == "canceled"
+    trials = done["progress"]["trials"]
+    # It stopped at the next trial: far from all sixteen fleet sizes.
+    assert 5 <= len(trials) < 16
+    assert [t["fleet_size"] for t in trials] == list(range(1, len(trials) + 1))
+    assert done["progress"]["trying_fleet_size"] is None
+    after = broker_client.get(f"/missions/{mission_id}/plan")
+    assert after.status_code == 409
+    assert after.json()["detail"] == f"mission {mission_id} ended canceled; it has no plan"
+    assert "Retry-After" not in after.headers
+    again = broker_client.post(f"/missions/{mission_id}/cancel")
+    assert again.status_code == 409
+    assert again.json()["detail"] == f"mission {mission_id} is canceled and cannot be canceled"
+
+
+def test_plan_of_an_unfinished_mission_is_409_with_retry_after(broker_client: TestClient) -> None:
+    mission_id = broker_client.post("/missions", json=slow_scenario()).json()["id"]
+    for path in (f"/missions/{mission_id}/plan", f"/missions/{mission_id}/plan.geojson"):
+        response = broker_client.get(path)
+        assert response.status_code == 409
+        assert response.headers["Retry-After"] == "2"
+        assert response.json()["title"] == "Not ready yet"
+    assert broker_client.post(f"/missions/{mission_id}/cancel").status_code == 202
+    wait_for_status(broker_client, mission_id, FINISHED, timeout_s=30)
+
+
+def test_geojson_of_a_scenario_without_origin_says_so(broker_client: TestClient) -> None:
+    body = small_scenario(area={"width_m": 30, "height_m": 30})
+    mission_id = broker_client.post("/missions", json=body).json()["id"]
+    assert wait_for_status(broker_client, mission_id, FINISHED)["status"] == "succeeded"
+    response = broker_client.get(f"/missions/{mission_id}/plan.geojson")
+    assert response.status_code == 409
+    assert response.json()["type"] == "urn:sarplan:problem:georeference"
+    assert broker_client.get(f"/missions/{mission_id}/plan").status_code == 200
+
+
+def test_list_is_newest_first_paginated_and_filtered(broker_client: TestClient) -> None:
+    ids = [
+        broker_client.post("/missions", json=small_scenario(name=f"m{i}")).json()["id"]
+        for i in range(5)
+    ]
+    for mission_id in ids:
+        wait_for_status(broker_client, mission_id, FINISHED)
+
+    seen: list[str] = []
+    cursor = None
+    pages = 0
+    while True:
+        params: dict[str, str | int] = {"limit": 2}
+        if cursor:
+            params["cursor"] = cursor
+        page = broker_client.get("/missions", params=params).json()
+        seen += [m["id"] for m in page["items"]]
+        pages += 1
+        cursor = page["next_cursor"]
+        if cursor is None:
+            break
+    assert seen == list(reversed(ids))
+    assert pages == 3
+
+    succeeded = broker_client.get("/missions", params={"status": "succeeded"}).json()
+    assert [m["id"] for m in succeeded["items"]] == list(reversed(ids))
+    assert broker_client.get("/missions", params={"status": "queued"}).json() == {
+        "items": [],
+        "next_cursor": None,
+    }
+
+
+def test_bad_list_parameters_are_problems(broker_client: TestClient) -> None:
+    bad_status = broker_client.get("/missions", params={"status": "sleeping"})
+    assert bad_status.status_code == 422
+    assert bad_status.headers["content-type"] == "application/problem+json"
+    assert bad_status.json()["errors"] == [
+        {
+            "parameter": "status",
+            "detail": "Input should be 'queued', 'running', 'succeeded', 'failed', "
+            "'canceling' or 'canceled'",
+        }
+    ]
+    zero = broker_client.get("/missions", params={"limit": 0})
+    assert zero.json()["errors"] == [
+        {"parameter": "limit", "detail": "Input should be greater than or equal to 1"}
+    ]
+    cursor = broker_client.get("/missions", params={"cursor": "not-a-cursor"})
+    assert cursor.status_code == 400
+    assert cursor.json()["detail"] == "cursor 'not-a-cursor' is not one this service issued"
+
+
+def test_post_returns_the_paper_example_unchanged_name(broker_client: TestClient) -> None:
+    response = broker_client.post("/missions", json=load_scenario("paper-50x50-quadruped"))
+    assert response.json()["name"] == "paper-50x50-quadruped"
+    assert response.json()["profile"] == "quadruped"
+    wait_for_status(broker_client, response.json()["id"], FINISHED)
