@@ -70,8 +70,11 @@ def request_hash(body: object) -> str:
 
 
 def check_service_limits(scenario: Scenario, settings: Settings) -> None:
-    """Limits of this service that the planner does not know about."""
-    if scenario.solver.time_limit_s > settings.solver_time_limit_s:
+    """Limits of this service that the planner does not know about. A scenario that leaves
+    ``solver.time_limit_s`` unset gets the service's limit (see ``runner.capped``); one that
+    asks for more than the limit is rejected."""
+    asked = "time_limit_s" in scenario.solver.model_fields_set
+    if asked and scenario.solver.time_limit_s > settings.solver_time_limit_s:
         raise LimitExceededError.single(
             ("solver", "time_limit_s"),
             f"{scenario.solver.time_limit_s:g} s per trial exceeds this service's limit of "

@@ -22,6 +22,7 @@ from app.db.models import MissionStatus, utcnow
 from app.planner import (
     PlanningCanceled,
     SarplanError,
+    Scenario,
     SearchProgress,
     Trial,
     parse_profile,
@@ -94,7 +95,7 @@ def run_mission(
             )
 
     try:
-        scenario = parse_scenario(mission.scenario)
+        scenario = capped(parse_scenario(mission.scenario), settings)
         profile = parse_profile(mission.profile)
         plan = plan_mission(
             scenario,
@@ -124,6 +125,14 @@ def run_mission(
         return RunOutcome.lost
     log.info("mission %s succeeded: fleet size %s", mission_id, plan.fleet_size)
     return RunOutcome.succeeded
+
+
+def capped(scenario: Scenario, settings: Settings) -> Scenario:
+    """The scenario with its per-trial solver limit at most the service's (the time limits
+    of the task are derived from it)."""
+    limit = min(scenario.solver.time_limit_s, settings.solver_time_limit_s)
+    solver = scenario.solver.model_copy(update={"time_limit_s": limit})
+    return scenario.model_copy(update={"solver": solver})
 
 
 class _StopCheck:

@@ -13,9 +13,7 @@ def _position_ok(position: list[float], origin: dict[str, float]) -> None:
     assert abs(lat - origin["lat"]) < 0.1, position
 
 
-def check_plan_geojson(
-    doc: dict[str, Any], *, robots: int, instants: int, origin: dict[str, float]
-) -> None:
+def check_plan_geojson(doc: dict[str, Any], *, robots: int, instants: int, origin: dict[str, float]) -> None:
     assert doc["type"] == "FeatureCollection"
     features = doc["features"]
     for feature in features:
@@ -29,9 +27,7 @@ def check_plan_geojson(
                     _position_ok(position, origin)
         elif geometry["type"] in ("LineString", "Point"):
             positions = (
-                geometry["coordinates"]
-                if geometry["type"] == "LineString"
-                else [geometry["coordinates"]]
+                geometry["coordinates"] if geometry["type"] == "LineString" else [geometry["coordinates"]]
             )
             for position in positions:
                 _position_ok(position, origin)

@@ -42,9 +42,7 @@ class _Dropped:
 
 def test_missions_queued_before_a_restart_are_planned(embedded_settings: Settings) -> None:
     engine = make_engine(embedded_settings.database_url)
-    accepted = accept_mission(
-        engine, _Dropped(), embedded_settings, small_scenario(), idempotency_key=None
-    )
+    accepted = accept_mission(engine, _Dropped(), embedded_settings, small_scenario(), idempotency_key=None)
     engine.dispose()
     mission_id = accepted.record.mission.id
 

@@ -27,9 +27,7 @@ def test_same_idempotency_key_and_body_returns_the_original_mission(
 
 
 def test_same_idempotency_key_with_another_body_is_rejected(broker_client: TestClient) -> None:
-    first = broker_client.post(
-        "/missions", json=small_scenario(), headers={"Idempotency-Key": "abc-2"}
-    )
+    first = broker_client.post("/missions", json=small_scenario(), headers={"Idempotency-Key": "abc-2"})
     other = broker_client.post(
         "/missions",
         json=small_scenario(exploration_rate=0.6),
@@ -130,10 +128,7 @@ def test_geojson_of_a_scenario_without_origin_says_so(broker_client: TestClient)
 
 
 def test_list_is_newest_first_paginated_and_filtered(broker_client: TestClient) -> None:
-    ids = [
-        broker_client.post("/missions", json=small_scenario(name=f"m{i}")).json()["id"]
-        for i in range(5)
-    ]
+    ids = [broker_client.post("/missions", json=small_scenario(name=f"m{i}")).json()["id"] for i in range(5)]
     for mission_id in ids:
         wait_for_status(broker_client, mission_id, FINISHED)
 
@@ -168,8 +163,7 @@ def test_bad_list_parameters_are_problems(broker_client: TestClient) -> None:
     assert bad_status.json()["errors"] == [
         {
             "parameter": "status",
-            "detail": "Input should be 'queued', 'running', 'succeeded', 'failed', "
-            "'canceling' or 'canceled'",
+            "detail": "Input should be 'queued', 'running', 'succeeded', 'failed', 'canceling' or 'canceled'",
         }
     ]
     zero = broker_client.get("/missions", params={"limit": 0})
