@@ -1,0 +1,77 @@
+"""Alembic builds, removes and rebuilds the schema on PostgreSQL and SQLite, and the models
+match the migrations (what `alembic check` does)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import sqlalchemy as sa
+from alembic.autogenerate import compare_metadata
+from alembic.migration import MigrationContext
+
+from app.db.migrate import downgrade, upgrade
+from app.db.models import SQLModel
+from app.planner import builtin_profiles
+from tests.conftest import PG_URL, recreate_database
+
+TABLES = {"alembic_version", "missions", "plans", "profiles", "trials"}
+
+
+@pytest.fixture(params=["postgresql", "sqlite"])
+def empty_database(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str]:
+    if request.param == "sqlite":
+        yield f"sqlite:///{tmp_path / 'migrations.db'}"
+        return
+    url = sa.engine.make_url(PG_URL).set(database="sarplan_test_migrations")
+    yield recreate_database(url.render_as_string(hide_password=False))
+
+
+def _tables(url: str) -> set[str]:
+    engine = sa.create_engine(url, poolclass=sa.pool.NullPool)
+    try:
+        return set(sa.inspect(engine).get_table_names())
+    finally:
+        engine.dispose()
+
+
+def _profiles(url: str) -> dict[str, dict[str, object]]:
+    engine = sa.create_engine(url, poolclass=sa.pool.NullPool)
+    try:
+        with engine.connect() as conn:
+            rows = conn.execute(sa.text("SELECT name, builtin, document FROM profiles")).all()
+    finally:
+        engine.dispose()
+    out = {}
+    for name, builtin, document in rows:
+        assert builtin
+        out[name] = document if isinstance(document, dict) else json.loads(document)
+    return out
+
+
+def test_upgrade_downgrade_upgrade(empty_database: str) -> None:
+    upgrade(empty_database)
+    assert _tables(empty_database) == TABLES
+    downgrade(empty_database, "base")
+    assert _tables(empty_database) == {"alembic_version"}
+    upgrade(empty_database)
+    assert _tables(empty_database) == TABLES
+
+
+def test_seeded_profiles_are_the_planners_builtins(empty_database: str) -> None:
+    upgrade(empty_database)
+    expected = {n: p.model_dump(mode="json", exclude_none=True) for n, p in builtin_profiles().items()}
+    assert _profiles(empty_database) == expected
+
+
+def test_models_match_the_migrations(empty_database: str) -> None:
+    upgrade(empty_database)
+    engine = sa.create_engine(empty_database, poolclass=sa.pool.NullPool)
+    try:
+        with engine.connect() as conn:
+            context = MigrationContext.configure(conn, opts={"compare_type": True, "render_as_batch": True})
+            assert compare_metadata(context, SQLModel.metadata) == []
+    finally:
+        engine.dispose()
