@@ -1,0 +1,84 @@
+"""docker-compose.yml and the Dockerfile, checked against the settings (no Docker engine here)."""
+
+from __future__ import annotations
+
+import shlex
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from app.config import Settings
+from app.services.worker_cmd import worker_argv
+from tests.conftest import REPO
+
+ENV_PREFIX = "SARPLAN_"
+
+
+def _compose() -> dict[str, Any]:
+    data: dict[str, Any] = yaml.safe_load((REPO / "docker-compose.yml").read_text())
+    return data
+
+
+def _settings_from(env: dict[str, str]) -> Settings:
+    fields = {}
+    for key, value in env.items():
+        assert key.startswith(ENV_PREFIX), key
+        name = key.removeprefix(ENV_PREFIX).lower()
+        assert name in Settings.model_fields, f"{key} is not a setting"
+        fields[name] = value
+    return Settings.model_validate(fields)
+
+
+def test_compose_services_healthchecks_and_order() -> None:
+    services = _compose()["services"]
+    assert set(services) == {"postgres", "redis", "api", "worker"}
+    for name, service in services.items():
+        assert service["healthcheck"]["test"], name
+    assert services["api"]["depends_on"] == {
+        "postgres": {"condition": "service_healthy"},
+        "redis": {"condition": "service_healthy"},
+    }
+    assert services["worker"]["depends_on"] == {
+        "postgres": {"condition": "service_healthy"},
+        "redis": {"condition": "service_healthy"},
+        "api": {"condition": "service_healthy"},
+    }
+    assert "/readyz" in " ".join(services["api"]["healthcheck"]["test"])
+
+
+def test_compose_commands_and_environment_match_the_settings() -> None:
+    services = _compose()["services"]
+    api, worker = services["api"], services["worker"]
+    assert api["command"] == ["sarplan", "serve", "--host", "0.0.0.0", "--port", "8000"]
+    assert api["ports"] == ["8000:8000"]
+    assert worker["command"] == ["sarplan", "worker"]
+    assert api["environment"] == worker["environment"]
+
+    settings = _settings_from(api["environment"])
+    assert not settings.embedded
+    db = settings.database_url
+    pg = services["postgres"]["environment"]
+    assert db == (
+        f"postgresql+psycopg://{pg['POSTGRES_USER']}:{pg['POSTGRES_PASSWORD']}"
+        f"@postgres:5432/{pg['POSTGRES_DB']}"
+    )
+    assert settings.broker_url == "redis://redis:6379/0"
+    # The worker's command line, as `sarplan worker` builds it, listens on the task queue.
+    argv = worker_argv(settings)
+    assert argv[argv.index("--queues") + 1] == settings.task_queue
+
+
+def test_dockerfile_is_slim_non_root_and_serves_after_migrating() -> None:
+    lines = [ln.strip() for ln in (REPO / "Dockerfile").read_text().splitlines()]
+    instructions = [ln for ln in lines if ln and not ln.startswith("#")]
+    assert instructions[0] == "FROM python:3.11-slim"
+    users = [ln.split()[1] for ln in instructions if ln.startswith("USER ")]
+    assert users == ["sarplan"]
+    cmd = instructions[-1]
+    assert cmd == 'CMD ["sarplan", "serve", "--host", "0.0.0.0", "--port", "8000"]'
+    env = " ".join(ln for ln in instructions if ln.startswith("ENV "))
+    assert "SARPLAN_MIGRATIONS_DIR=/app/migrations" in shlex.split(env)
+    for copied in ("app", "workers", "migrations", "alembic.ini", "pyproject.toml"):
+        assert any(ln.startswith("COPY") and copied in ln.split() for ln in instructions), copied
+    assert Path(REPO / "migrations" / "env.py").is_file()
