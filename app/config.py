@@ -49,9 +49,15 @@ class Settings(BaseSettings):
     mission_time_limit_s: float = Field(
         default=1800.0, gt=0, description="Planning budget of one mission (all its trials)."
     )
-    task_soft_time_limit_s: float = Field(default=2100.0, gt=0)
-    task_time_limit_s: float = Field(default=2400.0, gt=0)
-    broker_visibility_timeout_s: float = Field(default=3600.0, gt=0)
+    task_soft_time_limit_s: float = Field(
+        default=2100.0, gt=0, description="Celery soft time limit: the task fails the mission."
+    )
+    task_time_limit_s: float = Field(
+        default=2400.0, gt=0, description="Celery hard time limit: the process is killed."
+    )
+    broker_visibility_timeout_s: float = Field(
+        default=3600.0, gt=0, description="Redis redelivers an unacknowledged task after this."
+    )
     max_attempts: int = Field(
         default=3, ge=1, description="Runs of one mission before it is failed for good."
     )
@@ -59,18 +65,28 @@ class Settings(BaseSettings):
         default=60.0, gt=0, description="How often the API re-sends missions nobody is running."
     )
 
-    max_cells: int = Field(default=PlannerLimits.max_cells, ge=1)
-    max_instants: int = Field(default=PlannerLimits.max_instants, ge=1)
-    max_fleet_size: int = Field(default=PlannerLimits.max_fleet_size, ge=1)
-    max_model_binaries: int = Field(default=PlannerLimits.max_model_binaries, ge=1)
+    max_cells: int = Field(
+        default=PlannerLimits.max_cells, ge=1, description="Most free grid cells of a scenario."
+    )
+    max_instants: int = Field(
+        default=PlannerLimits.max_instants, ge=1, description="Most instants N = floor(TRT/epoch)."
+    )
+    max_fleet_size: int = Field(
+        default=PlannerLimits.max_fleet_size, ge=1, description="Largest fleet.available (TFS)."
+    )
+    max_model_binaries: int = Field(
+        default=PlannerLimits.max_model_binaries,
+        ge=1,
+        description="Largest MILP (binary variables of one trial) the planner builds.",
+    )
 
     retry_after_s: int = Field(default=2, ge=1, description="Retry-After sent while a mission is unfinished.")
     page_size: int = Field(default=20, ge=1, description="Default page size of GET /missions.")
-    max_page_size: int = Field(default=100, ge=1)
+    max_page_size: int = Field(default=100, ge=1, description="Largest ?limit= honoured.")
     migrations_dir: Path | None = Field(
         default=None, description="Alembic folder; default the repository's migrations/."
     )
-    log_level: str = Field(default="INFO")
+    log_level: str = Field(default="INFO", description="Python logging level of the service.")
 
     @model_validator(mode="after")
     def _ordered_time_limits(self) -> Settings:

@@ -82,3 +82,10 @@ def test_dockerfile_is_slim_non_root_and_serves_after_migrating() -> None:
     for copied in ("app", "workers", "migrations", "alembic.ini", "pyproject.toml"):
         assert any(ln.startswith("COPY") and copied in ln.split() for ln in instructions), copied
     assert Path(REPO / "migrations" / "env.py").is_file()
+
+
+def test_docs_list_every_setting_with_its_default() -> None:
+    text = (REPO / "docs" / "service.md").read_text()
+    for name, field in Settings.model_fields.items():
+        default = "(unset)" if field.default is None else f"`{field.default}`"
+        assert f"| `SARPLAN_{name.upper()}` | {default} |" in text, name
