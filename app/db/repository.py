@@ -14,6 +14,7 @@ from datetime import datetime
 from typing import Any
 
 import sqlalchemy as sa
+from sqlalchemy.orm import defer
 from sqlmodel import Session, col, select
 
 from app.db.models import (
@@ -374,3 +375,13 @@ def list_trials_of(session: Session, mission_ids: Sequence[str]) -> dict[str, li
     for row in session.exec(query).all():
         out[row.mission_id].append(row)
     return out
+
+
+def plan_summaries_of(session: Session, mission_ids: Sequence[str]) -> dict[str, PlanRow]:
+    """Plans of several missions without their (large) documents, keyed by mission id."""
+    if not mission_ids:
+        return {}
+    query = (
+        select(PlanRow).where(col(PlanRow.mission_id).in_(list(mission_ids))).options(defer(PlanRow.document))  # type: ignore[arg-type]
+    )
+    return {row.mission_id: row for row in session.exec(query).all()}

@@ -116,7 +116,6 @@ def accept_mission(
                 profile_name=stored_name,
                 profile=profile.model_dump(mode="json"),
                 created_at=now,
-                enqueued_at=now,
             )
             repo.add_mission(session, mission)
     except IntegrityError:
@@ -127,11 +126,28 @@ def accept_mission(
         if earlier is None:
             raise
         return Accepted(earlier, replayed=True)
-    try:
-        dispatcher.send(mission.id)
-    except Exception:
-        log.exception("mission %s is stored but could not be sent; recovery will resend it", mission.id)
+    send_committed(engine, dispatcher, [mission.id])
     return Accepted(MissionRecord(mission, trials=[]), replayed=False)
+
+
+def send_committed(engine: Engine, dispatcher: Dispatcher, mission_ids: list[str]) -> list[str]:
+    """Send committed missions and record when each was sent; the ids sent.
+
+    A mission whose send fails keeps its old ``enqueued_at`` (unset for a new one), so recovery
+    sends it at its next round. A send that succeeds but is not recorded is sent again later,
+    which is harmless: the claim is a compare-and-set.
+    """
+    sent = []
+    for mission_id in mission_ids:
+        try:
+            dispatcher.send(mission_id)
+        except Exception:
+            log.exception("mission %s is stored but could not be sent; will retry", mission_id)
+            continue
+        sent.append(mission_id)
+    with session_scope(engine) as session:
+        repo.mark_enqueued(session, sent, now=utcnow())
+    return sent
 
 
 def _replay(engine: Engine, key: str, digest: str) -> MissionRecord | None:
@@ -213,9 +229,12 @@ def list_missions(
         missions = list(repo.list_missions(session, status=status, limit=limit + 1, after=after))
         more = len(missions) > limit
         missions = missions[:limit]
-        trials = repo.list_trials_of(session, [m.id for m in missions])
+        ids = [m.id for m in missions]
+        trials = repo.list_trials_of(session, ids)
+        plans = repo.plan_summaries_of(session, ids)
         records = [
-            MissionRecord(m, [Trial.model_validate(t.document) for t in trials[m.id]]) for m in missions
+            MissionRecord(m, [Trial.model_validate(t.document) for t in trials[m.id]], plans.get(m.id))
+            for m in missions
         ]
     return MissionPage(records, _encode_cursor(missions[-1]) if more else None)
 

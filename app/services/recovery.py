@@ -18,6 +18,7 @@ from app.db import repository as repo
 from app.db.engine import session_scope
 from app.db.models import utcnow
 from app.services.errors import WorkerLostError, problem_document
+from app.services.missions import send_committed
 from app.services.queue import Dispatcher
 
 log = logging.getLogger(__name__)
@@ -50,8 +51,6 @@ def resend_orphans(
         ids = repo.missions_to_resend(
             session, now=now, enqueued_before=enqueued_before, max_attempts=settings.max_attempts
         )
-        repo.mark_enqueued(session, ids, now=now)
-    for mission_id in ids:
-        log.info("re-sending orphaned mission %s", mission_id)
-        dispatcher.send(mission_id)
-    return ids
+    if ids:
+        log.info("re-sending %d orphaned mission(s): %s", len(ids), ", ".join(ids))
+    return send_committed(engine, dispatcher, ids)

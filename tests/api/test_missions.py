@@ -150,6 +150,9 @@ def test_list_is_newest_first_paginated_and_filtered(broker_client: TestClient) 
 
     succeeded = broker_client.get("/missions", params={"status": "succeeded"}).json()
     assert [m["id"] for m in succeeded["items"]] == list(reversed(ids))
+    one = broker_client.get(f"/missions/{ids[0]}").json()
+    assert succeeded["items"][-1] == one
+    assert one["result"]["feasible"] is True
     assert broker_client.get("/missions", params={"status": "queued"}).json() == {
         "items": [],
         "next_cursor": None,

@@ -185,3 +185,27 @@ def test_settings_refuse_time_limits_out_of_order() -> None:
     assert "task_soft_time_limit_s must exceed mission_time_limit_s + solver_time_limit_s (1920 s)" in message
     assert "task_time_limit_s must exceed task_soft_time_limit_s" in message
     assert "broker_visibility_timeout_s must exceed task_time_limit_s" in message
+
+
+class Unreachable:
+    """A broker that is down."""
+
+    def send(self, mission_id: str) -> None:
+        raise ConnectionError("broker down")
+
+    def ping(self) -> None:
+        raise ConnectionError("broker down")
+
+
+def test_a_mission_whose_send_failed_is_sent_at_the_next_recovery_round(
+    clean_pg: Engine, task_settings: Settings
+) -> None:
+    accepted = accept_mission(clean_pg, Unreachable(), task_settings, small_scenario(), idempotency_key=None)
+    mission_id = accepted.record.mission.id
+    row = _row(clean_pg, mission_id)
+    assert (row.status, row.enqueued_at) == ("queued", None)
+    recorder = Recorder()
+    assert resend_orphans(clean_pg, recorder, task_settings) == [mission_id]
+    assert recorder.sent == [mission_id]
+    assert _row(clean_pg, mission_id).enqueued_at is not None
+    assert resend_orphans(clean_pg, recorder, task_settings) == []
