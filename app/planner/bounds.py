@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 from app.planner.instance import Instance
@@ -26,16 +27,31 @@ class ExplorationBound:
     survives_horizon: bool
     """False when the fixed draw alone empties the battery before t_N."""
 
+    def explored_upper_bounds(self, robots: int) -> list[int]:
+        """E(t), an upper bound on cells explored by each 0-based instant t:
+
+        E(0) = 1,  E(t) = min(reach(t), E(t-1) + R, 1 + R min(t, m)).
+
+        Each transition adds at most one cell per robot, every explored cell is within reach,
+        and each robot explores at most m cells in all."""
+        if not self.survives_horizon:
+            return [0] * len(self.reach_by_instant)
+        m = self.exploring_moves_per_robot
+        bounds = [1]
+        for t in range(1, len(self.reach_by_instant)):
+            bounds.append(
+                min(self.reach_by_instant[t], bounds[-1] + robots, 1 + robots * min(t, m))
+            )
+        return bounds
+
     def max_explored(self, robots: int, t: int) -> int:
         """Upper bound on cells explored by 0-based instant t with ``robots`` robots."""
-        if not self.survives_horizon:
-            return 0
-        return min(self.reach_by_instant[t], 1 + robots * min(t, self.exploring_moves_per_robot))
+        return self.explored_upper_bounds(robots)[t]
 
     def completion_lower_bound(self, robots: int, required: int) -> int | None:
         """Smallest t (epochs) at which ``required`` cells might be explored; None if never."""
-        for t in range(len(self.reach_by_instant)):
-            if self.max_explored(robots, t) >= required:
+        for t, bound in enumerate(self.explored_upper_bounds(robots)):
+            if bound >= required:
                 return t
         return None
 
@@ -43,7 +59,11 @@ class ExplorationBound:
 def exploration_bound(instance: Instance) -> ExplorationBound:
     n = instance.instants
     dist = instance.distance
-    reach = [sum(1 for d in dist if 0 <= d <= t) for t in range(n)]
+    at_distance = [0] * n
+    for d in dist:
+        if 0 <= d < n:
+            at_distance[d] += 1
+    reach = list(itertools.accumulate(at_distance))
     energy = instance.energy
     budget = energy.battery_j - energy.fixed_j * (n - 1)
     survives = budget >= -_REL_TOL * energy.battery_j
@@ -75,7 +95,12 @@ def describe_infeasibility(bound: ExplorationBound, instance: Instance, robots: 
     if 1 + robots * (n - 1) < k:
         return f"time: at most 1 + {robots} x {n - 1} = {1 + robots * (n - 1)} cells by t_N, {k} required"
     m = bound.exploring_moves_per_robot
+    if 1 + robots * m < k:
+        return (
+            f"energy: each robot can afford at most {m} exploring moves, so at most "
+            f"1 + {robots} x {m} = {1 + robots * m} cells, {k} required"
+        )
     return (
-        f"energy: each robot can afford at most {m} exploring moves, so at most "
-        f"1 + {robots} x {m} = {1 + robots * m} cells, {k} required"
+        f"reach and time: cells within t moves of the start, plus at most {robots} new cells per "
+        f"epoch, allow at most {bound.max_explored(robots, n - 1)} cells by t_N, {k} required"
     )

@@ -153,7 +153,7 @@ def build_instance(
 def paper_model_binaries(instance: Instance, robots: int) -> int:
     """Binaries of RP(T, R, kappa) after pruning unreachable l and e (for the size limit)."""
     n = instance.instants
-    reach = sum(sum(1 for d in instance.distance if 0 <= d <= t) for t in range(n))
+    reach = sum(n - d for d in instance.distance if 0 <= d < n)
     return robots * reach + reach + n
 
 

@@ -147,6 +147,8 @@ def _milp_trial(
             solve_time_s=round(solve_time, 4),
             solver=stats,
         ), None
+    if solution is None and start is not None:
+        solution = start  # HiGHS kept no incumbent; the constructive plan stands
     if solution is None:
         return Trial(
             fleet_size=robots,
