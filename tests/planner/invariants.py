@@ -1,0 +1,277 @@
+"""Invariant checks run on every plan the tests produce, recomputed from the scenario alone.
+
+The grid, the horizon, the target and the energy model come from :mod:`tests.planner.oracle`
+(written from the specification, independent of ``app/planner``'s own grid and energy code).
+
+``cells_explored`` of a robot is checked as the number of transitions in which that robot entered a
+cell that was unexplored at the previous instant, i.e. the transitions in which it paid sensing.
+Two robots entering the same unexplored cell in the same transition both paid, so that cell counts
+for both; the start cell, explored at t_1 without sensing, counts for no robot.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from itertools import pairwise
+from typing import Any
+
+from app.planner.plan import Plan, RobotPlan
+from app.planner.scenario import Scenario, parse_scenario
+from tests.planner.oracle import Cell, Spec, build_spec
+
+_REL_TOL = 1e-6
+_NEG_TOL = 1e-6
+
+_FEASIBLE_OUTCOMES = ("feasible", "optimal")
+_INFEASIBLE_OUTCOMES = ("infeasible", "infeasible_by_bound")
+
+
+def _close(a: float, b: float, scale: float = 1.0) -> bool:
+    return math.isclose(a, b, rel_tol=_REL_TOL, abs_tol=_REL_TOL * max(1.0, scale))
+
+
+def _as_scenario(scenario: Scenario | Mapping[str, Any]) -> Scenario:
+    return scenario if isinstance(scenario, Scenario) else parse_scenario(dict(scenario))
+
+
+def completion_from_counts(counts: list[int], required: int) -> int | None:
+    """sum_t d_t: the number of instants with fewer than ``required`` cells explored, or None
+    when the target is never reached."""
+    for j, count in enumerate(counts):
+        if count >= required:
+            return j
+    return None
+
+
+def _check_grid(plan: Plan, spec: Spec) -> None:
+    g = plan.grid
+    want = {
+        "cols": spec.grid.cols,
+        "rows": spec.grid.rows,
+        "free_cells": len(spec.grid.free),
+        "required_cells": spec.required_cells,
+        "instants": spec.instants,
+    }
+    got = {k: getattr(g, k) for k in want}
+    assert got == want, f"grid summary {got} != recomputed {want}"
+    assert _close(g.cell_size_m, spec.grid.cell_size_m), f"grid.cell_size_m {g.cell_size_m}"
+    assert _close(g.epoch_s, spec.epoch_s), f"grid.epoch_s {g.epoch_s} != {spec.epoch_s}"
+    horizon = (spec.instants - 1) * spec.epoch_s
+    assert _close(g.horizon_s, horizon), f"grid.horizon_s {g.horizon_s} != {horizon}"
+
+
+def _check_path(robot: RobotPlan, spec: Spec) -> list[Cell]:
+    rid = robot.robot_id
+    n = spec.instants
+    grid = spec.grid
+    assert len(robot.path) == n, f"robot {rid}: {len(robot.path)} path points, expected N={n}"
+    cells: list[Cell] = []
+    for i, point in enumerate(robot.path, start=1):
+        cell = (point.col, point.row)
+        where = f"robot {rid} instant {i}"
+        assert point.instant == i, f"{where}: instant field is {point.instant}"
+        assert _close(point.time_s, (i - 1) * spec.epoch_s), f"{where}: time_s {point.time_s}"
+        assert grid.is_free(cell), f"{where}: cell {cell} is blocked or outside the area"
+        cx, cy = grid.centre(cell)
+        assert _close(point.x_m, cx) and _close(point.y_m, cy), (
+            f"{where}: ({point.x_m}, {point.y_m}) is not the centre ({cx}, {cy}) of {cell}"
+        )
+        if cells:
+            prev = cells[-1]
+            step = (abs(cell[0] - prev[0]), abs(cell[1] - prev[1]))
+            allowed = {(0, 0), (0, 1), (1, 0)}
+            if grid.connectivity == 8:
+                allowed.add((1, 1))
+            assert step in allowed, (
+                f"{where}: move {prev} -> {cell} is not a stay or a {grid.connectivity}-connected neighbour"
+            )
+        cells.append(cell)
+    assert cells[0] == grid.start, f"robot {rid}: starts at {cells[0]}, not at {grid.start}"
+    return cells
+
+
+def _check_batteries(plan: Plan, spec: Spec, paths: list[list[Cell]]) -> None:
+    energy = spec.energy
+    scale = energy.battery_j
+    explored: set[Cell] = {spec.grid.start}
+    series = [[energy.battery_j] for _ in paths]
+    paid = [0 for _ in paths]
+    for t in range(1, spec.instants):
+        entering = [path[t] for path in paths]
+        for r, path in enumerate(paths):
+            dst = path[t]
+            fresh = dst not in explored
+            series[r].append(series[r][-1] - energy.transition_j(path[t - 1], dst, not fresh))
+            paid[r] += int(fresh)
+        explored.update(entering)
+    for robot, want, want_paid in zip(plan.robots, series, paid, strict=True):
+        rid = robot.robot_id
+        got = robot.battery_j
+        assert len(got) == spec.instants, f"robot {rid}: {len(got)} battery values, N={spec.instants}"
+        for i, (g, w) in enumerate(zip(got, want, strict=True), start=1):
+            assert _close(g, w, scale), (
+                f"robot {rid} instant {i}: battery {g!r} J, energy model gives {w!r} J"
+            )
+            assert g >= -_NEG_TOL * max(1.0, scale), f"robot {rid} instant {i}: battery {g} < 0"
+        used = got[0] - got[-1]
+        assert _close(robot.energy_used_j, used, scale), (
+            f"robot {rid}: energy_used_j {robot.energy_used_j} != battery[0] - battery[-1] = {used}"
+        )
+        assert robot.cells_explored == want_paid, (
+            f"robot {rid}: cells_explored {robot.cells_explored}, it paid sensing {want_paid} times"
+        )
+
+
+def _explored_counts(spec: Spec, paths: list[list[Cell]]) -> list[int]:
+    seen: set[Cell] = set()
+    counts = []
+    for t in range(spec.instants):
+        seen.update(path[t] for path in paths)
+        counts.append(len(seen))
+    return counts
+
+
+def check_plan(plan: Plan, scenario: Scenario | Mapping[str, Any]) -> None:
+    """Assert every invariant of ``plan`` against its scenario; AssertionError says which."""
+    sc = _as_scenario(scenario)
+    spec = build_spec(sc)
+    free = len(spec.grid.free)
+    n = spec.instants
+    s = spec.grid.cell_size_m
+    _check_grid(plan, spec)
+    assert plan.scenario_name == sc.name, f"scenario_name {plan.scenario_name!r} != {sc.name!r}"
+    assert plan.total_fleet_size == spec.total_fleet_size, (
+        f"total_fleet_size {plan.total_fleet_size} != fleet.available {spec.total_fleet_size}"
+    )
+    assert plan.profile == spec.profile, f"profile {plan.profile.name!r} is not the scenario's"
+    assert _close(plan.exploration_rate, sc.exploration_rate), "exploration_rate differs"
+    assert _close(plan.target_response_time_s, sc.target_response_time_s), "TRT differs"
+
+    ids = [r.robot_id for r in plan.robots]
+    assert ids == list(range(1, len(ids) + 1)), f"robot ids {ids} are not 1..{len(ids)}"
+    paths = [_check_path(robot, spec) for robot in plan.robots]
+    if paths:
+        _check_batteries(plan, spec, paths)
+        counts = _explored_counts(spec, paths)
+        assert len(plan.timeline) == n, f"timeline has {len(plan.timeline)} points, N={n}"
+        for i, (point, want) in enumerate(zip(plan.timeline, counts, strict=True), start=1):
+            assert point.instant == i, f"timeline point {i}: instant field {point.instant}"
+            assert _close(point.time_s, (i - 1) * spec.epoch_s), f"timeline {i}: {point.time_s}"
+            assert point.explored_cells == want, (
+                f"timeline instant {i}: {point.explored_cells} explored cells, "
+                f"union of the paths gives {want}"
+            )
+            assert _close(point.explored_fraction, want / free), (
+                f"timeline instant {i}: fraction {point.explored_fraction} != {want}/{free}"
+            )
+    if plan.timeline:
+        last = plan.timeline[-1].explored_cells
+        assert plan.explored_cells == last, (
+            f"explored_cells {plan.explored_cells} != last timeline value {last}"
+        )
+    assert _close(plan.explored_fraction, plan.explored_cells / free), (
+        f"explored_fraction {plan.explored_fraction} != {plan.explored_cells}/{free}"
+    )
+    assert _close(plan.explored_area_m2, plan.explored_cells * s * s), (
+        f"explored_area_m2 {plan.explored_area_m2} != {plan.explored_cells} cells x {s * s} m2"
+    )
+
+    if plan.feasible:
+        assert plan.status in ("optimal", "feasible"), f"feasible plan with status {plan.status}"
+        assert plan.fleet_size == len(plan.robots), (
+            f"fleet_size {plan.fleet_size} but {len(plan.robots)} robot plans"
+        )
+        assert plan.fleet_size is not None and 1 <= plan.fleet_size <= spec.total_fleet_size
+        counts = [p.explored_cells for p in plan.timeline]
+        assert counts and counts[-1] >= spec.required_cells, (
+            f"feasible plan explores {counts[-1] if counts else None} cells by t_N, K={spec.required_cells}"
+        )
+        want = completion_from_counts(counts, spec.required_cells)
+        assert plan.completion_epochs == want, (
+            f"completion_epochs {plan.completion_epochs}, timeline gives {want}"
+        )
+        assert plan.completion_s is not None and _close(plan.completion_s, want * spec.epoch_s), (
+            f"completion_s {plan.completion_s} != {want} x {spec.epoch_s}"
+        )
+        if plan.optimal:
+            assert plan.status == "optimal", f"optimal plan with status {plan.status}"
+            assert plan.fleet_size_proven_minimal, "optimal but fleet size not proven minimal"
+    else:
+        assert plan.status in ("infeasible", "unknown"), f"infeasible plan, status {plan.status}"
+        assert plan.fleet_size is None, f"infeasible plan with fleet_size {plan.fleet_size}"
+        assert plan.completion_epochs is None, "infeasible plan with a completion time"
+        assert not plan.optimal, "infeasible plan marked optimal"
+        if plan.max_explorable_fraction is not None and paths:
+            assert len(paths) == spec.total_fleet_size, (
+                f"max-exploration plan uses {len(paths)} robots, TFS={spec.total_fleet_size}"
+            )
+            assert _close(plan.max_explorable_fraction, plan.explored_cells / free), (
+                f"max_explorable_fraction {plan.max_explorable_fraction} but the paths explore "
+                f"{plan.explored_cells}/{free}"
+            )
+        if plan.max_explorable_fraction is not None:
+            k_frac = spec.required_cells / free
+            assert plan.max_explorable_fraction < k_frac - 1e-12, (
+                f"infeasible, yet max_explorable_fraction {plan.max_explorable_fraction} >= K/free = {k_frac}"
+            )
+
+
+def check_trials_monotone(plan: Plan) -> None:
+    """Trials follow Algorithm 1: fleet sizes increase; the answer is the first feasible trial;
+    a proven-minimal answer has every smaller fleet size proven infeasible."""
+    sizes = [t.fleet_size for t in plan.trials]
+    assert sizes == sorted(set(sizes)), f"trial fleet sizes {sizes} are not strictly increasing"
+    assert all(1 <= s <= plan.total_fleet_size for s in sizes), f"trial sizes {sizes} out of range"
+    first_ok = next((t for t in plan.trials if t.outcome in _FEASIBLE_OUTCOMES), None)
+    if plan.feasible:
+        assert first_ok is not None, "feasible plan but no feasible trial"
+        assert first_ok.fleet_size == plan.fleet_size, (
+            f"answer fleet size {plan.fleet_size}, first feasible trial is {first_ok.fleet_size}"
+        )
+        assert first_ok.completion_epochs == plan.completion_epochs, (
+            f"trial R={first_ok.fleet_size} completion {first_ok.completion_epochs} "
+            f"!= plan {plan.completion_epochs}"
+        )
+        assert plan.trials[-1] is first_ok, (
+            f"Algorithm 1 stops at the first feasible R, yet trials go on to {sizes[-1]}"
+        )
+        if plan.fleet_size_proven_minimal:
+            r = plan.fleet_size
+            assert r is not None and sizes == list(range(1, r + 1)), (
+                f"fleet size {r} proven minimal but trials cover {sizes}, not 1..{r}"
+            )
+            before = [(t.fleet_size, t.outcome) for t in plan.trials[:-1]]
+            assert all(o in _INFEASIBLE_OUTCOMES for _, o in before), (
+                f"fleet size {r} proven minimal but earlier trials are {before}"
+            )
+            assert plan.fleet_size_lower_bound == r, (
+                f"proven minimal R={r} but fleet_size_lower_bound {plan.fleet_size_lower_bound}"
+            )
+    else:
+        assert first_ok is None, f"infeasible plan but trial R={first_ok.fleet_size} is feasible"
+        if plan.status == "infeasible":
+            tfs = plan.total_fleet_size
+            assert sizes == list(range(1, tfs + 1)), (
+                f"proven infeasible but trials cover {sizes}, not 1..{tfs}"
+            )
+            outcomes = [(t.fleet_size, t.outcome) for t in plan.trials]
+            assert all(o in _INFEASIBLE_OUTCOMES for _, o in outcomes), (
+                f"proven infeasible but trials are {outcomes}"
+            )
+    for trial in plan.trials:
+        fr = trial.explored_fraction_by_instant
+        if trial.outcome in _FEASIBLE_OUTCOMES and fr is not None:
+            assert len(fr) == plan.grid.instants, (
+                f"trial R={trial.fleet_size}: {len(fr)} fractions, N={plan.grid.instants}"
+            )
+            assert all(a <= b + 1e-12 for a, b in pairwise(fr)), (
+                f"trial R={trial.fleet_size}: explored fraction decreases: {fr}"
+            )
+            free = plan.grid.free_cells
+            counts = [round(f * free) for f in fr]
+            want = completion_from_counts(counts, plan.grid.required_cells)
+            assert want is not None and trial.completion_epochs == want, (
+                f"trial R={trial.fleet_size}: completion {trial.completion_epochs}, "
+                f"its explored fractions give {want}"
+            )

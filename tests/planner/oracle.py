@@ -1,0 +1,423 @@
+"""An independent exhaustive oracle for the Mission Planner, written from the specification only.
+
+It shares nothing with ``app/planner``'s grid, energy, model or search code: it re-derives the grid,
+the horizon, the target and the energy model from issue 2 (sections 1-3) and the paper's
+eqs. 1-9, then searches every joint robot path of a tiny instance.
+
+Conventions (the specification's, restated):
+
+- Cells: ``col = floor(x / s)``, ``row = floor(y / s)``, ``cols = ceil(width / s)``,
+  ``rows = ceil(height / s)``. A cell is free when its centre lies inside the closed area and outside
+  every closed obstacle rectangle, and it is not in ``blocked_cells``. The start cell holds the start
+  point; by default it is the free cell with the lowest ``(row, col)``.
+- Moves: stay, or go to one of the 8 (or 4) neighbouring free cells. Diagonal moves beside blocked
+  cells are allowed (eq. 3 has no corner-cutting rule).
+- Time: ``N = floor(TRT / epoch_s)`` instants; at ``t_1`` every robot is at the start cell, which is
+  explored. ``K = ceil(ERR * free_cells)`` cells must be explored by ``t_N`` (eq. 1). Completion is
+  the number of instants at which fewer than ``K`` cells are explored (sum of ``d_t``, eqs. 7 and 9).
+- Energy per robot and transition ``t -> t+1`` from ``c`` to ``c'`` (eq. 8, powers times
+  ``epoch_s``): always ``(P_RX + P_idle) * epoch_s``; when ``c' != c`` also
+  ``P_motion(speed) * epoch_s``, times ``sqrt(2)`` for a diagonal move; when ``c'`` was not explored
+  at ``t`` also ``(P_SEN + P_TX(c')) * epoch_s`` (two robots entering the same unexplored cell in the
+  same transition both pay). The battery starts full and stays ``>= 0`` at every instant.
+- Fleet search (Algorithm 1): the smallest ``R`` in ``1..TFS`` with a feasible plan, then the
+  smallest completion at that ``R``; if none, the most cells all ``TFS`` robots can explore by ``t_N``.
+
+Search: a breadth-first sweep over instants of states ``(explored set, multiset of robot cells)``
+keeping, per state, only the Pareto-maximal battery vectors. Robots are identical, so robot order is
+irrelevant (a multiset; batteries of robots on the same cell are sorted). Two exact prunings:
+a state whose battery cannot pay the fixed draw ``(P_RX + P_idle) * epoch_s`` of the remaining
+transitions (the cheapest possible transition is to stay) is dropped, and so is a state that cannot
+reach ``K`` cells even if every robot explored a new cell on every remaining transition its battery
+still allows.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass
+from functools import cached_property
+from itertools import combinations_with_replacement, pairwise, product
+from typing import Any
+
+from app.planner.profiles import EnergyProfile, builtin_profiles
+from app.planner.scenario import RectangleArea, Scenario, parse_scenario
+
+Cell = tuple[int, int]  # (col, row)
+
+# Floating tolerances. Rounding only: the spec's quantities are exact, float arithmetic is not.
+_COUNT_EPS = 1e-9  # for floor(TRT / epoch) and ceil(ERR * free): 0.7 * 10 is 7.000000000000001
+_BATTERY_REL_EPS = 1e-9  # a battery within 1e-9 * capacity below zero counts as zero
+
+
+@dataclass(frozen=True)
+class SpecGrid:
+    """The rasterised rectangle area (section 1 of the specification)."""
+
+    cols: int
+    rows: int
+    cell_size_m: float
+    free: tuple[Cell, ...]  # sorted by (row, col)
+    start: Cell
+    connectivity: int
+
+    def is_free(self, cell: Cell) -> bool:
+        return cell in self._free_set
+
+    @cached_property
+    def _free_set(self) -> frozenset[Cell]:
+        return frozenset(self.free)
+
+    def centre(self, cell: Cell) -> tuple[float, float]:
+        col, row = cell
+        return ((col + 0.5) * self.cell_size_m, (row + 0.5) * self.cell_size_m)
+
+    def neighbours(self, cell: Cell) -> list[tuple[Cell, bool]]:
+        """Free cells one move away (not the cell itself), with ``True`` for a diagonal move."""
+        free = self._free_set
+        col, row = cell
+        out: list[tuple[Cell, bool]] = []
+        for dc in (-1, 0, 1):
+            for dr in (-1, 0, 1):
+                if dc == 0 and dr == 0:
+                    continue
+                diagonal = dc != 0 and dr != 0
+                if diagonal and self.connectivity == 4:
+                    continue
+                other = (col + dc, row + dr)
+                if other in free:
+                    out.append((other, diagonal))
+        return out
+
+
+@dataclass(frozen=True)
+class SpecEnergy:
+    """The per-transition energy terms of eq. 8, already multiplied by ``epoch_s`` [J]."""
+
+    battery_j: float
+    fixed_j: float  # (P_RX + P_idle) * epoch_s, every transition
+    move_j: float  # P_motion(speed) * epoch_s, a straight move
+    sense_j: Mapping[Cell, float]  # (P_SEN + P_TX(c')) * epoch_s, entering unexplored c'
+
+    def move_cost(self, diagonal: bool) -> float:
+        return self.move_j * math.sqrt(2.0) if diagonal else self.move_j
+
+    def transition_j(self, src: Cell, dst: Cell, dst_was_explored: bool) -> float:
+        """Energy of one robot's transition ``src -> dst``; ``dst_was_explored`` is ``e_{t,dst}``."""
+        energy = self.fixed_j
+        if dst != src:
+            diagonal = src[0] != dst[0] and src[1] != dst[1]
+            energy += self.move_cost(diagonal)
+        if not dst_was_explored:
+            energy += self.sense_j[dst]
+        return energy
+
+
+@dataclass(frozen=True)
+class Spec:
+    """Everything the oracle and the invariant checks derive from a scenario."""
+
+    grid: SpecGrid
+    epoch_s: float
+    instants: int  # N
+    required_cells: int  # K
+    energy: SpecEnergy
+    profile: EnergyProfile
+    total_fleet_size: int
+
+    @property
+    def battery_eps(self) -> float:
+        return _BATTERY_REL_EPS * max(1.0, self.energy.battery_j)
+
+
+@dataclass(frozen=True)
+class OracleAnswer:
+    fleet_size: int | None
+    """Smallest R in 1..TFS with a feasible plan (None if none)."""
+    completion_epochs: int | None
+    """Smallest completion (epochs) at that R (None if infeasible)."""
+    max_explored_cells_with_all: int | None
+    """When infeasible: most cells TFS robots can explore by t_N (None when feasible)."""
+    required_cells: int
+    free_cells: int
+    instants: int
+
+
+def motion_power_w(points: Iterable[tuple[float, float]], speed_mps: float) -> float:
+    """Piecewise linear through (0, 0) and the measured points, extrapolated along the last segment."""
+    pts = [(0.0, 0.0), *sorted((float(s), float(p)) for s, p in points)]
+    for (s0, p0), (s1, p1) in pairwise(pts):
+        if speed_mps <= s1:
+            return p0 + (p1 - p0) * (speed_mps - s0) / (s1 - s0)
+    (s0, p0), (s1, p1) = pts[-2], pts[-1]
+    return p1 + (p1 - p0) * (speed_mps - s1) / (s1 - s0)
+
+
+def _as_scenario(scenario: Scenario | Mapping[str, Any]) -> Scenario:
+    return scenario if isinstance(scenario, Scenario) else parse_scenario(dict(scenario))
+
+
+def resolve_profile(scenario: Scenario) -> EnergyProfile:
+    profile = scenario.fleet.profile
+    if isinstance(profile, EnergyProfile):
+        return profile
+    return builtin_profiles()[profile]
+
+
+def build_grid(scenario: Scenario) -> SpecGrid:
+    area = scenario.area
+    if not isinstance(area, RectangleArea):
+        raise NotImplementedError("the oracle handles rectangle areas only")
+    s = scenario.cell_size_m
+    cols = math.ceil(area.width_m / s - _COUNT_EPS)
+    rows = math.ceil(area.height_m / s - _COUNT_EPS)
+    blocked = {(int(c), int(r)) for c, r in scenario.blocked_cells}
+    free: list[Cell] = []
+    for row in range(rows):
+        for col in range(cols):
+            cx, cy = (col + 0.5) * s, (row + 0.5) * s
+            if not (0.0 <= cx <= area.width_m and 0.0 <= cy <= area.height_m):
+                continue
+            in_obstacle = False
+            for ob in scenario.obstacles:
+                x0, y0 = ob.x_m, ob.y_m  # type: ignore[union-attr]  # rectangles only here
+                x1, y1 = x0 + ob.width_m, y0 + ob.height_m  # type: ignore[union-attr]
+                if x0 <= cx <= x1 and y0 <= cy <= y1:
+                    in_obstacle = True
+                    break
+            if in_obstacle or (col, row) in blocked:
+                continue
+            free.append((col, row))
+    if not free:
+        raise ValueError("no free cell")
+    if scenario.start is None:
+        start = free[0]  # built row by row: lowest (row, col)
+    else:
+        if scenario.start.x_m is None or scenario.start.y_m is None:
+            raise NotImplementedError("the oracle handles local start points only")
+        start = (math.floor(scenario.start.x_m / s), math.floor(scenario.start.y_m / s))
+        if start not in free:
+            raise ValueError(f"start cell {start} is not free")
+    return SpecGrid(
+        cols=cols,
+        rows=rows,
+        cell_size_m=s,
+        free=tuple(free),
+        start=start,
+        connectivity=scenario.connectivity,
+    )
+
+
+def build_spec(scenario_in: Scenario | Mapping[str, Any]) -> Spec:
+    scenario = _as_scenario(scenario_in)
+    grid = build_grid(scenario)
+    profile = resolve_profile(scenario)
+    epoch = scenario.epoch_s if scenario.epoch_s is not None else scenario.cell_size_m / scenario.speed_mps
+    instants = math.floor(scenario.target_response_time_s / epoch + _COUNT_EPS)
+    required = math.ceil(scenario.exploration_rate * len(grid.free) - _COUNT_EPS)
+    sense: dict[Cell, float] = {}
+    bs = scenario.base_station
+    for cell in grid.free:
+        tx = profile.tx_w
+        if bs is not None:
+            if bs.x_m is None or bs.y_m is None:
+                raise NotImplementedError("the oracle handles local base stations only")
+            cx, cy = grid.centre(cell)
+            d = math.hypot(cx - bs.x_m, cy - bs.y_m)
+            d0 = bs.reference_distance_m
+            tx = profile.tx_w * (max(d, d0) / d0) ** bs.path_loss_exponent
+        sense[cell] = (profile.sensing_w + tx) * epoch
+    energy = SpecEnergy(
+        battery_j=profile.battery_j,
+        fixed_j=(profile.rx_w + profile.idle_w) * epoch,
+        move_j=motion_power_w(profile.motion_w_at_mps, scenario.speed_mps) * epoch,
+        sense_j=sense,
+    )
+    return Spec(
+        grid=grid,
+        epoch_s=epoch,
+        instants=instants,
+        required_cells=required,
+        energy=energy,
+        profile=profile,
+        total_fleet_size=scenario.fleet.available,
+    )
+
+
+# --- the exhaustive search --------------------------------------------------------------------
+
+# A state's key: (explored bitmask, robot cell indices sorted). Its value: the Pareto-maximal battery
+# vectors, each aligned with the sorted cells and descending among robots on the same cell.
+_Key = tuple[int, tuple[int, ...]]
+_Bats = tuple[float, ...]
+
+
+def _dominates(a: _Bats, b: _Bats) -> bool:
+    return all(x >= y for x, y in zip(a, b, strict=True))
+
+
+def _insert(front: list[_Bats], bats: _Bats) -> None:
+    for other in front:
+        if _dominates(other, bats):
+            return
+    front[:] = [o for o in front if not _dominates(bats, o)]
+    front.append(bats)
+
+
+class _Search:
+    def __init__(self, spec: Spec, robots: int) -> None:
+        self.spec = spec
+        self.robots = robots
+        grid = spec.grid
+        self.cells = list(grid.free)
+        self.index = {c: i for i, c in enumerate(self.cells)}
+        energy = spec.energy
+        # options[i] = [(dst index, move energy excluding sensing, sensing energy if dst unexplored)]
+        self.options: list[list[tuple[int, float, float]]] = []
+        for cell in self.cells:
+            opts = [(self.index[cell], energy.fixed_j, energy.sense_j[cell])]
+            for other, diagonal in grid.neighbours(cell):
+                opts.append(
+                    (
+                        self.index[other],
+                        energy.fixed_j + energy.move_cost(diagonal),
+                        energy.sense_j[other],
+                    )
+                )
+            self.options.append(opts)
+        self.min_explore_j = energy.move_j + min(energy.sense_j.values())
+        self.eps = spec.battery_eps
+
+    def _reserve(self, instant: int) -> float:
+        """Battery needed at ``instant`` to stay put until t_N (staying is the cheapest move)."""
+        return (self.spec.instants - instant) * self.spec.energy.fixed_j
+
+    def _cap(self, bat: float, instant: int, deadline: int) -> int:
+        """Most new cells one robot with battery ``bat`` at ``instant`` can still explore by
+        ``deadline``: at most one per transition, and each exploring move costs at least
+        ``P_motion + min(P_SEN + P_TX)`` (times epoch_s) beyond the fixed draw reserved to t_N."""
+        spare = bat - self._reserve(instant) + self.eps
+        return min(deadline - instant, max(0, math.floor(spare / self.min_explore_j)))
+
+    def _successors(
+        self, key: _Key, bats: _Bats, instant: int, target: int, deadline: int
+    ) -> Iterator[tuple[_Key, _Bats]]:
+        explored, positions = key
+        need = self._reserve(instant + 1) - self.eps
+        missing = target - explored.bit_count()
+        # Robots on the same cell with the same battery are interchangeable: choose a multiset.
+        groups: dict[tuple[int, float], int] = {}
+        for pos, bat in zip(positions, bats, strict=True):
+            groups[(pos, bat)] = groups.get((pos, bat), 0) + 1
+        # Per option: (dst, battery left, upper bound on the new cells this robot adds from here).
+        scored: list[tuple[int, list[tuple[int, float, int]]]] = []
+        for (pos, bat), count in groups.items():
+            opts: list[tuple[int, float, int]] = []
+            for dst, move_j, sense_j in self.options[pos]:
+                fresh = not explored >> dst & 1
+                left = bat - (move_j + sense_j if fresh else move_j)
+                if left >= need:
+                    opts.append((dst, left, int(fresh) + self._cap(left, instant + 1, deadline)))
+            if not opts:
+                return
+            scored.append((count, opts))
+        # Exact pruning: an option survives only if, with every other robot at its best, the
+        # counting bound can still reach the target (duplicates only lower the true count).
+        best = [max(o[2] for o in opts) for _, opts in scored]
+        total_best = sum(count * b for (count, _), b in zip(scored, best, strict=True))
+        if total_best < missing:
+            return
+        per_group: list[list[tuple[tuple[int, float, int], ...]]] = []
+        for (count, opts), b in zip(scored, best, strict=True):
+            floor_u = missing - (total_best - b)
+            kept = [o for o in opts if o[2] >= floor_u]
+            per_group.append(list(combinations_with_replacement(kept, count)))
+        for combo in product(*per_group):
+            robots = sorted((r for group in combo for r in group), key=lambda r: (r[0], -r[1]))
+            new_explored = explored
+            for r in robots:
+                new_explored |= 1 << r[0]
+            yield (
+                (new_explored, tuple(r[0] for r in robots)),
+                tuple(r[1] for r in robots),
+            )
+
+    def reaches_by(self, target: int, deadline: int) -> bool:
+        """Whether some joint plan, battery feasible until t_N, has ``target`` cells explored at
+        instant ``deadline``."""
+        start = self.index[self.spec.grid.start]
+        battery = self.spec.energy.battery_j
+        if battery < self._reserve(1) - self.eps:
+            return False
+        if target <= 1:
+            return True
+        level: dict[_Key, list[_Bats]] = {(1 << start, (start,) * self.robots): [(battery,) * self.robots]}
+        for instant in range(1, deadline):
+            nxt: dict[_Key, list[_Bats]] = {}
+            for key, fronts in level.items():
+                for bats in fronts:
+                    for new_key, new_bats in self._successors(key, bats, instant, target, deadline):
+                        have = new_key[0].bit_count()
+                        if have >= target:
+                            return True
+                        bound = sum(self._cap(b, instant + 1, deadline) for b in new_bats)
+                        if have + bound >= target:
+                            _insert(nxt.setdefault(new_key, []), new_bats)
+            if not nxt:
+                return False
+            level = nxt
+        return False
+
+    def first_instant_reaching(self, target: int) -> int | None:
+        """Smallest instant j at which some joint plan, battery feasible until t_N, has
+        ``target`` cells explored (None if none by t_N). Deadlines are tried in increasing order
+        so that the counting bound prunes hard."""
+        earliest = 1 + math.ceil(max(0, target - 1) / self.robots)
+        for deadline in range(earliest, self.spec.instants + 1):
+            if self.reaches_by(target, deadline):
+                return deadline
+        return None
+
+
+def solve_exhaustively(scenario: Scenario | Mapping[str, Any]) -> OracleAnswer:
+    """Algorithm 1 by exhaustive search: the minimal fleet size, then the minimal completion."""
+    spec = build_spec(scenario)
+    target = spec.required_cells
+    free = len(spec.grid.free)
+    for robots in range(1, spec.total_fleet_size + 1):
+        instant = _Search(spec, robots).first_instant_reaching(target)
+        if instant is not None:
+            return OracleAnswer(
+                fleet_size=robots,
+                completion_epochs=instant - 1,
+                max_explored_cells_with_all=None,
+                required_cells=target,
+                free_cells=free,
+                instants=spec.instants,
+            )
+    return OracleAnswer(
+        fleet_size=None,
+        completion_epochs=None,
+        max_explored_cells_with_all=max_explored_cells(spec, spec.total_fleet_size),
+        required_cells=target,
+        free_cells=free,
+        instants=spec.instants,
+    )
+
+
+def max_explored_cells(spec: Spec, robots: int) -> int:
+    """Most cells ``robots`` robots can have explored at t_N, battery feasible throughout (0 when
+    the battery cannot even pay the horizon's fixed draw)."""
+    search = _Search(spec, robots)
+    for target in range(len(spec.grid.free), 0, -1):
+        if search.reaches_by(target, spec.instants):
+            return target
+    return 0
+
+
+def min_completion_epochs(scenario: Scenario | Mapping[str, Any], robots: int) -> int | None:
+    """Smallest completion [epochs] with exactly ``robots`` robots (None if infeasible)."""
+    spec = build_spec(scenario)
+    instant = _Search(spec, robots).first_instant_reaching(spec.required_cells)
+    return None if instant is None else instant - 1
