@@ -17,6 +17,7 @@ if config.config_file_name is not None and config.attributes.get("configure_logg
 
 
 target_metadata = SQLModel.metadata
+_LOCK_KEY = 7_215_031  # any constant, the same in every sarplan process
 
 
 def _url() -> str:
@@ -46,6 +47,10 @@ def run_migrations_online() -> None:
             compare_type=True,
         )
         with context.begin_transaction():
+            if connection.dialect.name == "postgresql":
+                # Several API replicas may start at once: one migrates, the others wait here
+                # and then find the schema at head.
+                connection.execute(sa.text("SELECT pg_advisory_xact_lock(:key)"), {"key": _LOCK_KEY})
             context.run_migrations()
     engine.dispose()
 
