@@ -184,9 +184,7 @@ def broker_settings(pg_url: str, redis_url: str) -> Settings:
 
 
 @pytest.fixture(scope="session")
-def celery_worker(
-    broker_settings: Settings, tmp_path_factory: pytest.TempPathFactory
-) -> Iterator[Path]:
+def celery_worker(broker_settings: Settings, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     """``celery -A workers.celery_app worker`` as a subprocess on the test database and queue,
     with the argv that ``sarplan worker`` execs. Yields the worker's log file."""
     log_path = tmp_path_factory.mktemp("celery") / "worker.log"
@@ -225,9 +223,7 @@ def celery_worker(
 
 
 @pytest.fixture
-def broker_client(
-    broker_settings: Settings, clean_pg: Engine, celery_worker: Path
-) -> Iterator[TestClient]:
+def broker_client(broker_settings: Settings, clean_pg: Engine, celery_worker: Path) -> Iterator[TestClient]:
     """The API in broker mode (PostgreSQL + Redis), with the Celery worker running."""
     with TestClient(create_app(broker_settings)) as client:
         yield client

@@ -16,6 +16,7 @@ from typing import Any
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 from pydantic.json_schema import models_json_schema
+from sqlalchemy.engine import Engine
 from starlette.concurrency import run_in_threadpool
 
 from app.api.errors import install_error_handlers
@@ -65,8 +66,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description=DESCRIPTION,
         lifespan=lifespan,
     )
-    # Routes need the state before the lifespan runs only in tests that skip it; keep it honest.
-    app.state.settings = settings
     install_error_handlers(app)
     app.include_router(missions.router)
     app.include_router(profiles.router)
@@ -75,7 +74,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     return app
 
 
-async def _recover_forever(engine: Any, dispatcher: Dispatcher, settings: Settings) -> None:
+async def _recover_forever(engine: Engine, dispatcher: Dispatcher, settings: Settings) -> None:
     at_startup = True
     while True:
         try:
