@@ -187,12 +187,12 @@ def check_plan(plan: Plan, scenario: Scenario | Mapping[str, Any]) -> None:
         assert counts and counts[-1] >= spec.required_cells, (
             f"feasible plan explores {counts[-1] if counts else None} cells by t_N, K={spec.required_cells}"
         )
-        want = completion_from_counts(counts, spec.required_cells)
-        assert plan.completion_epochs == want, (
-            f"completion_epochs {plan.completion_epochs}, timeline gives {want}"
+        completion = completion_from_counts(counts, spec.required_cells)
+        assert completion is not None and plan.completion_epochs == completion, (
+            f"completion_epochs {plan.completion_epochs}, timeline gives {completion}"
         )
-        assert plan.completion_s is not None and _close(plan.completion_s, want * spec.epoch_s), (
-            f"completion_s {plan.completion_s} != {want} x {spec.epoch_s}"
+        assert plan.completion_s is not None and _close(plan.completion_s, completion * spec.epoch_s), (
+            f"completion_s {plan.completion_s} != {completion} x {spec.epoch_s}"
         )
         if plan.optimal:
             assert plan.status == "optimal", f"optimal plan with status {plan.status}"

@@ -42,7 +42,7 @@ from itertools import combinations_with_replacement, pairwise, product
 from typing import Any
 
 from app.planner.profiles import EnergyProfile, builtin_profiles
-from app.planner.scenario import RectangleArea, Scenario, parse_scenario
+from app.planner.scenario import RectangleArea, RectangleObstacle, Scenario, parse_scenario
 
 Cell = tuple[int, int]  # (col, row)
 
@@ -181,8 +181,10 @@ def build_grid(scenario: Scenario) -> SpecGrid:
                 continue
             in_obstacle = False
             for ob in scenario.obstacles:
-                x0, y0 = ob.x_m, ob.y_m  # type: ignore[union-attr]  # rectangles only here
-                x1, y1 = x0 + ob.width_m, y0 + ob.height_m  # type: ignore[union-attr]
+                if not isinstance(ob, RectangleObstacle):
+                    raise NotImplementedError("the oracle handles rectangle obstacles only")
+                x0, y0 = ob.x_m, ob.y_m
+                x1, y1 = x0 + ob.width_m, y0 + ob.height_m
                 if x0 <= cx <= x1 and y0 <= cy <= y1:
                     in_obstacle = True
                     break

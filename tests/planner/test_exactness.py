@@ -31,7 +31,7 @@ from tests.planner.oracle import OracleAnswer, solve_exhaustively
 CENTRE_OBSTACLE = [{"x_m": 10, "y_m": 10, "width_m": 10, "height_m": 10}]
 
 
-def tiny(battery_j: float, **powers: float) -> dict[str, Any]:
+def tiny(battery_j: float, **powers: Any) -> dict[str, Any]:
     profile: dict[str, Any] = {
         "name": "tiny",
         "rx_w": 1.0,
@@ -247,6 +247,11 @@ CASES: list[tuple[dict[str, Any], tuple[int | None, int | None, int | None]]] = 
 ]
 
 FORMULATIONS = ("default", "paper")
+SLOW = {"t44-b365"}  # 15-30 s per formulation; deselect with -m "not slow"
+PARAMS = [
+    pytest.param(data, expected, id=data["name"], marks=[pytest.mark.slow] if data["name"] in SLOW else [])
+    for data, expected in CASES
+]
 
 
 def _with_formulation(data: dict[str, Any], formulation: str) -> dict[str, Any]:
@@ -255,7 +260,7 @@ def _with_formulation(data: dict[str, Any], formulation: str) -> dict[str, Any]:
     return out
 
 
-@pytest.mark.parametrize(("data", "expected"), CASES, ids=[c[0]["name"] for c in CASES])
+@pytest.mark.parametrize(("data", "expected"), PARAMS)
 def test_oracle_answers_are_pinned(
     data: dict[str, Any], expected: tuple[int | None, int | None, int | None]
 ) -> None:
@@ -282,7 +287,7 @@ def _assert_matches(plan: Plan, oracle: OracleAnswer) -> None:
 
 
 @pytest.mark.parametrize("formulation", FORMULATIONS)
-@pytest.mark.parametrize(("data", "expected"), CASES, ids=[c[0]["name"] for c in CASES])
+@pytest.mark.parametrize(("data", "expected"), PARAMS)
 def test_planner_matches_exhaustive_search(
     data: dict[str, Any],
     expected: tuple[int | None, int | None, int | None],
