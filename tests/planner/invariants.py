@@ -113,7 +113,7 @@ def _check_batteries(plan: Plan, spec: Spec, paths: list[list[Cell]]) -> None:
             assert _close(g, w, scale), (
                 f"robot {rid} instant {i}: battery {g!r} J, energy model gives {w!r} J"
             )
-            assert g >= -_NEG_TOL * max(1.0, scale), f"robot {rid} instant {i}: battery {g} < 0"
+            assert g >= -_NEG_TOL, f"robot {rid} instant {i}: battery {g} J < 0"
         used = got[0] - got[-1]
         assert _close(robot.energy_used_j, used, scale), (
             f"robot {rid}: energy_used_j {robot.energy_used_j} != battery[0] - battery[-1] = {used}"

@@ -299,3 +299,44 @@ def test_planner_matches_exhaustive_search(
     check_plan(plan, scenario_data)
     check_trials_monotone(plan)
     _assert_matches(plan, oracle)
+
+
+def _corrupt_robot(plan: Plan, **update: Any) -> Plan:
+    robots = [plan.robots[0].model_copy(update=update), *plan.robots[1:]]
+    return plan.model_copy(update={"robots": robots})
+
+
+def test_invariant_checks_catch_broken_plans() -> None:
+    """The checker is only worth running if it fails on wrong plans: corrupt a correct one."""
+    data, _ = CASES[0]  # w33-ring-e07: two robots, completion 3
+    plan = plan_mission(parse_scenario(data))
+    check_plan(plan, data)
+    robot = plan.robots[0]
+
+    battery = [*robot.battery_j[:-1], robot.battery_j[-1] + 1.0]
+    with pytest.raises(AssertionError, match="energy model gives"):
+        check_plan(_corrupt_robot(plan, battery_j=battery), data)
+
+    far = robot.path[1].model_copy(update={"col": 2, "row": 2, "x_m": 25.0, "y_m": 25.0})
+    with pytest.raises(AssertionError, match="is not a stay or a 8-connected neighbour"):
+        check_plan(_corrupt_robot(plan, path=[robot.path[0], far, *robot.path[2:]]), data)
+
+    blocked = robot.path[1].model_copy(update={"col": 1, "row": 1, "x_m": 15.0, "y_m": 15.0})
+    with pytest.raises(AssertionError, match="is blocked or outside the area"):
+        check_plan(_corrupt_robot(plan, path=[robot.path[0], blocked, *robot.path[2:]]), data)
+
+    with pytest.raises(AssertionError, match="paid sensing"):
+        check_plan(_corrupt_robot(plan, cells_explored=robot.cells_explored + 1), data)
+
+    timeline = list(plan.timeline)
+    timeline[2] = timeline[2].model_copy(update={"explored_cells": timeline[2].explored_cells + 1})
+    with pytest.raises(AssertionError, match="union of the paths gives"):
+        check_plan(plan.model_copy(update={"timeline": timeline}), data)
+
+    late = plan.model_copy(update={"completion_epochs": 4, "completion_s": 40.0})
+    with pytest.raises(AssertionError, match="timeline gives 3"):
+        check_plan(late, data)
+
+    trials = list(plan.trials)
+    with pytest.raises(AssertionError, match="first feasible trial"):
+        check_trials_monotone(plan.model_copy(update={"trials": trials[1:], "fleet_size": 1}))
