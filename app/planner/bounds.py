@@ -39,9 +39,7 @@ class ExplorationBound:
         m = self.exploring_moves_per_robot
         bounds = [1]
         for t in range(1, len(self.reach_by_instant)):
-            bounds.append(
-                min(self.reach_by_instant[t], bounds[-1] + robots, 1 + robots * min(t, m))
-            )
+            bounds.append(min(self.reach_by_instant[t], bounds[-1] + robots, 1 + robots * min(t, m)))
         return bounds
 
     def max_explored(self, robots: int, t: int) -> int:

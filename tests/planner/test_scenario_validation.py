@@ -118,6 +118,7 @@ def test_too_many_cells(base_scenario: dict[str, Any]) -> None:
 
 
 def test_model_too_large(base_scenario: dict[str, Any]) -> None:
+    base_scenario["solver"] = {"formulation": "paper"}  # the default falls back to bounds instead
     with pytest.raises(LimitExceededError) as info:
         validate_scenario(parse_scenario(base_scenario), limits=PlannerLimits(max_model_binaries=50))
     (issue,) = info.value.issues

@@ -1,0 +1,187 @@
+"""The aggregated time-expanded arc-flow relaxation of RP(T, R, kappa).
+
+Identical robots that start together need no names: z[t,c,c'] counts the robots moving from c at
+instant t to c' at t+1 (integer), e[t,c] and d[t] are as in the paper. Robot flow conservation
+replaces eqs. 2-3, eqs. 4-7 and 9 are kept with sum_r l[r,t,c] = inflow(t,c); the battery of
+eq. 8 is kept only in aggregate (total energy of the fleet, and each robot's exploring-move cap).
+
+It is a relaxation: every plan of RP gives a flow with the same objective, so "infeasible" and
+its optimum are valid for RP. An integer flow of R units in a time-expanded network splits into
+R robot paths (:func:`decompose`); when no path of the horizon can empty a battery (see
+:func:`energy_cannot_bind`), those paths are a plan of RP, so the relaxation is exact. Without
+robot indices there is no symmetry to break, and the model is R times smaller.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pyomo.environ as pyo
+
+from app.planner.bounds import ExplorationBound
+from app.planner.instance import Instance
+from app.planner.model import Objective
+
+
+def energy_cannot_bind(instance: Instance) -> bool:
+    """True when even the dearest transition on every epoch keeps the battery >= 0 at t_N."""
+    e = instance.energy
+    n = instance.instants
+    dearest = e.fixed_j + e.move_diagonal_j + max(e.explore_j)
+    return dearest * (n - 1) <= e.battery_j * (1 - 1e-12)
+
+
+def build_flow_model(
+    instance: Instance, robots: int, bound: ExplorationBound, objective: Objective = "completion"
+) -> pyo.ConcreteModel:
+    n = instance.instants
+    dist = instance.distance
+    grid = instance.grid
+    energy = instance.energy
+    start = instance.start
+    reach = [[c for c, d in enumerate(dist) if 0 <= d <= t] for t in range(n)]
+    m = pyo.ConcreteModel(name=f"RP_flow_R{robots}")
+    arcs = [(t, c, j) for t in range(n - 1) for c in reach[t] for j in (c, *grid.neighbours[c])]
+    m.ARCS = pyo.Set(dimen=3, initialize=arcs)
+    m.z = pyo.Var(m.ARCS, domain=pyo.NonNegativeIntegers, bounds=(0, robots))
+    out_arcs: dict[tuple[int, int], list[tuple[int, int, int]]] = {}
+    in_arcs: dict[tuple[int, int], list[tuple[int, int, int]]] = {}
+    for a in arcs:
+        t, c, j = a
+        out_arcs.setdefault((t, c), []).append(a)
+        in_arcs.setdefault((t + 1, j), []).append(a)
+
+    def inflow(t: int, c: int) -> Any:
+        if t == 0:
+            return robots if c == start else 0
+        return sum(m.z[a] for a in in_arcs.get((t, c), []))
+
+    # Conservation (eqs. 2-3 in aggregate): what arrives at (t, c) leaves it.
+    m.conservation = pyo.Constraint(
+        [(t, c) for t in range(n - 1) for c in reach[t]],
+        rule=lambda m, t, c: sum(m.z[a] for a in out_arcs[t, c]) == inflow(t, c),
+    )
+    # Eqs. 4-6 with sum_r l[r,t,c] = inflow(t, c).
+    m.E = pyo.Set(dimen=2, initialize=[(t, c) for t in range(n) for c in reach[t]])
+    m.e = pyo.Var(m.E, domain=pyo.Binary)
+    m.e[0, start].fix(1)
+
+    def e_prev(t: int, c: int) -> Any:
+        return m.e[t - 1, c] if (t - 1, c) in m.E else 0
+
+    rest = [(t, c) for (t, c) in m.E if t > 0]
+    m.explored_upper = pyo.Constraint(rest, rule=lambda m, t, c: m.e[t, c] <= e_prev(t, c) + inflow(t, c))
+    m.explored_monotone = pyo.Constraint(
+        [(t, c) for (t, c) in rest if (t - 1, c) in m.E], rule=lambda m, t, c: m.e[t, c] >= m.e[t - 1, c]
+    )
+    m.explored_visit = pyo.Constraint(rest, rule=lambda m, t, c: robots * m.e[t, c] >= inflow(t, c))
+    # Sensing entries: robots entering (t, c) while c is unexplored at t - 1 (eq. 8's product).
+    sense_keys = [(t, c) for (t, c) in rest if c != start]
+    m.SENSE = pyo.Set(dimen=2, initialize=sense_keys)
+    m.s = pyo.Var(m.SENSE, bounds=(0, robots))
+    m.sensing = pyo.Constraint(
+        sense_keys, rule=lambda m, t, c: m.s[t, c] >= inflow(t, c) - robots * e_prev(t, c)
+    )
+    # Valid aggregate cuts: explored cells come from sensing entries; the frontier bound E(t);
+    # each robot's exploring moves are capped by its battery (bounds.py); fleet energy.
+    upper = bound.explored_upper_bounds(robots)
+    by_t: dict[int, list[tuple[int, int]]] = {}
+    for key in sense_keys:
+        by_t.setdefault(key[0], []).append(key)
+    if sense_keys:
+        m.exploration_count = pyo.Constraint(
+            range(1, n),
+            rule=lambda m, t: (
+                sum(m.e[t, c] for c in reach[t])
+                <= 1 + sum(m.s[k] for tt in range(1, t + 1) for k in by_t.get(tt, []))
+            ),
+        )
+        m.exploring_cap = pyo.Constraint(
+            expr=sum(m.s[k] for k in sense_keys) <= robots * bound.exploring_moves_per_robot
+        )
+        motion = sum(energy.move_j(grid, c, j) * m.z[t, c, j] for (t, c, j) in arcs if c != j)
+        sensing = sum(energy.explore_j[c] * m.s[t, c] for (t, c) in sense_keys)
+        m.fleet_energy = pyo.Constraint(
+            expr=motion + sensing <= robots * (energy.battery_j - energy.fixed_j * (n - 1))
+        )
+    m.frontier = pyo.Constraint(range(n), rule=lambda m, t: sum(m.e[t, c] for c in reach[t]) <= upper[t])
+    last = n - 1
+    k = instance.required_cells
+    if objective == "completion":
+        earliest = bound.completion_lower_bound(robots, k) or 0
+        m.target = pyo.Constraint(expr=sum(m.e[last, c] for c in reach[last]) >= k)
+        m.d = pyo.Var(range(n), domain=pyo.Binary)
+        m.completion = pyo.Constraint(
+            range(n), rule=lambda m, t: sum(m.e[t, c] for c in reach[t]) >= k * (1 - m.d[t])
+        )
+        m.completion_monotone = pyo.Constraint(range(n - 1), rule=lambda m, t: m.d[t] >= m.d[t + 1])
+        for t in range(min(earliest, n)):
+            m.d[t].fix(1)
+        m.objective = pyo.Objective(expr=sum(m.d[t] for t in range(n)), sense=pyo.minimize)
+    else:
+        m.objective = pyo.Objective(expr=sum(m.e[last, c] for c in reach[last]), sense=pyo.maximize)
+    return m
+
+
+def decompose(m: pyo.ConcreteModel, instance: Instance, robots: int) -> list[list[int]]:
+    """Split a solved integer flow into ``robots`` paths (one cell per instant each)."""
+    n = instance.instants
+    remaining: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    for t, c, j in m.ARCS:
+        value = m.z[t, c, j].value
+        units = round(value) if value is not None else 0
+        if units > 0:
+            remaining.setdefault((t, c), []).append((j, units))
+    paths = [[instance.start] for _ in range(robots)]
+    for t in range(n - 1):
+        for path in paths:
+            c = path[-1]
+            options = remaining.get((t, c))
+            if not options:
+                raise ValueError(f"flow does not conserve at instant {t + 1}, cell {c}")
+            j, units = options[-1]
+            if units == 1:
+                options.pop()
+            else:
+                options[-1] = (j, units - 1)
+            path.append(j)
+    return paths
+
+
+def set_flow_start(m: pyo.ConcreteModel, instance: Instance, paths: list[list[int]]) -> None:
+    """Give the flow model the values of the plan ``paths`` (a MIP start)."""
+    n = instance.instants
+    counts: dict[tuple[int, int, int], int] = {}
+    for path in paths:
+        for t in range(n - 1):
+            key = (t, path[t], path[t + 1])
+            counts[key] = counts.get(key, 0) + 1
+    for key in m.ARCS:
+        m.z[key].set_value(counts.get(key, 0))
+    explored_at: list[set[int]] = []
+    seen: set[int] = set()
+    for t in range(n):
+        seen |= {path[t] for path in paths}
+        explored_at.append(set(seen))
+    for t, c in m.E:
+        if not m.e[t, c].fixed:
+            m.e[t, c].set_value(1 if c in explored_at[t] else 0)
+    for t, c in m.SENSE:
+        entering = sum(1 for path in paths if path[t] == c)
+        m.s[t, c].set_value(entering if c not in explored_at[t - 1] else 0)
+    if hasattr(m, "d"):
+        k = instance.required_cells
+        for t in range(n):
+            if not m.d[t].fixed:
+                m.d[t].set_value(1 if len(explored_at[t]) < k else 0)
+
+
+def flow_model_size(instance: Instance) -> int:
+    """Integer variables of the flow model (arcs plus e), robot-count independent."""
+    n = instance.instants
+    grid = instance.grid
+    total = 0
+    for c, d in enumerate(instance.distance):
+        if 0 <= d < n:
+            total += (n - d) * (2 + len(grid.neighbours[c]))
+    return total
