@@ -130,7 +130,11 @@ def _cmd_worker(args: argparse.Namespace) -> int:
     from app.config import get_settings
     from app.services.worker_cmd import worker_argv
 
-    argv = worker_argv(get_settings())
+    try:
+        argv = worker_argv(get_settings())
+    except ValueError as exc:
+        print(f"sarplan worker: {exc}", file=sys.stderr)
+        return 2
     os.execvp(argv[0], argv)
 
 

@@ -77,7 +77,17 @@ class Settings(BaseSettings):
     max_model_binaries: int = Field(
         default=PlannerLimits.max_model_binaries,
         ge=1,
-        description="Largest MILP (binary variables of one trial) the planner builds.",
+        description="Largest MILP (binary variables of one trial) the 'paper' formulation builds.",
+    )
+    max_exact_binaries: int = Field(
+        default=PlannerLimits.max_exact_binaries,
+        ge=0,
+        description="Largest exact model the 'default' formulation builds to close a gap.",
+    )
+    construct_time_s: float = Field(
+        default=PlannerLimits.construct_time_s,
+        gt=0,
+        description="Time budget of the constructive plan for one fleet size.",
     )
 
     retry_after_s: int = Field(default=2, ge=1, description="Retry-After sent while a mission is unfinished.")
@@ -121,6 +131,8 @@ class Settings(BaseSettings):
             max_instants=self.max_instants,
             max_fleet_size=self.max_fleet_size,
             max_model_binaries=self.max_model_binaries,
+            max_exact_binaries=self.max_exact_binaries,
+            construct_time_s=self.construct_time_s,
         )
 
     @property

@@ -23,7 +23,12 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 def _run(case: Case, formulation: str, trial_s: float, budget_s: float) -> dict[str, Any]:
     payload = json.dumps(
-        {"scenario": case.scenario, "formulation": formulation, "trial_limit_s": trial_s, "budget_s": budget_s}
+        {
+            "scenario": case.scenario,
+            "formulation": formulation,
+            "trial_limit_s": trial_s,
+            "budget_s": budget_s,
+        }
     )
     proc = subprocess.run(
         [sys.executable, "-m", "bench.run_one"],
@@ -62,8 +67,8 @@ def write_table(rows: list[dict[str, Any]], path: Path) -> None:
     lines = [
         "# Benchmark: paper formulation vs default (one run, same machine)",
         "",
-        f"Machine: {platform.machine()}, {platform.processor() or 'cpu'}, Python {platform.python_version()}, "
-        f"run at {time.strftime('%Y-%m-%d %H:%M:%S')}",
+        f"Machine: {platform.machine()}, {platform.processor() or 'cpu'}, "
+        f"Python {platform.python_version()}, run at {time.strftime('%Y-%m-%d %H:%M:%S')}",
         "",
         "| instance | cells | instants | answer (default) | R lower bound | completion | completion LB | "
         "proven? | default s | default MB | answer (paper) | paper completion | paper s | ratio | target |",

@@ -66,7 +66,9 @@ def suite() -> list[Case]:
     cases.append(
         Case(
             "8x8-small-battery",
-            grid_scenario("8x8-small-battery", 8, 8, 30, profile=SMALL_BATTERY, obstacle_fraction=0.1, seed=13),
+            grid_scenario(
+                "8x8-small-battery", 8, 8, 30, profile=SMALL_BATTERY, obstacle_fraction=0.1, seed=13
+            ),
             True,
             "energy binds",
         )
@@ -84,8 +86,14 @@ def suite() -> list[Case]:
             Case(
                 f"50x50-10pct-{profile}",
                 grid_scenario(
-                    f"50x50-10pct-{profile}", 50, 50, 300, profile=profile, obstacle_fraction=0.1,
-                    available=20, seed=51,
+                    f"50x50-10pct-{profile}",
+                    50,
+                    50,
+                    300,
+                    profile=profile,
+                    obstacle_fraction=0.1,
+                    available=20,
+                    seed=51,
                 ),
                 False,
                 "minimal R proven, completion within 5% of the lower bound, < 60 s, < 4 GB",
@@ -95,8 +103,14 @@ def suite() -> list[Case]:
         Case(
             "50x50-10pct-small-battery",
             grid_scenario(
-                "50x50-10pct-small-battery", 50, 50, 300, profile=SMALL_BATTERY, obstacle_fraction=0.1,
-                available=20, seed=52,
+                "50x50-10pct-small-battery",
+                50,
+                50,
+                300,
+                profile=SMALL_BATTERY,
+                obstacle_fraction=0.1,
+                available=20,
+                seed=52,
             ),
             False,
         )

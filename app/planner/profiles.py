@@ -28,7 +28,7 @@ class EnergyProfile(BaseModel):
     rx_w: float = Field(gt=0, description="Cellular reception power P_RX [W], always drawn.")
     tx_w: float = Field(gt=0, description="Cellular transmission power P_TX [W] at the reference distance.")
     sensing_w: float = Field(gt=0, description="Sensing power P_SEN [W] (cameras, LiDAR, processing).")
-    idle_w: float = Field(ge=0, description="Idle power [W], always drawn.")
+    idle_w: float = Field(gt=0, description="Idle power [W], always drawn.")
     motion_w_at_mps: list[tuple[float, float]] = Field(
         min_length=1,
         description="Measured motion power: [speed m/s, power W] points.",
