@@ -317,7 +317,7 @@ def best_coverage(
             return best, upper
         outcome, relaxed = solve_flow_model(instance, robots, bound, "coverage", best, stop)
         upper = _floor_bound(outcome, upper)
-        best = _more(best, relaxed)
+        best = _more(best, relaxed) or best
         if best.replay.explored_by_instant[-1] >= upper or energy_cannot_bind(instance):
             return best, upper
         if paper_model_binaries(instance, robots) > limits.max_exact_binaries:
@@ -337,10 +337,7 @@ def _floor_bound(outcome: SolveOutcome, upper: int) -> int:
     return upper if bound is None else min(upper, math.floor(bound + 1e-6))
 
 
-def _more(a: Solution | None, b: Solution | None) -> Solution:
-    if a is None:
-        assert b is not None
-        return b
-    if b is None:
-        return a
+def _more(a: Solution | None, b: Solution | None) -> Solution | None:
+    if a is None or b is None:
+        return a or b
     return b if b.replay.explored_by_instant[-1] > a.replay.explored_by_instant[-1] else a
