@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import subprocess
 import sys
@@ -67,7 +68,7 @@ def write_table(rows: list[dict[str, Any]], path: Path) -> None:
     lines = [
         "# Benchmark: paper formulation vs default (one run, same machine)",
         "",
-        f"Machine: {platform.machine()}, {platform.processor() or 'cpu'}, "
+        f"Machine: {platform.machine()}, {os.cpu_count()} cores, "
         f"Python {platform.python_version()}, run at {time.strftime('%Y-%m-%d %H:%M:%S')}",
         "",
         "| instance | cells | instants | answer (default) | R lower bound | completion | completion LB | "
@@ -80,8 +81,8 @@ def write_table(rows: list[dict[str, Any]], path: Path) -> None:
         ratio = "-"
         if p and p.get("status") not in (None, "error") and d.get("wall_time_s"):
             ratio = f"{p['wall_time_s'] / max(d['wall_time_s'], 1e-3):.0f}x"
-            if p.get("status") == "budget":
-                ratio = ">" + ratio
+            if p.get("status") not in ("optimal", "infeasible"):
+                ratio = ">" + ratio  # the paper formulation stopped without a proof
         lines.append(
             "| "
             + " | ".join(

@@ -101,18 +101,37 @@ def suite() -> list[Case]:
         )
     cases.append(
         Case(
-            "50x50-10pct-small-battery",
+            "50x50-10pct-40kJ",
             grid_scenario(
-                "50x50-10pct-small-battery",
+                "50x50-10pct-40kJ",
                 50,
                 50,
                 300,
-                profile=SMALL_BATTERY,
+                profile={**SMALL_BATTERY, "name": "wheeled-40kJ", "battery_j": 40000.0},
                 obstacle_fraction=0.1,
                 available=20,
                 seed=52,
             ),
             False,
+            "energy binds at scale",
+        )
+    )
+    cases.append(
+        Case(
+            "50x50-10pct-quadruped-err20",
+            grid_scenario(
+                "50x50-10pct-quadruped-err20",
+                50,
+                50,
+                300,
+                profile="quadruped",
+                obstacle_fraction=0.1,
+                exploration_rate=0.2,
+                available=20,
+                seed=53,
+            ),
+            False,
+            "energy binds at scale",
         )
     )
     cases.append(

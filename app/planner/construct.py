@@ -58,7 +58,15 @@ def _nearest_target(
     return None
 
 
-def greedy_once(instance: Instance, robots: int, rng: random.Random, stop_at_target: bool) -> Constructed:
+def greedy_once(
+    instance: Instance,
+    robots: int,
+    rng: random.Random,
+    stop_at_target: bool,
+    cheapest_first: bool = False,
+) -> Constructed:
+    """One randomised greedy run; ``cheapest_first`` ranks moves by energy before Warnsdorff's
+    rule (for when batteries bind)."""
     grid = instance.grid
     energy = instance.energy
     n = instance.instants
@@ -85,14 +93,17 @@ def greedy_once(instance: Instance, robots: int, rng: random.Random, stop_at_tar
             for r in order:
                 c = positions[r]
                 budget = battery[r] - energy.fixed_j - reserve
-                best: tuple[int, float, float, int] | None = None
+                best: tuple[float, float, float, int] | None = None
                 for j in neighbours[c]:
                     if explored[j] or j in claimed:
                         continue
                     cost = energy.move_j(grid, c, j) + energy.explore_j[j]
                     if cost > budget:
                         continue
-                    key = (unexplored_nbrs[j], cost, rng.random(), j)
+                    rank: tuple[float, float] = (
+                        (cost, unexplored_nbrs[j]) if cheapest_first else (unexplored_nbrs[j], cost)
+                    )
+                    key = (*rank, rng.random(), j)
                     if best is None or key < best:
                         best = key
                 if best is not None:
@@ -100,7 +111,7 @@ def greedy_once(instance: Instance, robots: int, rng: random.Random, stop_at_tar
                     claimed.add(j)
                     routes.pop(r, None)
                     positions[r] = j
-                    battery[r] -= energy.fixed_j + best[1]
+                    battery[r] -= energy.fixed_j + energy.move_j(grid, c, j) + energy.explore_j[j]
                     entered.append(j)
                     continue
                 route = routes.get(r)
@@ -165,7 +176,7 @@ def construct(
     started = time.perf_counter()
     best: Constructed | None = None
     for attempt in range(max_restarts):
-        run = greedy_once(instance, robots, rng, stop_at_target=True)
+        run = greedy_once(instance, robots, rng, stop_at_target=True, cheapest_first=attempt % 2 == 1)
         if best is None or _better(run, best):
             best = run
         if (
