@@ -82,6 +82,9 @@ def build_flow_model(
     m.sensing = pyo.Constraint(
         sense_keys, rule=lambda m, t, c: m.s[t, c] >= inflow(t, c) - robots * e_prev(t, c)
     )
+    # c becomes explored at t only if robots paid sensing there (see model.add_exploration_count_cut).
+    m.explored_paid = pyo.Constraint(sense_keys, rule=lambda m, t, c: m.e[t, c] <= e_prev(t, c) + m.s[t, c])
+    m.sensing_upper = pyo.Constraint(sense_keys, rule=lambda m, t, c: m.s[t, c] <= inflow(t, c))
     # Valid aggregate cuts: explored cells come from sensing entries; the frontier bound E(t);
     # each robot's exploring moves are capped by its battery (bounds.py); fleet energy.
     upper = bound.explored_upper_bounds(robots)

@@ -21,3 +21,8 @@ class PlannerLimits:
     above it the answer rests on bounds and the constructive plan, with the gap reported."""
     construct_time_s: float = 5.0
     """Time budget of the randomised constructive plan for one fleet size."""
+    exhaustive_max_cells: int = 30
+    exhaustive_max_robots: int = 4
+    """The exact state search is tried up to this many free cells and robots..."""
+    exhaustive_time_s: float = 10.0
+    """...and for at most this long (it then gives way to the MILP)."""

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from app.planner.bounds import ExplorationBound
 from app.planner.construct import construct
 from app.planner.errors import SolverFailure
+from app.planner.exhaustive import ExactAnswer, search
 from app.planner.flow_model import (
     build_flow_model,
     decompose,
@@ -228,6 +229,30 @@ def default_trial(
         how = f"constructive plan meets the counting lower bound of {lb} epochs"
         return feasible_trial(instance, robots, best, lb, clock.elapsed(), None, how), best
 
+    exact = _exhaustive(instance, robots, "completion", limits)
+    if exact is not None:
+        if exact.paths is None:
+            return Trial(
+                fleet_size=robots,
+                outcome="infeasible",
+                reason=(
+                    f"exhaustive search over joint states: at most {exact.max_explored} of "
+                    f"{k} cells with {robots} robot(s)"
+                ),
+                completion_lower_bound_epochs=lb,
+                solve_time_s=round(clock.elapsed(), 4),
+            ), None
+        exact_plan = Solution.from_paths(instance, exact.paths)
+        return feasible_trial(
+            instance,
+            robots,
+            exact_plan,
+            exact_plan.completion_epochs,
+            clock.elapsed(),
+            None,
+            "exhaustive search over joint states",
+        ), exact_plan
+
     size = flow_model_size(instance)
     if size > limits.max_exact_binaries:
         return _beyond_limits(
@@ -255,16 +280,24 @@ def default_trial(
         ), best
     remaining = instance.scenario.solver.time_limit_s - outcome.stats.wall_time_s
     full, solution = solve_robot_model(instance, robots, bound, "completion", best, stop, remaining)
-    best = _best(best, solution)
-    if best is None:
+    final = _best(best, solution)
+    if final is None:
         return _no_plan_trial(instance, robots, full, lb, clock.elapsed(), "RP model"), None
     if full.status == "optimal" and solution is not None:
         lb = max(lb, solution.completion_epochs)
     else:
         lb = _ceil_bound(full.stats.best_bound, lb)
     return feasible_trial(
-        instance, robots, best, lb, clock.elapsed(), full.stats, "RP MILP from the best plan"
-    ), best
+        instance, robots, final, lb, clock.elapsed(), full.stats, "RP MILP from the best plan"
+    ), final
+
+
+def _exhaustive(instance: Instance, robots: int, goal: str, limits: PlannerLimits) -> ExactAnswer | None:
+    """The exact state search, where the instance is small enough to try it."""
+    if instance.grid.free_count > limits.exhaustive_max_cells or robots > limits.exhaustive_max_robots:
+        return None
+    budget = min(limits.exhaustive_time_s, instance.scenario.solver.time_limit_s / 2)
+    return search(instance, robots, goal=goal, time_budget_s=budget)
 
 
 def _beyond_limits(
@@ -310,10 +343,12 @@ def best_coverage(
             time_budget_s=min(limits.construct_time_s, instance.scenario.solver.time_limit_s),
         )
         best = Solution.from_paths(instance, built.paths)
-        if (
-            best.replay.explored_by_instant[-1] >= upper
-            or flow_model_size(instance) > limits.max_exact_binaries
-        ):
+        if best.replay.explored_by_instant[-1] >= upper:
+            return best, upper
+        exact = _exhaustive(instance, robots, "coverage", limits)
+        if exact is not None and exact.paths is not None:
+            return _more(best, Solution.from_paths(instance, exact.paths)), exact.max_explored
+        if flow_model_size(instance) > limits.max_exact_binaries:
             return best, upper
         outcome, relaxed = solve_flow_model(instance, robots, bound, "coverage", best, stop)
         upper = _floor_bound(outcome, upper)
