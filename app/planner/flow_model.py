@@ -82,7 +82,8 @@ def build_flow_model(
     m.sensing = pyo.Constraint(
         sense_keys, rule=lambda m, t, c: m.s[t, c] >= inflow(t, c) - robots * e_prev(t, c)
     )
-    # c becomes explored at t only if robots paid sensing there (see model.add_exploration_count_cut).
+    # c becomes explored at t only if robots paid sensing there: e[t,c] <= e[t-1,c] + s[t,c].
+    # (Tried in the per-robot model too, where it slowed HiGHS's search for a first plan.)
     m.explored_paid = pyo.Constraint(sense_keys, rule=lambda m, t, c: m.e[t, c] <= e_prev(t, c) + m.s[t, c])
     m.sensing_upper = pyo.Constraint(sense_keys, rule=lambda m, t, c: m.s[t, c] <= inflow(t, c))
     # Valid aggregate cuts: explored cells come from sensing entries; the frontier bound E(t);

@@ -207,17 +207,6 @@ def add_exploration_count_cut(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
         return
     m.exploration_count = pyo.Constraint(range(1, ix.instants), rule=rule)
 
-    # The same per cell: c becomes explored at t only if some robot paid sensing there at t,
-    # e[t,c] <= e[t-1,c] + sum_r s[r,t,c]. It implies eq. 4 (s <= l) and, unlike eq. 4, makes
-    # a fractional visit pay its share of sensing in the LP relaxation.
-    per_cell: dict[tuple[int, int], list[tuple[int, int, int]]] = {}
-    for key in m.S_INDEX:
-        per_cell.setdefault((key[1], key[2]), []).append(key)
-    m.explored_paid = pyo.Constraint(
-        list(per_cell),
-        rule=lambda m, t, c: m.e[t, c] <= _e(m, t - 1, c) + sum(m.s[k] for k in per_cell[t, c]),
-    )
-
 
 def add_symmetry_breaking(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
     """Identical robots: order them by the number of cells they explore first (non-increasing).
