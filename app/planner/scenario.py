@@ -92,27 +92,6 @@ class RectangleObstacle(_Strict):
     height_m: PositiveM
 
 
-class BaseStation(_Strict):
-    """Cellular base station. With it, P_TX grows with distance:
-    P_TX(d) = P_TX * (max(d, d0) / d0) ** n."""
-
-    x_m: FiniteM | None = None
-    y_m: FiniteM | None = None
-    lon: float | None = Field(default=None, ge=-180, le=180)
-    lat: float | None = Field(default=None, ge=-90, le=90)
-    reference_distance_m: PositiveM = 50.0
-    path_loss_exponent: float = Field(default=2.0, ge=0, le=10)
-
-    @model_validator(mode="after")
-    def _one_position(self) -> BaseStation:
-        local = self.x_m is not None and self.y_m is not None
-        geo = self.lon is not None and self.lat is not None
-        partial = (self.x_m is None) != (self.y_m is None) or (self.lon is None) != (self.lat is None)
-        if partial or local == geo:
-            raise ValueError("give the position either as x_m and y_m or as lon and lat")
-        return self
-
-
 class StartPoint(_Strict):
     """Where every robot starts: local x_m/y_m, or lon/lat for a georeferenced area."""
 
@@ -129,6 +108,14 @@ class StartPoint(_Strict):
         if partial or local == geo:
             raise ValueError("give the position either as x_m and y_m or as lon and lat")
         return self
+
+
+class BaseStation(StartPoint):
+    """Cellular base station (a position like the start). With it, P_TX grows with distance:
+    P_TX(d) = P_TX * (max(d, d0) / d0) ** n."""
+
+    reference_distance_m: PositiveM = 50.0
+    path_loss_exponent: float = Field(default=2.0, ge=0, le=10)
 
 
 def _tag_by_key(key: str, present: str, absent: str) -> Any:
