@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from tests.planner.conftest import EXAMPLES
 
 
@@ -88,3 +90,14 @@ def test_profiles_lists_builtins() -> None:
     assert result.stdout.splitlines()[1].split()[:2] == ["wheeled", "4"]
     as_json = json.loads(_run("profiles", "--json").stdout)
     assert [p["name"] for p in as_json] == ["wheeled", "quadruped"]
+
+
+EXPECTED_FLEET = json.loads((EXAMPLES / "paper-expected.json").read_text())
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED_FLEET))
+def test_plan_paper_scenarios_give_the_papers_fleet_sizes(name: str) -> None:
+    result = _run("plan", str(EXAMPLES / f"{name}.json"))
+    assert result.returncode == 0, result.stderr
+    assert f"Fleet size: {EXPECTED_FLEET[name]['fleet_size']}\n" in result.stdout
+    assert "Status: optimal" in result.stdout
