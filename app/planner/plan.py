@@ -114,7 +114,9 @@ class Plan(_Value):
     completion_epochs: int | None
     completion_s: float | None
     completion_lower_bound_epochs: int | None
-    explored_cells: int = Field(description="Cells explored by the last instant t_N.")
+    explored_cells: int = Field(
+        description="Cells explored by the last instant t_N in the plan shown (0 when there is none)."
+    )
     explored_area_m2: float
     explored_fraction: float
     max_explorable_fraction: float | None = Field(
@@ -122,7 +124,9 @@ class Plan(_Value):
         description="When infeasible: the largest fraction all TFS robots can explore by t_N.",
     )
     max_explorable_fraction_upper_bound: float | None = None
-    timeline: list[TimelinePoint]
+    timeline: list[TimelinePoint] = Field(
+        description="Explored cells at each instant of the plan shown (empty when there is none)."
+    )
     robots: list[RobotPlan]
     trials: list[Trial]
     message: str = Field(description="The answer in one or two sentences.")

@@ -72,7 +72,9 @@ def _robot_plans(instance: Instance, solution: Solution) -> list[RobotPlan]:
 
 def _timeline(instance: Instance, solution: Solution | None) -> list[TimelinePoint]:
     free = instance.grid.free_count
-    counts = solution.replay.explored_by_instant if solution else [1] * instance.instants
+    if solution is None:
+        return []  # no plan: nothing to show over time
+    counts = solution.replay.explored_by_instant
     return [
         TimelinePoint(
             instant=t + 1,
@@ -135,11 +137,11 @@ def assemble_plan(
             )
         else:
             message = "No plan found, and not every fleet size could be ruled out within the time limit."
-    explored = shown.replay.explored_by_instant[-1] if shown else 1
+    explored = shown.replay.explored_by_instant[-1] if shown else 0
     max_fraction = None
     max_fraction_ub = None
     if answer is None:
-        max_fraction = round(explored / free, 6) if best_effort else (1 / free if instance.instants else 0.0)
+        max_fraction = round(explored / free, 6) if best_effort else None
         if coverage_upper_bound is not None:
             max_fraction_ub = round(coverage_upper_bound / free, 6)
         if best_effort is not None:
