@@ -170,6 +170,3 @@ def check_model_size(instance: Instance, limits: PlannerLimits) -> None:
                 )
             ]
         )
-
-
-__all__ = ["Instance", "build_instance", "check_model_size"]
