@@ -152,11 +152,32 @@ def pg_engine(pg_url: str) -> Iterator[Engine]:
 
 
 def clear_missions(engine: Engine) -> None:
-    with engine.begin() as conn:
-        conn.execute(sa.text("DELETE FROM trials"))
-        conn.execute(sa.text("DELETE FROM plans"))
-        conn.execute(sa.text("DELETE FROM missions"))
-        conn.execute(sa.text("DELETE FROM profiles WHERE NOT builtin"))
+    """Empty the mission tables between tests.
+
+    The Celery worker may still be finishing a mission that a test posted and did not wait for;
+    deleting under it can deadlock with its writes. So wait (bounded) until nothing is running,
+    and retry the deletes if PostgreSQL still picks them as a deadlock victim."""
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        with engine.connect() as conn:
+            busy = conn.execute(
+                sa.text("SELECT count(*) FROM missions WHERE status IN ('running', 'canceling')")
+            ).scalar_one()
+        if not busy:
+            break
+        time.sleep(0.2)
+    for attempt in range(5):
+        try:
+            with engine.begin() as conn:
+                conn.execute(sa.text("DELETE FROM trials"))
+                conn.execute(sa.text("DELETE FROM plans"))
+                conn.execute(sa.text("DELETE FROM missions"))
+                conn.execute(sa.text("DELETE FROM profiles WHERE NOT builtin"))
+            return
+        except sa.exc.OperationalError:
+            if attempt == 4:
+                raise
+            time.sleep(0.5)
 
 
 @pytest.fixture
