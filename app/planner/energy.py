@@ -91,6 +91,16 @@ class Replay:
     """Per robot: cells it entered while unexplored (sensing paid)."""
 
 
+def explored_sets(paths: list[list[int]]) -> list[set[int]]:
+    """Cells explored by each instant (eqs. 4-6): the union of all visits up to it."""
+    sets: list[set[int]] = []
+    seen: set[int] = set()
+    for t in range(len(paths[0])):
+        seen |= {path[t] for path in paths}
+        sets.append(set(seen))
+    return sets
+
+
 def replay(grid: Grid, energy: EnergyModel, paths: list[list[int]]) -> Replay:
     """Apply eqs. 4-6 and 8 to joint paths (paths[r][t] = cell index at instant t)."""
     n = len(paths[0])

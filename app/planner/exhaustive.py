@@ -36,7 +36,7 @@ class ExactAnswer:
 
 
 def _dominated(batteries: tuple[float, ...], front: list[tuple[float, ...]]) -> bool:
-    return any(all(o >= b - _TOL for o, b in zip(other, batteries, strict=True)) for other in front)
+    return any(_covers(other, batteries) for other in front)
 
 
 Parent = tuple[tuple[int, Robots], tuple[int, ...]] | None

@@ -19,6 +19,7 @@ from typing import Any
 import pyomo.environ as pyo
 
 from app.planner.bounds import ExplorationBound
+from app.planner.energy import explored_sets
 from app.planner.instance import Instance
 from app.planner.model import Objective
 
@@ -162,11 +163,7 @@ def set_flow_start(m: pyo.ConcreteModel, instance: Instance, paths: list[list[in
             counts[key] = counts.get(key, 0) + 1
     for key in m.ARCS:
         m.z[key].set_value(counts.get(key, 0))
-    explored_at: list[set[int]] = []
-    seen: set[int] = set()
-    for t in range(n):
-        seen |= {path[t] for path in paths}
-        explored_at.append(set(seen))
+    explored_at = explored_sets(paths)
     for t, c in m.E:
         if not m.e[t, c].fixed:
             m.e[t, c].set_value(1 if c in explored_at[t] else 0)

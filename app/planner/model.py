@@ -15,6 +15,7 @@ from typing import Literal
 import pyomo.environ as pyo
 
 from app.planner.bounds import ExplorationBound
+from app.planner.energy import explored_sets
 from app.planner.instance import Instance
 
 Objective = Literal["completion", "coverage"]
@@ -284,11 +285,7 @@ def set_start_values(m: pyo.ConcreteModel, instance: Instance, paths: list[list[
 
     ``paths`` must respect the symmetry order (robots by cells explored first, non-increasing)."""
     robots, n = len(paths), instance.instants
-    explored_at: list[set[int]] = []
-    seen: set[int] = set()
-    for t in range(n):
-        seen |= {paths[r][t] for r in range(robots)}
-        explored_at.append(set(seen))
+    explored_at = explored_sets(paths)
     for r, t, c in m.L_INDEX:
         if not m.l[r, t, c].fixed:
             m.l[r, t, c].set_value(1 if paths[r][t] == c else 0)
