@@ -1,0 +1,350 @@
+"""One fault test's world: its database, its broker, the workers and APIs it starts, the short
+timing settings they run with, the bounds derived from them, and the ledger checks every fault
+test ends with (no mission lost, none planned twice, none stuck)."""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import sys
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass
+from datetime import timedelta
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+from tests.conftest import slow_scenario, small_scenario
+from tests.faults.procs import (
+    ApiServer,
+    Ledger,
+    ServiceProcess,
+    Worker,
+    as_utc,
+    clean_env,
+    wait_until,
+    worker_pid,
+)
+
+FINISHED = frozenset({"succeeded", "failed", "canceled"})
+ACTIVE = frozenset({"queued", "running", "canceling"})
+
+# The short timing of the fault tests (env names of docs/design-issue7: lease, heartbeat,
+# reconciler, re-send). The time limits keep the service's order (solver <= mission,
+# mission + solver < soft < hard < visibility) and are far above any mission used here, except
+# where a test lowers them on purpose.
+SHORT_TIMING: dict[str, float] = {
+    "LEASE_S": 6,
+    "HEARTBEAT_INTERVAL_S": 2,
+    "RECONCILE_INTERVAL_S": 2,
+    "REQUEUE_AFTER_S": 6,
+    "DB_RETRY_S": 120,
+    "MAX_ATTEMPTS": 3,
+    "SOLVER_TIME_LIMIT_S": 5,
+    "MISSION_TIME_LIMIT_S": 120,
+    "TASK_SOFT_TIME_LIMIT_S": 150,
+    "TASK_TIME_LIMIT_S": 170,
+    "BROKER_VISIBILITY_TIMEOUT_S": 200,
+    # The pre-issue-7 name of the reconciler period (harmless once it is gone).
+    "RECOVERY_INTERVAL_S": 2,
+}
+
+# Slack on every liveness bound: CI's machine has 2 cores and may be busy, so the bounds check
+# that recovery happens at all within a few periods, not that it is fast.
+SLACK_S = 20.0
+
+
+def timing_env(timing: dict[str, float]) -> dict[str, str]:
+    return {f"SARPLAN_{key}": f"{value:g}" for key, value in timing.items()}
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Liveness bounds of the system under test, from its settings (design-issue7 "Bounds")."""
+
+    lease_s: float
+    reconcile_s: float
+    requeue_after_s: float
+    max_attempts: int
+    slack_s: float = SLACK_S
+
+    @classmethod
+    def of(cls, timing: dict[str, float]) -> Bounds:
+        return cls(
+            lease_s=timing["LEASE_S"],
+            reconcile_s=timing["RECONCILE_INTERVAL_S"],
+            requeue_after_s=timing["REQUEUE_AFTER_S"],
+            max_attempts=int(timing["MAX_ATTEMPTS"]),
+        )
+
+    @property
+    def dead_worker_s(self) -> float:
+        """A dead worker's mission is running again within this."""
+        return self.lease_s + self.reconcile_s + self.slack_s
+
+    @property
+    def lost_message_s(self) -> float:
+        """A queued mission whose message was lost is sent again (and claimed) within this."""
+        return self.requeue_after_s + self.reconcile_s + self.slack_s
+
+    @property
+    def orphan_cancel_s(self) -> float:
+        """A cancel of a mission whose worker is gone ends it within this."""
+        return self.lease_s + self.reconcile_s + self.slack_s
+
+    @property
+    def killer_s(self) -> float:
+        """A mission that kills its worker on every attempt is failed within this."""
+        return self.max_attempts * (self.lease_s + self.reconcile_s + self.slack_s)
+
+
+# --- scenarios ------------------------------------------------------------------------------------
+
+
+def quick_scenario(name: str = "quick") -> dict[str, Any]:
+    """Plans in well under a second."""
+    return small_scenario(name=name)
+
+
+def long_scenario(name: str = "long", fleet: int = 9) -> dict[str, Any]:
+    """The serpentine maze of tests/conftest.py ``slow_scenario`` with ``fleet`` robots
+    available: counting bounds rule out 1-4, then every fleet size up to ``fleet`` is a HiGHS
+    trial of up to its time limit (measured on the pre-issue-7 planner: about 6 s per size from
+    7 on). Only the time it takes matters here; no test reads its answer."""
+    data = copy.deepcopy(slow_scenario())
+    data["name"] = name
+    data["fleet"]["available"] = fleet
+    return data
+
+
+# --- the harness ----------------------------------------------------------------------------------
+
+
+class Harness:
+    """Starts and tracks the processes of one test; everything it started is stopped by
+    :meth:`close` (the fixture's teardown), whatever happened."""
+
+    def __init__(
+        self,
+        workdir: Path,
+        *,
+        database_url: str,
+        broker_url: str | None,
+        queue: str,
+        timing: dict[str, float] | None = None,
+    ) -> None:
+        self.dir = workdir
+        self.database_url = database_url
+        self.broker_url = broker_url
+        self.queue = queue
+        self.timing = dict(SHORT_TIMING if timing is None else timing)
+        self.bounds = Bounds.of(self.timing)
+        self.ledger = Ledger(database_url)
+        self.processes: list[ServiceProcess] = []
+        self.submitted: list[str] = []
+        self._clients: list[httpx.Client] = []
+
+    # --- processes
+
+    def env(self, *, embedded: bool = False, **overrides: float | str) -> dict[str, str]:
+        timing = {**self.timing, **{k: v for k, v in overrides.items() if not isinstance(v, str)}}
+        env = {
+            "SARPLAN_DATABASE_URL": self.database_url,
+            "SARPLAN_TASK_QUEUE": self.queue,
+            "SARPLAN_LOG_LEVEL": "INFO",
+            **timing_env(timing),
+            **{f"SARPLAN_{k}": v for k, v in overrides.items() if isinstance(v, str)},
+        }
+        if not embedded:
+            assert self.broker_url is not None, "this harness has no broker"
+            env["SARPLAN_BROKER_URL"] = self.broker_url
+        return clean_env(env)
+
+    def start_worker(self, name: str, *, concurrency: int = 1, **overrides: float | str) -> Worker:
+        worker = Worker(name, self.env(**overrides), self.dir / f"{name}.log", concurrency=concurrency)
+        self.processes.append(worker)
+        worker.start()
+        return worker
+
+    def start_api(self, name: str, *, embedded: bool = False, **overrides: float | str) -> ApiServer:
+        api = ApiServer(name, self.env(embedded=embedded, **overrides), self.dir / f"{name}.log")
+        self.processes.append(api)
+        api.start()
+        return api
+
+    def client(self, api: ApiServer) -> httpx.Client:
+        client = api.client()
+        self._clients.append(client)
+        return client
+
+    def close(self) -> None:
+        for client in self._clients:
+            client.close()
+        for process in reversed(self.processes):
+            try:
+                process.stop(grace_s=5)
+            except Exception as exc:  # keep stopping the others
+                sys.stderr.write(f"stopping {process.name} failed: {exc!r}\n")
+                process.kill()
+        self.ledger.close()
+
+    def logs(self, lines: int = 80) -> str:
+        return "\n".join(p.log_tail(lines) for p in self.processes)
+
+    # --- missions
+
+    def submit(self, api: ApiServer | httpx.Client, scenario: dict[str, Any]) -> str:
+        client = api if isinstance(api, httpx.Client) else self.client(api)
+        response = client.post("/missions", json=scenario)
+        assert response.status_code == 202, response.text
+        mission_id = str(response.json()["id"])
+        self.submitted.append(mission_id)
+        return mission_id
+
+    def mission(self, mission_id: str) -> dict[str, Any]:
+        return self.ledger.mission(mission_id)
+
+    def wait_status(
+        self, mission_ids: str | Iterable[str], statuses: Iterable[str], *, timeout_s: float, what: str = ""
+    ) -> dict[str, dict[str, Any]]:
+        """Wait until every mission is in one of ``statuses`` (read from the database)."""
+        ids = [mission_ids] if isinstance(mission_ids, str) else list(mission_ids)
+        wanted = set(statuses)
+
+        def done() -> dict[str, dict[str, Any]] | None:
+            rows = self.ledger.missions(ids)
+            return rows if all(row["status"] in wanted for row in rows.values()) else None
+
+        return wait_until(
+            done,
+            timeout_s=timeout_s,
+            interval_s=0.25,
+            message=lambda: f"{what or 'missions'} to be {sorted(wanted)}: {self._describe(ids)}",
+        )
+
+    def wait_running(
+        self,
+        mission_id: str,
+        *,
+        timeout_s: float,
+        not_pid: int | None = None,
+        min_trials: int = 0,
+        what: str = "",
+    ) -> dict[str, Any]:
+        """Wait until the mission is ``running`` under a worker whose pid is known (and is not
+        ``not_pid``), with at least ``min_trials`` trials recorded; the mission row."""
+
+        def running() -> dict[str, Any] | None:
+            row = self.ledger.mission(mission_id)
+            pid = worker_pid(row.get("worker"))
+            if row["status"] != "running" or pid is None or pid == not_pid:
+                return None
+            if min_trials and self.ledger.trial_count(mission_id) < min_trials:
+                return None
+            return row
+
+        return wait_until(
+            running,
+            timeout_s=timeout_s,
+            interval_s=0.1,
+            message=lambda: (
+                f"{what or mission_id} to be running"
+                + (f" on another process than {not_pid}" if not_pid else "")
+                + f": {self._describe([mission_id])}"
+            ),
+        )
+
+    def _describe(self, ids: Iterable[str]) -> str:
+        try:
+            out = []
+            for mission_id in ids:
+                row = self.ledger.mission(mission_id)
+                out.append(
+                    f"\n  {mission_id}: status={row['status']} attempt={row.get('attempt')} "
+                    f"worker={row.get('worker')} heartbeat_at={row.get('heartbeat_at')} "
+                    f"lease_expires_at={row.get('lease_expires_at')} error={row.get('error')} "
+                    f"attempts={self._attempts_text(mission_id)}"
+                )
+            return "".join(out)
+        except Exception as exc:
+            return f"(database unreadable: {exc!r})"
+
+    def _attempts_text(self, mission_id: str) -> str:
+        try:
+            return str(
+                [
+                    (a["attempt"], a["worker"], a["outcome"], str(a["claimed_at"]), str(a["finished_at"]))
+                    for a in self.ledger.attempts(mission_id)
+                ]
+            )
+        except Exception as exc:
+            return f"(no attempts table: {type(exc).__name__})"
+
+    # --- the checks every fault test ends with
+
+    def check_ledger(self, mission_ids: Iterable[str] | None = None, *, finished: bool = True) -> None:
+        """No mission lost (each finished, when ``finished``), none planned twice (attempts of
+        one mission never overlap in time, at most one succeeded attempt, at most one plan; a
+        succeeded mission has exactly one plan, from its last attempt)."""
+        ids = list(self.submitted if mission_ids is None else mission_ids)
+        problems: list[str] = []
+        for mission_id in ids:
+            problems += mission_problems(self.ledger, mission_id, finished=finished)
+        assert not problems, "\n".join(problems)
+
+
+def attempt_interval(attempt: dict[str, Any]) -> tuple[Any, Any]:
+    """[claimed_at, end] of an attempt; its end is when it finished, else its last heartbeat
+    (the last sign of life of a worker that died), else its claim."""
+    start = as_utc(attempt["claimed_at"])
+    end = as_utc(attempt["finished_at"]) or as_utc(attempt.get("heartbeat_at")) or start
+    return start, end
+
+
+def mission_problems(ledger: Ledger, mission_id: str, *, finished: bool) -> list[str]:
+    mission = ledger.mission(mission_id)
+    attempts = ledger.attempts(mission_id)
+    plans = ledger.plan_count(mission_id)
+    status = mission["status"]
+    where = f"mission {mission_id} ({mission['name']}, {status}, attempts {[(a['attempt'], a['worker'], a['outcome']) for a in attempts]})"  # noqa: E501
+    problems = []
+    if finished and status not in FINISHED:
+        problems.append(f"{where}: not finished")
+    if status not in FINISHED | ACTIVE:
+        problems.append(f"{where}: unknown status")
+    numbers = [a["attempt"] for a in attempts]
+    if len(set(numbers)) != len(numbers):
+        problems.append(f"{where}: attempt numbers repeat")
+    for before, after in itertools.pairwise(attempts):
+        _, end = attempt_interval(before)
+        start, _ = attempt_interval(after)
+        if end is not None and start is not None and end > start + timedelta(milliseconds=1):
+            problems.append(
+                f"{where}: attempt {before['attempt']} (ended {end}) overlaps attempt "
+                f"{after['attempt']} (claimed {start})"
+            )
+    succeeded = [a for a in attempts if a["outcome"] == "succeeded"]
+    if len(succeeded) > 1:
+        problems.append(f"{where}: {len(succeeded)} attempts succeeded")
+    if plans > 1:
+        problems.append(f"{where}: {plans} plans")
+    if status == "succeeded":
+        if plans != 1:
+            problems.append(f"{where}: succeeded with {plans} plans")
+        if len(succeeded) != 1:
+            problems.append(f"{where}: succeeded with {len(succeeded)} succeeded attempts")
+        elif attempts and attempts[-1] is not succeeded[0]:
+            problems.append(f"{where}: the succeeded attempt is not the last one")
+    elif plans:
+        problems.append(f"{where}: has a plan but is {status}")
+    if status == "failed" and not (mission.get("error") or {}).get("type"):
+        problems.append(f"{where}: failed without a reason")
+    if status in FINISHED and attempts and attempts[-1]["finished_at"] is None:
+        problems.append(f"{where}: finished but its last attempt has no finished_at")
+    return problems
+
+
+def elapsed_since(start: float) -> float:
+    return time.monotonic() - start
