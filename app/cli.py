@@ -126,12 +126,19 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, not {value}")
+    return value
+
+
 def _cmd_worker(args: argparse.Namespace) -> int:
     from app.config import get_settings
     from app.services.worker_cmd import worker_argv
 
     try:
-        argv = worker_argv(get_settings())
+        argv = worker_argv(get_settings(), concurrency=args.concurrency)
     except ValueError as exc:
         print(f"sarplan worker: {exc}", file=sys.stderr)
         return 2
@@ -154,6 +161,12 @@ def main(argv: list[str] | None = None) -> int:
     p_serve.add_argument("--port", type=int, default=8000)
     p_serve.set_defaults(func=_cmd_serve)
     p_worker = sub.add_parser("worker", help="start a Celery worker with the service settings")
+    p_worker.add_argument(
+        "--concurrency",
+        type=_positive_int,
+        default=None,
+        help="planning processes of this worker (default SARPLAN_WORKER_CONCURRENCY, 1)",
+    )
     p_worker.set_defaults(func=_cmd_worker)
     args = parser.parse_args(argv)
     result: int = args.func(args)

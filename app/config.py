@@ -1,7 +1,7 @@
 """Service settings: one validated object, read from ``SARPLAN_*`` environment variables.
 
 The planner never reads settings; the service turns them into values (``PlannerLimits``, time
-limits) and passes those in. See ``docs/service.md`` for every setting and its default.
+limits) and passes those in. The README lists every setting and its default.
 """
 
 from __future__ import annotations
@@ -18,16 +18,16 @@ DEFAULT_DATABASE_URL = "sqlite:///./sarplan.db"
 
 
 class Settings(BaseSettings):
-    """Every knob of the service. Time limits are ordered (checked below):
+    """Every knob of the service.
 
-    solver_time_limit_s <= mission_time_limit_s,
-    mission_time_limit_s + solver_time_limit_s < task_soft_time_limit_s
-    < task_time_limit_s < broker_visibility_timeout_s.
+    Time limits are ordered (checked below): solver_time_limit_s <= mission_time_limit_s <
+    task_soft_time_limit_s < task_time_limit_s < broker_visibility_timeout_s. The mission budget
+    covers the whole search (model build included) and is honoured by the planner itself; the
+    Celery soft and hard limits are backstops for a process that does not come back.
 
-    The mission budget is checked between trials, so a trial that starts just before the budget
-    runs out may last one more solver limit; the soft limit leaves room for it. The hard limit
-    kills a stuck process, and the broker redelivers an unacknowledged message only after the
-    visibility timeout, i.e. never while its task may still be running.
+    Liveness: a running mission's lease (``lease_s``) is renewed by its heartbeat every
+    ``heartbeat_interval_s``; every ``reconcile_interval_s`` each reconciler gives back missions
+    whose lease expired and re-sends queued missions nobody took within ``requeue_after_s``.
     """
 
     model_config = SettingsConfigDict(env_prefix="SARPLAN_", extra="ignore")
@@ -38,22 +38,26 @@ class Settings(BaseSettings):
     )
     broker_url: str | None = Field(
         default=None,
-        description="Celery broker (Redis) URL. Unset: embedded mode, missions run in-process.",
+        description="Celery broker (Redis) URL. Unset: embedded mode, missions run in child processes.",
     )
     task_queue: str = Field(default="sarplan", description="Celery queue the tasks go to.")
-    embedded_workers: int = Field(default=1, ge=1, le=32, description="Planning threads in embedded mode.")
+    embedded_workers: int = Field(
+        default=1, ge=1, le=32, description="Planning child processes in embedded mode."
+    )
 
     solver_time_limit_s: float = Field(
         default=120.0, gt=0, description="Largest solver.time_limit_s a scenario may ask (per trial)."
     )
     mission_time_limit_s: float = Field(
-        default=1800.0, gt=0, description="Planning budget of one mission (all its trials)."
+        default=1800.0,
+        gt=0,
+        description="Planning budget of one mission: model builds and solves of all its trials.",
     )
     task_soft_time_limit_s: float = Field(
-        default=2100.0, gt=0, description="Celery soft time limit: the task fails the mission."
+        default=1860.0, gt=0, description="Celery soft time limit (backstop): the mission fails."
     )
     task_time_limit_s: float = Field(
-        default=2400.0, gt=0, description="Celery hard time limit: the process is killed."
+        default=1920.0, gt=0, description="Celery hard time limit (backstop): the process is killed."
     )
     broker_visibility_timeout_s: float = Field(
         default=3600.0, gt=0, description="Redis redelivers an unacknowledged task after this."
@@ -61,8 +65,45 @@ class Settings(BaseSettings):
     max_attempts: int = Field(
         default=3, ge=1, description="Runs of one mission before it is failed for good."
     )
-    recovery_interval_s: float = Field(
-        default=60.0, gt=0, description="How often the API re-sends missions nobody is running."
+    lease_s: float = Field(
+        default=30.0,
+        gt=0,
+        description="A running mission belongs to its process this long past its last heartbeat.",
+    )
+    heartbeat_interval_s: float = Field(
+        default=10.0, gt=0, description="How often a running mission renews its lease."
+    )
+    reconcile_interval_s: float = Field(
+        default=10.0,
+        gt=0,
+        description="How often each reconciler (workers, embedded process, API) looks for orphans.",
+    )
+    requeue_after_s: float = Field(
+        default=30.0,
+        gt=0,
+        description="A queued mission sent this long ago and not taken by any worker is sent again.",
+    )
+    db_retry_s: float = Field(
+        default=300.0,
+        gt=0,
+        description="How long a worker waits out a database outage before giving up a step.",
+    )
+    worker_concurrency: int = Field(
+        default=1, ge=1, le=64, description="Planning processes of one `sarplan worker`."
+    )
+    worker_max_tasks_per_child: int = Field(
+        default=20, ge=1, description="A planning process is replaced after this many missions."
+    )
+    worker_max_memory_mb: int = Field(
+        default=2048,
+        ge=64,
+        description="A planning process left above this resident memory after a mission is replaced.",
+    )
+    solver_threads: int = Field(
+        default=1,
+        ge=1,
+        le=64,
+        description="HiGHS threads of every solve; a scenario asking another solver.threads is a 422.",
     )
 
     max_cells: int = Field(
@@ -103,12 +144,10 @@ class Settings(BaseSettings):
         problems = []
         if self.solver_time_limit_s > self.mission_time_limit_s:
             problems.append("solver_time_limit_s must not exceed mission_time_limit_s")
-        budget = self.mission_time_limit_s + self.solver_time_limit_s
-        if not budget < self.task_soft_time_limit_s:
-            problems.append(
-                "task_soft_time_limit_s must exceed mission_time_limit_s + solver_time_limit_s "
-                f"({budget:g} s)"
-            )
+        if not self.mission_time_limit_s < self.task_soft_time_limit_s:
+            problems.append("task_soft_time_limit_s must exceed mission_time_limit_s")
+        if not self.heartbeat_interval_s * 2 <= self.lease_s:
+            problems.append("lease_s must be at least twice heartbeat_interval_s")
         if not self.task_soft_time_limit_s < self.task_time_limit_s:
             problems.append("task_time_limit_s must exceed task_soft_time_limit_s")
         if not self.task_time_limit_s < self.broker_visibility_timeout_s:
@@ -136,10 +175,10 @@ class Settings(BaseSettings):
         )
 
     @property
-    def lease_s(self) -> float:
-        """How long a claimed mission belongs to its worker: past the hard time limit the task
-        is surely dead, so the mission may be run again."""
-        return self.task_time_limit_s + 60.0
+    def lease_grace_s(self) -> float:
+        """How long a reconciler must have reached the database before it may expire leases: every
+        live owner renews within this once the database is back (see app.services.reconciler)."""
+        return 2 * self.heartbeat_interval_s
 
 
 @cache

@@ -14,12 +14,11 @@ python -m pip install -q -e '.[dev]'
 
 bash scripts/ensure_services.sh
 
-export SARPLAN_TEST_DATABASE_URL="${SARPLAN_TEST_DATABASE_URL:-postgresql+psycopg://postgres@127.0.0.1:5432/sarplan_test}"
+# Every run has its own id: its own test database (created and dropped by the tests) and its own
+# Celery queue, so two runs on one machine never disturb each other.
+export SARPLAN_TEST_RUN_ID="${SARPLAN_TEST_RUN_ID:-$$_$(date +%s)}"
+export SARPLAN_TEST_DATABASE_URL="${SARPLAN_TEST_DATABASE_URL:-postgresql+psycopg://postgres@127.0.0.1:5432/sarplan_test_${SARPLAN_TEST_RUN_ID}}"
 export SARPLAN_TEST_REDIS_URL="${SARPLAN_TEST_REDIS_URL:-redis://127.0.0.1:6379/15}"
-# A fresh test database for every run.
-psql -h 127.0.0.1 -U postgres -d postgres -q -v ON_ERROR_STOP=1 \
-  -c "DROP DATABASE IF EXISTS sarplan_test WITH (FORCE)" \
-  -c "CREATE DATABASE sarplan_test" >/dev/null
 
 ruff check .
 ruff format --check .

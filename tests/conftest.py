@@ -3,10 +3,12 @@
 A missing service is an error, never a skip. Planner tests (tests/planner) use none of these.
 
 Environment:
-- ``SARPLAN_TEST_DATABASE_URL`` (default ``postgresql+psycopg://postgres@127.0.0.1:5432/sarplan_test``):
-  the database is dropped and created afresh at the start of the session.
-- ``SARPLAN_TEST_REDIS_URL`` (default ``redis://127.0.0.1:6379/15``): this Redis database is
-  flushed at the start of the session.
+- ``SARPLAN_TEST_DATABASE_URL`` (default: database ``sarplan_test_<run id>`` on
+  ``postgresql+psycopg://postgres@127.0.0.1:5432``): created afresh for this run and dropped at
+  its end, so two runs on one machine never share a database.
+- ``SARPLAN_TEST_REDIS_URL`` (default ``redis://127.0.0.1:6379/15``): this run's Celery queue is
+  ``sarplan-test-<run id>``; nothing else in that Redis database is touched.
+- ``SARPLAN_TEST_RUN_ID`` (default: this process's pid and start time).
 """
 
 from __future__ import annotations
@@ -37,26 +39,37 @@ from app.services.worker_cmd import worker_argv
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO_DIRS = (REPO / "examples", REPO.parent / "shared" / "scenarios")
-TEST_QUEUE = "sarplan-test"
+RUN_ID = os.environ.get("SARPLAN_TEST_RUN_ID") or f"{os.getpid()}_{int(time.time())}"
+TEST_QUEUE = f"sarplan-test-{RUN_ID}"
 # Georeference for the paper's (local-frame) scenarios, so that their plans render as GeoJSON.
 TEST_ORIGIN = {"lon": 11.3426, "lat": 44.4949}
 FINISHED = {"succeeded", "failed", "canceled"}
 
 PG_URL = os.environ.get(
-    "SARPLAN_TEST_DATABASE_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/sarplan_test"
+    "SARPLAN_TEST_DATABASE_URL", f"postgresql+psycopg://postgres@127.0.0.1:5432/sarplan_test_{RUN_ID}"
 )
 REDIS_URL = os.environ.get("SARPLAN_TEST_REDIS_URL", "redis://127.0.0.1:6379/15")
 
 
-def recreate_database(url: str) -> str:
-    """Drop and create the PostgreSQL database named in ``url``; raise if the server is down."""
+def _admin(url: str) -> tuple[str, str]:
     parsed = sa.engine.make_url(url)
     admin = parsed.set(drivername="postgresql", database="postgres")
-    conninfo = admin.render_as_string(hide_password=False)
+    return admin.render_as_string(hide_password=False), str(parsed.database)
+
+
+def recreate_database(url: str) -> str:
+    """Drop and create the PostgreSQL database named in ``url``; raise if the server is down."""
+    conninfo, name = _admin(url)
     with psycopg.connect(conninfo, autocommit=True, connect_timeout=5) as conn:
-        conn.execute(f'DROP DATABASE IF EXISTS "{parsed.database}" WITH (FORCE)')
-        conn.execute(f'CREATE DATABASE "{parsed.database}"')
+        conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        conn.execute(f'CREATE DATABASE "{name}"')
     return url
+
+
+def drop_database(url: str) -> None:
+    conninfo, name = _admin(url)
+    with psycopg.connect(conninfo, autocommit=True, connect_timeout=5) as conn:
+        conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
 
 
 def load_scenario(name: str, *, georeferenced: bool = True) -> dict[str, Any]:
@@ -137,11 +150,13 @@ def wait_for_status(
 
 
 @pytest.fixture(scope="session")
-def pg_url() -> str:
-    """A fresh test database on the real PostgreSQL, migrated to head by Alembic."""
+def pg_url() -> Iterator[str]:
+    """A fresh test database on the real PostgreSQL, migrated to head by Alembic (dropped at
+    the end of the run)."""
     recreate_database(PG_URL)
     upgrade(PG_URL)
-    return PG_URL
+    yield PG_URL
+    drop_database(PG_URL)
 
 
 @pytest.fixture(scope="session")
@@ -155,13 +170,17 @@ def clear_missions(engine: Engine) -> None:
     """Empty the mission tables between tests.
 
     The Celery worker may still be finishing a mission that a test posted and did not wait for;
-    deleting under it can deadlock with its writes. So wait (bounded) until nothing is running,
+    deleting under it can deadlock with its writes. So wait (bounded) until it runs nothing
+    (missions that tests claimed by hand, under made-up worker names, are not waited for),
     and retry the deletes if PostgreSQL still picks them as a deadlock victim."""
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         with engine.connect() as conn:
             busy = conn.execute(
-                sa.text("SELECT count(*) FROM missions WHERE status IN ('running', 'canceling')")
+                sa.text(
+                    "SELECT count(*) FROM missions WHERE status IN ('running', 'canceling') "
+                    "AND worker LIKE 'sarplan-test-%'"
+                )
             ).scalar_one()
         if not busy:
             break
@@ -188,12 +207,13 @@ def clean_pg(pg_engine: Engine) -> Iterator[Engine]:
 
 
 @pytest.fixture(scope="session")
-def redis_url() -> str:
+def redis_url() -> Iterator[str]:
+    """The machine's Redis; this run uses only its own queue (removed at the end)."""
     client = redis.Redis.from_url(REDIS_URL, socket_connect_timeout=5)
     client.ping()
-    client.flushdb()
+    yield REDIS_URL
+    client.delete(TEST_QUEUE, *client.keys(f"_kombu.binding*{TEST_QUEUE}*"))
     client.close()
-    return REDIS_URL
 
 
 @pytest.fixture(scope="session")

@@ -1,21 +1,32 @@
 """The Celery application of the workers (``celery -A workers.celery_app worker``).
 
 Configuration comes from :func:`app.services.queue.celery_config`, shared with the API that
-sends the tasks. Each worker process builds its own database engine after the fork.
+sends the tasks. Each pool process builds its own database engine after the fork. The worker's
+main process runs a reconciler (orphaned missions back to work, see app.services.reconciler) and,
+when it is told to shut down, asks its pool processes to give their missions back to the queue
+so that other workers take them over at once.
 """
 
 from __future__ import annotations
 
 import logging
+import threading
 from typing import Any
 
 from celery import Celery
-from celery.signals import worker_process_init, worker_process_shutdown
+from celery.signals import (
+    worker_process_init,
+    worker_process_shutdown,
+    worker_ready,
+    worker_shutting_down,
+)
 from sqlalchemy.engine import Engine
 
 from app.config import get_settings
-from app.db.engine import make_engine
-from app.services.queue import celery_config
+from app.db import repository as repo
+from app.db.engine import make_engine, session_scope
+from app.services.queue import CeleryDispatcher, celery_config
+from app.services.reconciler import Reconciler, ReconcilerThread
 
 log = logging.getLogger(__name__)
 
@@ -23,6 +34,7 @@ celery_app = Celery("sarplan", include=["workers.tasks"])
 celery_app.conf.update(celery_config(get_settings()))
 
 _engine: Engine | None = None
+_main: dict[str, Any] = {}
 
 
 @worker_process_init.connect  # type: ignore[untyped-decorator]
@@ -46,3 +58,40 @@ def get_engine() -> Engine:
     if _engine is None:
         _engine = make_engine(get_settings().database_url)
     return _engine
+
+
+@worker_ready.connect  # type: ignore[untyped-decorator]
+def _start_reconciler(sender: Any = None, **_: Any) -> None:
+    """In the main process, once the pool is up."""
+    settings = get_settings()
+    engine = make_engine(settings.database_url)
+    dispatcher = CeleryDispatcher(settings)
+    thread = ReconcilerThread(
+        Reconciler(engine, dispatcher, settings), settings.reconcile_interval_s, name="sarplan-reconciler"
+    )
+    thread.start()
+    _main.update(engine=engine, hostname=getattr(sender, "hostname", None), reconciler=thread)
+    log.info("reconciler started (every %g s)", settings.reconcile_interval_s)
+
+
+@worker_shutting_down.connect  # type: ignore[untyped-decorator]
+def _release_running_missions(sender: str | None = None, **_: Any) -> None:
+    """Runs inside the signal handler: hand the database work to a thread and return."""
+    hostname = sender or _main.get("hostname")
+    engine = _main.get("engine")
+    if hostname is None or engine is None:
+        return
+    threading.Thread(
+        target=_request_release, args=(engine, hostname), name="sarplan-release", daemon=True
+    ).start()
+
+
+def _request_release(engine: Engine, hostname: str) -> None:
+    try:
+        with session_scope(engine) as session:
+            asked = repo.request_release(session, worker_prefix=f"{hostname}:")
+    except Exception:
+        log.exception("could not ask running missions to give themselves back; their leases will expire")
+        return
+    if asked:
+        log.info("shutting down: %d running mission(s) asked to go back to the queue", asked)

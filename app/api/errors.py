@@ -12,12 +12,14 @@ from collections.abc import Sequence
 from http import HTTPStatus
 from typing import Any
 
+import sqlalchemy as sa
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from app.db.engine import is_unavailable
 from app.planner import (
     FieldIssue,
     GeoreferenceError,
@@ -27,6 +29,7 @@ from app.planner import (
 )
 from app.services.errors import (
     ConflictError,
+    DatabaseUnavailableError,
     IdempotencyKeyReusedError,
     InvalidCursorError,
     NotFoundError,
@@ -37,6 +40,7 @@ from app.services.errors import (
 
 log = logging.getLogger(__name__)
 
+_UNAVAILABLE_RETRY_AFTER_S = 5
 PROBLEM_JSON = "application/problem+json"
 
 # Most specific class first; the first match wins.
@@ -111,7 +115,11 @@ def problem_response(
 
 def sarplan_error_response(error: SarplanError, request: Request | None = None) -> JSONResponse:
     doc = problem_document(error)
-    headers = {"Retry-After": str(error.retry_after_s)} if isinstance(error, NotReadyError) else None
+    headers = (
+        {"Retry-After": str(error.retry_after_s)}
+        if isinstance(error, NotReadyError | ServiceUnavailableError)
+        else None
+    )
     errors = _issues(error.issues) if isinstance(error, InvalidScenarioError) else None
     return problem_response(
         status_of(error),
@@ -170,6 +178,19 @@ async def _on_http_error(request: Request, exc: Exception) -> JSONResponse:
     return _http_problem(exc.status_code, detail, request, headers=exc.headers)
 
 
+async def _on_database_error(request: Request, exc: Exception) -> JSONResponse:
+    """An outage (connection refused or lost, pool exhausted, SQLite busy) is a 503 the client
+    may retry; any other database error is a bug (500)."""
+    if not is_unavailable(exc):
+        return await _on_unexpected(request, exc)
+    log.warning("database unavailable on %s %s: %s", request.method, request.url.path, type(exc).__name__)
+    down = DatabaseUnavailableError(
+        "the database cannot be reached right now; try again shortly",
+        retry_after_s=_UNAVAILABLE_RETRY_AFTER_S,
+    )
+    return sarplan_error_response(down, request)
+
+
 async def _on_unexpected(request: Request, exc: Exception) -> JSONResponse:
     log.exception("unhandled error on %s %s", request.method, request.url.path)
     return _http_problem(
@@ -183,6 +204,8 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(SarplanError, _on_sarplan_error)
     app.add_exception_handler(RequestValidationError, _on_validation_error)
     app.add_exception_handler(StarletteHTTPException, _on_http_error)
+    app.add_exception_handler(sa.exc.DBAPIError, _on_database_error)
+    app.add_exception_handler(sa.exc.TimeoutError, _on_database_error)
     app.add_exception_handler(Exception, _on_unexpected)
 
 

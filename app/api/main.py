@@ -1,8 +1,8 @@
 """The FastAPI application: settings, engine and dispatcher live on ``app.state``.
 
 Broker configured: missions go to Celery workers by task name. No broker (embedded mode): the
-same runner plans them in a thread pool inside this process. Either way the lifespan re-sends
-orphaned missions at start-up and then every ``recovery_interval_s``.
+same runner plans them in child processes of this one. Either way the lifespan runs a
+reconciler round at start-up and then every ``reconcile_interval_s``.
 """
 
 from __future__ import annotations
@@ -16,17 +16,16 @@ from typing import Any
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 from pydantic.json_schema import models_json_schema
-from sqlalchemy.engine import Engine
 from starlette.concurrency import run_in_threadpool
 
 from app.api.errors import install_error_handlers
 from app.api.routes import health, missions, profiles
 from app.config import Settings, get_settings
-from app.db.engine import make_engine
+from app.db.engine import is_unavailable, make_engine
 from app.planner import EnergyProfile, Scenario
 from app.services.embedded import EmbeddedDispatcher
 from app.services.queue import CeleryDispatcher, Dispatcher
-from app.services.recovery import resend_orphans
+from app.services.reconciler import Reconciler
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +47,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.engine = engine
         app.state.dispatcher = dispatcher
         log.info("sarplan API starting (%s mode)", "embedded" if settings.embedded else "broker")
-        recovery = asyncio.create_task(_recover_forever(engine, dispatcher, settings))
+        reconciler = Reconciler(engine, dispatcher, settings)
+        recovery = asyncio.create_task(_reconcile_forever(reconciler, settings))
         try:
             yield
         finally:
@@ -74,15 +74,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     return app
 
 
-async def _recover_forever(engine: Engine, dispatcher: Dispatcher, settings: Settings) -> None:
-    at_startup = True
+async def _reconcile_forever(reconciler: Reconciler, settings: Settings) -> None:
     while True:
         try:
-            await run_in_threadpool(resend_orphans, engine, dispatcher, settings, at_startup=at_startup)
-            at_startup = False
-        except Exception:
-            log.exception("mission recovery failed; retrying in %g s", settings.recovery_interval_s)
-        await asyncio.sleep(settings.recovery_interval_s)
+            await run_in_threadpool(reconciler.run_once)
+        except Exception as exc:
+            if is_unavailable(exc):
+                log.warning("reconciler: database unreachable (%s)", type(exc).__name__)
+            else:
+                log.exception("reconciler round failed; next in %g s", settings.reconcile_interval_s)
+        await asyncio.sleep(settings.reconcile_interval_s)
 
 
 def _openapi(app: FastAPI) -> dict[str, Any]:

@@ -7,7 +7,7 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
-from app.db.models import MissionStatus
+from app.db.models import MissionStatus, utcnow
 from app.planner import EnergyProfile, Trial
 from app.services.missions import MissionRecord
 from app.services.profiles import StoredProfile
@@ -44,6 +44,23 @@ class MissionPublic(BaseModel):
     profile: str = Field(description="Name of the energy profile the mission uses.")
     progress: Progress
     attempt: int = Field(description="How many times a worker has started this mission.")
+    worker: str | None = Field(
+        default=None, description="'<node>:<pid>' of the process running the mission (while it runs)."
+    )
+    heartbeat_at: datetime | None = Field(
+        default=None, description="When the running process last renewed its lease."
+    )
+    heartbeat_age_s: float | None = Field(
+        default=None,
+        description=(
+            "Seconds since that heartbeat, while the mission runs. A live mission renews every "
+            "SARPLAN_HEARTBEAT_INTERVAL_S; one whose age passes its lease is being recovered."
+        ),
+    )
+    lease_expires_at: datetime | None = Field(
+        default=None,
+        description="While running: when a reconciler may give the mission to another process.",
+    )
     created_at: datetime
     started_at: datetime | None
     finished_at: datetime | None
@@ -60,6 +77,7 @@ class MissionPublic(BaseModel):
         mission = record.mission
         base = f"/missions/{mission.id}"
         plan = record.plan
+        active = record.status in (MissionStatus.running, MissionStatus.canceling)
         return cls(
             id=mission.id,
             name=mission.name,
@@ -71,6 +89,14 @@ class MissionPublic(BaseModel):
                 trials=record.trials,
             ),
             attempt=mission.attempt,
+            worker=mission.worker if active else None,
+            heartbeat_at=mission.heartbeat_at,
+            heartbeat_age_s=(
+                round((utcnow() - mission.heartbeat_at).total_seconds(), 3)
+                if active and mission.heartbeat_at is not None
+                else None
+            ),
+            lease_expires_at=mission.lease_expires_at if active else None,
             created_at=mission.created_at,
             started_at=mission.started_at,
             finished_at=mission.finished_at,

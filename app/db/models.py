@@ -91,6 +91,7 @@ class Mission(SQLModel, table=True):
         sa.CheckConstraint("attempt >= 0", name="attempt"),
         sa.Index("ix_missions_created_at_id", "created_at", "id"),
         sa.Index("ix_missions_status_created_at", "status", "created_at"),
+        sa.Index("ix_missions_status_lease_expires_at", "status", "lease_expires_at"),
     )
 
     id: str = Field(primary_key=True, max_length=36)
@@ -113,6 +114,40 @@ class Mission(SQLModel, table=True):
     started_at: datetime | None = Field(default=None, sa_type=UTCDateTime)
     finished_at: datetime | None = Field(default=None, sa_type=UTCDateTime)
     lease_expires_at: datetime | None = Field(default=None, sa_type=UTCDateTime)
+    heartbeat_at: datetime | None = Field(
+        default=None, sa_type=UTCDateTime, description="Last lease renewal by the running attempt."
+    )
+    worker: str | None = Field(
+        default=None, max_length=255, description="'<node>:<pid>' of the process running the mission."
+    )
+    release_requested: bool = Field(
+        default=False,
+        sa_column_kwargs={"server_default": sa.false()},
+        description="The worker is shutting down: give the mission back to the queue.",
+    )
+
+
+class AttemptRow(SQLModel, table=True):
+    """One run of a mission by one process: the audit trail of claims, heartbeats and outcomes
+    (two runs of one mission never overlap in time, see the fault tests). A run released at a
+    shutdown gives its attempt number back, so the next run has the same ``attempt``; a row
+    without ``outcome`` is the open run."""
+
+    __tablename__ = "mission_attempts"
+
+    id: int | None = Field(default=None, primary_key=True)
+    mission_id: str = Field(
+        max_length=36,
+        index=True,
+        foreign_key="missions.id",
+        ondelete="CASCADE",
+    )
+    attempt: int
+    worker: str = Field(max_length=255)
+    claimed_at: datetime = Field(sa_type=UTCDateTime)
+    heartbeat_at: datetime = Field(sa_type=UTCDateTime)
+    finished_at: datetime | None = Field(default=None, sa_type=UTCDateTime)
+    outcome: str | None = Field(default=None, max_length=32)
 
 
 class PlanRow(SQLModel, table=True):

@@ -19,6 +19,7 @@ from sqlmodel import Session, col, select
 
 from app.db.models import (
     ACTIVE,
+    AttemptRow,
     Mission,
     MissionStatus,
     PlanRow,
@@ -114,26 +115,30 @@ def _update_mission(session: Session, *conditions: Any, **values: Any) -> int:
 
 
 def claim_mission(
-    session: Session, mission_id: str, *, now: datetime, lease_until: datetime, max_attempts: int
+    session: Session,
+    mission_id: str,
+    *,
+    now: datetime,
+    lease_until: datetime,
+    max_attempts: int,
+    worker: str,
 ) -> int | None:
-    """Compare-and-set ``queued`` (or ``running`` whose lease has expired, i.e. its worker is
-    dead) to ``running``; the new attempt number, or None when the mission is not claimable
-    (already running, finished, canceled, unknown, or out of attempts)."""
+    """Compare-and-set ``queued`` to ``running`` for process ``worker``; the new attempt number,
+    or None when the mission is not claimable (running, finished, canceled, unknown, or out of
+    attempts). Only ``queued`` is claimable: a running mission whose lease expired is given back
+    to the queue by a reconciler (:func:`requeue_expired`), never taken over by a delivery."""
     changed = _update_mission(
         session,
         Mission.id == mission_id,
         col(Mission.attempt) < max_attempts,
-        sa.or_(
-            col(Mission.status) == MissionStatus.queued.value,
-            sa.and_(
-                col(Mission.status) == MissionStatus.running.value,
-                col(Mission.lease_expires_at) <= now,
-            ),
-        ),
+        col(Mission.status) == MissionStatus.queued.value,
         status=MissionStatus.running.value,
         attempt=col(Mission.attempt) + 1,
         started_at=now,
+        heartbeat_at=now,
         lease_expires_at=lease_until,
+        worker=worker,
+        release_requested=False,
         trying_fleet_size=None,
         error=None,
     )
@@ -141,6 +146,12 @@ def claim_mission(
         return None
     mission = get_mission(session, mission_id)
     assert mission is not None
+    session.add(
+        AttemptRow(
+            mission_id=mission_id, attempt=mission.attempt, worker=worker, claimed_at=now, heartbeat_at=now
+        )
+    )
+    session.flush()
     return mission.attempt
 
 
@@ -151,6 +162,64 @@ def _owned(mission_id: str, attempt: int) -> tuple[Any, ...]:
         Mission.attempt == attempt,
         col(Mission.status).in_([MissionStatus.running.value, MissionStatus.canceling.value]),
     )
+
+
+@dataclass(frozen=True)
+class Ownership:
+    """What a running attempt learns from its heartbeat."""
+
+    status: MissionStatus
+    release_requested: bool
+
+
+def heartbeat(
+    session: Session, mission_id: str, attempt: int, *, now: datetime, lease_until: datetime
+) -> Ownership | None:
+    """Renew the lease of attempt ``attempt``; None when it no longer owns the mission."""
+    if not _update_mission(
+        session, *_owned(mission_id, attempt), heartbeat_at=now, lease_expires_at=lease_until
+    ):
+        return None
+    _touch_attempt_row(session, mission_id, attempt, now)
+    return owner_view(session, mission_id, attempt)
+
+
+def owner_view(session: Session, mission_id: str, attempt: int) -> Ownership | None:
+    """Status and release flag as attempt ``attempt`` sees them (None: no longer its mission)."""
+    row = session.exec(
+        select(Mission.status, Mission.release_requested).where(*_owned(mission_id, attempt))
+    ).first()
+    if row is None:
+        return None
+    return Ownership(MissionStatus(row[0]), bool(row[1]))
+
+
+def _end_attempt_row(session: Session, mission_id: str, attempt: int, **values: Any) -> None:
+    """Update the open log row of this attempt (a released attempt's number is used again by
+    the next claim, so the open row is the one without an outcome)."""
+    session.execute(
+        sa.update(AttemptRow)
+        .where(
+            col(AttemptRow.mission_id) == mission_id,
+            col(AttemptRow.attempt) == attempt,
+            col(AttemptRow.outcome).is_(None),
+        )
+        .values(**values)
+    )
+
+
+def _touch_attempt_row(session: Session, mission_id: str, attempt: int, now: datetime) -> None:
+    _end_attempt_row(session, mission_id, attempt, heartbeat_at=now)
+
+
+def list_attempts(session: Session, mission_id: str) -> Sequence[AttemptRow]:
+    query = select(AttemptRow).where(AttemptRow.mission_id == mission_id).order_by(col(AttemptRow.id))
+    return session.exec(query).all()
+
+
+def ping(session: Session) -> None:
+    """One round trip to the database."""
+    session.execute(sa.text("SELECT 1"))
 
 
 def mission_status(session: Session, mission_id: str) -> MissionStatus | None:
@@ -201,6 +270,7 @@ def finish_succeeded(session: Session, mission_id: str, attempt: int, *, plan: P
         lease_expires_at=None,
     ):
         return False
+    _end_attempt_row(session, mission_id, attempt, finished_at=now, heartbeat_at=now, outcome="succeeded")
     replace_trials(session, mission_id, plan.trials)
     session.add(
         PlanRow(
@@ -240,13 +310,15 @@ def finish_unsuccessful(
         lease_expires_at=None,
     ):
         return False
+    _end_attempt_row(session, mission_id, attempt, finished_at=now, heartbeat_at=now, outcome=status.value)
     replace_trials(session, mission_id, trials)
     return True
 
 
 def release_mission(session: Session, mission_id: str, attempt: int, *, now: datetime) -> bool:
-    """Give a running mission back to the queue (the process is shutting down); a mission that
-    was being canceled ends canceled instead."""
+    """Give a running mission back to the queue (its process is shutting down); a mission that
+    was being canceled ends canceled instead. The released attempt does not count against
+    ``max_attempts``: stopping for a shutdown is not the mission's fault."""
     if _update_mission(
         session,
         Mission.id == mission_id,
@@ -257,19 +329,34 @@ def release_mission(session: Session, mission_id: str, attempt: int, *, now: dat
         finished_at=now,
         lease_expires_at=None,
     ):
+        _end_attempt_row(session, mission_id, attempt, finished_at=now, heartbeat_at=now, outcome="canceled")
         return True
-    return bool(
-        _update_mission(
-            session,
-            Mission.id == mission_id,
-            Mission.attempt == attempt,
-            Mission.status == MissionStatus.running.value,
-            status=MissionStatus.queued.value,
-            trying_fleet_size=None,
-            lease_expires_at=None,
-            # Stopping for a shutdown is not the mission's fault: it keeps its attempts.
-            attempt=col(Mission.attempt) - 1,
-        )
+    if not _update_mission(
+        session,
+        Mission.id == mission_id,
+        Mission.attempt == attempt,
+        Mission.status == MissionStatus.running.value,
+        status=MissionStatus.queued.value,
+        trying_fleet_size=None,
+        lease_expires_at=None,
+        worker=None,
+        release_requested=False,
+        enqueued_at=None,
+        attempt=col(Mission.attempt) - 1,
+    ):
+        return False
+    _end_attempt_row(session, mission_id, attempt, finished_at=now, heartbeat_at=now, outcome="released")
+    return True
+
+
+def request_release(session: Session, *, worker_prefix: str) -> int:
+    """Ask every mission run by processes named ``worker_prefix...`` to give itself back (their
+    worker is shutting down); the number of missions asked."""
+    return _update_mission(
+        session,
+        col(Mission.status) == MissionStatus.running.value,
+        col(Mission.worker).startswith(worker_prefix, autoescape=True),
+        release_requested=True,
     )
 
 
@@ -299,58 +386,107 @@ def mark_enqueued(session: Session, mission_ids: Sequence[str], *, now: datetime
         _update_mission(session, col(Mission.id).in_(list(mission_ids)), enqueued_at=now)
 
 
-def missions_to_resend(
-    session: Session, *, now: datetime, enqueued_before: datetime, max_attempts: int
-) -> list[str]:
-    """Missions nobody is running: queued ones sent at or before ``enqueued_before`` (or never
-    sent), and running ones whose lease expired by ``now`` with attempts left."""
-    queued = sa.and_(
+def queued_not_sent_since(session: Session, *, sent_before: datetime) -> list[tuple[str, datetime | None]]:
+    """Queued missions never sent or last sent at or before ``sent_before``, oldest first, with
+    the ``enqueued_at`` they had (for :func:`take_for_send`)."""
+    query = (
+        select(Mission.id, Mission.enqueued_at)
+        .where(
+            col(Mission.status) == MissionStatus.queued.value,
+            sa.or_(col(Mission.enqueued_at).is_(None), col(Mission.enqueued_at) <= sent_before),
+        )
+        .order_by(col(Mission.created_at))
+    )
+    return [(row[0], row[1]) for row in session.exec(query).all()]
+
+
+def take_for_send(session: Session, mission_id: str, *, seen: datetime | None, now: datetime) -> bool:
+    """Compare-and-set the send time of a queued mission from ``seen`` to ``now``: of several
+    reconcilers that saw the same orphan, one wins and sends it."""
+    same = col(Mission.enqueued_at).is_(None) if seen is None else col(Mission.enqueued_at) == seen
+    return bool(
+        _update_mission(
+            session,
+            Mission.id == mission_id,
+            col(Mission.status) == MissionStatus.queued.value,
+            same,
+            enqueued_at=now,
+        )
+    )
+
+
+def untake_for_send(session: Session, mission_id: str, *, taken: datetime) -> None:
+    """The send after :func:`take_for_send` failed: make the mission due at the next round."""
+    _update_mission(
+        session,
+        Mission.id == mission_id,
         col(Mission.status) == MissionStatus.queued.value,
-        sa.or_(col(Mission.enqueued_at).is_(None), col(Mission.enqueued_at) <= enqueued_before),
+        col(Mission.enqueued_at) == taken,
+        enqueued_at=None,
     )
-    orphaned = sa.and_(
-        col(Mission.status) == MissionStatus.running.value,
-        col(Mission.lease_expires_at) <= now,
-        col(Mission.attempt) < max_attempts,
+
+
+def requeue_expired(session: Session, *, now: datetime, max_attempts: int) -> list[str]:
+    """Running missions whose lease expired (their process died or stalled) with attempts left go
+    back to ``queued``, due for sending at once; their ids."""
+    expired = (
+        select(Mission.id, Mission.attempt)
+        .where(
+            col(Mission.status) == MissionStatus.running.value,
+            col(Mission.lease_expires_at) <= now,
+            col(Mission.attempt) < max_attempts,
+        )
+        .order_by(col(Mission.created_at))
     )
-    query = select(Mission.id).where(sa.or_(queued, orphaned)).order_by(col(Mission.created_at))
-    return list(session.exec(query).all())
+    ids = []
+    for mission_id, attempt in session.exec(expired).all():
+        if _update_mission(
+            session,
+            Mission.id == mission_id,
+            Mission.attempt == attempt,
+            col(Mission.status) == MissionStatus.running.value,
+            col(Mission.lease_expires_at) <= now,
+            status=MissionStatus.queued.value,
+            trying_fleet_size=None,
+            lease_expires_at=None,
+            worker=None,
+            release_requested=False,
+            enqueued_at=None,
+        ):
+            _end_attempt_row(session, mission_id, attempt, outcome="lost")
+            ids.append(mission_id)
+    return ids
 
 
 def fail_exhausted(session: Session, *, now: datetime, max_attempts: int, error: dict[str, Any]) -> int:
     """Fail running missions whose lease expired with no attempt left; end expired canceling
     missions as canceled. Returns how many missions were ended."""
-    failed = _update_mission(
-        session,
-        Mission.status == MissionStatus.running.value,
-        col(Mission.lease_expires_at) <= now,
-        col(Mission.attempt) >= max_attempts,
-        status=MissionStatus.failed.value,
-        error=error,
-        finished_at=now,
-        lease_expires_at=None,
-        trying_fleet_size=None,
-    )
-    canceled = _update_mission(
-        session,
-        Mission.status == MissionStatus.canceling.value,
-        col(Mission.lease_expires_at) <= now,
-        status=MissionStatus.canceled.value,
-        finished_at=now,
-        lease_expires_at=None,
-        trying_fleet_size=None,
-    )
-    return failed + canceled
-
-
-def expire_leases(session: Session, *, now: datetime) -> None:
-    """Treat every running or canceling mission as orphaned (embedded mode at start-up: this
-    process is the only one that runs missions on its database, and it has just started)."""
-    _update_mission(
-        session,
-        col(Mission.status).in_([MissionStatus.running.value, MissionStatus.canceling.value]),
-        lease_expires_at=now,
-    )
+    ended = 0
+    stale = col(Mission.lease_expires_at) <= now
+    for status, condition in (
+        (MissionStatus.running, col(Mission.attempt) >= max_attempts),
+        (MissionStatus.canceling, sa.true()),
+    ):
+        rows = session.exec(
+            select(Mission.id, Mission.attempt).where(col(Mission.status) == status.value, stale, condition)
+        ).all()
+        final = MissionStatus.failed if status is MissionStatus.running else MissionStatus.canceled
+        for mission_id, attempt in rows:
+            if _update_mission(
+                session,
+                Mission.id == mission_id,
+                Mission.attempt == attempt,
+                col(Mission.status) == status.value,
+                stale,
+                status=final.value,
+                error=error if final is MissionStatus.failed else None,
+                finished_at=now,
+                lease_expires_at=None,
+                trying_fleet_size=None,
+            ):
+                _end_attempt_row(session, mission_id, attempt, outcome="lost")
+                ended += 1
+    return ended
 
 
 def get_plan(session: Session, mission_id: str) -> PlanRow | None:

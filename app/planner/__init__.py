@@ -10,6 +10,7 @@ from app.planner.errors import (
     InvalidScenarioError,
     LimitExceededError,
     PlanningCanceled,
+    PlanningTimeLimit,
     SarplanError,
     SolverFailure,
 )
@@ -30,6 +31,7 @@ __all__ = [
     "Plan",
     "PlannerLimits",
     "PlanningCanceled",
+    "PlanningTimeLimit",
     "SarplanError",
     "Scenario",
     "SearchProgress",

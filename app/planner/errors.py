@@ -90,6 +90,16 @@ class PlanningCanceled(SarplanError):
         self.trials = list(trials)
 
 
+class PlanningTimeLimit(SarplanError):
+    """The search's deadline passed before it found any plan; ``trials`` holds what was found."""
+
+    title = "Planning time limit reached"
+
+    def __init__(self, detail: str, trials: Sequence[Trial] = ()) -> None:
+        super().__init__(detail)
+        self.trials = list(trials)
+
+
 class GeoreferenceError(SarplanError):
     """GeoJSON was requested for a scenario that has no geographic reference."""
 

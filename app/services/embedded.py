@@ -1,70 +1,204 @@
-"""Embedded mode: the same ``run_mission`` in a thread pool inside the API process.
+"""Embedded mode: the same ``run_mission`` in child processes of the API process.
 
 Used when no broker is configured (a laptop, no servers). Missions are durable in the database
-before they are submitted, and the pool is refilled from the database at start-up, so a mission
-accepted before a crash is planned after the restart.
+before they are sent here, and each child process follows the workers' rules: it claims with a
+compare-and-set, renews its lease with a heartbeat, and is replaced after
+``worker_max_tasks_per_child`` missions or when a mission leaves it above
+``worker_max_memory_mb``. A child that crashes or is killed (out of memory) takes only its own
+mission with it; the API process keeps serving, a new child is started, and the reconciler gives
+the mission back to the queue once its lease expires. Children are started with ``spawn``: the
+API process has threads (uvicorn, the reconciler), which a fork would copy half-locked.
 """
 
 from __future__ import annotations
 
 import logging
+import multiprocessing
+import os
+import queue
+import signal
+import socket
 import threading
-from concurrent.futures import Future, ThreadPoolExecutor
+from multiprocessing.context import SpawnProcess
+from typing import Any
 
 from sqlalchemy.engine import Engine
 
 from app.config import Settings
-from app.services.runner import RunOutcome, run_mission
+from app.db.engine import make_engine
+from app.services.runner import run_mission
 
 log = logging.getLogger(__name__)
 
+_SUPERVISE_S = 0.5
+_CHILD_POLL_S = 1.0
+_STOP_WAIT_S = 30.0
+
 
 class EmbeddedDispatcher:
-    """A :class:`~app.services.queue.Dispatcher` backed by a local thread pool."""
+    """A :class:`~app.services.queue.Dispatcher` backed by a pool of planning processes."""
 
     def __init__(self, engine: Engine, settings: Settings) -> None:
-        self._engine = engine
         self._settings = settings
-        self._shutdown = threading.Event()
-        self._pool = ThreadPoolExecutor(
-            max_workers=settings.embedded_workers, thread_name_prefix="sarplan-planner"
-        )
+        self._context = multiprocessing.get_context("spawn")
+        self._tasks: multiprocessing.Queue[str | None] = self._context.Queue()
+        self._events: multiprocessing.Queue[tuple[str, int, str]] = self._context.Queue()
+        self._shutdown = self._context.Event()
         self._lock = threading.Lock()
-        self._pending: set[Future[RunOutcome]] = set()
+        self._waiting: dict[str, int] = {}  # sent, not started yet: how many sends
+        self._running: dict[int, str] = {}  # child pid -> mission it runs
+        self._children: list[SpawnProcess] = []
+        self._closing = threading.Event()
+        for _ in range(settings.embedded_workers):
+            self._spawn()
+        self._supervisor = threading.Thread(target=self._supervise, name="sarplan-children", daemon=True)
+        self._supervisor.start()
+
+    # --- Dispatcher ------------------------------------------------------------------------------
 
     def send(self, mission_id: str) -> None:
-        if self._shutdown.is_set():
-            # The mission stays queued in the database; the next start-up picks it up.
+        if self._closing.is_set():
+            # The mission stays queued in the database; another process or the next start runs it.
             log.info("not running mission %s: shutting down", mission_id)
             return
-        future = self._pool.submit(self._run, mission_id)
         with self._lock:
-            self._pending.add(future)
-        future.add_done_callback(self._forget)
+            self._waiting[mission_id] = self._waiting.get(mission_id, 0) + 1
+        self._tasks.put(mission_id)
 
     def ping(self) -> None:
-        if self._shutdown.is_set():
-            raise RuntimeError("the embedded worker pool is shutting down")
+        if self._closing.is_set():
+            raise RuntimeError("the embedded planning processes are shutting down")
 
-    def _run(self, mission_id: str) -> RunOutcome:
-        try:
-            return run_mission(self._engine, mission_id, self._settings, shutdown=self._shutdown)
-        except Exception:
-            # The database was unreachable while recording the outcome: the mission keeps its
-            # state and the periodic recovery sends it again once its lease expires.
-            log.exception("embedded run of mission %s failed", mission_id)
-            raise
-
-    def _forget(self, future: Future[RunOutcome]) -> None:
+    def holding(self, mission_ids: list[str]) -> set[str]:
         with self._lock:
-            self._pending.discard(future)
+            held = set(self._waiting) | set(self._running.values())
+        return held.intersection(mission_ids)
+
+    # --- pool ------------------------------------------------------------------------------------
 
     def idle(self) -> bool:
-        """No mission is queued in or running on the pool."""
+        """No mission waits for or runs in a child process."""
+        self._drain_events()
         with self._lock:
-            return not self._pending
+            return not self._waiting and not self._running
+
+    def child_pids(self) -> list[int]:
+        return [child.pid for child in self._children if child.pid is not None and child.is_alive()]
 
     def close(self) -> None:
-        """Stop running searches at their next trial (they go back to ``queued``) and wait."""
+        """Stop running searches (their missions go back to ``queued``) and wait for the children."""
+        self._closing.set()
         self._shutdown.set()
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        self._supervisor.join(timeout=_STOP_WAIT_S)
+        for _ in self._children:
+            self._tasks.put(None)
+        for child in self._children:
+            child.join(timeout=_STOP_WAIT_S)
+            if child.is_alive():
+                log.warning("planning process %s did not stop; killing it", child.pid)
+                child.kill()
+                child.join()
+        self._tasks.cancel_join_thread()
+        self._events.cancel_join_thread()
+
+    def _spawn(self) -> None:
+        child = self._context.Process(
+            target=child_main,
+            args=(self._settings.model_dump(mode="json"), self._tasks, self._events, self._shutdown),
+            name="sarplan-planner",
+            daemon=False,
+        )
+        child.start()
+        self._children.append(child)
+        log.info("planning process %s started", child.pid)
+
+    def _supervise(self) -> None:
+        while not self._closing.wait(_SUPERVISE_S):
+            self._drain_events()
+            for child in list(self._children):
+                if child.is_alive():
+                    continue
+                child.join()
+                self._children.remove(child)
+                with self._lock:
+                    lost = self._running.pop(child.pid or -1, None)
+                if child.exitcode:
+                    log.error(
+                        "planning process %s died (exit code %s)%s",
+                        child.pid,
+                        child.exitcode,
+                        f" running mission {lost}; it is given back once its lease expires" if lost else "",
+                    )
+                if not self._closing.is_set():
+                    self._spawn()
+
+    def _drain_events(self) -> None:
+        while True:
+            try:
+                kind, pid, mission_id = self._events.get_nowait()
+            except queue.Empty:
+                return
+            with self._lock:
+                if kind == "start":
+                    left = self._waiting.get(mission_id, 0) - 1
+                    if left > 0:
+                        self._waiting[mission_id] = left
+                    else:
+                        self._waiting.pop(mission_id, None)
+                    self._running[pid] = mission_id
+                elif self._running.get(pid) == mission_id:
+                    del self._running[pid]
+
+
+def child_main(
+    settings_data: dict[str, Any],
+    tasks: multiprocessing.Queue[str | None],
+    events: multiprocessing.Queue[tuple[str, int, str]],
+    shutdown: Any,
+) -> None:
+    """A planning process: run missions from ``tasks`` until told to stop or due for recycling."""
+    # Ctrl-C in a terminal reaches the whole process group; the API process decides, not us.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    settings = Settings.model_validate(settings_data)
+    logging.basicConfig(level=settings.log_level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    engine = make_engine(settings.database_url)
+    pid = os.getpid()
+    worker = f"embedded@{socket.gethostname()}:{pid}"
+    parent = multiprocessing.parent_process()
+    runs = 0
+    try:
+        while not shutdown.is_set():
+            try:
+                mission_id = tasks.get(timeout=_CHILD_POLL_S)
+            except queue.Empty:
+                if parent is not None and not parent.is_alive():
+                    return
+                continue
+            if mission_id is None:
+                return
+            events.put(("start", pid, mission_id))
+            try:
+                run_mission(engine, mission_id, settings, worker=worker, shutdown=shutdown)
+            except Exception:
+                # The database stayed unreachable past db_retry_s: the mission keeps its state
+                # in the database and a reconciler sends it again.
+                log.exception("embedded run of mission %s failed", mission_id)
+            events.put(("done", pid, mission_id))
+            runs += 1
+            if runs >= settings.worker_max_tasks_per_child or resident_mb() > settings.worker_max_memory_mb:
+                log.info(
+                    "planning process %s recycled after %d mission(s), %.0f MB", pid, runs, resident_mb()
+                )
+                return
+    finally:
+        engine.dispose()
+
+
+def resident_mb() -> float:
+    """This process's resident memory (Linux /proc; 0 where it cannot be read)."""
+    try:
+        with open("/proc/self/statm") as statm:
+            pages = int(statm.read().split()[1])
+    except (OSError, ValueError, IndexError):
+        return 0.0
+    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20

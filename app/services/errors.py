@@ -41,7 +41,21 @@ class InvalidCursorError(SarplanError):
 
 
 class ServiceUnavailableError(SarplanError):
+    """A dependency is down for now; ask again after ``retry_after_s`` seconds."""
+
     title = "Service unavailable"
+
+    def __init__(self, detail: str, retry_after_s: int = 5) -> None:
+        super().__init__(detail)
+        self.retry_after_s = retry_after_s
+
+
+class DatabaseUnavailableError(ServiceUnavailableError):
+    title = "Database unavailable"
+
+
+class BrokerUnavailableError(ServiceUnavailableError):
+    title = "Task broker unavailable"
 
 
 class WorkerLostError(SarplanError):

@@ -32,6 +32,7 @@ from app.planner import (
     validate_scenario,
 )
 from app.services.errors import (
+    BrokerUnavailableError,
     ConflictError,
     IdempotencyKeyReusedError,
     InvalidCursorError,
@@ -73,12 +74,19 @@ def check_service_limits(scenario: Scenario, settings: Settings) -> None:
     """Limits of this service that the planner does not know about. A scenario that leaves
     ``solver.time_limit_s`` unset gets the service's limit (see ``runner.capped``); one that
     asks for more than the limit is rejected."""
-    asked = "time_limit_s" in scenario.solver.model_fields_set
-    if asked and scenario.solver.time_limit_s > settings.solver_time_limit_s:
+    asked = scenario.solver.model_fields_set
+    if "time_limit_s" in asked and scenario.solver.time_limit_s > settings.solver_time_limit_s:
         raise LimitExceededError.single(
             ("solver", "time_limit_s"),
             f"{scenario.solver.time_limit_s:g} s per trial exceeds this service's limit of "
             f"{settings.solver_time_limit_s:g} s",
+        )
+    if "threads" in asked and scenario.solver.threads != settings.solver_threads:
+        # HiGHS keeps one thread pool per process, so every solve of a worker uses the same count.
+        raise LimitExceededError.single(
+            ("solver", "threads"),
+            f"this service's workers run HiGHS with {settings.solver_threads} thread(s) per solve; "
+            f"ask for {settings.solver_threads} or leave solver.threads unset",
         )
 
 
@@ -102,6 +110,7 @@ def accept_mission(
         earlier = _replay(engine, idempotency_key, digest)
         if earlier is not None:
             return Accepted(earlier, replayed=True)
+    _require_dispatcher(dispatcher, settings)
     try:
         with session_scope(engine) as session:
             profile, stored_name = _resolve_profile(session, scenario, settings)
@@ -128,6 +137,19 @@ def accept_mission(
         return Accepted(earlier, replayed=True)
     send_committed(engine, dispatcher, [mission.id])
     return Accepted(MissionRecord(mission, trials=[]), replayed=False)
+
+
+def _require_dispatcher(dispatcher: Dispatcher, settings: Settings) -> None:
+    """Refuse a mission (nothing stored) while nothing could run it: the broker is down."""
+    try:
+        dispatcher.ping()
+    except Exception as exc:
+        log.warning("refusing a mission: the dispatcher is unavailable (%s)", exc)
+        raise BrokerUnavailableError(
+            "the task broker cannot be reached right now, so the mission was not accepted (nothing "
+            "was stored); try again shortly",
+            retry_after_s=settings.retry_after_s,
+        ) from exc
 
 
 def send_committed(engine: Engine, dispatcher: Dispatcher, mission_ids: list[str]) -> list[str]:

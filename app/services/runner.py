@@ -1,45 +1,45 @@
-"""Running one mission: the body of the Celery task and of the embedded pool's jobs.
+"""Running one mission: the body of the Celery task and of the embedded child processes.
 
-claim (compare-and-set) -> plan with progress after each trial -> plan, trials and status in one
-transaction. Every outcome is written to the database; nothing is returned through the queue.
+claim (compare-and-set, waiting out a database outage) -> plan, with a heartbeat thread renewing
+the lease and writing progress -> plan, trials and status in one transaction (again waiting out
+an outage). Every outcome is written to the database; nothing is returned through the queue.
 """
 
 from __future__ import annotations
 
 import logging
-import threading
 import time
-from collections.abc import Callable
-from datetime import timedelta
+from datetime import datetime, timedelta
 from enum import StrEnum
+from typing import Protocol
 
 from sqlalchemy.engine import Engine
+from sqlmodel import Session
 
 from app.config import Settings
 from app.db import repository as repo
 from app.db.engine import session_scope
-from app.db.models import MissionStatus, utcnow
+from app.db.models import Mission, MissionStatus, utcnow
 from app.planner import (
+    Plan,
     PlanningCanceled,
+    PlanningTimeLimit,
     SarplanError,
     Scenario,
-    SearchProgress,
     Trial,
     parse_profile,
     parse_scenario,
     plan_mission,
 )
+from app.services.db_retry import with_db_retry
 from app.services.errors import (
     InternalError,
     PlanningTimeLimitError,
     problem_document,
 )
+from app.services.heartbeat import Heartbeat
 
 log = logging.getLogger(__name__)
-
-# How often should_stop may look at the database; the planner asks between trials and before
-# each solve, which can be many times a second when counting bounds rule fleet sizes out.
-_STATUS_POLL_S = 0.5
 
 
 class RunOutcome(StrEnum):
@@ -51,21 +51,56 @@ class RunOutcome(StrEnum):
     lost = "lost"  # another attempt took the mission over meanwhile
 
 
+class ShutdownFlag(Protocol):
+    """A threading.Event or a multiprocessing Event."""
+
+    def is_set(self) -> bool: ...
+
+
 def run_mission(
     engine: Engine,
     mission_id: str,
     settings: Settings,
     *,
-    shutdown: threading.Event | None = None,
+    worker: str,
+    shutdown: ShutdownFlag | None = None,
     time_limit_errors: tuple[type[BaseException], ...] = (),
 ) -> RunOutcome:
-    """Claim mission ``mission_id`` and plan it. A second delivery of the same mission, while it
-    runs or after it finished, changes nothing and returns ``skipped``.
+    """Claim mission ``mission_id`` for process ``worker`` ("<node>:<pid>") and plan it. A second
+    delivery of the same mission, while it runs or after it finished, changes nothing and
+    returns ``skipped``.
 
-    ``shutdown`` (embedded pool) stops the search at the next trial and requeues the mission;
+    ``shutdown`` set (embedded pool stopping) or a release requested through the database
+    (worker shutting down) stops the search and gives the mission back to the queue;
     ``time_limit_errors`` are the exceptions the host raises at its soft time limit (Celery's
     SoftTimeLimitExceeded), reported as a planning time limit rather than an internal error.
     """
+    claimed = with_db_retry(
+        lambda: _claim(engine, mission_id, settings, worker),
+        what=f"claiming mission {mission_id}",
+        patience_s=settings.db_retry_s,
+    )
+    if claimed is None:
+        log.info("mission %s is not claimable; this delivery does nothing", mission_id)
+        return RunOutcome.skipped
+    attempt, mission = claimed
+    log.info("mission %s: attempt %d started by %s", mission_id, attempt, worker)
+    heart = Heartbeat(engine, mission_id, attempt, settings)
+    heart.start()
+    try:
+        result = _plan(mission, settings, heart, shutdown, time_limit_errors)
+    finally:
+        heart.stop()
+    if heart.lost:
+        return RunOutcome.lost
+    return with_db_retry(
+        lambda: _record_result(engine, mission_id, attempt, result, heart),
+        what=f"recording the outcome of mission {mission_id}",
+        patience_s=settings.db_retry_s,
+    )
+
+
+def _claim(engine: Engine, mission_id: str, settings: Settings, worker: str) -> tuple[int, Mission] | None:
     now = utcnow()
     with session_scope(engine) as session:
         attempt = repo.claim_mission(
@@ -74,121 +109,76 @@ def run_mission(
             now=now,
             lease_until=now + timedelta(seconds=settings.lease_s),
             max_attempts=settings.max_attempts,
+            worker=worker,
         )
         mission = repo.get_mission(session, mission_id) if attempt is not None else None
     if attempt is None or mission is None:
-        log.info("mission %s is not claimable; this delivery does nothing", mission_id)
-        return RunOutcome.skipped
-    log.info("mission %s: attempt %d started", mission_id, attempt)
-
-    deadline = time.monotonic() + settings.mission_time_limit_s
-    stop = _StopCheck(engine, mission_id, deadline, shutdown)
-
-    def on_progress(progress: SearchProgress) -> None:
-        with session_scope(engine) as session:
-            repo.record_progress(
-                session,
-                mission_id,
-                attempt,
-                trying_fleet_size=progress.trying_fleet_size,
-                trials=progress.trials,
-            )
-
-    try:
-        scenario = capped(parse_scenario(mission.scenario), settings)
-        profile = parse_profile(mission.profile)
-        plan = plan_mission(
-            scenario,
-            profiles={profile.name: profile},
-            limits=settings.planner_limits,
-            on_progress=on_progress,
-            should_stop=stop,
-        )
-    except PlanningCanceled as exc:
-        return _stopped(engine, mission_id, attempt, exc.trials, stop)
-    except time_limit_errors:
-        limit = PlanningTimeLimitError(
-            f"the task's soft time limit ({settings.task_soft_time_limit_s:g} s) was reached"
-        )
-        return _fail(engine, mission_id, attempt, limit, _trials_so_far(engine, mission_id))
-    except SarplanError as exc:
-        return _fail(engine, mission_id, attempt, exc, _trials_so_far(engine, mission_id))
-    except Exception as exc:
-        log.exception("mission %s: planning crashed", mission_id)
-        crash = InternalError(f"planning failed unexpectedly ({type(exc).__name__})")
-        return _fail(engine, mission_id, attempt, crash, _trials_so_far(engine, mission_id))
-
-    with session_scope(engine) as session:
-        done = repo.finish_succeeded(session, mission_id, attempt, plan=plan, now=utcnow())
-    if not done:
-        log.warning("mission %s: attempt %d no longer owns the mission", mission_id, attempt)
-        return RunOutcome.lost
-    log.info("mission %s succeeded: fleet size %s", mission_id, plan.fleet_size)
-    return RunOutcome.succeeded
+        return None
+    return attempt, mission
 
 
 def capped(scenario: Scenario, settings: Settings) -> Scenario:
-    """The scenario with its per-trial solver limit at most the service's (the time limits
-    of the task are derived from it)."""
+    """The scenario with its per-trial solver limit at most the service's, and the service's
+    HiGHS thread count (fixed per process; see ``check_service_limits``)."""
     limit = min(scenario.solver.time_limit_s, settings.solver_time_limit_s)
-    solver = scenario.solver.model_copy(update={"time_limit_s": limit})
+    solver = scenario.solver.model_copy(update={"time_limit_s": limit, "threads": settings.solver_threads})
     return scenario.model_copy(update={"solver": solver})
 
 
-class _StopCheck:
-    """``should_stop`` for the planner: a cancel request, a shutdown, or the budget spent."""
-
-    def __init__(
-        self,
-        engine: Engine,
-        mission_id: str,
-        deadline: float,
-        shutdown: threading.Event | None,
-        clock: Callable[[], float] = time.monotonic,
-    ) -> None:
-        self._engine = engine
-        self._mission_id = mission_id
-        self._deadline = deadline
-        self._shutdown = shutdown
-        self._clock = clock
-        self._next_poll = 0.0
-        self.cancel_requested = False
-        self.out_of_time = False
-
-    @property
-    def shutting_down(self) -> bool:
-        return self._shutdown is not None and self._shutdown.is_set()
-
-    def __call__(self) -> bool:
-        now = self._clock()
-        if now >= self._deadline:
-            self.out_of_time = True
-        if now >= self._next_poll:
-            self._next_poll = now + _STATUS_POLL_S
-            with session_scope(self._engine) as session:
-                status = repo.mission_status(session, self._mission_id)
-            self.cancel_requested = status is not MissionStatus.running
-        return self.cancel_requested or self.out_of_time or self.shutting_down
+_Result = Plan | PlanningCanceled | SarplanError
 
 
-def _stopped(
-    engine: Engine, mission_id: str, attempt: int, trials: list[Trial], stop: _StopCheck
+def _plan(
+    mission: Mission,
+    settings: Settings,
+    heart: Heartbeat,
+    shutdown: ShutdownFlag | None,
+    time_limit_errors: tuple[type[BaseException], ...],
+) -> _Result:
+    """The plan, or the error that ended the search (never raised: the caller records it)."""
+
+    def should_stop() -> bool:
+        return heart.must_stop or (shutdown is not None and shutdown.is_set())
+
+    # The budget covers everything from here on: parsing, model builds, solves.
+    deadline = time.monotonic() + settings.mission_time_limit_s
+    try:
+        scenario = capped(parse_scenario(mission.scenario), settings)
+        profile = parse_profile(mission.profile)
+        return plan_mission(
+            scenario,
+            profiles={profile.name: profile},
+            limits=settings.planner_limits,
+            on_progress=heart.record_progress,
+            should_stop=should_stop,
+            deadline=deadline,
+        )
+    except PlanningCanceled as exc:
+        return exc
+    except time_limit_errors:
+        return PlanningTimeLimitError(
+            f"the task's soft time limit ({settings.task_soft_time_limit_s:g} s) was reached"
+        )
+    except SarplanError as exc:
+        return exc
+    except Exception as exc:
+        log.exception("mission %s: planning crashed", mission.id)
+        return InternalError(f"planning failed unexpectedly ({type(exc).__name__})")
+
+
+def _record_result(
+    engine: Engine, mission_id: str, attempt: int, result: _Result, heart: Heartbeat
 ) -> RunOutcome:
     now = utcnow()
     with session_scope(engine) as session:
-        if stop.cancel_requested:
-            done = repo.finish_unsuccessful(
-                session,
-                mission_id,
-                attempt,
-                status=MissionStatus.canceled,
-                trials=trials,
-                error=None,
-                now=now,
-            )
-            outcome = RunOutcome.canceled
-        elif stop.out_of_time:
-            error = PlanningTimeLimitError("the mission's planning time budget was used up")
+        if isinstance(result, Plan):
+            done = repo.finish_succeeded(session, mission_id, attempt, plan=result, now=now)
+            outcome = RunOutcome.succeeded
+        elif isinstance(result, PlanningCanceled) and not isinstance(result, PlanningTimeLimit):
+            done, outcome = _stopped(session, mission_id, attempt, result.trials, heart, now)
+        else:
+            trials = _trials_of(session, mission_id, result)
+            error = _as_service_error(result)
             done = repo.finish_unsuccessful(
                 session,
                 mission_id,
@@ -199,31 +189,44 @@ def _stopped(
                 now=now,
             )
             outcome = RunOutcome.failed
-        else:
-            done = repo.release_mission(session, mission_id, attempt, now=now)
-            outcome = RunOutcome.released
-    log.info("mission %s: search stopped (%s)", mission_id, outcome)
-    return outcome if done else RunOutcome.lost
+    if not done:
+        log.warning("mission %s: attempt %d no longer owns the mission", mission_id, attempt)
+        return RunOutcome.lost
+    log.info("mission %s: attempt %d ended %s", mission_id, attempt, outcome)
+    return outcome
 
 
-def _trials_so_far(engine: Engine, mission_id: str) -> list[Trial]:
-    with session_scope(engine) as session:
-        rows = repo.list_trials(session, mission_id)
-        return [Trial.model_validate(row.document) for row in rows]
-
-
-def _fail(
-    engine: Engine, mission_id: str, attempt: int, error: SarplanError, trials: list[Trial]
-) -> RunOutcome:
-    with session_scope(engine) as session:
+def _stopped(
+    session: Session,
+    mission_id: str,
+    attempt: int,
+    trials: list[Trial],
+    heart: Heartbeat,
+    now: datetime,
+) -> tuple[bool, RunOutcome]:
+    """Canceled by the user, or stopped for a shutdown (the mission goes back to the queue)."""
+    if heart.cancel_requested or repo.mission_status(session, mission_id) is MissionStatus.canceling:
         done = repo.finish_unsuccessful(
             session,
             mission_id,
             attempt,
-            status=MissionStatus.failed,
+            status=MissionStatus.canceled,
             trials=trials,
-            error=problem_document(error),
-            now=utcnow(),
+            error=None,
+            now=now,
         )
-    log.info("mission %s failed: %s", mission_id, error.detail)
-    return RunOutcome.failed if done else RunOutcome.lost
+        return done, RunOutcome.canceled
+    return repo.release_mission(session, mission_id, attempt, now=now), RunOutcome.released
+
+
+def _as_service_error(error: SarplanError) -> SarplanError:
+    if isinstance(error, PlanningTimeLimit):
+        return PlanningTimeLimitError(error.detail)
+    return error
+
+
+def _trials_of(session: Session, mission_id: str, error: SarplanError) -> list[Trial]:
+    """The trials the error carries, else those the heartbeat stored."""
+    if isinstance(error, PlanningCanceled | PlanningTimeLimit):
+        return error.trials
+    return [Trial.model_validate(row.document) for row in repo.list_trials(session, mission_id)]

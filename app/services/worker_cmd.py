@@ -35,6 +35,5 @@ def worker_argv(
         "--pool",
         "prefork",
     ]
-    if concurrency is not None:
-        argv += ["--concurrency", str(concurrency)]
+    argv += ["--concurrency", str(concurrency or settings.worker_concurrency)]
     return argv

@@ -15,9 +15,9 @@ from alembic.migration import MigrationContext
 from app.db.migrate import downgrade, upgrade
 from app.db.models import SQLModel
 from app.planner import builtin_profiles
-from tests.conftest import PG_URL, recreate_database
+from tests.conftest import PG_URL, drop_database, recreate_database
 
-TABLES = {"alembic_version", "missions", "plans", "profiles", "trials"}
+TABLES = {"alembic_version", "missions", "mission_attempts", "plans", "profiles", "trials"}
 
 
 @pytest.fixture(params=["postgresql", "sqlite"])
@@ -25,8 +25,10 @@ def empty_database(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[s
     if request.param == "sqlite":
         yield f"sqlite:///{tmp_path / 'migrations.db'}"
         return
-    url = sa.engine.make_url(PG_URL).set(database="sarplan_test_migrations")
+    url = sa.engine.make_url(PG_URL)
+    url = url.set(database=f"{url.database}_migrations")
     yield recreate_database(url.render_as_string(hide_password=False))
+    drop_database(url.render_as_string(hide_password=False))
 
 
 def _tables(url: str) -> set[str]:

@@ -11,19 +11,7 @@ from sqlalchemy.engine import Engine
 from app.config import Settings
 from app.services.missions import Accepted, accept_mission
 from tests.conftest import small_scenario
-
-
-class Recorder:
-    def __init__(self) -> None:
-        self.sent: list[str] = []
-        self._lock = threading.Lock()
-
-    def send(self, mission_id: str) -> None:
-        with self._lock:
-            self.sent.append(mission_id)
-
-    def ping(self) -> None:
-        pass
+from tests.fakes import Recorder
 
 
 def test_racing_retries_with_one_key_create_one_mission(clean_pg: Engine, broker_settings: Settings) -> None:

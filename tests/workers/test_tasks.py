@@ -1,8 +1,10 @@
 """The Celery task body on the real PostgreSQL: claim by compare-and-set, so a redelivered
-message does nothing; orphans are taken over or failed; the Celery configuration is safe."""
+message does nothing; every run is logged; the Celery configuration is safe. The reconciler has
+its own tests (tests/services/test_liveness.py)."""
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from datetime import timedelta
 
@@ -17,22 +19,9 @@ from app.db.engine import session_scope
 from app.db.models import Mission, utcnow
 from app.services.missions import accept_mission
 from app.services.queue import PLAN_MISSION_TASK
-from app.services.recovery import resend_orphans
 from tests.conftest import small_scenario
+from tests.fakes import Recorder
 from workers.tasks import plan_mission
-
-
-class Recorder:
-    """A dispatcher that only remembers what it was asked to send."""
-
-    def __init__(self) -> None:
-        self.sent: list[str] = []
-
-    def send(self, mission_id: str) -> None:
-        self.sent.append(mission_id)
-
-    def ping(self) -> None:
-        pass
 
 
 @pytest.fixture
@@ -97,13 +86,32 @@ def test_a_redelivered_message_for_a_running_mission_does_nothing(
     with session_scope(clean_pg) as session:
         # Another worker holds the mission.
         attempt = repo.claim_mission(
-            session, mission_id, now=now, lease_until=now + timedelta(hours=1), max_attempts=3
+            session,
+            mission_id,
+            now=now,
+            lease_until=now + timedelta(hours=1),
+            max_attempts=3,
+            worker="other@host:1",
         )
     assert attempt == 1
     assert plan_mission.run(mission_id) == "skipped"
     row = _row(clean_pg, mission_id)
-    assert (row.status, row.attempt, row.started_at) == ("running", 1, now)
+    assert (row.status, row.attempt, row.started_at, row.worker) == ("running", 1, now, "other@host:1")
     assert _trial_ids(clean_pg, mission_id) == []
+
+
+def test_a_redelivery_never_takes_over_a_mission_whose_lease_expired(
+    clean_pg: Engine, task_settings: Settings
+) -> None:
+    """Only a reconciler decides that an owner is dead (after its own grace period)."""
+    mission_id = _accept(clean_pg, task_settings)
+    expired = utcnow() - timedelta(seconds=1)
+    with session_scope(clean_pg) as session:
+        repo.claim_mission(
+            session, mission_id, now=expired, lease_until=expired, max_attempts=3, worker="gone@host:1"
+        )
+    assert plan_mission.run(mission_id) == "skipped"
+    assert _row(clean_pg, mission_id).attempt == 1
 
 
 def test_unknown_or_canceled_missions_are_skipped(clean_pg: Engine, task_settings: Settings) -> None:
@@ -115,44 +123,14 @@ def test_unknown_or_canceled_missions_are_skipped(clean_pg: Engine, task_setting
     assert _row(clean_pg, mission_id).status == "canceled"
 
 
-def test_a_mission_whose_worker_died_is_taken_over_then_given_up(
-    clean_pg: Engine, task_settings: Settings
-) -> None:
+def test_every_run_is_logged_with_its_process_and_outcome(clean_pg: Engine, task_settings: Settings) -> None:
     mission_id = _accept(clean_pg, task_settings)
-    expired = utcnow() - timedelta(seconds=1)
-    with session_scope(clean_pg) as session:
-        repo.claim_mission(session, mission_id, now=expired, lease_until=expired, max_attempts=3)
-    recorder = Recorder()
-    assert resend_orphans(clean_pg, recorder, task_settings) == [mission_id]
     assert plan_mission.run(mission_id) == "succeeded"
-    assert _row(clean_pg, mission_id).attempt == 2
-
-    lost = _accept(clean_pg, task_settings)
     with session_scope(clean_pg) as session:
-        for _ in range(task_settings.max_attempts):
-            repo.claim_mission(session, lost, now=utcnow(), lease_until=expired, max_attempts=3)
-    assert _row(clean_pg, lost).attempt == 3
-    assert resend_orphans(clean_pg, recorder, task_settings) == []
-    row = _row(clean_pg, lost)
-    assert row.status == "failed"
-    assert row.error == {
-        "type": "urn:sarplan:problem:worker-lost",
-        "title": "Worker lost",
-        "detail": "the mission's worker was lost on each of its 3 attempts",
-    }
-
-
-def test_queued_missions_are_resent_only_once_their_message_is_stale(
-    clean_pg: Engine, task_settings: Settings
-) -> None:
-    mission_id = _accept(clean_pg, task_settings)
-    recorder = Recorder()
-    assert resend_orphans(clean_pg, recorder, task_settings) == []
-    stale = utcnow() - timedelta(seconds=task_settings.broker_visibility_timeout_s + 1)
-    with clean_pg.begin() as conn:
-        conn.execute(sa.text("UPDATE missions SET enqueued_at = :t"), {"t": stale})
-    assert resend_orphans(clean_pg, recorder, task_settings) == [mission_id]
-    assert recorder.sent == [mission_id]
+        (run,) = repo.list_attempts(session, mission_id)
+    assert (run.attempt, run.outcome) == (1, "succeeded")
+    assert run.worker.endswith(f":{os.getpid()}")
+    assert run.claimed_at <= run.heartbeat_at == run.finished_at
 
 
 def test_the_worker_engine_is_created_after_fork(task_settings: Settings) -> None:
@@ -178,34 +156,25 @@ def test_celery_configuration_is_json_only_acks_late_and_ordered() -> None:
     assert PLAN_MISSION_TASK in celery_module.celery_app.tasks
 
 
+def test_celery_recycles_children_and_fails_sends_fast() -> None:
+    conf = celery_module.celery_app.conf
+    settings = get_settings()
+    assert conf.worker_max_tasks_per_child == settings.worker_max_tasks_per_child
+    assert conf.worker_max_memory_per_child == settings.worker_max_memory_mb * 1024
+    assert conf.worker_concurrency == settings.worker_concurrency
+    assert conf.broker_connection_max_retries is None
+    assert conf.task_publish_retry_policy["max_retries"] == 1
+
+
 def test_settings_refuse_time_limits_out_of_order() -> None:
     with pytest.raises(ValueError) as error:
         Settings(task_soft_time_limit_s=100, task_time_limit_s=90, broker_visibility_timeout_s=80)
     message = str(error.value)
-    assert "task_soft_time_limit_s must exceed mission_time_limit_s + solver_time_limit_s (1920 s)" in message
+    assert "task_soft_time_limit_s must exceed mission_time_limit_s" in message
     assert "task_time_limit_s must exceed task_soft_time_limit_s" in message
     assert "broker_visibility_timeout_s must exceed task_time_limit_s" in message
 
 
-class Unreachable:
-    """A broker that is down."""
-
-    def send(self, mission_id: str) -> None:
-        raise ConnectionError("broker down")
-
-    def ping(self) -> None:
-        raise ConnectionError("broker down")
-
-
-def test_a_mission_whose_send_failed_is_sent_at_the_next_recovery_round(
-    clean_pg: Engine, task_settings: Settings
-) -> None:
-    accepted = accept_mission(clean_pg, Unreachable(), task_settings, small_scenario(), idempotency_key=None)
-    mission_id = accepted.record.mission.id
-    row = _row(clean_pg, mission_id)
-    assert (row.status, row.enqueued_at) == ("queued", None)
-    recorder = Recorder()
-    assert resend_orphans(clean_pg, recorder, task_settings) == [mission_id]
-    assert recorder.sent == [mission_id]
-    assert _row(clean_pg, mission_id).enqueued_at is not None
-    assert resend_orphans(clean_pg, recorder, task_settings) == []
+def test_settings_refuse_a_lease_shorter_than_two_heartbeats() -> None:
+    with pytest.raises(ValueError, match="lease_s must be at least twice heartbeat_interval_s"):
+        Settings(lease_s=10, heartbeat_interval_s=6)

@@ -1,0 +1,161 @@
+"""Never lose or stall a mission: find missions nobody is running and get them running again.
+
+Every worker's main process, the embedded process and the API each run one reconciler, every
+``reconcile_interval_s``. A round:
+
+1. running (or canceling) missions whose lease expired with no attempt left end ``failed``
+   (worker-lost), expired canceling missions end ``canceled``;
+2. running missions whose lease expired with attempts left go back to ``queued``;
+3. queued missions sent longer than ``requeue_after_s`` ago (or never) and not held by the
+   dispatcher are sent again; a compare-and-set on the send time lets one reconciler send each.
+
+Steps 1 and 2 run only once this reconciler has reached the database for ``lease_grace_s``
+without interruption: after an outage every live owner gets the time to renew its lease before
+anyone decides it is dead. Sending a mission twice is harmless: the claim is a compare-and-set.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import timedelta
+
+from sqlalchemy.engine import Engine
+
+from app.config import Settings
+from app.db import repository as repo
+from app.db.engine import is_unavailable, session_scope
+from app.db.models import utcnow
+from app.services.errors import WorkerLostError, problem_document
+from app.services.queue import Dispatcher
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class RoundReport:
+    ended: int = 0
+    requeued: list[str] = field(default_factory=list)
+    sent: list[str] = field(default_factory=list)
+    leases_checked: bool = False
+
+
+class Reconciler:
+    def __init__(
+        self,
+        engine: Engine,
+        dispatcher: Dispatcher,
+        settings: Settings,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self._engine = engine
+        self._dispatcher = dispatcher
+        self._settings = settings
+        self._clock = clock
+        self._reachable_since: float | None = None
+
+    def run_once(self) -> RoundReport:
+        """One round; raises when the database cannot be reached (the next round retries)."""
+        report = RoundReport()
+        try:
+            if self._reachable_since is None:
+                with session_scope(self._engine) as session:
+                    repo.ping(session)
+                self._reachable_since = self._clock()
+            if self._clock() - self._reachable_since >= self._settings.lease_grace_s:
+                self._expire_leases(report)
+            self._send_due(report)
+        except Exception as exc:
+            if is_unavailable(exc):
+                self._reachable_since = None
+            raise
+        return report
+
+    def _expire_leases(self, report: RoundReport) -> None:
+        settings = self._settings
+        now = utcnow()
+        lost = WorkerLostError(
+            f"the mission's process was lost (died, was killed or stalled past its lease of "
+            f"{settings.lease_s:g} s) on each of its {settings.max_attempts} attempts"
+        )
+        with session_scope(self._engine) as session:
+            report.ended = repo.fail_exhausted(
+                session, now=now, max_attempts=settings.max_attempts, error=problem_document(lost)
+            )
+            report.requeued = repo.requeue_expired(session, now=now, max_attempts=settings.max_attempts)
+        report.leases_checked = True
+        if report.ended or report.requeued:
+            log.warning(
+                "reconciler: %d mission(s) ended, %d given back to the queue after their lease expired: %s",
+                report.ended,
+                len(report.requeued),
+                ", ".join(report.requeued),
+            )
+
+    def _send_due(self, report: RoundReport) -> None:
+        now = utcnow()
+        sent_before = now - timedelta(seconds=self._settings.requeue_after_s)
+        with session_scope(self._engine) as session:
+            due = repo.queued_not_sent_since(session, sent_before=sent_before)
+        if not due:
+            return
+        try:
+            held = self._dispatcher.holding([mission_id for mission_id, _ in due])
+        except Exception as exc:
+            log.warning("reconciler: cannot tell which missions the queue holds (%s)", exc)
+            held = set()
+        for mission_id, seen in due:
+            with session_scope(self._engine) as session:
+                if not repo.take_for_send(session, mission_id, seen=seen, now=now):
+                    continue  # another reconciler took it
+            if mission_id in held:
+                continue  # waiting in the queue: its send time is refreshed, nothing is sent
+            try:
+                self._dispatcher.send(mission_id)
+            except Exception:
+                log.exception("reconciler: mission %s could not be sent; next round retries", mission_id)
+                with session_scope(self._engine) as session:
+                    repo.untake_for_send(session, mission_id, taken=now)
+                continue
+            report.sent.append(mission_id)
+        if report.sent:
+            log.info("reconciler: re-sent %d mission(s): %s", len(report.sent), ", ".join(report.sent))
+
+
+class ReconcilerThread:
+    """A reconciler round every ``reconcile_interval_s`` in a daemon thread (workers, embedded)."""
+
+    def __init__(self, reconciler: Reconciler, interval_s: float, *, name: str = "reconciler") -> None:
+        self._reconciler = reconciler
+        self._interval_s = interval_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
+        self._wake = threading.Event()
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._wake.set()
+        self._thread.join(timeout=30)
+
+    def _loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._reconciler.run_once()
+            except Exception as exc:
+                if is_unavailable(exc):
+                    log.warning(
+                        "reconciler: database unreachable (%s); next round in %g s",
+                        type(exc).__name__,
+                        self._interval_s,
+                    )
+                else:
+                    log.exception("reconciler round failed")
+            self._wake.wait(self._interval_s)
+            self._wake.clear()
