@@ -61,7 +61,8 @@ def _answer(r: dict[str, Any]) -> str:
         frac = r.get("max_explorable_fraction")
         ub = r.get("max_explorable_fraction_upper_bound")
         return f"{r['status']} (max {_fmt(frac)} <= {_fmt(ub)})"
-    return f"R={r['fleet_size']}"
+    budget = " (budget)" if r.get("time_limit_reached") else ""  # the deadline cut the search
+    return f"R={r['fleet_size']}{budget}"
 
 
 def write_table(rows: list[dict[str, Any]], path: Path) -> None:

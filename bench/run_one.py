@@ -8,7 +8,7 @@ import sys
 import time
 from typing import Any
 
-from app.planner import PlannerLimits, PlanningCanceled, parse_scenario, plan_mission
+from app.planner import PlannerLimits, PlanningTimeLimit, parse_scenario, plan_mission
 
 
 def run(scenario: dict[str, Any], formulation: str, trial_limit_s: float, budget_s: float) -> dict[str, Any]:
@@ -16,11 +16,10 @@ def run(scenario: dict[str, Any], formulation: str, trial_limit_s: float, budget
     data["solver"] = {**data.get("solver", {}), "formulation": formulation, "time_limit_s": trial_limit_s}
     parsed = parse_scenario(data)
     started = time.perf_counter()
-    deadline = started + budget_s
     limits = PlannerLimits(max_cells=20_000, max_instants=5_000, max_model_binaries=50_000_000)
     result: dict[str, Any] = {"formulation": formulation}
     try:
-        plan = plan_mission(parsed, limits=limits, should_stop=lambda: time.perf_counter() > deadline)
+        plan = plan_mission(parsed, limits=limits, deadline=time.monotonic() + budget_s)
         result.update(
             status=plan.status,
             fleet_size=plan.fleet_size,
@@ -35,8 +34,9 @@ def run(scenario: dict[str, Any], formulation: str, trial_limit_s: float, budget
             cells=plan.grid.free_cells,
             instants=plan.grid.instants,
             trials=[(t.fleet_size, t.outcome) for t in plan.trials if t.outcome != "infeasible_by_bound"],
+            time_limit_reached=plan.time_limit_reached,
         )
-    except PlanningCanceled as exc:
+    except PlanningTimeLimit as exc:
         result.update(
             status="budget",
             trials=[(t.fleet_size, t.outcome) for t in exc.trials if t.outcome != "infeasible_by_bound"],

@@ -12,18 +12,27 @@ Rules of one transition t -> t+1, robots in a random order:
   other robot is heading for, if it can afford the motion;
 - otherwise it stays.
 Once K cells are explored every robot stays: the rest of the horizon costs only the fixed draw.
+
+Work is counted, not timed, so that a seed gives the same plan on any machine. One work unit is
+one cell looked at: a neighbour ranked as an exploring move, a cell taken off the breadth-first
+queue toward the nearest unexplored cell, or a robot's transition (so that staying counts too).
+Restarts stop once a fleet size's runs have used ``max_work`` units (a run that has started
+finishes) or after ``max_restarts`` runs. A deadline ends the run in progress: its robots stay
+for the rest of the horizon, which the energy reserve always pays for, so it is still a plan.
 """
 
 from __future__ import annotations
 
 import random
-import time
 from collections import deque
 from dataclasses import dataclass
 
 from app.planner.instance import Instance
+from app.planner.stopping import Stopper
 
 _TOL = 1e-9
+_POLL_EVERY = 8
+"""Transitions between two polls of the stop request and the deadline inside a run."""
 
 
 @dataclass(frozen=True)
@@ -33,29 +42,149 @@ class Constructed:
     reached_target: bool
     completion_epochs: int
     """Instants with fewer than K cells explored (N when K is never reached)."""
+    work: int = 0
+    """Work units spent (of this run, or of all runs for :func:`construct`)."""
+    runs: int = 1
+    """Greedy runs made (for :func:`construct`)."""
 
 
-def _nearest_target(
-    instance: Instance, source: int, explored: list[bool], taken: set[int]
-) -> list[int] | None:
-    """Shortest path (excluding ``source``) to the nearest unexplored cell not in ``taken``."""
-    neighbours = instance.grid.neighbours
-    parent = {source: source}
-    queue = deque([source])
-    while queue:
-        c = queue.popleft()
-        for j in neighbours[c]:
-            if j in parent:
+class _Run:
+    """The state of one greedy run: explored cells, robots' cells, batteries, paths, routes."""
+
+    def __init__(self, instance: Instance, robots: int, rng: random.Random, cheapest_first: bool) -> None:
+        grid = instance.grid
+        self.instance = instance
+        self.rng = rng
+        self.cheapest_first = cheapest_first
+        self.neighbours = grid.neighbours
+        self.explored = [False] * grid.free_count
+        self.explored[instance.start] = True
+        self.count = 1
+        self.unexplored_nbrs = [
+            sum(1 for j in self.neighbours[c] if not self.explored[j]) for c in range(grid.free_count)
+        ]
+        self.positions = [instance.start] * robots
+        self.battery = [instance.energy.battery_j] * robots
+        self.paths = [[instance.start] for _ in range(robots)]
+        self.counts = [1]
+        self.routes: dict[int, list[int]] = {}
+        self.order = list(range(robots))
+        self.work = 0
+
+    def transition(self, t: int, stay: bool) -> None:
+        """Move every robot from instant t to t+1 (all stay when ``stay``)."""
+        fixed_j = self.instance.energy.fixed_j
+        self.work += len(self.order)
+        entered: list[int] = []
+        if stay:
+            for r in range(len(self.battery)):
+                self.battery[r] -= fixed_j
+        else:
+            reserve_j = fixed_j * (self.instance.instants - 2 - t) - _TOL
+            self.rng.shuffle(self.order)
+            claimed: set[int] = set()
+            targets = {route[-1] for route in self.routes.values()}
+            for r in self.order:
+                budget_j = self.battery[r] - fixed_j - reserve_j
+                if not self._explore(r, budget_j, claimed, entered):
+                    self._walk(r, budget_j, claimed, targets, entered)
+        for j in entered:
+            if not self.explored[j]:
+                self.explored[j] = True
+                self.count += 1
+                for q in self.neighbours[j]:
+                    self.unexplored_nbrs[q] -= 1
+        for r, path in enumerate(self.paths):
+            path.append(self.positions[r])
+        self.counts.append(self.count)
+
+    def _explore(self, r: int, budget_j: float, claimed: set[int], entered: list[int]) -> bool:
+        """Enter the best affordable unexplored neighbour nobody claimed; False if there is none."""
+        energy, grid = self.instance.energy, self.instance.grid
+        c = self.positions[r]
+        best: tuple[float, float, float, int] | None = None
+        for j in self.neighbours[c]:
+            self.work += 1
+            if self.explored[j] or j in claimed:
                 continue
-            parent[j] = c
-            if not explored[j] and j not in taken:
-                path = [j]
-                while parent[path[-1]] != source:
-                    path.append(parent[path[-1]])
-                path.reverse()
-                return path
-            queue.append(j)
-    return None
+            cost = energy.move_j(grid, c, j) + energy.explore_j[j]
+            if cost > budget_j:
+                continue
+            nbrs = self.unexplored_nbrs[j]
+            rank: tuple[float, float] = (cost, nbrs) if self.cheapest_first else (nbrs, cost)
+            key = (*rank, self.rng.random(), j)
+            if best is None or key < best:
+                best = key
+        if best is None:
+            return False
+        j = best[3]
+        claimed.add(j)
+        self.routes.pop(r, None)
+        self.positions[r] = j
+        self.battery[r] -= energy.fixed_j + energy.move_j(grid, c, j) + energy.explore_j[j]
+        entered.append(j)
+        return True
+
+    def _walk(
+        self, r: int, budget_j: float, claimed: set[int], targets: set[int], entered: list[int]
+    ) -> None:
+        """One step toward the nearest unexplored cell no other robot heads for, or stay."""
+        energy, grid = self.instance.energy, self.instance.grid
+        c = self.positions[r]
+        route = self.routes.get(r)
+        if route is not None and (self.explored[route[-1]] or route[-1] in claimed):
+            route = None
+        if route is None:
+            route = self._nearest_target(c, targets | claimed)
+            if route is None:
+                route = self._nearest_target(c, claimed)
+        j = route[0] if route else c
+        move = energy.move_j(grid, c, j)
+        if j != c and not self.explored[j]:
+            move += energy.explore_j[j]
+            if j in claimed:
+                j, move = c, 0.0
+        if j == c or move > budget_j:
+            self.routes.pop(r, None)
+            self.battery[r] -= energy.fixed_j
+            return
+        self.positions[r] = j
+        self.battery[r] -= energy.fixed_j + move
+        if not self.explored[j]:
+            claimed.add(j)
+            entered.append(j)
+        rest = route[1:] if route else []
+        if rest:
+            self.routes[r] = rest
+            targets.add(rest[-1])
+        else:
+            self.routes.pop(r, None)
+
+    def _nearest_target(self, source: int, taken: set[int]) -> list[int] | None:
+        """Shortest path (excluding ``source``) to the nearest unexplored cell not in ``taken``."""
+        parent = {source: source}
+        queue = deque([source])
+        while queue:
+            c = queue.popleft()
+            self.work += 1
+            for j in self.neighbours[c]:
+                if j in parent:
+                    continue
+                parent[j] = c
+                if not self.explored[j] and j not in taken:
+                    path = [j]
+                    while parent[path[-1]] != source:
+                        path.append(parent[path[-1]])
+                    path.reverse()
+                    return path
+                queue.append(j)
+        return None
+
+    def result(self) -> Constructed:
+        k = self.instance.required_cells
+        reached = self.counts[-1] >= k
+        completion = sum(1 for x in self.counts if x < k)
+        return Constructed(self.paths, self.counts, reached, completion, self.work)
 
 
 def greedy_once(
@@ -64,100 +193,18 @@ def greedy_once(
     rng: random.Random,
     stop_at_target: bool,
     cheapest_first: bool = False,
+    stop: Stopper | None = None,
 ) -> Constructed:
     """One randomised greedy run; ``cheapest_first`` ranks moves by energy before Warnsdorff's
-    rule (for when batteries bind)."""
-    grid = instance.grid
-    energy = instance.energy
-    n = instance.instants
+    rule (for when batteries bind). Past the deadline of ``stop`` every robot stays."""
+    run = _Run(instance, robots, rng, cheapest_first)
     k = instance.required_cells
-    neighbours = grid.neighbours
-    explored = [False] * grid.free_count
-    explored[instance.start] = True
-    count = 1
-    unexplored_nbrs = [sum(1 for j in neighbours[c] if not explored[j]) for c in range(grid.free_count)]
-    positions = [instance.start] * robots
-    battery = [energy.battery_j] * robots
-    paths = [[instance.start] for _ in range(robots)]
-    counts = [1]
-    routes: dict[int, list[int]] = {}
-    order = list(range(robots))
-    for t in range(n - 1):
-        remaining_after = n - 2 - t
-        reserve = energy.fixed_j * remaining_after - _TOL
-        entered: list[int] = []
-        if not (stop_at_target and count >= k):
-            rng.shuffle(order)
-            claimed: set[int] = set()
-            targets = {routes[r][-1] for r in routes}
-            for r in order:
-                c = positions[r]
-                budget = battery[r] - energy.fixed_j - reserve
-                best: tuple[float, float, float, int] | None = None
-                for j in neighbours[c]:
-                    if explored[j] or j in claimed:
-                        continue
-                    cost = energy.move_j(grid, c, j) + energy.explore_j[j]
-                    if cost > budget:
-                        continue
-                    rank: tuple[float, float] = (
-                        (cost, unexplored_nbrs[j]) if cheapest_first else (unexplored_nbrs[j], cost)
-                    )
-                    key = (*rank, rng.random(), j)
-                    if best is None or key < best:
-                        best = key
-                if best is not None:
-                    j = best[3]
-                    claimed.add(j)
-                    routes.pop(r, None)
-                    positions[r] = j
-                    battery[r] -= energy.fixed_j + energy.move_j(grid, c, j) + energy.explore_j[j]
-                    entered.append(j)
-                    continue
-                route = routes.get(r)
-                if route is not None and (explored[route[-1]] or route[-1] in claimed):
-                    route = None
-                if route is None:
-                    taken = targets | claimed
-                    route = _nearest_target(instance, c, explored, taken)
-                    if route is None:
-                        route = _nearest_target(instance, c, explored, claimed)
-                j = route[0] if route else c
-                move = energy.move_j(grid, c, j)
-                if j != c and not explored[j]:
-                    move += energy.explore_j[j]
-                    if j in claimed:
-                        j, move = c, 0.0
-                if j != c and move <= budget:
-                    positions[r] = j
-                    battery[r] -= energy.fixed_j + move
-                    if not explored[j]:
-                        claimed.add(j)
-                        entered.append(j)
-                    rest = route[1:] if route else []
-                    if rest:
-                        routes[r] = rest
-                        targets.add(rest[-1])
-                    else:
-                        routes.pop(r, None)
-                else:
-                    routes.pop(r, None)
-                    battery[r] -= energy.fixed_j
-        else:
-            for r in range(robots):
-                battery[r] -= energy.fixed_j
-        for j in entered:
-            if not explored[j]:
-                explored[j] = True
-                count += 1
-                for q in neighbours[j]:
-                    unexplored_nbrs[q] -= 1
-        for r in range(robots):
-            paths[r].append(positions[r])
-        counts.append(count)
-    reached = counts[-1] >= k
-    completion = sum(1 for x in counts if x < k)
-    return Constructed(paths, counts, reached, completion)
+    out_of_time = False
+    for t in range(instance.instants - 1):
+        if stop is not None and not out_of_time and t % _POLL_EVERY == 0:
+            out_of_time = stop.expired()
+        run.transition(t, stay=out_of_time or (stop_at_target and run.count >= k))
+    return run.result()
 
 
 def construct(
@@ -165,18 +212,27 @@ def construct(
     robots: int,
     *,
     seed: int = 0,
-    time_budget_s: float = 2.0,
     max_restarts: int = 64,
+    max_work: int | None = None,
     target_completion: int | None = None,
+    stop: Stopper | None = None,
 ) -> Constructed:
     """Best of several randomised greedy runs: reaches K earliest, else explores the most.
 
-    Stops early when a run reaches ``target_completion`` (the counting lower bound)."""
+    Runs alternate the two move rankings. Stops early when a run reaches ``target_completion``
+    (the counting lower bound), when the runs have used ``max_work`` work units, after
+    ``max_restarts`` runs, or at the deadline of ``stop``; the first run always completes."""
     rng = random.Random(seed)
-    started = time.perf_counter()
     best: Constructed | None = None
-    for attempt in range(max_restarts):
-        run = greedy_once(instance, robots, rng, stop_at_target=True, cheapest_first=attempt % 2 == 1)
+    work = runs = 0
+    for attempt in range(max(1, max_restarts)):
+        if attempt and stop is not None and stop.expired():
+            break
+        run = greedy_once(
+            instance, robots, rng, stop_at_target=True, cheapest_first=attempt % 2 == 1, stop=stop
+        )
+        work += run.work
+        runs += 1
         if best is None or _better(run, best):
             best = run
         if (
@@ -185,10 +241,12 @@ def construct(
             and best.completion_epochs <= target_completion
         ):
             break
-        if attempt and time.perf_counter() - started > time_budget_s:
+        if max_work is not None and work >= max_work:
             break
     assert best is not None
-    return best
+    return Constructed(
+        best.paths, best.explored_by_instant, best.reached_target, best.completion_epochs, work, runs
+    )
 
 
 def _better(a: Constructed, b: Constructed) -> bool:

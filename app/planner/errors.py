@@ -91,7 +91,8 @@ class PlanningCanceled(SarplanError):
 
 
 class PlanningTimeLimit(SarplanError):
-    """The search's deadline passed before it found any plan; ``trials`` holds what was found."""
+    """The search's deadline passed before it found any plan; ``trials`` holds what was found
+    (the trial in progress ends as "unknown", its reason naming the time budget)."""
 
     title = "Planning time limit reached"
 

@@ -8,22 +8,41 @@ only if the counting bound still lets it reach the goal, and only if no kept sta
 cells and explored set has every battery at least as full (dominance). Layers are expanded in
 time order, so the first layer holding K explored cells gives the minimum completion.
 
-The search gives up (returns None) beyond ``max_states`` states, and the caller falls back to
-the MILP.
+The successors of a state are enumerated group by group (robots sharing a cell and a battery
+choose a multiset of moves), and a partial choice is dropped as soon as the counting bound of
+its best completion falls short of the goal: the same states are kept as by enumerating every
+combination, at a fraction of the work.
+
+Work is counted in states, deterministically: one unit per state expanded and one per successor
+state examined (a complete choice of moves for all robots that the partial bound did not drop,
+kept or then dominated). The search gives up (returns None) once ``max_states`` units are spent,
+checked as they are counted (mid-layer), and the caller falls back to the MILP. The deadline
+ends it the same way; a stop request raises.
 """
 
 from __future__ import annotations
 
 import itertools
-import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 from app.planner.instance import Instance
+from app.planner.stopping import Stopper
 
 _TOL = 1e-9
+_POLL_EVERY = 1024
+"""States (work units) between two polls of the stop request and the deadline."""
 
-Robots = tuple[tuple[int, float], ...]
+Move = tuple[int, float]
+"""(cell, battery after the move) of one robot."""
+Robots = tuple[Move, ...]
 """Sorted (cell, battery) pairs."""
+Key = tuple[int, Robots]
+"""(explored-cells bitmask, robots)."""
+Parent = tuple[Key, tuple[int, ...]] | None
+"""The previous state and, for each robot of this state, its index in the previous one."""
+Front = dict[tuple[int, tuple[int, ...]], list[tuple[float, ...]]]
+"""Non-dominated battery vectors per (explored set, robot cells)."""
 
 
 @dataclass(frozen=True)
@@ -35,12 +54,158 @@ class ExactAnswer:
     """The most cells the robots can explore by t_N (when the target cannot be met)."""
 
 
-def _dominated(batteries: tuple[float, ...], front: list[tuple[float, ...]]) -> bool:
-    return any(_covers(other, batteries) for other in front)
+Option = tuple[tuple[Move, ...], int, int]
+"""One group's multiset of moves, the cells it newly explores (bitmask) and its capacity bound."""
 
 
-Parent = tuple[tuple[int, Robots], tuple[int, ...]] | None
-"""The previous state and, for each robot of this state, its index in the previous one."""
+class _OutOfWork(Exception):
+    """The work limit or the deadline ended the search (internal)."""
+
+
+class _StateSearch:
+    def __init__(
+        self, instance: Instance, robots: int, goal: str, max_states: int, stop: Stopper, known: int = 1
+    ) -> None:
+        grid = instance.grid
+        energy = instance.energy
+        self.instance = instance
+        self.robots = robots
+        self.goal = goal
+        self.max_states = max_states
+        self.stop = stop
+        self.n = instance.instants
+        self.k = instance.required_cells
+        self.moves = [(c, *grid.neighbours[c]) for c in range(grid.free_count)]
+        # The cheapest exploring move (straight move + sensing), for the per-robot capacity bound.
+        self.cheapest_j = energy.move_straight_j + min(
+            (energy.explore_j[c] for c in range(grid.free_count) if c != instance.start), default=0.0
+        )
+        self.known = known
+        self.examined = 0
+
+    def run(self) -> ExactAnswer | None:
+        instance, n, k = self.instance, self.n, self.k
+        start = instance.start
+        start_key: Key = (1 << start, tuple((start, instance.energy.battery_j) for _ in range(self.robots)))
+        history: list[dict[Key, Parent]] = [{start_key: None}]
+        best_count, best_key, best_t = 1, start_key, 0
+        if self.goal == "completion" and k <= 1:
+            return ExactAnswer(_trace(history, 0, start_key, n), 0, 1)
+        for t in range(n - 1):
+            target = k if self.goal == "completion" else max(best_count, self.known) + 1
+            try:
+                layer = self._expand(history[-1], t, target)
+            except _OutOfWork:
+                return None
+            history.append(layer)
+            for key in layer:
+                count = key[0].bit_count()
+                if count > best_count:
+                    best_count, best_key, best_t = count, key, t + 1
+            if self.goal == "completion" and best_count >= k:
+                return ExactAnswer(_trace(history, best_t, best_key, n), best_t, best_count)
+            if not layer:
+                break
+        if self.goal == "completion":
+            return ExactAnswer(None, None, best_count)
+        if best_count <= self.known:
+            return ExactAnswer(None, None, self.known)  # nothing beats the known plan: it is optimal
+        return ExactAnswer(_trace(history, best_t, best_key, n), None, best_count)
+
+    def _expand(self, layer: dict[Key, Parent], t: int, target: int) -> dict[Key, Parent]:
+        """The next layer: successors that can still reach ``target`` cells, non-dominated."""
+        reserve_j = self.instance.energy.fixed_j * (self.n - 2 - t) - _TOL
+        nxt: dict[Key, Parent] = {}
+        fronts: Front = {}
+        for key in layer:
+            self._count()
+            mask, state = key
+            options = self._group_options(mask, state, reserve_j, self.n - 2 - t)
+            for combo, new_mask in self._combinations(mask, options, target):
+                self._count()
+                perm = tuple(sorted(range(self.robots), key=lambda i: combo[i]))
+                new_state = tuple(combo[i] for i in perm)
+                batteries = tuple(b for _, b in new_state)
+                front = fronts.setdefault((new_mask, tuple(c for c, _ in new_state)), [])
+                if any(_covers(other, batteries) for other in front):
+                    continue
+                front[:] = [o for o in front if not _covers(batteries, o)]
+                front.append(batteries)
+                nxt[(new_mask, new_state)] = (key, perm)
+        # Keep only states still on their front (a later state may have dominated an earlier one).
+        return {
+            key: parent
+            for key, parent in nxt.items()
+            if tuple(b for _, b in key[1]) in fronts[(key[0], tuple(c for c, _ in key[1]))]
+        }
+
+    def _count(self) -> None:
+        self.examined += 1
+        if self.examined > self.max_states:
+            raise _OutOfWork
+        if self.examined % _POLL_EVERY == 0 and self.stop.expired():
+            raise _OutOfWork
+
+    def _group_options(
+        self, mask: int, state: Robots, reserve_j: float, remaining: int
+    ) -> list[list[Option]]:
+        """Per group of identical robots (same cell and battery), every multiset of moves that
+        keeps each robot able to pay the fixed draw up to t_N."""
+        energy, grid = self.instance.energy, self.instance.grid
+        groups: list[list[Option]] = []
+        for (cell, battery), same in itertools.groupby(state):
+            size = len(list(same))
+            # (move, its new-cell bit, its capacity) for each affordable move of one robot.
+            choices: list[tuple[Move, int, int]] = []
+            for j in self.moves[cell]:
+                cost = energy.fixed_j + energy.move_j(grid, cell, j)
+                gain = 0
+                if not mask >> j & 1:
+                    cost += energy.explore_j[j]
+                    gain = 1 << j
+                if battery - cost >= reserve_j:
+                    left = battery - cost
+                    choices.append(((j, left), gain, self._capacity(left, reserve_j, remaining)))
+            options: list[Option] = []
+            for ms in itertools.combinations_with_replacement(choices, size):
+                gain = 0
+                for _, bit, _ in ms:
+                    gain |= bit
+                options.append((tuple(m for m, _, _ in ms), gain, sum(cap for _, _, cap in ms)))
+            groups.append(options)
+        return groups
+
+    def _capacity(self, battery_j: float, reserve_j: float, remaining: int) -> int:
+        """Most further cells a robot can explore: one per transition, and no more than the
+        battery left above the fixed draw of the remaining transitions pays for."""
+        if self.cheapest_j <= 0:
+            return remaining
+        return min(remaining, int((battery_j - reserve_j) / self.cheapest_j + _TOL))
+
+    def _combinations(
+        self, mask: int, groups: list[list[Option]], target: int
+    ) -> Iterator[tuple[list[Move], int]]:
+        """Every choice of one option per group whose counting bound reaches ``target``, in the
+        order of the full product (so the kept layer does not depend on the pruning)."""
+        if not all(groups):
+            return
+        # best[i]: the most cells groups i.. can add (new cells + capacity), for partial pruning.
+        best = [0] * (len(groups) + 1)
+        for i in range(len(groups) - 1, -1, -1):
+            best[i] = best[i + 1] + max(gain.bit_count() + cap for _, gain, cap in groups[i])
+
+        def walk(
+            i: int, chosen: list[Move], new_mask: int, capacity: int
+        ) -> Iterator[tuple[list[Move], int]]:
+            if new_mask.bit_count() + capacity + best[i] < target:
+                return
+            if i == len(groups):
+                yield chosen, new_mask
+                return
+            for moves, gain, cap in groups[i]:
+                yield from walk(i + 1, [*chosen, *moves], new_mask | gain, capacity + cap)
+
+        yield from walk(0, [], mask, 0)
 
 
 def search(
@@ -49,107 +214,30 @@ def search(
     *,
     goal: str,
     max_states: int = 400_000,
-    time_budget_s: float = 10.0,
+    stop: Stopper | None = None,
+    known_coverage: int = 1,
 ) -> ExactAnswer | None:
-    """``goal`` "completion": reach K cells as early as possible; "coverage": most cells by t_N."""
-    grid = instance.grid
-    energy = instance.energy
-    n = instance.instants
-    k = instance.required_cells
-    if grid.free_count > 62:
+    """``goal`` "completion": reach K cells as early as possible; "coverage": most cells by t_N.
+
+    For "coverage", ``known_coverage`` is what a plan at hand already explores (the constructive
+    plan): only better states are searched for, and when there is none the answer has no paths
+    and ``max_explored == known_coverage`` (the plan at hand is optimal).
+    None when the work limit ``max_states`` (states expanded + successor states examined) or the
+    deadline of ``stop`` ended the search first."""
+    if instance.grid.free_count > 62:
         return None
-    started = time.perf_counter()
-    moves = [(c, *grid.neighbours[c]) for c in range(grid.free_count)]
-    start_key = (1 << instance.start, tuple((instance.start, energy.battery_j) for _ in range(robots)))
-    history: list[dict[tuple[int, Robots], Parent]] = [{start_key: None}]
-    best_count, best_key, best_t = 1, start_key, 0
-    if goal == "completion" and k <= 1:
-        return ExactAnswer(_trace(history, 0, start_key, n), 0, 1)
-    total = 1
-    # The cheapest exploring move (straight move + sensing), for the per-robot capacity bound.
-    cheapest = energy.move_straight_j + min(
-        (energy.explore_j[c] for c in range(grid.free_count) if c != instance.start), default=0.0
-    )
-    for t in range(n - 1):
-        reserve = energy.fixed_j * (n - 2 - t) - _TOL
-        remaining = n - 2 - t
-        reserve_end = reserve
-        target = k if goal == "completion" else best_count + 1
-        nxt: dict[tuple[int, Robots], Parent] = {}
-        fronts: dict[tuple[int, tuple[int, ...]], list[tuple[float, ...]]] = {}
-        for key in history[-1]:
-            mask, state = key
-            groups: list[list[list[tuple[int, float]]]] = []
-            last: tuple[int, float] | None = None
-            for cell, battery in state:
-                if (cell, battery) == last:
-                    groups[-1].append(groups[-1][0])
-                    continue
-                last = (cell, battery)
-                choices = []
-                for j in moves[cell]:
-                    cost = energy.fixed_j + energy.move_j(grid, cell, j)
-                    if not mask >> j & 1:
-                        cost += energy.explore_j[j]
-                    if battery - cost >= reserve:
-                        choices.append((j, battery - cost))
-                groups.append([choices])
-            # Identical robots (same cell, same battery) choose a multiset of moves.
-            per_group = [list(itertools.combinations_with_replacement(g[0], len(g))) for g in groups]
-            for parts in itertools.product(*per_group):
-                combo = [move for part in parts for move in part]
-                new_mask = mask
-                for j, _ in combo:
-                    new_mask |= 1 << j
-                count = new_mask.bit_count()
-                if count + _capacity(combo, remaining, reserve_end, cheapest) < target:
-                    continue
-                perm = tuple(sorted(range(robots), key=lambda i: combo[i]))
-                new_state = tuple(combo[i] for i in perm)
-                batteries = tuple(b for _, b in new_state)
-                front = fronts.setdefault((new_mask, tuple(c for c, _ in new_state)), [])
-                if _dominated(batteries, front):
-                    continue
-                front[:] = [o for o in front if not _covers(batteries, o)]
-                front.append(batteries)
-                nxt[(new_mask, new_state)] = (key, perm)
-        layer = {
-            key: parent
-            for key, parent in nxt.items()
-            if tuple(b for _, b in key[1]) in fronts[(key[0], tuple(c for c, _ in key[1]))]
-        }
-        history.append(layer)
-        total += len(layer)
-        for state_key in layer:  # only states that survived the dominance filter
-            count = state_key[0].bit_count()
-            if count > best_count:
-                best_count, best_key, best_t = count, state_key, t + 1
-        if total > max_states or time.perf_counter() - started > time_budget_s:
-            return None
-        if goal == "completion" and best_count >= k:
-            return ExactAnswer(_trace(history, best_t, best_key, n), best_t, best_count)
-        if not layer:
-            break
-    if goal == "completion":
-        return ExactAnswer(None, None, best_count)
-    return ExactAnswer(_trace(history, best_t, best_key, n), None, best_count)
-
-
-def _capacity(combo: list[tuple[int, float]], remaining: int, reserve_j: float, cheapest_j: float) -> int:
-    """Most further cells these robots can explore: one per transition each, and no more than
-    the battery left above the fixed draw of the remaining transitions pays for."""
-    if cheapest_j <= 0:
-        return remaining * len(combo)
-    return sum(min(remaining, int((battery - reserve_j) / cheapest_j + _TOL)) for _, battery in combo)
+    return _StateSearch(instance, robots, goal, max_states, stop or Stopper(), known_coverage).run()
 
 
 def _covers(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
-    return all(x >= y - _TOL for x, y in zip(a, b, strict=True))
+    """Every battery of ``a`` at least that of ``b``."""
+    for x, y in zip(a, b, strict=True):  # noqa: SIM110 - a plain loop: all() is slower in this hot spot
+        if x < y - _TOL:
+            return False
+    return True
 
 
-def _trace(
-    history: list[dict[tuple[int, Robots], Parent]], t: int, key: tuple[int, Robots], n: int
-) -> list[list[int]]:
+def _trace(history: list[dict[Key, Parent]], t: int, key: Key, n: int) -> list[list[int]]:
     """Robot paths from the start to state ``key`` at instant t, then staying until t_N."""
     robots = len(key[1])
     paths = [[cell] for cell, _ in key[1]]

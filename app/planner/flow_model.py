@@ -14,6 +14,7 @@ robot indices there is no symmetry to break, and the model is R times smaller.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import pyomo.environ as pyo
@@ -22,6 +23,7 @@ from app.planner.bounds import ExplorationBound
 from app.planner.energy import explored_sets
 from app.planner.instance import Instance
 from app.planner.model import Objective
+from app.planner.stopping import Stopper, polled
 
 
 def energy_cannot_bind(instance: Instance) -> bool:
@@ -32,99 +34,182 @@ def energy_cannot_bind(instance: Instance) -> bool:
     return dearest * (n - 1) <= e.battery_j * (1 - 1e-12)
 
 
-def build_flow_model(
-    instance: Instance, robots: int, bound: ExplorationBound, objective: Objective = "completion"
-) -> pyo.ConcreteModel:
+@dataclass(frozen=True)
+class FlowIndex:
+    robots: int
+    instants: int
+    start: int
+    reach: list[list[int]]
+    """reach[t]: cells reachable by instant t."""
+    arcs: list[tuple[int, int, int]]
+    """(t, c, c') with c' = c or a neighbour of c, c reachable by t."""
+    out_arcs: dict[tuple[int, int], list[tuple[int, int, int]]]
+    in_arcs: dict[tuple[int, int], list[tuple[int, int, int]]]
+    stop: Stopper
+    """Polled between families and every thousand constraints."""
+
+
+def _flow_index(instance: Instance, robots: int, stop: Stopper) -> FlowIndex:
     n = instance.instants
-    dist = instance.distance
     grid = instance.grid
-    energy = instance.energy
-    start = instance.start
-    reach = [[c for c, d in enumerate(dist) if 0 <= d <= t] for t in range(n)]
-    m = pyo.ConcreteModel(name=f"RP_flow_R{robots}")
+    reach = [[c for c, d in enumerate(instance.distance) if 0 <= d <= t] for t in range(n)]
     arcs = [(t, c, j) for t in range(n - 1) for c in reach[t] for j in (c, *grid.neighbours[c])]
-    m.ARCS = pyo.Set(dimen=3, initialize=arcs)
-    m.z = pyo.Var(m.ARCS, domain=pyo.NonNegativeIntegers, bounds=(0, robots))
     out_arcs: dict[tuple[int, int], list[tuple[int, int, int]]] = {}
     in_arcs: dict[tuple[int, int], list[tuple[int, int, int]]] = {}
     for a in arcs:
         t, c, j = a
         out_arcs.setdefault((t, c), []).append(a)
         in_arcs.setdefault((t + 1, j), []).append(a)
+    return FlowIndex(robots, n, instance.start, reach, arcs, out_arcs, in_arcs, stop)
 
-    def inflow(t: int, c: int) -> Any:
-        if t == 0:
-            return robots if c == start else 0
-        return sum(m.z[a] for a in in_arcs.get((t, c), []))
 
-    # Conservation (eqs. 2-3 in aggregate): what arrives at (t, c) leaves it.
+def _inflow(m: pyo.ConcreteModel, fx: FlowIndex, t: int, c: int) -> Any:
+    """sum_r l[r,t,c] in aggregate: the robots arriving at (t, c)."""
+    if t == 0:
+        return fx.robots if c == fx.start else 0
+    return sum(m.z[a] for a in fx.in_arcs.get((t, c), []))
+
+
+def _e_prev(m: pyo.ConcreteModel, t: int, c: int) -> Any:
+    return m.e[t - 1, c] if (t - 1, c) in m.E else 0
+
+
+def add_arc_flow(m: pyo.ConcreteModel, fx: FlowIndex) -> None:
+    """Eqs. 2-3 in aggregate: z[t,c,c'] robots move along each arc, and what arrives at (t, c)
+    leaves it."""
+    m.ARCS = pyo.Set(dimen=3, initialize=fx.arcs)
+    m.z = pyo.Var(m.ARCS, domain=pyo.NonNegativeIntegers, bounds=(0, fx.robots))
+    fx.stop.check()
     m.conservation = pyo.Constraint(
-        [(t, c) for t in range(n - 1) for c in reach[t]],
-        rule=lambda m, t, c: sum(m.z[a] for a in out_arcs[t, c]) == inflow(t, c),
+        [(t, c) for t in range(fx.instants - 1) for c in fx.reach[t]],
+        rule=polled(fx.stop, lambda m, t, c: sum(m.z[a] for a in fx.out_arcs[t, c]) == _inflow(m, fx, t, c)),
     )
-    # Eqs. 4-6 with sum_r l[r,t,c] = inflow(t, c).
-    m.E = pyo.Set(dimen=2, initialize=[(t, c) for t in range(n) for c in reach[t]])
+
+
+def add_flow_exploration(m: pyo.ConcreteModel, fx: FlowIndex) -> None:
+    """Eqs. 4-6 with sum_r l[r,t,c] = inflow(t, c); eq. 6 as R e[t,c] >= inflow(t, c)."""
+    m.E = pyo.Set(dimen=2, initialize=[(t, c) for t in range(fx.instants) for c in fx.reach[t]])
     m.e = pyo.Var(m.E, domain=pyo.Binary)
-    m.e[0, start].fix(1)
-
-    def e_prev(t: int, c: int) -> Any:
-        return m.e[t - 1, c] if (t - 1, c) in m.E else 0
-
+    m.e[0, fx.start].fix(1)
     rest = [(t, c) for (t, c) in m.E if t > 0]
-    m.explored_upper = pyo.Constraint(rest, rule=lambda m, t, c: m.e[t, c] <= e_prev(t, c) + inflow(t, c))
+    m.explored_upper = pyo.Constraint(
+        rest, rule=polled(fx.stop, lambda m, t, c: m.e[t, c] <= _e_prev(m, t, c) + _inflow(m, fx, t, c))
+    )
     m.explored_monotone = pyo.Constraint(
-        [(t, c) for (t, c) in rest if (t - 1, c) in m.E], rule=lambda m, t, c: m.e[t, c] >= m.e[t - 1, c]
+        [(t, c) for (t, c) in rest if (t - 1, c) in m.E],
+        rule=polled(fx.stop, lambda m, t, c: m.e[t, c] >= m.e[t - 1, c]),
     )
-    m.explored_visit = pyo.Constraint(rest, rule=lambda m, t, c: robots * m.e[t, c] >= inflow(t, c))
-    # Sensing entries: robots entering (t, c) while c is unexplored at t - 1 (eq. 8's product).
-    sense_keys = [(t, c) for (t, c) in rest if c != start]
-    m.SENSE = pyo.Set(dimen=2, initialize=sense_keys)
-    m.s = pyo.Var(m.SENSE, bounds=(0, robots))
+    m.explored_visit = pyo.Constraint(
+        rest, rule=polled(fx.stop, lambda m, t, c: fx.robots * m.e[t, c] >= _inflow(m, fx, t, c))
+    )
+
+
+def add_flow_sensing(m: pyo.ConcreteModel, fx: FlowIndex) -> list[tuple[int, int]]:
+    """Sensing entries s[t,c]: robots entering (t, c) while c is unexplored at t - 1 (eq. 8's
+    product), and c becomes explored at t only if robots paid sensing there:
+    e[t,c] <= e[t-1,c] + s[t,c]. Returns the (t, c) keys of s."""
+    keys = [(t, c) for (t, c) in m.E if t > 0 and c != fx.start]
+    m.SENSE = pyo.Set(dimen=2, initialize=keys)
+    m.s = pyo.Var(m.SENSE, bounds=(0, fx.robots))
     m.sensing = pyo.Constraint(
-        sense_keys, rule=lambda m, t, c: m.s[t, c] >= inflow(t, c) - robots * e_prev(t, c)
+        keys,
+        rule=polled(
+            fx.stop, lambda m, t, c: m.s[t, c] >= _inflow(m, fx, t, c) - fx.robots * _e_prev(m, t, c)
+        ),
     )
-    # c becomes explored at t only if robots paid sensing there: e[t,c] <= e[t-1,c] + s[t,c].
     # (Tried in the per-robot model too, where it slowed HiGHS's search for a first plan.)
-    m.explored_paid = pyo.Constraint(sense_keys, rule=lambda m, t, c: m.e[t, c] <= e_prev(t, c) + m.s[t, c])
-    m.sensing_upper = pyo.Constraint(sense_keys, rule=lambda m, t, c: m.s[t, c] <= inflow(t, c))
-    # Valid aggregate cuts: explored cells come from sensing entries; the frontier bound E(t);
-    # each robot's exploring moves are capped by its battery (bounds.py); fleet energy.
-    upper = bound.explored_upper_bounds(robots)
+    m.explored_paid = pyo.Constraint(
+        keys, rule=polled(fx.stop, lambda m, t, c: m.e[t, c] <= _e_prev(m, t, c) + m.s[t, c])
+    )
+    m.sensing_upper = pyo.Constraint(
+        keys, rule=polled(fx.stop, lambda m, t, c: m.s[t, c] <= _inflow(m, fx, t, c))
+    )
+    return keys
+
+
+def add_flow_cuts(
+    m: pyo.ConcreteModel,
+    fx: FlowIndex,
+    instance: Instance,
+    bound: ExplorationBound,
+    sense_keys: list[tuple[int, int]],
+) -> None:
+    """Valid aggregate cuts: explored cells come from sensing entries; each robot's exploring
+    moves are capped by its battery (bounds.py); the fleet's energy (eq. 8 summed over robots);
+    the frontier bound E(t) on explored cells."""
+    energy, grid, n = instance.energy, instance.grid, fx.instants
     by_t: dict[int, list[tuple[int, int]]] = {}
     for key in sense_keys:
         by_t.setdefault(key[0], []).append(key)
     if sense_keys:
         m.exploration_count = pyo.Constraint(
             range(1, n),
-            rule=lambda m, t: (
-                sum(m.e[t, c] for c in reach[t])
-                <= 1 + sum(m.s[k] for tt in range(1, t + 1) for k in by_t.get(tt, []))
+            rule=polled(
+                fx.stop,
+                lambda m, t: (
+                    sum(m.e[t, c] for c in fx.reach[t])
+                    <= 1 + sum(m.s[k] for tt in range(1, t + 1) for k in by_t.get(tt, []))
+                ),
+                every=10,
             ),
         )
         m.exploring_cap = pyo.Constraint(
-            expr=sum(m.s[k] for k in sense_keys) <= robots * bound.exploring_moves_per_robot
+            expr=sum(m.s[k] for k in sense_keys) <= fx.robots * bound.exploring_moves_per_robot
         )
-        motion = sum(energy.move_j(grid, c, j) * m.z[t, c, j] for (t, c, j) in arcs if c != j)
+        fx.stop.check()
+        motion = sum(energy.move_j(grid, c, j) * m.z[t, c, j] for (t, c, j) in fx.arcs if c != j)
         sensing = sum(energy.explore_j[c] * m.s[t, c] for (t, c) in sense_keys)
         m.fleet_energy = pyo.Constraint(
-            expr=motion + sensing <= robots * (energy.battery_j - energy.fixed_j * (n - 1))
+            expr=motion + sensing <= fx.robots * (energy.battery_j - energy.fixed_j * (n - 1))
         )
-    m.frontier = pyo.Constraint(range(n), rule=lambda m, t: sum(m.e[t, c] for c in reach[t]) <= upper[t])
-    last = n - 1
-    k = instance.required_cells
-    if objective == "completion":
-        earliest = bound.completion_lower_bound(robots, k) or 0
-        m.target = pyo.Constraint(expr=sum(m.e[last, c] for c in reach[last]) >= k)
-        m.d = pyo.Var(range(n), domain=pyo.Binary)
-        m.completion = pyo.Constraint(
-            range(n), rule=lambda m, t: sum(m.e[t, c] for c in reach[t]) >= k * (1 - m.d[t])
-        )
-        m.completion_monotone = pyo.Constraint(range(n - 1), rule=lambda m, t: m.d[t] >= m.d[t + 1])
-        for t in range(min(earliest, n)):
-            m.d[t].fix(1)
-        m.objective = pyo.Objective(expr=sum(m.d[t] for t in range(n)), sense=pyo.minimize)
-    else:
-        m.objective = pyo.Objective(expr=sum(m.e[last, c] for c in reach[last]), sense=pyo.maximize)
+    upper = bound.explored_upper_bounds(fx.robots)
+    m.frontier = pyo.Constraint(range(n), rule=lambda m, t: sum(m.e[t, c] for c in fx.reach[t]) <= upper[t])
+
+
+def add_flow_objective(
+    m: pyo.ConcreteModel, fx: FlowIndex, instance: Instance, bound: ExplorationBound, objective: Objective
+) -> None:
+    """ "completion": eqs. 1, 7 and 9 (d non-increasing, fixed to 1 before the counting bound);
+    "coverage": max sum_c e[t_N, c]."""
+    n, last, k = fx.instants, fx.instants - 1, instance.required_cells
+    if objective == "coverage":
+        m.objective = pyo.Objective(expr=sum(m.e[last, c] for c in fx.reach[last]), sense=pyo.maximize)
+        return
+    earliest = bound.completion_lower_bound(fx.robots, k) or 0
+    m.target = pyo.Constraint(expr=sum(m.e[last, c] for c in fx.reach[last]) >= k)
+    m.d = pyo.Var(range(n), domain=pyo.Binary)
+    m.completion = pyo.Constraint(
+        range(n), rule=lambda m, t: sum(m.e[t, c] for c in fx.reach[t]) >= k * (1 - m.d[t])
+    )
+    m.completion_monotone = pyo.Constraint(range(n - 1), rule=lambda m, t: m.d[t] >= m.d[t + 1])
+    for t in range(min(earliest, n)):
+        m.d[t].fix(1)
+    m.objective = pyo.Objective(expr=sum(m.d[t] for t in range(n)), sense=pyo.minimize)
+
+
+def build_flow_model(
+    instance: Instance,
+    robots: int,
+    bound: ExplorationBound,
+    objective: Objective = "completion",
+    stop: Stopper | None = None,
+) -> pyo.ConcreteModel:
+    """The aggregated relaxation for ``robots`` robots, family by family; ``stop`` is checked
+    between families and inside them (StopRequested, DeadlineReached)."""
+    stop = stop or Stopper()
+    stop.check()
+    fx = _flow_index(instance, robots, stop)
+    m = pyo.ConcreteModel(name=f"RP_flow_R{robots}")
+    stop.check()
+    add_arc_flow(m, fx)
+    stop.check()
+    add_flow_exploration(m, fx)
+    stop.check()
+    sense_keys = add_flow_sensing(m, fx)
+    stop.check()
+    add_flow_cuts(m, fx, instance, bound, sense_keys)
+    stop.check()
+    add_flow_objective(m, fx, instance, bound, objective)
     return m
 
 

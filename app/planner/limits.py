@@ -1,5 +1,10 @@
 """Planning limits. They are settings (``app.config.Settings``), not constants: the planner takes
-them as a value so the service, the CLI and the tests can each choose their own."""
+them as a value so the service, the CLI and the tests can each choose their own.
+
+The work limits here are counts, never seconds: the same scenario, seed and limits give the same
+plan on any machine, loaded or not. Wall-clock budgets belong to the caller (``solver.time_limit_s``
+per trial, and the ``deadline`` of ``plan_mission`` for the whole search).
+"""
 
 from __future__ import annotations
 
@@ -19,10 +24,19 @@ class PlannerLimits:
     max_exact_binaries: int = 60_000
     """Largest MILP the 'default' formulation builds to close a gap the bounds leave open;
     above it the answer rests on bounds and the constructive plan, with the gap reported."""
-    construct_time_s: float = 5.0
-    """Time budget of the randomised constructive plan for one fleet size."""
+    construct_restarts: int = 64
+    """Most randomised greedy runs of the constructive plan for one fleet size."""
+    construct_work: int = 5_000_000
+    """Work units of the constructive plan for one fleet size: no greedy run starts once the runs
+    so far have used this many (the first run always completes, a started run finishes). A unit
+    is one cell looked at: a neighbour ranked as an exploring move, a cell taken off the
+    breadth-first queue toward the nearest unexplored cell, or one robot's transition. About
+    0.5-1 million units a second on a 2-core machine of 2024; a 100x100-cell, 600-instant run with
+    35 robots uses about 300,000."""
     exhaustive_max_cells: int = 30
     exhaustive_max_robots: int = 4
     """The exact state search is tried up to this many free cells and robots..."""
-    exhaustive_time_s: float = 10.0
-    """...and for at most this long (it then gives way to the MILP)."""
+    exhaustive_max_states: int = 400_000
+    """...and gives way to the MILP after this many states (one unit per state expanded and one
+    per successor state examined, counted as they are made, so it stops mid-layer). About
+    50,000 a second."""

@@ -9,6 +9,7 @@ linearised exactly: l[r,t,c] * l[r,t+1,c'] by arc variables x[r,t,c,c'] with flo
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -17,6 +18,7 @@ import pyomo.environ as pyo
 from app.planner.bounds import ExplorationBound
 from app.planner.energy import explored_sets
 from app.planner.instance import Instance
+from app.planner.stopping import Stopper, polled
 
 Objective = Literal["completion", "coverage"]
 
@@ -29,9 +31,11 @@ class ModelIndex:
     """reach[t]: cells reachable by instant t."""
     arcs: list[tuple[int, int]]
     """(c, c') pairs with c' = c or a neighbour of c."""
+    stop: Stopper
+    """Polled between families and every thousand constraints (the build can take minutes)."""
 
 
-def _index(instance: Instance, robots: int) -> ModelIndex:
+def _index(instance: Instance, robots: int, stop: Stopper) -> ModelIndex:
     n = instance.instants
     dist = instance.distance
     reach = [[c for c, d in enumerate(dist) if 0 <= d <= t] for t in range(n)]
@@ -39,7 +43,7 @@ def _index(instance: Instance, robots: int) -> ModelIndex:
     arcs = [(c, c) for c in range(grid.free_count)] + [
         (c, j) for c in range(grid.free_count) for j in grid.neighbours[c]
     ]
-    return ModelIndex(robots, n, reach, arcs)
+    return ModelIndex(robots, n, reach, arcs, stop)
 
 
 def add_position_variables(m: pyo.ConcreteModel, ix: ModelIndex, start: int) -> None:
@@ -58,7 +62,7 @@ def add_one_place_per_robot(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
     m.one_place = pyo.Constraint(
         range(ix.robots),
         range(ix.instants),
-        rule=lambda m, r, t: sum(m.l[r, t, c] for c in ix.reach[t]) == 1,
+        rule=polled(ix.stop, lambda m, r, t: sum(m.l[r, t, c] for c in ix.reach[t]) == 1),
     )
 
 
@@ -87,11 +91,14 @@ def add_moves(m: pyo.ConcreteModel, ix: ModelIndex, instance: Instance) -> None:
         in_arcs.setdefault((r, t + 1, j), []).append(key)
     out_keys = [k for k in m.L_INDEX if k[1] < ix.instants - 1]
     in_keys = [k for k in m.L_INDEX if k[1] > 0]
+    ix.stop.check()
     m.flow_out = pyo.Constraint(
-        out_keys, rule=lambda m, r, t, c: sum(m.x[a] for a in out_arcs[r, t, c]) == m.l[r, t, c]
+        out_keys,
+        rule=polled(ix.stop, lambda m, r, t, c: sum(m.x[a] for a in out_arcs[r, t, c]) == m.l[r, t, c]),
     )
     m.flow_in = pyo.Constraint(
-        in_keys, rule=lambda m, r, t, c: sum(m.x[a] for a in in_arcs[r, t, c]) == m.l[r, t, c]
+        in_keys,
+        rule=polled(ix.stop, lambda m, r, t, c: sum(m.x[a] for a in in_arcs[r, t, c]) == m.l[r, t, c]),
     )
 
 
@@ -113,15 +120,18 @@ def add_exploration_tracking(m: pyo.ConcreteModel, ix: ModelIndex, start: int) -
     rest = [(t, c) for (t, c) in m.E_INDEX if t > 0]
     m.explored_upper = pyo.Constraint(
         rest,
-        rule=lambda m, t, c: m.e[t, c] <= _e(m, t - 1, c) + sum(m.l[r, t, c] for r in range(ix.robots)),
+        rule=polled(
+            ix.stop,
+            lambda m, t, c: m.e[t, c] <= _e(m, t - 1, c) + sum(m.l[r, t, c] for r in range(ix.robots)),
+        ),
     )
     m.explored_monotone = pyo.Constraint(
         [(t, c) for (t, c) in rest if (t - 1, c) in m.E_INDEX],
-        rule=lambda m, t, c: m.e[t, c] >= m.e[t - 1, c],
+        rule=polled(ix.stop, lambda m, t, c: m.e[t, c] >= m.e[t - 1, c]),
     )
     m.explored_visit = pyo.Constraint(
         [(r, t, c) for r in range(ix.robots) for (t, c) in rest],
-        rule=lambda m, r, t, c: m.e[t, c] >= m.l[r, t, c],
+        rule=polled(ix.stop, lambda m, r, t, c: m.e[t, c] >= m.l[r, t, c]),
     )
 
 
@@ -134,12 +144,14 @@ def add_sensing_indicator(m: pyo.ConcreteModel, ix: ModelIndex, start: int) -> N
     m.S_INDEX = pyo.Set(dimen=3, initialize=keys)
     m.s = pyo.Var(m.S_INDEX, bounds=(0, 1))
     m.sensing_lower = pyo.Constraint(
-        keys, rule=lambda m, r, t, c: m.s[r, t, c] >= m.l[r, t, c] - _e(m, t - 1, c)
+        keys, rule=polled(ix.stop, lambda m, r, t, c: m.s[r, t, c] >= m.l[r, t, c] - _e(m, t - 1, c))
     )
-    m.sensing_upper_l = pyo.Constraint(keys, rule=lambda m, r, t, c: m.s[r, t, c] <= m.l[r, t, c])
+    m.sensing_upper_l = pyo.Constraint(
+        keys, rule=polled(ix.stop, lambda m, r, t, c: m.s[r, t, c] <= m.l[r, t, c])
+    )
     m.sensing_upper_e = pyo.Constraint(
         [k for k in keys if (k[1] - 1, k[2]) in m.E_INDEX],
-        rule=lambda m, r, t, c: m.s[r, t, c] <= 1 - m.e[t - 1, c],
+        rule=polled(ix.stop, lambda m, r, t, c: m.s[r, t, c] <= 1 - m.e[t - 1, c]),
     )
 
 
@@ -162,13 +174,14 @@ def add_battery(m: pyo.ConcreteModel, ix: ModelIndex, instance: Instance) -> Non
     senses: dict[tuple[int, int], list[int]] = {}
     for r, t, c in m.S_INDEX:
         senses.setdefault((r, t), []).append(c)
+    ix.stop.check()
 
     def rule(m: pyo.ConcreteModel, r: int, t: int) -> object:
         motion = sum(cost * m.x[key] for key, cost in moves.get((r, t), []))
         sensing = sum(energy.explore_j[c] * m.s[r, t + 1, c] for c in senses.get((r, t + 1), []))
         return m.b[r, t + 1] == m.b[r, t] - energy.fixed_j - motion - sensing
 
-    m.battery = pyo.Constraint(range(ix.robots), range(ix.instants - 1), rule=rule)
+    m.battery = pyo.Constraint(range(ix.robots), range(ix.instants - 1), rule=polled(ix.stop, rule))
 
 
 def add_target(m: pyo.ConcreteModel, ix: ModelIndex, required: int) -> None:
@@ -186,7 +199,7 @@ def add_completion_indicator(m: pyo.ConcreteModel, ix: ModelIndex, required: int
     m.d = pyo.Var(range(ix.instants), domain=pyo.Binary)
     m.completion = pyo.Constraint(
         range(ix.instants),
-        rule=lambda m, t: sum(m.e[t, c] for c in ix.reach[t]) >= required * (1 - m.d[t]),
+        rule=polled(ix.stop, lambda m, t: sum(m.e[t, c] for c in ix.reach[t]) >= required * (1 - m.d[t])),
     )
     m.completion_monotone = pyo.Constraint(range(ix.instants - 1), rule=lambda m, t: m.d[t] >= m.d[t + 1])
     for t in range(min(earliest, ix.instants)):
@@ -206,7 +219,7 @@ def add_exploration_count_cut(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
 
     if not m.S_INDEX:
         return
-    m.exploration_count = pyo.Constraint(range(1, ix.instants), rule=rule)
+    m.exploration_count = pyo.Constraint(range(1, ix.instants), rule=polled(ix.stop, rule, every=10))
 
 
 def add_symmetry_breaking(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
@@ -241,24 +254,32 @@ def build_model(
     robots: int,
     bound: ExplorationBound,
     objective: Objective = "completion",
+    stop: Stopper | None = None,
 ) -> pyo.ConcreteModel:
     """RP(T, R, kappa) for ``robots`` robots.
 
     objective "completion": eq. 9, min sum_t d_t subject to eqs. 1-8.
     objective "coverage": max sum_c e[t_N, c] subject to eqs. 2-6 and 8 (the best a fleet can do
     when eq. 1 cannot be met).
+    ``stop`` is checked between families and inside them (StopRequested, DeadlineReached).
     """
-    ix = _index(instance, robots)
+    ix = _index(instance, robots, stop or Stopper())
     m = pyo.ConcreteModel(name=f"RP_R{robots}")
-    add_position_variables(m, ix, instance.start)
-    add_one_place_per_robot(m, ix)
-    add_moves(m, ix, instance)
-    add_exploration_tracking(m, ix, instance.start)
-    add_sensing_indicator(m, ix, instance.start)
-    add_battery(m, ix, instance)
-    add_exploration_count_cut(m, ix)
-    add_energy_cut(m, ix, bound)
-    add_symmetry_breaking(m, ix)
+    families: list[Callable[[], None]] = [
+        lambda: add_position_variables(m, ix, instance.start),
+        lambda: add_one_place_per_robot(m, ix),
+        lambda: add_moves(m, ix, instance),
+        lambda: add_exploration_tracking(m, ix, instance.start),
+        lambda: add_sensing_indicator(m, ix, instance.start),
+        lambda: add_battery(m, ix, instance),
+        lambda: add_exploration_count_cut(m, ix),
+        lambda: add_energy_cut(m, ix, bound),
+        lambda: add_symmetry_breaking(m, ix),
+    ]
+    for add in families:
+        ix.stop.check()
+        add()
+    ix.stop.check()
     last = ix.instants - 1
     if objective == "completion":
         earliest = bound.completion_lower_bound(robots, instance.required_cells) or 0

@@ -130,4 +130,11 @@ class Plan(_Value):
     robots: list[RobotPlan]
     trials: list[Trial]
     message: str = Field(description="The answer in one or two sentences.")
+    time_limit_reached: bool = Field(
+        default=False,
+        description=(
+            "The search's time budget (the deadline of the whole search) stopped some of its work: "
+            "what is not proven might have been improved with more time."
+        ),
+    )
     wall_time_s: float

@@ -94,6 +94,7 @@ def assemble_plan(
     best_effort: Solution | None,
     coverage_upper_bound: int | None,
     wall_time_s: float,
+    time_limit_reached: bool = False,
 ) -> Plan:
     grid = instance.grid
     free = grid.free_count
@@ -158,6 +159,8 @@ def assemble_plan(
             max_fraction = 0.0
             max_fraction_ub = 0.0
             message += " The robots' batteries cannot last the horizon."
+    if time_limit_reached:
+        message += " The search's time budget was reached: what is not proven might improve with more time."
     return Plan(
         scenario_name=instance.scenario.name,
         status=status,
@@ -192,5 +195,6 @@ def assemble_plan(
         robots=_robot_plans(instance, shown) if shown else [],
         trials=trials,
         message=message,
+        time_limit_reached=time_limit_reached,
         wall_time_s=round(wall_time_s, 4),
     )

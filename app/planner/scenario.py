@@ -160,6 +160,15 @@ class SolverOptions(_Strict):
     time_limit_s: float = Field(default=120.0, gt=0, allow_inf_nan=False, description="Per trial.")
     mip_rel_gap: float = Field(default=0.0, ge=0, lt=1)
     threads: int = Field(default=1, ge=1, le=64)
+    max_nodes: int | None = Field(
+        default=None,
+        ge=1,
+        description=(
+            "Branch-and-bound nodes of each MILP solve (HiGHS mip_max_nodes): a work limit that "
+            "gives the same answer on any machine. A solve stopped by it reports like one "
+            "stopped by its time limit."
+        ),
+    )
     formulation: Formulation = Field(
         default="default",
         description=(

@@ -5,6 +5,13 @@ ruled out either by a counting bound (:mod:`app.planner.bounds`) or by the solve
 infeasibility. A trial stopped by its time limit without a solution is "unknown": the search goes
 on to R + 1 (feasibility is monotone in R), but the answer is then not proven minimal.
 
+Stopping: ``should_stop`` (cancel, shutdown) raises ``PlanningCanceled`` with the trials so far,
+wherever it is seen. ``deadline`` (a ``time.monotonic()`` instant) bounds the whole search,
+model builds and translations included: the trial in progress ends with what it has, and then
+the plan found so far is returned with ``time_limit_reached`` or, with none, ``PlanningTimeLimit``
+is raised. Everything else is bounded by work limits, so that without a deadline (or one far
+enough) the same scenario gives the same plan on any machine.
+
 Two formulations decide a trial (``solver.formulation``):
 - "paper": the RP MILP for every fleet size not ruled out by a bound (the reference);
 - "default": the constructive plan first; if it meets the counting lower bound on completion it
@@ -18,15 +25,15 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
-from app.planner.bounds import describe_infeasibility, exploration_bound
-from app.planner.errors import PlanningCanceled
-from app.planner.instance import build_instance, check_model_size
+from app.planner.bounds import ExplorationBound, describe_infeasibility, exploration_bound
+from app.planner.errors import PlanningCanceled, PlanningTimeLimit
+from app.planner.instance import Instance, build_instance, check_model_size
 from app.planner.limits import PlannerLimits
 from app.planner.plan import Plan, Trial
 from app.planner.plan_builder import Solution, assemble_plan
 from app.planner.profiles import EnergyProfile
 from app.planner.scenario import Scenario
-from app.planner.stopping import StopCallback
+from app.planner.stopping import StopCallback, Stopper, StopRequested
 from app.planner.trials import best_coverage, default_trial, paper_trial
 
 
@@ -54,6 +61,48 @@ def validate_scenario(
         check_model_size(instance, limits)
 
 
+@dataclass
+class _Search:
+    """One run of Algorithm 1: the instance, its limits, and the trials so far."""
+
+    instance: Instance
+    limits: PlannerLimits
+    stop: Stopper
+    on_progress: ProgressCallback | None
+    bound: ExplorationBound
+    trials: list[Trial] = field(default_factory=list)
+
+    def report(self, trying: int | None) -> None:
+        if self.on_progress is not None:
+            self.on_progress(SearchProgress(trying, list(self.trials)))
+
+    def fleet_sizes(self) -> Solution | None:
+        """R = 1, 2, ...: the plan of the first feasible fleet size (None when there is none,
+        or when the deadline passed first: then ``stop.reached``)."""
+        instance, bound = self.instance, self.bound
+        k, last = instance.required_cells, instance.instants - 1
+        for robots in range(1, instance.fleet_available + 1):
+            self.stop.check_cancel()
+            if bound.max_explored(robots, last) < k:
+                reason = describe_infeasibility(bound, instance, robots)
+                self.trials.append(Trial(fleet_size=robots, outcome="infeasible_by_bound", reason=reason))
+                self.report(None)
+                continue
+            if self.stop.deadline_passed():
+                return None
+            self.report(robots)
+            if instance.scenario.solver.formulation == "paper":
+                trial, solution = paper_trial(instance, robots, bound, self.stop)
+            else:
+                trial, solution = default_trial(instance, robots, bound, self.limits, self.stop)
+            self.stop.check_cancel()
+            self.trials.append(trial)
+            self.report(None)
+            if solution is not None or self.stop.reached:
+                return solution
+        return None
+
+
 def plan_mission(
     scenario: Scenario,
     *,
@@ -61,65 +110,41 @@ def plan_mission(
     limits: PlannerLimits | None = None,
     on_progress: ProgressCallback | None = None,
     should_stop: StopCallback | None = None,
+    deadline: float | None = None,
 ) -> Plan:
-    """Find the minimum fleet meeting ERR within TRT, and its plan (Algorithm 1)."""
+    """Find the minimum fleet meeting ERR within TRT, and its plan (Algorithm 1).
+
+    ``should_stop`` is polled throughout (also from HiGHS's thread, during a solve); True raises
+    PlanningCanceled. ``deadline`` is a ``time.monotonic()`` instant for the whole search: past
+    it, the plan found so far is returned with ``time_limit_reached``, or PlanningTimeLimit is
+    raised when there is none. A fleet size the deadline cut short is "unknown" or "feasible",
+    never "infeasible"."""
     started = time.perf_counter()
     limits = limits or PlannerLimits()
+    stop = Stopper(should_stop, deadline)
     instance = build_instance(scenario, profiles=profiles, limits=limits)
     if scenario.solver.formulation == "paper":
         check_model_size(instance, limits)
-    bound = exploration_bound(instance)
-    k = instance.required_cells
-    last = instance.instants - 1
-    trials: list[Trial] = []
-
-    def report(trying: int | None) -> None:
-        if on_progress is not None:
-            on_progress(SearchProgress(trying, list(trials)))
-
-    def stop_now() -> bool:
-        return should_stop is not None and should_stop()
-
-    def check_stop() -> None:
-        if stop_now():
-            raise PlanningCanceled("planning was canceled", trials=list(trials))
-
-    answer: Solution | None = None
-    for robots in range(1, instance.fleet_available + 1):
-        check_stop()
-        if bound.max_explored(robots, last) < k:
-            trials.append(
-                Trial(
-                    fleet_size=robots,
-                    outcome="infeasible_by_bound",
-                    reason=describe_infeasibility(bound, instance, robots),
-                )
+    run = _Search(instance, limits, stop, on_progress, exploration_bound(instance))
+    try:
+        answer = run.fleet_sizes()
+        if answer is None and stop.reached:
+            raise PlanningTimeLimit(
+                "the time budget of the search was reached before any plan was found", trials=run.trials
             )
-            report(None)
-            continue
-        report(robots)
-        if scenario.solver.formulation == "paper":
-            trial, solution = paper_trial(instance, robots, bound, stop_now)
-        else:
-            trial, solution = default_trial(instance, robots, bound, limits, stop_now)
-        check_stop()
-        trials.append(trial)
-        report(None)
-        if solution is not None:
-            answer = solution
-            break
-
-    best_effort: Solution | None = None
-    coverage_bound: int | None = None
-    if answer is None:
-        check_stop()
-        best_effort, coverage_bound = best_coverage(instance, bound, limits, stop_now)
-        check_stop()
+        best_effort: Solution | None = None
+        coverage_bound: int | None = None
+        if answer is None:
+            best_effort, coverage_bound = best_coverage(instance, run.bound, limits, stop)
+            stop.check_cancel()
+    except StopRequested:
+        raise PlanningCanceled("planning was canceled", trials=list(run.trials)) from None
     return assemble_plan(
         instance,
-        trials,
+        run.trials,
         answer,
         best_effort=best_effort,
         coverage_upper_bound=coverage_bound,
         wall_time_s=time.perf_counter() - started,
+        time_limit_reached=stop.reached,
     )

@@ -4,15 +4,25 @@ Pyomo translates the model into a HiGHS instance (its persistent interface); thi
 drives that instance directly, which the Pyomo interface cannot do: hand HiGHS a MIP start, and
 interrupt a running solve when the caller asks. No Pyomo or HiGHS object leaves this module:
 callers get :class:`SolveOutcome`, and the best solution is loaded back into the model's
-variables. "Infeasible" and "stopped at the time limit" are outcomes; a solver crash raises
-:class:`SolverFailure`.
+variables. "Infeasible" and "stopped at a limit" (time, nodes, the search's deadline) are
+outcomes; a solver crash raises :class:`SolverFailure`.
+
+Stopping: the deadline and the stop request are checked before the translation, HiGHS's
+``time_limit`` is the smaller of the trial's and the deadline's remaining time, and its MIP
+interrupt callback polls both. An exception raised inside the callback (a stop request, or one
+a signal handler raises there, such as Celery's SoftTimeLimitExceeded) would make HiGHS end with
+"Solve error": the callback keeps it, interrupts HiGHS, and it is raised again after the run.
+
+Threads: HiGHS keeps one thread scheduler per process, sized by the first solve; a later solve
+asking another thread count ends "Not Set". The scheduler is reset whenever the thread count
+differs from the previous solve in this process.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -23,10 +33,16 @@ from pyomo.contrib.solver.solvers.highs import Highs
 
 from app.planner.errors import SolverFailure
 from app.planner.plan import SolverStats
+from app.planner.stopping import Stopper
 
 SolveStatus = Literal["optimal", "infeasible", "time_limit_feasible", "time_limit_no_solution"]
+StopReason = Literal["time_limit", "node_limit", "deadline"]
 
 _FEASIBLE = 2  # HiGHS kSolutionStatusFeasible
+_POLL_S = 0.05
+"""How often the callback asks the caller to stop, and the waiting thread wakes up."""
+_MIN_TIME_LIMIT_S = 1e-3
+"""HiGHS needs a positive time limit; a deadline closer than this is as good as passed."""
 
 
 @dataclass(frozen=True)
@@ -34,6 +50,8 @@ class SolveOptions:
     time_limit_s: float
     mip_rel_gap: float = 0.0
     threads: int = 1
+    max_nodes: int | None = None
+    """HiGHS mip_max_nodes (None: no node limit)."""
 
 
 @dataclass(frozen=True)
@@ -41,11 +59,82 @@ class SolveOutcome:
     stats: SolverStats
     has_solution: bool
     """Values of the best solution are loaded into the model's variables."""
-    interrupted: bool = False
+    stopped_by: StopReason | None = None
+    """Which limit ended the solve before a proof (None when it ended with one)."""
 
     @property
     def status(self) -> SolveStatus:
         return self.stats.status
+
+
+class _SchedulerState:
+    """The thread count of the last solve in this process (HiGHS's scheduler is global)."""
+
+    threads: int | None = None
+
+    @classmethod
+    def prepare(cls, threads: int) -> None:
+        if cls.threads is not None and cls.threads != threads:
+            highspy.Highs.resetGlobalScheduler(True)
+        cls.threads = threads
+
+
+class _Interrupt:
+    """HiGHS's interrupt callback (MIP, simplex and IPM): polls the stop request and the
+    deadline. Whatever it raises, and whatever the waiting thread catches, is kept (raised in
+    HiGHS's thread it would end the solve with "Solve error") and raised again after the run."""
+
+    def __init__(self, stop: Stopper) -> None:
+        self.stop = stop
+        self.error: BaseException | None = None
+        self.deadline = False
+        self._polled = -math.inf
+
+    def keep(self, error: BaseException) -> None:
+        if self.error is None:
+            self.error = error
+
+    def __call__(self, event: Any) -> None:
+        try:
+            now = time.monotonic()
+            # The simplex calls back very often: poll the caller at most every _POLL_S.
+            if self.error is None and not self.deadline and now - self._polled >= _POLL_S:
+                self._polled = now
+                self.deadline = self.stop.expired()
+        except BaseException as exc:  # kept, and raised again after the run
+            self.keep(exc)
+        if self.error is not None or self.deadline:
+            event.interrupt()
+
+
+def _run_highs(highs: Any, interrupt: _Interrupt) -> None:
+    """``highs.run()`` in a thread of its own while this thread waits.
+
+    Python runs signal handlers in the main thread only: an exception a handler raises (Celery's
+    SoftTimeLimitExceeded, KeyboardInterrupt) then lands in the wait below, never inside HiGHS,
+    and is kept for after the run; the callback interrupts HiGHS at its next call."""
+    done = threading.Event()
+    failure: list[BaseException] = []
+
+    def target() -> None:
+        try:
+            highs.run()
+        except BaseException as exc:  # reported by the waiting thread
+            failure.append(exc)
+        finally:
+            done.set()
+
+    threading.Thread(target=target, name="sarplan-highs", daemon=True).start()
+    while True:
+        try:
+            while not done.wait(_POLL_S):
+                pass
+            break
+        except BaseException as exc:  # kept, and raised again after the run
+            interrupt.keep(exc)
+    if failure:
+        error = failure[0]
+        raise SolverFailure(f"HiGHS failed: {type(error).__name__}: {error}") from error
 
 
 def _size(model: pyo.ConcreteModel) -> tuple[int, int, int]:
@@ -79,63 +168,92 @@ def _set_mip_start(highs: Any, pairs: list[tuple[Any, int]]) -> None:
     highs.setSolution(len(index), np.asarray(index, dtype=np.int32), np.asarray(values, dtype=np.float64))
 
 
+def _configure(highs: Any, options: SolveOptions, time_limit_s: float) -> None:
+    highs.setOptionValue("output_flag", False)
+    highs.setOptionValue("time_limit", float(time_limit_s))
+    highs.setOptionValue("threads", int(options.threads))
+    highs.setOptionValue("mip_rel_gap", float(options.mip_rel_gap))
+    highs.setOptionValue("mip_abs_gap", 1e-6)
+    if options.max_nodes is not None:
+        highs.setOptionValue("mip_max_nodes", int(options.max_nodes))
+
+
+def _time_limit_s(options: SolveOptions, stop: Stopper) -> tuple[float, bool]:
+    """HiGHS's time limit, and whether it is the deadline's (closer than the trial's)."""
+    remaining = stop.remaining_s()
+    if remaining is None or remaining >= options.time_limit_s:
+        return options.time_limit_s, False
+    return max(_MIN_TIME_LIMIT_S, remaining), True
+
+
+def _run(
+    model: pyo.ConcreteModel, options: SolveOptions, warm_start: bool, stop: Stopper
+) -> tuple[Any, Any, bool]:
+    """Translate and run; (HiGHS instance, pairs, whether the deadline stopped it).
+
+    Raises DeadlineReached or StopRequested before the translation, and again whatever the
+    interrupt callback or the wait kept."""
+    stop.check()  # the translation can take as long as the build: do not start it late
+    highs, pairs = _translate(model)
+    time_limit_s, deadline_bound = _time_limit_s(options, stop)
+    _configure(highs, options, time_limit_s)
+    if warm_start:
+        _set_mip_start(highs, pairs)
+    interrupt = _Interrupt(stop)
+    for callback in (highs.cbMipInterrupt, highs.cbSimplexInterrupt, highs.cbIpmInterrupt):
+        callback.subscribe(interrupt)
+    _SchedulerState.prepare(options.threads)
+    _run_highs(highs, interrupt)
+    if interrupt.error is not None:
+        raise interrupt.error
+    timed_out = deadline_bound and highs.getModelStatus() == highspy.HighsModelStatus.kTimeLimit
+    return highs, pairs, interrupt.deadline or timed_out
+
+
+def _status(
+    highs: Any, has_solution: bool, options: SolveOptions, deadline: bool
+) -> tuple[SolveStatus, bool, StopReason | None]:
+    """Our status, whether there is a solution, and which limit stopped the solve."""
+    ms = highspy.HighsModelStatus
+    model_status = highs.getModelStatus()
+    if model_status == ms.kOptimal and has_solution:
+        return "optimal", True, None
+    if model_status in (ms.kInfeasible, ms.kUnboundedOrInfeasible):
+        return "infeasible", False, None
+    stopped = model_status in (ms.kTimeLimit, ms.kIterationLimit, ms.kInterrupt, ms.kSolutionLimit)
+    if not (stopped or deadline):
+        raise SolverFailure(f"HiGHS ended with {highs.modelStatusToString(model_status)}")
+    reason: StopReason = "time_limit"
+    if deadline:
+        reason = "deadline"  # whatever HiGHS says once interrupted, never a failure
+    elif model_status == ms.kSolutionLimit and options.max_nodes is not None:
+        reason = "node_limit"
+    return ("time_limit_feasible" if has_solution else "time_limit_no_solution"), has_solution, reason
+
+
 def solve(
     model: pyo.ConcreteModel,
     options: SolveOptions,
     build_time_s: float,
     *,
     warm_start: bool = False,
-    should_stop: Callable[[], bool] | None = None,
+    stop: Stopper | None = None,
 ) -> SolveOutcome:
     """Solve ``model`` with HiGHS within ``options``; load the incumbent if there is one.
 
     With ``warm_start`` the variables' current values are given to HiGHS as a MIP start.
-    ``should_stop`` is polled during the branch and bound; when it says so the solve stops and
-    the outcome is reported as at a time limit, with ``interrupted`` set."""
+    ``stop`` is checked before the translation (raising DeadlineReached or StopRequested) and
+    polled during the branch and bound: a stop request raises StopRequested after the run; the
+    deadline ends the solve with what it has (``stopped_by == "deadline"``)."""
+    stop = stop or Stopper()
     variables, binaries, constraints = _size(model)
     started = time.perf_counter()
-    try:
-        highs, pairs = _translate(model)
-        highs.setOptionValue("output_flag", False)
-        highs.setOptionValue("time_limit", float(options.time_limit_s))
-        highs.setOptionValue("threads", int(options.threads))
-        highs.setOptionValue("mip_rel_gap", float(options.mip_rel_gap))
-        highs.setOptionValue("mip_abs_gap", 1e-6)
-        if warm_start:
-            _set_mip_start(highs, pairs)
-        interrupted = False
-        if should_stop is not None:
-
-            def poll(event: Any) -> None:
-                nonlocal interrupted
-                if should_stop():
-                    interrupted = True
-                    event.interrupt()
-
-            highs.cbMipInterrupt.subscribe(poll)
-        highs.run()
-        model_status = highs.getModelStatus()
-        info = highs.getInfo()
-    except Exception as exc:  # the solver broke: not an outcome
-        raise SolverFailure(f"HiGHS failed: {type(exc).__name__}: {exc}") from exc
+    highs, pairs, deadline = _run(model, options, warm_start, stop)
     wall = time.perf_counter() - started
-    ms = highspy.HighsModelStatus
-    has_solution = info.primal_solution_status == _FEASIBLE
-    status: SolveStatus
-    if model_status == ms.kOptimal and has_solution:
-        status = "optimal"
-    elif model_status in (ms.kInfeasible, ms.kUnboundedOrInfeasible):
-        status = "infeasible"
-        has_solution = False
-    elif model_status in (
-        ms.kTimeLimit,
-        ms.kIterationLimit,
-        ms.kInterrupt,
-        ms.kSolutionLimit,
-    ):
-        status = "time_limit_feasible" if has_solution else "time_limit_no_solution"
-    else:
-        raise SolverFailure(f"HiGHS ended with {highs.modelStatusToString(model_status)}")
+    info = highs.getInfo()
+    status, has_solution, stopped_by = _status(
+        highs, info.primal_solution_status == _FEASIBLE, options, deadline
+    )
     objective = bound = gap = None
     if has_solution:
         values = highs.getSolution().col_value
@@ -160,7 +278,7 @@ def solve(
         binaries=binaries,
         constraints=constraints,
     )
-    return SolveOutcome(stats=stats, has_solution=has_solution, interrupted=interrupted)
+    return SolveOutcome(stats=stats, has_solution=has_solution, stopped_by=stopped_by)
 
 
 def _finite(value: float | None) -> float | None:

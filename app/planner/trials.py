@@ -6,11 +6,17 @@
 "default" formulation, cheapest proof first:
 1. the constructive plan (:mod:`app.planner.construct`); meeting the counting lower bound on
    completion proves it optimal;
-2. the aggregated arc-flow relaxation (:mod:`app.planner.flow_model`), started from the
+2. the exact state search (:mod:`app.planner.exhaustive`) on instances small enough for it;
+3. the aggregated arc-flow relaxation (:mod:`app.planner.flow_model`), started from the
    constructive plan: "infeasible" and its optimum are valid for RP, and when batteries cannot
    bind (or its decomposed paths pass the energy replay) its plan is optimal for RP;
-3. only when energy binds and a gap is left, the per-robot RP MILP from the best plan so far.
+4. only when energy binds and a gap is left, the per-robot RP MILP from the best plan so far.
 Models larger than ``PlannerLimits.max_exact_binaries`` are not built; the gap is reported.
+
+Every stage is bounded by work limits (greedy work units, state-search states, HiGHS nodes when
+``solver.max_nodes`` is set) and by the trial's ``solver.time_limit_s``. When the search's
+deadline passes, the trial ends with what it has: its best plan ("feasible" unless proven), or
+"unknown" without one, never "infeasible".
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ import time
 from dataclasses import dataclass
 
 from app.planner.bounds import ExplorationBound
-from app.planner.construct import construct
+from app.planner.construct import Constructed, construct
 from app.planner.errors import SolverFailure
 from app.planner.exhaustive import ExactAnswer, search
 from app.planner.flow_model import (
@@ -36,7 +42,9 @@ from app.planner.model import Objective, build_model, robot_paths, set_start_val
 from app.planner.plan import SolverStats, Trial
 from app.planner.plan_builder import Solution
 from app.planner.solve import SolveOptions, SolveOutcome, solve
-from app.planner.stopping import StopCallback
+from app.planner.stopping import DeadlineReached, Stopper
+
+BUDGET_REACHED = "the search's time budget was reached"
 
 
 @dataclass
@@ -54,7 +62,7 @@ class _Clock:
 def _options(instance: Instance, remaining_s: float | None = None) -> SolveOptions:
     opts = instance.scenario.solver
     limit = opts.time_limit_s if remaining_s is None else max(0.1, min(opts.time_limit_s, remaining_s))
-    return SolveOptions(limit, opts.mip_rel_gap, opts.threads)
+    return SolveOptions(limit, opts.mip_rel_gap, opts.threads, opts.max_nodes)
 
 
 def symmetry_order(solution: Solution) -> list[list[int]]:
@@ -69,20 +77,18 @@ def solve_robot_model(
     bound: ExplorationBound,
     objective: Objective,
     start: Solution | None,
-    stop: StopCallback | None,
+    stop: Stopper,
     remaining_s: float | None = None,
 ) -> tuple[SolveOutcome, Solution | None]:
-    """The per-robot RP MILP (optionally from a MIP start); its best plan, replayed."""
+    """The per-robot RP MILP (optionally from a MIP start); its best plan, replayed.
+
+    Raises DeadlineReached when the deadline passes before HiGHS starts."""
     clock = _Clock.start()
-    model = build_model(instance, robots, bound, objective)
+    model = build_model(instance, robots, bound, objective, stop)
     if start is not None:
         set_start_values(model, instance, symmetry_order(start))
     outcome = solve(
-        model,
-        _options(instance, remaining_s),
-        clock.elapsed(),
-        warm_start=start is not None,
-        should_stop=stop,
+        model, _options(instance, remaining_s), clock.elapsed(), warm_start=start is not None, stop=stop
     )
     if not outcome.has_solution:
         return outcome, None
@@ -98,16 +104,16 @@ def solve_flow_model(
     bound: ExplorationBound,
     objective: Objective,
     start: Solution | None,
-    stop: StopCallback | None,
+    stop: Stopper,
 ) -> tuple[SolveOutcome, Solution | None]:
-    """The aggregated flow relaxation; its plan if its decomposition passes the energy replay."""
+    """The aggregated flow relaxation; its plan if its decomposition passes the energy replay.
+
+    Raises DeadlineReached when the deadline passes before HiGHS starts."""
     clock = _Clock.start()
-    model = build_flow_model(instance, robots, bound, objective)
+    model = build_flow_model(instance, robots, bound, objective, stop)
     if start is not None:
         set_flow_start(model, instance, start.paths)
-    outcome = solve(
-        model, _options(instance), clock.elapsed(), warm_start=start is not None, should_stop=stop
-    )
+    outcome = solve(model, _options(instance), clock.elapsed(), warm_start=start is not None, stop=stop)
     if not outcome.has_solution:
         return outcome, None
     try:
@@ -125,6 +131,17 @@ def _fractions(instance: Instance, solution: Solution) -> list[float]:
     return [round(n / free, 6) for n in solution.replay.explored_by_instant]
 
 
+def stop_phrase(instance: Instance, outcome: SolveOutcome) -> str | None:
+    """Which limit stopped a solve before its proof, in words (None when nothing did)."""
+    if outcome.stopped_by == "deadline":
+        return BUDGET_REACHED
+    if outcome.stopped_by == "node_limit":
+        return f"node limit of {instance.scenario.solver.max_nodes} reached"
+    if outcome.stopped_by == "time_limit":
+        return f"time limit {instance.scenario.solver.time_limit_s:g} s reached"
+    return None
+
+
 def feasible_trial(
     instance: Instance,
     robots: int,
@@ -133,7 +150,9 @@ def feasible_trial(
     elapsed_s: float,
     stats: SolverStats | None,
     how: str,
+    stopped: str | None = None,
 ) -> Trial:
+    """A trial with a plan; ``stopped`` names the limit that ended the work short of a proof."""
     proven = solution.completion_epochs <= lower_bound
     if proven:
         reason = f"optimal: completion {solution.completion_epochs} epochs ({how})"
@@ -142,6 +161,8 @@ def feasible_trial(
             f"plan of {solution.completion_epochs} epochs ({how}); completion lower bound "
             f"{lower_bound} epochs, not proven optimal"
         )
+        if stopped is not None:
+            reason += f" ({stopped})"
     return Trial(
         fleet_size=robots,
         outcome="optimal" if proven else "feasible",
@@ -167,11 +188,7 @@ def _no_plan_trial(
             solve_time_s=round(elapsed_s, 4),
             solver=outcome.stats,
         )
-    why = (
-        "canceled"
-        if outcome.interrupted
-        else (f"time limit {instance.scenario.solver.time_limit_s:g} s reached")
-    )
+    why = stop_phrase(instance, outcome) or "stopped"
     return Trial(
         fleet_size=robots,
         outcome="unknown",
@@ -180,6 +197,22 @@ def _no_plan_trial(
         solve_time_s=round(elapsed_s, 4),
         solver=outcome.stats,
     )
+
+
+def out_of_time_trial(
+    instance: Instance, robots: int, best: Solution | None, lower_bound: int, elapsed_s: float, how: str
+) -> tuple[Trial, Solution | None]:
+    """The deadline passed during this trial: its best plan so far, or "unknown"."""
+    if best is not None:
+        trial = feasible_trial(instance, robots, best, lower_bound, elapsed_s, None, how, BUDGET_REACHED)
+        return trial, best
+    return Trial(
+        fleet_size=robots,
+        outcome="unknown",
+        reason=f"{BUDGET_REACHED} with neither a plan nor a proof of infeasibility",
+        completion_lower_bound_epochs=lower_bound,
+        solve_time_s=round(elapsed_s, 4),
+    ), None
 
 
 def _best(a: Solution | None, b: Solution | None) -> Solution | None:
@@ -191,11 +224,14 @@ def _best(a: Solution | None, b: Solution | None) -> Solution | None:
 
 
 def paper_trial(
-    instance: Instance, robots: int, bound: ExplorationBound, stop: StopCallback | None
+    instance: Instance, robots: int, bound: ExplorationBound, stop: Stopper
 ) -> tuple[Trial, Solution | None]:
     lb = bound.completion_lower_bound(robots, instance.required_cells) or 0
     clock = _Clock.start()
-    outcome, solution = solve_robot_model(instance, robots, bound, "completion", None, stop)
+    try:
+        outcome, solution = solve_robot_model(instance, robots, bound, "completion", None, stop)
+    except DeadlineReached:
+        return out_of_time_trial(instance, robots, None, lb, clock.elapsed(), "RP MILP")
     if solution is None:
         return _no_plan_trial(instance, robots, outcome, lb, clock.elapsed(), "RP model"), None
     best_lb = (
@@ -203,8 +239,31 @@ def paper_trial(
         if outcome.status == "optimal"
         else _ceil_bound(outcome.stats.best_bound, lb)
     )
-    trial = feasible_trial(instance, robots, solution, best_lb, clock.elapsed(), outcome.stats, "RP MILP")
+    trial = feasible_trial(
+        instance,
+        robots,
+        solution,
+        best_lb,
+        clock.elapsed(),
+        outcome.stats,
+        "RP MILP",
+        stop_phrase(instance, outcome),
+    )
     return trial, solution
+
+
+def _construct(
+    instance: Instance, robots: int, limits: PlannerLimits, stop: Stopper, target: int | None = None
+) -> Constructed:
+    return construct(
+        instance,
+        robots,
+        seed=instance.scenario.solver.seed,
+        max_restarts=limits.construct_restarts,
+        max_work=limits.construct_work,
+        target_completion=target,
+        stop=stop,
+    )
 
 
 def default_trial(
@@ -212,92 +271,138 @@ def default_trial(
     robots: int,
     bound: ExplorationBound,
     limits: PlannerLimits,
-    stop: StopCallback | None,
+    stop: Stopper,
 ) -> tuple[Trial, Solution | None]:
-    k = instance.required_cells
-    lb = bound.completion_lower_bound(robots, k) or 0
+    lb = bound.completion_lower_bound(robots, instance.required_cells) or 0
     clock = _Clock.start()
-    built = construct(
-        instance,
-        robots,
-        seed=instance.scenario.solver.seed,
-        time_budget_s=min(limits.construct_time_s, instance.scenario.solver.time_limit_s),
-        target_completion=lb,
-    )
+    built = _construct(instance, robots, limits, stop, target=lb)
     best = Solution.from_paths(instance, built.paths) if built.reached_target else None
     if best is not None and best.completion_epochs <= lb:
         how = f"constructive plan meets the counting lower bound of {lb} epochs"
         return feasible_trial(instance, robots, best, lb, clock.elapsed(), None, how), best
+    stage = _Stage(best, lb, clock, built)
+    try:
+        stop.check()
+        return _exact_stages(instance, robots, bound, limits, stop, stage)
+    except DeadlineReached:
+        how = "best plan so far" if stage.best is not best else "constructive plan"
+        return out_of_time_trial(instance, robots, stage.best, stage.lb, clock.elapsed(), how)
 
-    exact = _exhaustive(instance, robots, "completion", limits)
+
+@dataclass
+class _Stage:
+    """What a default trial has so far: its best plan, its completion lower bound."""
+
+    best: Solution | None
+    lb: int
+    clock: _Clock
+    built: Constructed
+
+
+def _exact_stages(
+    instance: Instance,
+    robots: int,
+    bound: ExplorationBound,
+    limits: PlannerLimits,
+    stop: Stopper,
+    stage: _Stage,
+) -> tuple[Trial, Solution | None]:
+    """Steps 2-4 of a default trial, after a constructive plan that is not proven optimal."""
+    exact = _exhaustive(instance, robots, "completion", limits, stop)
     if exact is not None:
-        if exact.paths is None:
-            return Trial(
-                fleet_size=robots,
-                outcome="infeasible",
-                reason=(
-                    f"exhaustive search over joint states: at most {exact.max_explored} of "
-                    f"{k} cells with {robots} robot(s)"
-                ),
-                completion_lower_bound_epochs=lb,
-                solve_time_s=round(clock.elapsed(), 4),
-            ), None
-        exact_plan = Solution.from_paths(instance, exact.paths)
-        return feasible_trial(
-            instance,
-            robots,
-            exact_plan,
-            exact_plan.completion_epochs,
-            clock.elapsed(),
-            None,
-            "exhaustive search over joint states",
-        ), exact_plan
-
+        return _exhaustive_trial(instance, robots, exact, stage)
+    stop.check()
     size = flow_model_size(instance)
     if size > limits.max_exact_binaries:
+        explored = stage.built.explored_by_instant[-1]
         return _beyond_limits(
-            instance, robots, best, lb, clock.elapsed(), built.explored_by_instant[-1], size, limits
+            instance, robots, stage.best, stage.lb, stage.clock.elapsed(), explored, size, limits
         )
-
-    outcome, relaxed = solve_flow_model(instance, robots, bound, "completion", best, stop)
+    outcome, relaxed = solve_flow_model(instance, robots, bound, "completion", stage.best, stop)
+    elapsed = stage.clock.elapsed()
     if outcome.status == "infeasible":
-        return _no_plan_trial(instance, robots, outcome, lb, clock.elapsed(), "flow relaxation"), None
+        return _no_plan_trial(instance, robots, outcome, stage.lb, elapsed, "flow relaxation"), None
     if outcome.status == "optimal" and outcome.stats.objective is not None:
-        lb = max(lb, round(outcome.stats.objective))
+        stage.lb = max(stage.lb, round(outcome.stats.objective))
     else:
-        lb = _ceil_bound(outcome.stats.best_bound, lb)
-    best = _best(best, relaxed)
-    if best is not None and best.completion_epochs <= lb:
-        return feasible_trial(
-            instance, robots, best, lb, clock.elapsed(), outcome.stats, "flow relaxation, exact here"
-        ), best
+        stage.lb = _ceil_bound(outcome.stats.best_bound, stage.lb)
+    best = stage.best = _best(stage.best, relaxed)
+    if best is not None and best.completion_epochs <= stage.lb:
+        how = "flow relaxation, exact here"
+        return feasible_trial(instance, robots, best, stage.lb, elapsed, outcome.stats, how), best
     if energy_cannot_bind(instance) or paper_model_binaries(instance, robots) > limits.max_exact_binaries:
         # Batteries cannot bind: the relaxation's bound is the best proof there is.
         if best is None:
-            return _no_plan_trial(instance, robots, outcome, lb, clock.elapsed(), "flow relaxation"), None
+            return _no_plan_trial(instance, robots, outcome, stage.lb, elapsed, "flow relaxation"), None
+        stopped = stop_phrase(instance, outcome)
         return feasible_trial(
-            instance, robots, best, lb, clock.elapsed(), outcome.stats, "flow relaxation"
+            instance, robots, best, stage.lb, elapsed, outcome.stats, "flow relaxation", stopped
         ), best
     remaining = instance.scenario.solver.time_limit_s - outcome.stats.wall_time_s
-    full, solution = solve_robot_model(instance, robots, bound, "completion", best, stop, remaining)
-    final = _best(best, solution)
+    return _robot_stage(instance, robots, bound, stop, stage, remaining)
+
+
+def _robot_stage(
+    instance: Instance,
+    robots: int,
+    bound: ExplorationBound,
+    stop: Stopper,
+    stage: _Stage,
+    remaining_s: float,
+) -> tuple[Trial, Solution | None]:
+    """Step 4: the per-robot RP MILP from the best plan so far, within the trial's time left."""
+    full, solution = solve_robot_model(instance, robots, bound, "completion", stage.best, stop, remaining_s)
+    final = _best(stage.best, solution)
     if final is None:
-        return _no_plan_trial(instance, robots, full, lb, clock.elapsed(), "RP model"), None
+        return _no_plan_trial(instance, robots, full, stage.lb, stage.clock.elapsed(), "RP model"), None
     if full.status == "optimal" and solution is not None:
-        lb = max(lb, solution.completion_epochs)
+        lb = max(stage.lb, solution.completion_epochs)
     else:
-        lb = _ceil_bound(full.stats.best_bound, lb)
-    return feasible_trial(
-        instance, robots, final, lb, clock.elapsed(), full.stats, "RP MILP from the best plan"
-    ), final
+        lb = _ceil_bound(full.stats.best_bound, stage.lb)
+    how = "RP MILP from the best plan"
+    stopped = stop_phrase(instance, full)
+    return feasible_trial(instance, robots, final, lb, stage.clock.elapsed(), full.stats, how, stopped), final
 
 
-def _exhaustive(instance: Instance, robots: int, goal: str, limits: PlannerLimits) -> ExactAnswer | None:
+def _exhaustive_trial(
+    instance: Instance, robots: int, exact: ExactAnswer, stage: _Stage
+) -> tuple[Trial, Solution | None]:
+    if exact.paths is None:
+        return Trial(
+            fleet_size=robots,
+            outcome="infeasible",
+            reason=(
+                f"exhaustive search over joint states: at most {exact.max_explored} of "
+                f"{instance.required_cells} cells with {robots} robot(s)"
+            ),
+            completion_lower_bound_epochs=stage.lb,
+            solve_time_s=round(stage.clock.elapsed(), 4),
+        ), None
+    plan = Solution.from_paths(instance, exact.paths)
+    how = "exhaustive search over joint states"
+    elapsed = stage.clock.elapsed()
+    return feasible_trial(instance, robots, plan, plan.completion_epochs, elapsed, None, how), plan
+
+
+def _exhaustive(
+    instance: Instance,
+    robots: int,
+    goal: str,
+    limits: PlannerLimits,
+    stop: Stopper,
+    known_coverage: int = 1,
+) -> ExactAnswer | None:
     """The exact state search, where the instance is small enough to try it."""
     if instance.grid.free_count > limits.exhaustive_max_cells or robots > limits.exhaustive_max_robots:
         return None
-    budget = min(limits.exhaustive_time_s, instance.scenario.solver.time_limit_s / 2)
-    return search(instance, robots, goal=goal, time_budget_s=budget)
+    return search(
+        instance,
+        robots,
+        goal=goal,
+        max_states=limits.exhaustive_max_states,
+        stop=stop,
+        known_coverage=known_coverage,
+    )
 
 
 def _beyond_limits(
@@ -325,44 +430,70 @@ def _beyond_limits(
     ), None
 
 
+@dataclass
+class _Coverage:
+    """The best-effort plan of all TFS robots so far and the proven bound on its coverage."""
+
+    best: Solution | None
+    upper: int
+
+    def explored(self) -> int:
+        return self.best.replay.explored_by_instant[-1] if self.best is not None else 0
+
+
 def best_coverage(
-    instance: Instance, bound: ExplorationBound, limits: PlannerLimits, stop: StopCallback | None
+    instance: Instance, bound: ExplorationBound, limits: PlannerLimits, stop: Stopper
 ) -> tuple[Solution | None, int]:
-    """The most cells all TFS robots can explore by t_N, and a proven upper bound on it."""
+    """The most cells all TFS robots can explore by t_N, and a proven upper bound on it.
+
+    Past the deadline: the best plan and bound found so far."""
     robots = instance.fleet_available
-    upper = bound.max_explored(robots, instance.instants - 1)
     if not bound.survives_horizon:
         return None, 0
-    best: Solution | None = None
-    paper = instance.scenario.solver.formulation == "paper"
-    if not paper:
-        built = construct(
-            instance,
-            robots,
-            seed=instance.scenario.solver.seed,
-            time_budget_s=min(limits.construct_time_s, instance.scenario.solver.time_limit_s),
-        )
-        best = Solution.from_paths(instance, built.paths)
-        if best.replay.explored_by_instant[-1] >= upper:
-            return best, upper
-        exact = _exhaustive(instance, robots, "coverage", limits)
-        if exact is not None and exact.paths is not None:
-            return _more(best, Solution.from_paths(instance, exact.paths)), exact.max_explored
-        if flow_model_size(instance) > limits.max_exact_binaries:
-            return best, upper
-        outcome, relaxed = solve_flow_model(instance, robots, bound, "coverage", best, stop)
-        upper = _floor_bound(outcome, upper)
-        best = _more(best, relaxed) or best
-        if best.replay.explored_by_instant[-1] >= upper or energy_cannot_bind(instance):
-            return best, upper
-        if paper_model_binaries(instance, robots) > limits.max_exact_binaries:
-            return best, upper
-    outcome, solution = solve_robot_model(instance, robots, bound, "coverage", best, stop)
-    upper = _floor_bound(outcome, upper)
-    best = _more(best, solution)
-    if best is not None and outcome.status == "optimal":
-        upper = best.replay.explored_by_instant[-1]
-    return best, upper
+    found = _Coverage(None, bound.max_explored(robots, instance.instants - 1))
+    try:
+        if instance.scenario.solver.formulation == "paper" or not _default_coverage(
+            instance, bound, limits, stop, found
+        ):
+            _robot_coverage(instance, bound, stop, found)
+    except DeadlineReached:
+        pass  # what was found so far is the answer; the plan says the budget was reached
+    return found.best, found.upper
+
+
+def _default_coverage(
+    instance: Instance, bound: ExplorationBound, limits: PlannerLimits, stop: Stopper, found: _Coverage
+) -> bool:
+    """Constructive plan, state search, flow relaxation; True when that settles the coverage."""
+    robots = instance.fleet_available
+    found.best = Solution.from_paths(instance, _construct(instance, robots, limits, stop).paths)
+    if found.explored() >= found.upper:
+        return True
+    stop.check()
+    exact = _exhaustive(instance, robots, "coverage", limits, stop, known_coverage=found.explored())
+    if exact is not None:
+        if exact.paths is not None:
+            found.best = _more(found.best, Solution.from_paths(instance, exact.paths))
+        found.upper = exact.max_explored
+        return True
+    stop.check()
+    if flow_model_size(instance) > limits.max_exact_binaries:
+        return True
+    outcome, relaxed = solve_flow_model(instance, robots, bound, "coverage", found.best, stop)
+    found.upper = _floor_bound(outcome, found.upper)
+    found.best = _more(found.best, relaxed)
+    if found.explored() >= found.upper or energy_cannot_bind(instance):
+        return True
+    return paper_model_binaries(instance, robots) > limits.max_exact_binaries
+
+
+def _robot_coverage(instance: Instance, bound: ExplorationBound, stop: Stopper, found: _Coverage) -> None:
+    robots = instance.fleet_available
+    outcome, solution = solve_robot_model(instance, robots, bound, "coverage", found.best, stop)
+    found.upper = _floor_bound(outcome, found.upper)
+    found.best = _more(found.best, solution)
+    if found.best is not None and outcome.status == "optimal":
+        found.upper = found.explored()
 
 
 def _floor_bound(outcome: SolveOutcome, upper: int) -> int:
