@@ -116,19 +116,32 @@ class Settings(BaseSettings):
         default=PlannerLimits.max_fleet_size, ge=1, description="Largest fleet.available (TFS)."
     )
     max_model_binaries: int = Field(
-        default=PlannerLimits.max_model_binaries,
+        default=100_000,
         ge=1,
-        description="Largest MILP (binary variables of one trial) the 'paper' formulation builds.",
+        description=(
+            "Largest MILP (binary variables of one trial) the 'paper' formulation builds "
+            "(about 20 kB and 1 ms each to build and hand to HiGHS)."
+        ),
     )
     max_exact_binaries: int = Field(
         default=PlannerLimits.max_exact_binaries,
         ge=0,
         description="Largest exact model the 'default' formulation builds to close a gap.",
     )
-    construct_time_s: float = Field(
-        default=PlannerLimits.construct_time_s,
-        gt=0,
-        description="Time budget of the constructive plan for one fleet size.",
+    construct_restarts: int = Field(
+        default=PlannerLimits.construct_restarts,
+        ge=1,
+        description="Most greedy runs of the constructive plan for one fleet size (a work limit).",
+    )
+    construct_work: int = Field(
+        default=PlannerLimits.construct_work,
+        ge=1,
+        description="Work units (cells looked at) of the constructive plan for one fleet size.",
+    )
+    exhaustive_max_states: int = Field(
+        default=PlannerLimits.exhaustive_max_states,
+        ge=0,
+        description="States the exact state search may examine before giving way to the MILP.",
     )
 
     retry_after_s: int = Field(default=2, ge=1, description="Retry-After sent while a mission is unfinished.")
@@ -171,7 +184,9 @@ class Settings(BaseSettings):
             max_fleet_size=self.max_fleet_size,
             max_model_binaries=self.max_model_binaries,
             max_exact_binaries=self.max_exact_binaries,
-            construct_time_s=self.construct_time_s,
+            construct_restarts=self.construct_restarts,
+            construct_work=self.construct_work,
+            exhaustive_max_states=self.exhaustive_max_states,
         )
 
     @property

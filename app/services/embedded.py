@@ -49,10 +49,8 @@ class EmbeddedDispatcher:
         self._running: dict[int, str] = {}  # child pid -> mission it runs
         self._children: list[SpawnProcess] = []
         self._closing = threading.Event()
-        for _ in range(settings.embedded_workers):
-            self._spawn()
+        self._started = False
         self._supervisor = threading.Thread(target=self._supervise, name="sarplan-children", daemon=True)
-        self._supervisor.start()
 
     # --- Dispatcher ------------------------------------------------------------------------------
 
@@ -63,6 +61,12 @@ class EmbeddedDispatcher:
             return
         with self._lock:
             self._waiting[mission_id] = self._waiting.get(mission_id, 0) + 1
+            if not self._started:
+                # Started with the first mission: a process that never plans never pays for them.
+                self._started = True
+                for _ in range(self._settings.embedded_workers):
+                    self._spawn()
+                self._supervisor.start()
         self._tasks.put(mission_id)
 
     def ping(self) -> None:
@@ -89,7 +93,8 @@ class EmbeddedDispatcher:
         """Stop running searches (their missions go back to ``queued``) and wait for the children."""
         self._closing.set()
         self._shutdown.set()
-        self._supervisor.join(timeout=_STOP_WAIT_S)
+        if self._supervisor.is_alive():
+            self._supervisor.join(timeout=_STOP_WAIT_S)
         for _ in self._children:
             self._tasks.put(None)
         for child in self._children:

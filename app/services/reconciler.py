@@ -8,6 +8,8 @@ Every worker's main process, the embedded process and the API each run one recon
 2. running missions whose lease expired with attempts left go back to ``queued``;
 3. queued missions sent longer than ``requeue_after_s`` ago (or never) and not held by the
    dispatcher are sent again; a compare-and-set on the send time lets one reconciler send each.
+   The first round of a process looks at every queued mission, however recently it was sent:
+   one sent to a process that has since died (an embedded restart) runs at once.
 
 Steps 1 and 2 run only once this reconciler has reached the database for ``lease_grace_s``
 without interruption: after an outage every live owner gets the time to renew its lease before
@@ -57,6 +59,7 @@ class Reconciler:
         self._settings = settings
         self._clock = clock
         self._reachable_since: float | None = None
+        self._swept = False
 
     def run_once(self) -> RoundReport:
         """One round; raises when the database cannot be reached (the next round retries)."""
@@ -98,10 +101,11 @@ class Reconciler:
 
     def _send_due(self, report: RoundReport) -> None:
         now = utcnow()
-        sent_before = now - timedelta(seconds=self._settings.requeue_after_s)
+        sent_before = now if not self._swept else now - timedelta(seconds=self._settings.requeue_after_s)
         with session_scope(self._engine) as session:
             due = repo.queued_not_sent_since(session, sent_before=sent_before)
         if not due:
+            self._swept = True
             return
         try:
             held = self._dispatcher.holding([mission_id for mission_id, _ in due])
@@ -122,6 +126,7 @@ class Reconciler:
                     repo.untake_for_send(session, mission_id, taken=now)
                 continue
             report.sent.append(mission_id)
+        self._swept = True
         if report.sent:
             log.info("reconciler: re-sent %d mission(s): %s", len(report.sent), ", ".join(report.sent))
 

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import os
 import shlex
 from pathlib import Path
 from typing import Any
 
+import pytest
 import yaml
 
-from app.config import Settings
+from app.cli import main
+from app.config import Settings, get_settings
 from app.services.worker_cmd import worker_argv
 from tests.conftest import REPO
 
@@ -89,3 +92,25 @@ def test_docs_list_every_setting_with_its_default() -> None:
     for name, field in Settings.model_fields.items():
         default = "(unset)" if field.default is None else f"`{field.default}`"
         assert f"| `SARPLAN_{name.upper()}` | {default} |" in text, name
+
+
+def test_worker_concurrency_comes_from_the_settings_or_the_command_line(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    settings = Settings(broker_url="redis://127.0.0.1:6379/0", worker_concurrency=3)
+    argv = worker_argv(settings)
+    assert argv[argv.index("--concurrency") + 1] == "3"
+    argv = worker_argv(settings, concurrency=5)
+    assert argv[argv.index("--concurrency") + 1] == "5"
+
+    execs: list[list[str]] = []
+    monkeypatch.setattr(os, "execvp", lambda path, args: execs.append(list(args)))
+    monkeypatch.setenv("SARPLAN_BROKER_URL", "redis://127.0.0.1:6379/0")
+    get_settings.cache_clear()
+    try:
+        main(["worker", "--concurrency", "4"])
+        assert execs[0][execs[0].index("--concurrency") + 1] == "4"
+        with pytest.raises(SystemExit):
+            main(["worker", "--concurrency", "0"])
+    finally:
+        get_settings.cache_clear()

@@ -65,7 +65,9 @@ def _claim(engine: Engine, mission_id: str, *, lease_until: datetime, worker: st
 
 def _sent_at(engine: Engine, mission_id: str, when: datetime | None) -> None:
     with engine.begin() as conn:
-        conn.execute(sa.text("UPDATE missions SET enqueued_at = :t WHERE id = :m"), {"t": when, "m": mission_id})
+        conn.execute(
+            sa.text("UPDATE missions SET enqueued_at = :t WHERE id = :m"), {"t": when, "m": mission_id}
+        )
 
 
 def _ready(reconciler: Reconciler, clock: Clock, settings: Settings) -> None:
@@ -157,23 +159,33 @@ def test_queued_missions_are_sent_again_only_once_their_send_is_stale(
     mission_id = _accept(clean_pg, settings)
     recorder = Recorder()
     reconciler = Reconciler(clean_pg, recorder, settings, clock=Clock())
+    # A process's first round sends every queued mission the queue does not hold (it may have
+    # been sent to a process that died): an embedded restart plans at once.
+    assert reconciler.run_once().sent == [mission_id]
+    assert reconciler.run_once().sent == []
+    _sent_at(clean_pg, mission_id, utcnow() - timedelta(seconds=settings.requeue_after_s - 5))
     assert reconciler.run_once().sent == []
     _sent_at(clean_pg, mission_id, utcnow() - timedelta(seconds=settings.requeue_after_s + 1))
     assert reconciler.run_once().sent == [mission_id]
     assert reconciler.run_once().sent == []  # its send time was refreshed
-    assert recorder.sent == [mission_id]
+    assert recorder.sent == [mission_id, mission_id]
+    held = Reconciler(clean_pg, Recorder(held={mission_id}), settings, clock=Clock())
+    assert held.run_once().sent == []
 
 
 def test_of_two_reconcilers_one_sends_and_a_held_mission_is_not_sent(
     clean_pg: Engine, settings: Settings
 ) -> None:
+    a, b = Recorder(), Recorder()
+    ra = Reconciler(clean_pg, a, settings, clock=Clock())
+    rb = Reconciler(clean_pg, b, settings, clock=Clock())
+    ra.run_once()  # their first rounds, on an empty queue
+    rb.run_once()
     first, second = _accept(clean_pg, settings), _accept(clean_pg, settings)
+    a.held = b.held = {second}
     stale = utcnow() - timedelta(seconds=settings.requeue_after_s + 1)
     _sent_at(clean_pg, first, stale)
     _sent_at(clean_pg, second, stale)
-    a, b = Recorder(held={second}), Recorder(held={second})
-    ra = Reconciler(clean_pg, a, settings, clock=Clock())
-    rb = Reconciler(clean_pg, b, settings, clock=Clock())
     # Both see the same stale sends; the compare-and-set on the send time picks one sender.
     with session_scope(clean_pg) as session:
         seen = dict(repo.queued_not_sent_since(session, sent_before=utcnow()))
@@ -236,9 +248,7 @@ def test_the_heartbeat_sees_a_cancel_a_release_and_a_takeover(clean_pg: Engine, 
 
     # A reconciler gave the mission to another process: this attempt must stop, and write nothing.
     with clean_pg.begin() as conn:
-        conn.execute(
-            sa.text("UPDATE missions SET attempt = attempt + 1 WHERE id = :m"), {"m": other_id}
-        )
+        conn.execute(sa.text("UPDATE missions SET attempt = attempt + 1 WHERE id = :m"), {"m": other_id})
     other.record_progress(SearchProgress(3, []))
     clock.now += settings.heartbeat_interval_s
     other.beat()
