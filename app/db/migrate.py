@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import fcntl
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
+import sqlalchemy as sa
 from alembic import command
 from alembic.config import Config
 
@@ -32,7 +36,25 @@ def alembic_config(database_url: str, migrations_dir: Path | None = None) -> Con
 
 
 def upgrade(database_url: str, revision: str = "head", migrations_dir: Path | None = None) -> None:
-    command.upgrade(alembic_config(database_url, migrations_dir), revision)
+    """Migrate to ``revision``. Processes starting together migrate one at a time: PostgreSQL
+    through an advisory lock (migrations/env.py), a SQLite file through a lock file beside it."""
+    with _sqlite_file_lock(database_url):
+        command.upgrade(alembic_config(database_url, migrations_dir), revision)
+
+
+@contextmanager
+def _sqlite_file_lock(database_url: str) -> Iterator[None]:
+    url = sa.engine.make_url(database_url)
+    if url.get_backend_name() != "sqlite" or not url.database or url.database == ":memory:":
+        yield
+        return
+    lock_path = Path(url.database).with_name(Path(url.database).name + ".migrate.lock")
+    with lock_path.open("a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def downgrade(database_url: str, revision: str, migrations_dir: Path | None = None) -> None:

@@ -19,10 +19,8 @@ log = logging.getLogger(__name__)
 
 PLAN_MISSION_TASK = "sarplan.plan_mission"
 
-# kombu's Redis transport: one list per priority step (the queue name, then name + sep + step)
-# and one hash of delivered, unacknowledged messages.
+# kombu's Redis transport: one list per priority step (the queue name, then name + sep + step).
 _PRIORITY_STEPS = (3, 6, 9)
-_UNACKED = "unacked"
 _MAX_INSPECTED = 10_000
 
 
@@ -115,8 +113,9 @@ class CeleryDispatcher:
         self._last_ok = time.monotonic()
 
     def holding(self, mission_ids: list[str]) -> set[str]:
-        """Reads the Redis transport's lists (the queue and its priority lists) and its hash of
-        unacknowledged messages; task arguments are in plain text in each message's headers."""
+        """Reads the Redis transport's lists (the queue and its priority lists); task arguments
+        are in plain text in each message's headers. Messages delivered and not acknowledged are
+        not counted: their worker may have died, and a second delivery is harmless."""
         if not mission_ids or self._redis is None:
             return set()
         try:
@@ -131,12 +130,11 @@ class CeleryDispatcher:
     def _messages(self) -> bytes | None:
         assert self._redis is not None
         keys = [self._queue, *(f"{self._queue}\x06\x16{p}" for p in _PRIORITY_STEPS)]
-        if sum(int(self._redis.llen(key)) for key in keys) + int(self._redis.hlen(_UNACKED)) > _MAX_INSPECTED:
+        if sum(int(self._redis.llen(key)) for key in keys) > _MAX_INSPECTED:
             return None
         chunks: list[Any] = []
         for key in keys:
             chunks.extend(self._redis.lrange(key, 0, -1))
-        chunks.extend(self._redis.hvals(_UNACKED))
         return b"\n".join(c if isinstance(c, bytes) else str(c).encode() for c in chunks)
 
     def close(self) -> None:

@@ -4,7 +4,9 @@ match the migrations (what `alembic check` does)."""
 from __future__ import annotations
 
 import json
+import multiprocessing
 from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -77,3 +79,11 @@ def test_models_match_the_migrations(empty_database: str) -> None:
             assert compare_metadata(context, SQLModel.metadata) == []
     finally:
         engine.dispose()
+
+
+def test_processes_starting_together_on_one_sqlite_file_migrate_one_at_a_time(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 'shared.db'}"
+    with ProcessPoolExecutor(max_workers=3, mp_context=multiprocessing.get_context("spawn")) as pool:
+        for future in [pool.submit(upgrade, url) for _ in range(3)]:
+            future.result()
+    assert _tables(url) == TABLES
