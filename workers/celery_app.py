@@ -41,8 +41,10 @@ _main: dict[str, Any] = {}
 def _create_engine_after_fork(**_: Any) -> None:
     """A connection pool must never cross a fork: drop what the parent had, start afresh."""
     global _engine
-    if _engine is not None:
-        _engine.dispose(close=False)
+    for inherited in (_engine, _main.get("engine")):
+        if inherited is not None:
+            # The parent's connections stay the parent's: forget them without closing them.
+            inherited.dispose(close=False)
     _engine = make_engine(get_settings().database_url)
 
 
