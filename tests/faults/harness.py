@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import copy
 import itertools
+import os
 import sys
+import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from datetime import timedelta
 from pathlib import Path
@@ -108,15 +110,90 @@ def quick_scenario(name: str = "quick") -> dict[str, Any]:
     return small_scenario(name=name)
 
 
-def long_scenario(name: str = "long", fleet: int = 9) -> dict[str, Any]:
+def long_scenario(name: str = "long", fleet: int = 6) -> dict[str, Any]:
     """The serpentine maze of tests/conftest.py ``slow_scenario`` with ``fleet`` robots
     available: counting bounds rule out 1-4, then every fleet size up to ``fleet`` is a HiGHS
-    trial of up to its time limit (measured on the pre-issue-7 planner: about 6 s per size from
-    7 on). Only the time it takes matters here; no test reads its answer."""
+    trial, and with no fleet meeting the target the search then works out what all ``fleet``
+    robots can explore. Measured alone on the pre-issue-7 planner: 11 s for 6 robots (trial 5
+    after 1 s), 17 s for 7, a minute and more for 16; two or three at once on two cores take
+    about twice as long. Only the time it takes matters here; no test reads its answer.
+    """
     data = copy.deepcopy(slow_scenario())
     data["name"] = name
     data["fleet"]["available"] = fleet
     return data
+
+
+# --- a record of what the missions went through -----------------------------------------------
+
+
+@dataclass(frozen=True)
+class Sample:
+    at: float  # time.monotonic()
+    status: str
+    worker: str | None
+    attempt: int
+    enqueued_at: Any
+
+    @property
+    def pid(self) -> int | None:
+        return worker_pid(self.worker)
+
+
+class Timeline:
+    """Samples the missions' rows every ``interval_s`` in a thread, keeping each change of
+    (status, worker, attempt, enqueued_at) with the time it was first seen. Rounds in which the
+    database cannot be read are skipped (an outage test reads through it)."""
+
+    def __init__(self, ledger: Ledger, mission_ids: Iterable[str], interval_s: float = 0.1) -> None:
+        self._ledger = ledger
+        self._ids = list(mission_ids)
+        self._interval_s = interval_s
+        self.samples: dict[str, list[Sample]] = {mission_id: [] for mission_id in self._ids}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="timeline", daemon=True)
+        self._thread.start()
+
+    def add(self, mission_id: str) -> None:
+        self.samples.setdefault(mission_id, [])
+        self._ids.append(mission_id)
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self._interval_s):
+            now = time.monotonic()
+            for mission_id in list(self._ids):
+                try:
+                    row = self._ledger.mission(mission_id)
+                except Exception:
+                    continue
+                sample = Sample(now, row["status"], row.get("worker"), row["attempt"], row.get("enqueued_at"))
+                history = self.samples[mission_id]
+                last = history[-1] if history else None
+                if last is None or (last.status, last.worker, last.attempt, last.enqueued_at) != (
+                    sample.status,
+                    sample.worker,
+                    sample.attempt,
+                    sample.enqueued_at,
+                ):
+                    history.append(sample)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+
+    def first(self, mission_id: str, *, after: float, where: Callable[[Sample], bool]) -> float | None:
+        """When the mission was first seen, at or after ``after``, in a state ``where`` holds."""
+        history = self.samples[mission_id]
+        for index, sample in enumerate(history):
+            ends = history[index + 1].at if index + 1 < len(history) else float("inf")
+            if ends >= after and where(sample):
+                return max(sample.at, after)
+        return None
+
+    def text(self, mission_id: str, since: float = 0.0) -> str:
+        return "; ".join(
+            f"+{s.at - since:.1f}s {s.status} {s.worker} #{s.attempt}" for s in self.samples[mission_id]
+        )
 
 
 # --- the harness ----------------------------------------------------------------------------------
@@ -145,6 +222,7 @@ class Harness:
         self.processes: list[ServiceProcess] = []
         self.submitted: list[str] = []
         self._clients: list[httpx.Client] = []
+        self._timelines: list[Timeline] = []
 
     # --- processes
 
@@ -168,6 +246,34 @@ class Harness:
         worker.start()
         return worker
 
+    def start_workers(self, *names: str, concurrency: int = 1, **overrides: float | str) -> list[Worker]:
+        """Several workers started side by side (start-up is mostly imports)."""
+        workers = [
+            Worker(name, self.env(**overrides), self.dir / f"{name}.log", concurrency=concurrency)
+            for name in names
+        ]
+        self.start_together(workers)
+        return workers
+
+    def start_with_api(
+        self, *names: str, concurrency: int = 1, **overrides: float | str
+    ) -> tuple[list[Worker], ApiServer]:
+        """Workers ``names`` and an API named "api" (broker mode), started side by side."""
+        workers = [
+            Worker(name, self.env(**overrides), self.dir / f"{name}.log", concurrency=concurrency)
+            for name in names
+        ]
+        api = ApiServer("api", self.env(**overrides), self.dir / "api.log")
+        self.start_together([*workers, api])
+        return workers, api
+
+    def start_together(self, processes: Sequence[ServiceProcess]) -> None:
+        for process in processes:
+            self.processes.append(process)
+            process.launch()
+        for process in processes:
+            process.wait_ready()
+
     def start_api(self, name: str, *, embedded: bool = False, **overrides: float | str) -> ApiServer:
         api = ApiServer(name, self.env(embedded=embedded, **overrides), self.dir / f"{name}.log")
         self.processes.append(api)
@@ -179,7 +285,14 @@ class Harness:
         self._clients.append(client)
         return client
 
+    def watch(self, *mission_ids: str) -> Timeline:
+        timeline = Timeline(self.ledger, mission_ids)
+        self._timelines.append(timeline)
+        return timeline
+
     def close(self) -> None:
+        for timeline in self._timelines:
+            timeline.stop()
         for client in self._clients:
             client.close()
         for process in reversed(self.processes):
@@ -256,6 +369,45 @@ class Harness:
             ),
         )
 
+    def owns(self, pid: int) -> bool:
+        """Whether ``pid`` is one of the processes this test started (or a child of one)."""
+        return any(pid in process.group_pids() for process in self.processes if process.process is not None)
+
+    def mission_pid(self, mission_id: str) -> int:
+        """The pid of the process running the mission (its ``worker`` column), checked to be ours."""
+        row = self.ledger.mission(mission_id)
+        pid = worker_pid(row.get("worker"))
+        assert pid is not None, f"mission {mission_id} names no process: {row.get('worker')!r}"
+        assert self.owns(pid), f"pid {pid} of mission {mission_id} is not a process of this test"
+        return pid
+
+    def signal_mission_process(self, mission_id: str, sig: int) -> int:
+        """Send ``sig`` to the process running the mission; its pid."""
+        status = self.ledger.status(mission_id)
+        assert status == "running", (
+            f"mission {mission_id} is {status}, no longer running: it finished before the fault "
+            "could be injected (a longer scenario is needed)"
+        )
+        pid = self.mission_pid(mission_id)
+        os.kill(pid, sig)
+        return pid
+
+    def send_deliveries(self, mission_id: str, times: int) -> None:
+        """Send ``sarplan.plan_mission(mission_id)`` by name ``times`` times, as the API does."""
+        from celery import Celery
+
+        from app.config import Settings
+        from app.services.queue import PLAN_MISSION_TASK, celery_config
+
+        settings = Settings(database_url=self.database_url, broker_url=self.broker_url, task_queue=self.queue)
+        app = Celery("faults-client", set_as_current=False)
+        app.conf.update(celery_config(settings))
+        try:
+            for _ in range(times):
+                app.send_task(PLAN_MISSION_TASK, args=[mission_id])
+        finally:
+            app.close()
+
     def _describe(self, ids: Iterable[str]) -> str:
         try:
             out = []
@@ -314,9 +466,15 @@ def mission_problems(ledger: Ledger, mission_id: str, *, finished: bool) -> list
         problems.append(f"{where}: not finished")
     if status not in FINISHED | ACTIVE:
         problems.append(f"{where}: unknown status")
-    numbers = [a["attempt"] for a in attempts]
-    if len(set(numbers)) != len(numbers):
+    # A released attempt (its worker shut down) does not count, so its number is used again.
+    counted = [a["attempt"] for a in attempts if a["outcome"] != "released"]
+    if len(set(counted)) != len(counted):
         problems.append(f"{where}: attempt numbers repeat")
+    open_attempts = [a for a in attempts if a["outcome"] is None]
+    if len(open_attempts) > 1 or (open_attempts and open_attempts[-1] is not attempts[-1]):
+        problems.append(f"{where}: attempts left open: {[a['attempt'] for a in open_attempts]}")
+    if status in FINISHED and open_attempts:
+        problems.append(f"{where}: finished with attempt {open_attempts[-1]['attempt']} still open")
     for before, after in itertools.pairwise(attempts):
         _, end = attempt_interval(before)
         start, _ = attempt_interval(after)
@@ -341,8 +499,6 @@ def mission_problems(ledger: Ledger, mission_id: str, *, finished: bool) -> list
         problems.append(f"{where}: has a plan but is {status}")
     if status == "failed" and not (mission.get("error") or {}).get("type"):
         problems.append(f"{where}: failed without a reason")
-    if status in FINISHED and attempts and attempts[-1]["finished_at"] is None:
-        problems.append(f"{where}: finished but its last attempt has no finished_at")
     return problems
 
 

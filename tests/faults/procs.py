@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import json
 import os
 import pwd
 import shutil
@@ -77,6 +78,10 @@ def free_port() -> int:
         return int(sock.getsockname()[1])
 
 
+class Fatal(AssertionError):
+    """Raised by a :func:`wait_until` predicate to stop waiting at once (a process died)."""
+
+
 def wait_until(
     predicate: Callable[[], T | None],
     *,
@@ -91,6 +96,8 @@ def wait_until(
     while True:
         try:
             value = predicate()
+        except Fatal:
+            raise
         except Exception as exc:
             value = None
             last_error = exc
@@ -311,6 +318,15 @@ class ServiceProcess:
         self.process: subprocess.Popen[bytes] | None = None
 
     def start(self) -> None:
+        """Start and wait until it is ready."""
+        self.launch()
+        self.wait_ready()
+
+    def wait_ready(self, timeout_s: float = 90) -> None:
+        """Until the process can do its job (here: at once)."""
+
+    def launch(self) -> None:
+        """Start the process without waiting for it."""
         self.log.parent.mkdir(parents=True, exist_ok=True)
         with self.log.open("ab") as out:
             self.process = subprocess.Popen(
@@ -374,9 +390,13 @@ class ServiceProcess:
         kill_process_group(self.process)
 
     def kill(self) -> None:
-        """kill -9 of the whole group at once (main process and children)."""
+        """kill -9 of the whole group at once (main process and children); returns once none of
+        them is left (bounded)."""
         if self.process is not None:
             kill_process_group(self.process)
+            deadline = time.monotonic() + 10
+            while self.group_pids() and time.monotonic() < deadline:
+                time.sleep(0.05)
 
     def log_tail(self, lines: int = 80) -> str:
         return f"--- {self.name} ({self.log}) ---\n{tail(self.log, lines)}"
@@ -403,24 +423,23 @@ class Worker(ServiceProcess):
         ]  # fmt: skip
         super().__init__(name, argv, env, log)
         self.concurrency = concurrency
+        self._offset = 0
 
-    def start(self) -> None:
-        offset = self.log.stat().st_size if self.log.exists() else 0
-        super().start()
+    def launch(self) -> None:
+        self._offset = self.log.stat().st_size if self.log.exists() else 0
+        super().launch()
+
+    def wait_ready(self, timeout_s: float = 90) -> None:
+        """Until Celery says "ready." and the pool has all its children."""
 
         def ready() -> bool:
             if not self.alive():
-                raise AssertionError(f"worker {self.name} exited:\n{self.log_tail()}")
+                raise Fatal(f"worker {self.name} exited:\n{self.log_tail()}")
             with self.log.open("rb") as f:
-                f.seek(offset)
+                f.seek(self._offset)
                 return b" ready." in f.read()
 
-        try:
-            wait_until(ready, timeout_s=90, message=lambda: f"worker {self.name} ready\n{self.log_tail()}")
-        except AssertionError:
-            if not self.alive():
-                raise AssertionError(f"worker {self.name} exited:\n{self.log_tail()}") from None
-            raise
+        wait_until(ready, timeout_s=timeout_s, message=lambda: f"worker {self.name} ready\n{self.log_tail()}")
         wait_until(
             lambda: len(self.pool_children()) >= self.concurrency,
             timeout_s=30,
@@ -444,20 +463,13 @@ class ApiServer(ServiceProcess):
         super().__init__(name, argv, env, log)
         self.base_url = f"http://127.0.0.1:{self.port}"
 
-    def start(self) -> None:
-        super().start()
-
+    def wait_ready(self, timeout_s: float = 90) -> None:
         def up() -> bool:
             if not self.alive():
-                raise AssertionError(f"API {self.name} exited:\n{self.log_tail()}")
+                raise Fatal(f"API {self.name} exited:\n{self.log_tail()}")
             return httpx.get(f"{self.base_url}/healthz", timeout=2).status_code == 200
 
-        try:
-            wait_until(up, timeout_s=90, message=lambda: f"API {self.name} up\n{self.log_tail()}")
-        except AssertionError:
-            if not self.alive():
-                raise AssertionError(f"API {self.name} exited:\n{self.log_tail()}") from None
-            raise
+        wait_until(up, timeout_s=timeout_s, message=lambda: f"API {self.name} up\n{self.log_tail()}")
 
     def client(self, timeout_s: float = 15) -> httpx.Client:
         return httpx.Client(base_url=self.base_url, timeout=timeout_s)
@@ -524,7 +536,7 @@ class Ledger:
 
     def attempts(self, mission_id: str) -> list[dict[str, Any]]:
         return self._rows(
-            "SELECT * FROM mission_attempts WHERE mission_id = :id ORDER BY claimed_at, attempt",
+            "SELECT * FROM mission_attempts WHERE mission_id = :id ORDER BY claimed_at, id",
             id=mission_id,
         )
 
@@ -532,6 +544,13 @@ class Ledger:
         return int(
             self._rows("SELECT count(*) AS n FROM plans WHERE mission_id = :id", id=mission_id)[0]["n"]
         )
+
+    def plan_document(self, mission_id: str) -> dict[str, Any] | None:
+        rows = self._rows("SELECT document FROM plans WHERE mission_id = :id", id=mission_id)
+        if not rows:
+            return None
+        document = rows[0]["document"]
+        return json.loads(document) if isinstance(document, str) else dict(document)
 
     def trial_count(self, mission_id: str) -> int:
         return int(

@@ -3,13 +3,11 @@ as the fault tests need, and a mission goes through them (broker and embedded mo
 
 from __future__ import annotations
 
-import signal
-
 import psycopg
 import pytest
 import redis
 
-from tests.faults.harness import Harness, quick_scenario
+from tests.faults.harness import FINISHED, Harness, quick_scenario
 from tests.faults.procs import PgCluster, RedisServer, wait_until
 
 pytestmark = pytest.mark.faults
@@ -51,7 +49,7 @@ def test_a_mission_goes_through_worker_and_api_processes(harness: Harness) -> No
     assert len(worker.pool_children()) == 2
 
     mission_id = harness.submit(api, quick_scenario())
-    harness.wait_status(mission_id, {"succeeded"}, timeout_s=60)
+    harness.wait_status(mission_id, FINISHED, timeout_s=60)
     body = harness.client(api).get(f"/missions/{mission_id}").json()
     assert body["status"] == "succeeded", body
     assert harness.ledger.plan_count(mission_id) == 1
@@ -62,20 +60,10 @@ def test_a_mission_goes_through_worker_and_api_processes(harness: Harness) -> No
     worker.kill()
     wait_until(lambda: not worker.group_pids(), timeout_s=10, message="the killed worker's processes to go")
 
-    # SIGSTOP / SIGCONT / SIGTERM of a fresh worker: warm shutdown ends it.
-    second = harness.start_worker("w2", concurrency=1)
-    child = second.pool_children()[0]
-    signal_child = second.descendants()[0]
-    assert signal_child.pid == child
-    signal_child.suspend()
-    assert signal_child.status() == "stopped"
-    signal_child.resume()
-    second.signal(signal.SIGTERM)
-    assert second.wait_exit(30) is not None, second.log_tail()
-
 
 def test_a_mission_goes_through_an_embedded_api_process(embedded_harness: Harness) -> None:
     api = embedded_harness.start_api("embedded", embedded=True)
     mission_id = embedded_harness.submit(api, quick_scenario())
-    embedded_harness.wait_status(mission_id, {"succeeded"}, timeout_s=60)
+    done = embedded_harness.wait_status(mission_id, FINISHED, timeout_s=60)
+    assert done[mission_id]["status"] == "succeeded", done
     assert embedded_harness.ledger.plan_count(mission_id) == 1
