@@ -73,12 +73,21 @@ class Bounds:
     slack_s: float = SLACK_S
 
     @classmethod
-    def of(cls, timing: dict[str, float]) -> Bounds:
+    def of(cls, timing: dict[str, float], slack_s: float = SLACK_S) -> Bounds:
+        """From the SARPLAN_* values in ``timing``, the service's defaults for the others."""
+        from app.config import Settings
+
+        def value(key: str) -> float:
+            if key in timing:
+                return float(timing[key])
+            return float(Settings.model_fields[key.lower()].default)
+
         return cls(
-            lease_s=timing["LEASE_S"],
-            reconcile_s=timing["RECONCILE_INTERVAL_S"],
-            requeue_after_s=timing["REQUEUE_AFTER_S"],
-            max_attempts=int(timing["MAX_ATTEMPTS"]),
+            lease_s=value("LEASE_S"),
+            reconcile_s=value("RECONCILE_INTERVAL_S"),
+            requeue_after_s=value("REQUEUE_AFTER_S"),
+            max_attempts=int(value("MAX_ATTEMPTS")),
+            slack_s=slack_s,
         )
 
     @property
@@ -240,13 +249,15 @@ class Harness:
             env["SARPLAN_BROKER_URL"] = self.broker_url
         return clean_env(env)
 
-    def start_worker(self, name: str, *, concurrency: int = 1, **overrides: float | str) -> Worker:
+    def start_worker(self, name: str, *, concurrency: int | None = 1, **overrides: float | str) -> Worker:
         worker = Worker(name, self.env(**overrides), self.dir / f"{name}.log", concurrency=concurrency)
         self.processes.append(worker)
         worker.start()
         return worker
 
-    def start_workers(self, *names: str, concurrency: int = 1, **overrides: float | str) -> list[Worker]:
+    def start_workers(
+        self, *names: str, concurrency: int | None = 1, **overrides: float | str
+    ) -> list[Worker]:
         """Several workers started side by side (start-up is mostly imports)."""
         workers = [
             Worker(name, self.env(**overrides), self.dir / f"{name}.log", concurrency=concurrency)
@@ -256,7 +267,7 @@ class Harness:
         return workers
 
     def start_with_api(
-        self, *names: str, concurrency: int = 1, **overrides: float | str
+        self, *names: str, concurrency: int | None = 1, **overrides: float | str
     ) -> tuple[list[Worker], ApiServer]:
         """Workers ``names`` and an API named "api" (broker mode), started side by side."""
         workers = [

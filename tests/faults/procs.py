@@ -405,7 +405,7 @@ class ServiceProcess:
 class Worker(ServiceProcess):
     """``sarplan worker`` (the argv of ``worker_argv``) with a hostname of its own."""
 
-    def __init__(self, name: str, env: dict[str, str], log: Path, *, concurrency: int) -> None:
+    def __init__(self, name: str, env: dict[str, str], log: Path, *, concurrency: int | None) -> None:
         from app.config import Settings
         from app.services.worker_cmd import worker_argv
 
@@ -422,7 +422,7 @@ class Worker(ServiceProcess):
             "--without-mingle",
         ]  # fmt: skip
         super().__init__(name, argv, env, log)
-        self.concurrency = concurrency
+        self.concurrency = concurrency or settings.worker_concurrency
         self._offset = 0
 
     def launch(self) -> None:
