@@ -78,7 +78,8 @@ def add_arc_flow(m: pyo.ConcreteModel, fx: FlowIndex) -> None:
     """Eqs. 2-3 in aggregate: z[t,c,c'] robots move along each arc, and what arrives at (t, c)
     leaves it."""
     m.ARCS = pyo.Set(dimen=3, initialize=fx.arcs)
-    m.z = pyo.Var(m.ARCS, domain=pyo.NonNegativeIntegers, bounds=(0, fx.robots))
+    # Sparse, as in model.py: variables are made inside the polled rules.
+    m.z = pyo.Var(m.ARCS, domain=pyo.NonNegativeIntegers, bounds=(0, fx.robots), dense=False)
     fx.stop.check()
     m.conservation = pyo.Constraint(
         [(t, c) for t in range(fx.instants - 1) for c in fx.reach[t]],
@@ -89,7 +90,7 @@ def add_arc_flow(m: pyo.ConcreteModel, fx: FlowIndex) -> None:
 def add_flow_exploration(m: pyo.ConcreteModel, fx: FlowIndex) -> None:
     """Eqs. 4-6 with sum_r l[r,t,c] = inflow(t, c); eq. 6 as R e[t,c] >= inflow(t, c)."""
     m.E = pyo.Set(dimen=2, initialize=[(t, c) for t in range(fx.instants) for c in fx.reach[t]])
-    m.e = pyo.Var(m.E, domain=pyo.Binary)
+    m.e = pyo.Var(m.E, domain=pyo.Binary, dense=False)
     m.e[0, fx.start].fix(1)
     rest = [(t, c) for (t, c) in m.E if t > 0]
     m.explored_upper = pyo.Constraint(
@@ -110,7 +111,7 @@ def add_flow_sensing(m: pyo.ConcreteModel, fx: FlowIndex) -> list[tuple[int, int
     e[t,c] <= e[t-1,c] + s[t,c]. Returns the (t, c) keys of s."""
     keys = [(t, c) for (t, c) in m.E if t > 0 and c != fx.start]
     m.SENSE = pyo.Set(dimen=2, initialize=keys)
-    m.s = pyo.Var(m.SENSE, bounds=(0, fx.robots))
+    m.s = pyo.Var(m.SENSE, bounds=(0, fx.robots), dense=False)
     m.sensing = pyo.Constraint(
         keys,
         rule=polled(

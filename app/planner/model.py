@@ -52,7 +52,9 @@ def add_position_variables(m: pyo.ConcreteModel, ix: ModelIndex, start: int) -> 
         dimen=3,
         initialize=[(r, t, c) for r in range(ix.robots) for t in range(ix.instants) for c in ix.reach[t]],
     )
-    m.l = pyo.Var(m.L_INDEX, domain=pyo.Binary)
+    # Sparse (dense=False): each variable is made when a constraint first uses it, inside the
+    # polled rules, so that a deadline is seen during a large build; HiGHS gets the same model.
+    m.l = pyo.Var(m.L_INDEX, domain=pyo.Binary, dense=False)
     for r in range(ix.robots):
         m.l[r, 0, start].fix(1)
 
@@ -82,7 +84,7 @@ def add_moves(m: pyo.ConcreteModel, ix: ModelIndex, instance: Instance) -> None:
         if 0 <= dist[c] <= t
     ]
     m.X_INDEX = pyo.Set(dimen=4, initialize=x_index)
-    m.x = pyo.Var(m.X_INDEX, bounds=(0, 1))
+    m.x = pyo.Var(m.X_INDEX, bounds=(0, 1), dense=False)
     out_arcs: dict[tuple[int, int, int], list[tuple[int, int, int, int]]] = {}
     in_arcs: dict[tuple[int, int, int], list[tuple[int, int, int, int]]] = {}
     for key in x_index:
@@ -115,7 +117,7 @@ def add_exploration_tracking(m: pyo.ConcreteModel, ix: ModelIndex, start: int) -
            integer points, a tighter relaxation.
     """
     m.E_INDEX = pyo.Set(dimen=2, initialize=[(t, c) for t in range(ix.instants) for c in ix.reach[t]])
-    m.e = pyo.Var(m.E_INDEX, domain=pyo.Binary)
+    m.e = pyo.Var(m.E_INDEX, domain=pyo.Binary, dense=False)
     m.e[0, start].fix(1)
     rest = [(t, c) for (t, c) in m.E_INDEX if t > 0]
     m.explored_upper = pyo.Constraint(
@@ -142,7 +144,7 @@ def add_sensing_indicator(m: pyo.ConcreteModel, ix: ModelIndex, start: int) -> N
     """
     keys = [(r, t, c) for (r, t, c) in m.L_INDEX if t > 0 and c != start]
     m.S_INDEX = pyo.Set(dimen=3, initialize=keys)
-    m.s = pyo.Var(m.S_INDEX, bounds=(0, 1))
+    m.s = pyo.Var(m.S_INDEX, bounds=(0, 1), dense=False)
     m.sensing_lower = pyo.Constraint(
         keys, rule=polled(ix.stop, lambda m, r, t, c: m.s[r, t, c] >= m.l[r, t, c] - _e(m, t - 1, c))
     )

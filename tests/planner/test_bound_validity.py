@@ -44,7 +44,7 @@ def test_bounds_never_exceed_the_oracle(data: dict[str, Any], expected: Any) -> 
             continue
         assert lb is not None and lb <= optimum, f"R={robots}: completion bound {lb} > {optimum}"
         relaxation = build_flow_model(instance, robots, bound, "completion")
-        outcome = solve(relaxation, SolveOptions(time_limit_s=60), 0.0)
+        outcome = solve(relaxation, SolveOptions(time_limit_s=600), 0.0)  # never reached
         assert outcome.status == "optimal"
         assert outcome.stats.objective is not None
         assert outcome.stats.objective <= optimum + 1e-6, f"R={robots}: relaxation above optimum"

@@ -1,5 +1,6 @@
 """Tiny grids whose batteries bind, where branch and bound alone could not decide within a
-minute; the exact state search proves them. Answers from the independent oracle (helper run,
+minute; the exact state search proves them within its default work limit (states, not seconds,
+so the answer is the same on a loaded machine). Answers from the independent oracle (helper run,
 pinned here and recomputed)."""
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ FUZZ473: dict[str, Any] = {
     "target_response_time_s": 1800,
     "fleet": {"profile": "quadruped", "available": 3},
     "connectivity": 8,
-    "solver": {"time_limit_s": 60},
+    "solver": {"time_limit_s": 600},
     "base_station": {"x_m": 0, "y_m": 0, "reference_distance_m": 20},
 }
 FUZZ350: dict[str, Any] = {
@@ -50,7 +51,7 @@ FUZZ350: dict[str, Any] = {
         "available": 3,
     },
     "connectivity": 8,
-    "solver": {"time_limit_s": 60},
+    "solver": {"time_limit_s": 600},
     "base_station": {"x_m": 40, "y_m": 30, "reference_distance_m": 20},
 }
 

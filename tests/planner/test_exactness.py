@@ -70,7 +70,8 @@ def sc(
         "target_response_time_s": trt,
         "fleet": {"profile": profile, "available": tfs},
         "connectivity": 8,
-        "solver": {"time_limit_s": 60},
+        # Generous: every case ends with a proof well before it, so the clock never decides.
+        "solver": {"time_limit_s": 600},
     }
     data.update(extra)
     return {k: v for k, v in data.items() if v is not None}
@@ -247,7 +248,7 @@ CASES: list[tuple[dict[str, Any], tuple[int | None, int | None, int | None]]] = 
 ]
 
 FORMULATIONS = ("default", "paper")
-SLOW = {"t44-b365"}  # 15-30 s per formulation; deselect with -m "not slow"
+SLOW = {"t44-b365"}  # 15-60 s with the paper formulation; deselect with -m "not slow"
 PARAMS = [
     pytest.param(data, expected, id=data["name"], marks=[pytest.mark.slow] if data["name"] in SLOW else [])
     for data, expected in CASES

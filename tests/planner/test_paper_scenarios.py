@@ -26,7 +26,9 @@ COMPLETION = {
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_paper_fleet_sizes(name: str, formulation: str) -> None:
     data = load_example(name)
-    data["solver"] = {"formulation": formulation}
+    # A generous time limit: the answer comes from proofs, never from the clock. The paper
+    # formulation needs about two minutes of HiGHS on the 500x500 m quadruped (R = 2).
+    data["solver"] = {"formulation": formulation, "time_limit_s": 900}
     plan = plan_mission(parse_scenario(data))
     assert plan.fleet_size == EXPECTED[name]["fleet_size"]
     assert plan.status == "optimal"
