@@ -6,12 +6,14 @@ import argparse
 import json
 import os
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
 from app.planner import (
     InvalidScenarioError,
     Plan,
+    PlanningTimeLimit,
     SarplanError,
     SearchProgress,
     builtin_profiles,
@@ -74,6 +76,8 @@ def _summary(plan: Plan) -> str:
             f"{robot.energy_used_j:.0f} J used, {robot.battery_j[-1]:.0f} J left"
         )
     lines.append(f"Planning time: {plan.wall_time_s:.2f} s")
+    if plan.time_limit_reached:
+        lines.append("The time budget was reached before the search finished.")
     return "\n".join(lines)
 
 
@@ -81,13 +85,19 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     try:
         scenario = parse_scenario(_load_json(args.scenario))
         print(f"Planning {scenario.name}...", file=sys.stderr, flush=True)
-        plan = plan_mission(scenario, on_progress=_progress)
+        deadline = None if args.time_budget_s is None else time.monotonic() + args.time_budget_s
+        plan = plan_mission(scenario, on_progress=_progress, deadline=deadline)
         geojson = plan_to_geojson(plan, scenario) if args.geojson else None
     except InvalidScenarioError as exc:
         print(f"sarplan: invalid scenario {args.scenario}:", file=sys.stderr)
         for issue in exc.issues:
             print(f"  {issue.field}: {issue.message}", file=sys.stderr)
         return 2
+    except PlanningTimeLimit as exc:  # no plan within the budget: like no plan at all
+        print(f"sarplan: {exc.title}: {exc.detail}", file=sys.stderr)
+        for t in exc.trials:
+            print(f"  R={t.fleet_size}: {t.outcome} ({t.reason})", file=sys.stderr)
+        return 3
     except SarplanError as exc:
         print(f"sarplan: {exc.title}: {exc.detail}", file=sys.stderr)
         return 1
@@ -126,6 +136,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive_float(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, not {text}")
+    return value
+
+
 def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -152,6 +169,12 @@ def main(argv: list[str] | None = None) -> int:
     p_plan.add_argument("scenario", help="scenario JSON file")
     p_plan.add_argument("--out", help="write the plan JSON here")
     p_plan.add_argument("--geojson", help="write the plan GeoJSON here (needs a georeferenced area)")
+    p_plan.add_argument(
+        "--time-budget-s",
+        type=_positive_float,
+        default=None,
+        help="wall-clock budget of the whole search (default: none; work limits bound it)",
+    )
     p_plan.set_defaults(func=_cmd_plan)
     p_prof = sub.add_parser("profiles", help="list the built-in energy profiles")
     p_prof.add_argument("--json", action="store_true", help="print them as JSON")

@@ -1,18 +1,43 @@
-"""The ``sarplan`` command line, run as a user would (a subprocess)."""
+"""The ``sarplan`` command line: once as a user would run it (a subprocess), then in-process
+(``main(argv)``, the same code without a new interpreter per test)."""
 
 from __future__ import annotations
 
 import json
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 
+from app.cli import main
 from tests.planner.conftest import EXAMPLES
 
 
-def _run(*args: str) -> subprocess.CompletedProcess[str]:
+@dataclass(frozen=True)
+class Result:
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+@pytest.fixture
+def run(capsys: pytest.CaptureFixture[str]) -> Any:
+    def in_process(*args: str) -> Result:
+        try:
+            code = main(list(args))
+            message = ""
+        except SystemExit as exc:  # as the interpreter would: a message means exit status 1
+            code, message = (1, f"{exc.code}\n") if isinstance(exc.code, str) else (exc.code or 0, "")
+        out, err = capsys.readouterr()
+        return Result(code, out, err + message)
+
+    return in_process
+
+
+def _subprocess(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=600
     )
@@ -20,7 +45,7 @@ def _run(*args: str) -> subprocess.CompletedProcess[str]:
 
 def test_plan_prints_summary_and_writes_files(tmp_path: Path) -> None:
     out, geo = tmp_path / "plan.json", tmp_path / "plan.geojson"
-    result = _run(
+    result = _subprocess(
         "plan", str(EXAMPLES / "georeferenced-obstacles.json"), "--out", str(out), "--geojson", str(geo)
     )
     assert result.returncode == 0, result.stderr
@@ -34,43 +59,43 @@ def test_plan_prints_summary_and_writes_files(tmp_path: Path) -> None:
     assert json.loads(geo.read_text())["type"] == "FeatureCollection"
 
 
-def test_plan_invalid_scenario_exits_2_naming_fields(tmp_path: Path) -> None:
+def test_plan_invalid_scenario_exits_2_naming_fields(run: Any, tmp_path: Path) -> None:
     bad = json.loads((EXAMPLES / "paper-50x50-wheeled.json").read_text())
     bad["exploration_rate"] = 1.5
     bad["fleet"]["profile"] = "hovercraft"
     path = tmp_path / "bad.json"
     path.write_text(json.dumps(bad))
-    result = _run("plan", str(path))
+    result = run("plan", str(path))
     assert result.returncode == 2
     assert "exploration_rate: Input should be less than or equal to 1" in result.stderr
     assert result.stdout == ""
 
 
-def test_plan_unknown_profile_exits_2(tmp_path: Path) -> None:
+def test_plan_unknown_profile_exits_2(run: Any, tmp_path: Path) -> None:
     bad = json.loads((EXAMPLES / "paper-50x50-wheeled.json").read_text())
     bad["fleet"]["profile"] = "hovercraft"
     path = tmp_path / "bad.json"
     path.write_text(json.dumps(bad))
-    result = _run("plan", str(path))
+    result = run("plan", str(path))
     assert result.returncode == 2
     assert "fleet.profile: unknown energy profile 'hovercraft'" in result.stderr
 
 
-def test_plan_missing_file_and_bad_json(tmp_path: Path) -> None:
-    result = _run("plan", str(tmp_path / "nope.json"))
+def test_plan_missing_file_and_bad_json(run: Any, tmp_path: Path) -> None:
+    result = run("plan", str(tmp_path / "nope.json"))
     assert result.returncode == 1 and "no such file" in result.stderr
     broken = tmp_path / "broken.json"
     broken.write_text("{not json")
-    result = _run("plan", str(broken))
+    result = run("plan", str(broken))
     assert result.returncode == 1 and "not valid JSON" in result.stderr
 
 
-def test_plan_infeasible_exits_3(tmp_path: Path) -> None:
+def test_plan_infeasible_exits_3(run: Any, tmp_path: Path) -> None:
     data = json.loads((EXAMPLES / "paper-50x50-wheeled.json").read_text())
     data["fleet"]["available"] = 2
     path = tmp_path / "two.json"
     path.write_text(json.dumps(data))
-    result = _run("plan", str(path))
+    result = run("plan", str(path))
     assert result.returncode == 3
     assert "Status: infeasible" in result.stdout
     assert "No fleet of at most 2 robots explores 18 of 25 cells within 90 s." in result.stdout
@@ -78,17 +103,17 @@ def test_plan_infeasible_exits_3(tmp_path: Path) -> None:
     assert "All 2 robots can explore 17 cells (68.0%)." in result.stdout
 
 
-def test_geojson_without_georeference_exits_1(tmp_path: Path) -> None:
-    result = _run("plan", str(EXAMPLES / "paper-50x50-wheeled.json"), "--geojson", str(tmp_path / "g.json"))
+def test_geojson_without_georeference_exits_1(run: Any, tmp_path: Path) -> None:
+    result = run("plan", str(EXAMPLES / "paper-50x50-wheeled.json"), "--geojson", str(tmp_path / "g.json"))
     assert result.returncode == 1
     assert "GeoJSON needs a georeferenced scenario" in result.stderr
 
 
-def test_profiles_lists_builtins() -> None:
-    result = _run("profiles")
+def test_profiles_lists_builtins(run: Any) -> None:
+    result = run("profiles")
     assert result.returncode == 0
     assert result.stdout.splitlines()[1].split()[:2] == ["wheeled", "4"]
-    as_json = json.loads(_run("profiles", "--json").stdout)
+    as_json = json.loads(run("profiles", "--json").stdout)
     assert [p["name"] for p in as_json] == ["wheeled", "quadruped"]
 
 
@@ -96,8 +121,16 @@ EXPECTED_FLEET = json.loads((EXAMPLES / "paper-expected.json").read_text())
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED_FLEET))
-def test_plan_paper_scenarios_give_the_papers_fleet_sizes(name: str) -> None:
-    result = _run("plan", str(EXAMPLES / f"{name}.json"))
+def test_plan_paper_scenarios_give_the_papers_fleet_sizes(run: Any, name: str) -> None:
+    result = run("plan", str(EXAMPLES / f"{name}.json"))
     assert result.returncode == 0, result.stderr
     assert f"Fleet size: {EXPECTED_FLEET[name]['fleet_size']}\n" in result.stdout
     assert "Status: optimal" in result.stdout
+
+
+def test_a_time_budget_already_spent_exits_3_with_the_trials_so_far(run: Any) -> None:
+    # 3 robots are needed; R = 1 and 2 fall to counting bounds, then the budget is spent.
+    result = run("plan", str(EXAMPLES / "paper-50x50-wheeled.json"), "--time-budget-s", "1e-9")
+    assert result.returncode == 3
+    assert "sarplan: Planning time limit reached:" in result.stderr
+    assert "  R=2: infeasible_by_bound" in result.stderr
