@@ -142,12 +142,12 @@ def _summary(values: list[float]) -> dict[str, float | int | None]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--kills", type=int, default=4, help="kill -9 of a solving pool process, one mission each"
+        "--kills", type=int, default=6, help="kill -9 of a solving pool process, one mission each"
     )
     parser.add_argument(
-        "--lost-rounds", type=int, default=2, help="Redis restarts with three missions waiting"
+        "--lost-rounds", type=int, default=3, help="Redis restarts with three missions waiting"
     )
-    parser.add_argument("--killers", type=int, default=1, help="missions killed on every attempt")
+    parser.add_argument("--killers", type=int, default=2, help="missions killed on every attempt")
     args = parser.parse_args()
 
     from app.config import Settings

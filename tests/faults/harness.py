@@ -33,10 +33,9 @@ from tests.faults.procs import (
 FINISHED = frozenset({"succeeded", "failed", "canceled"})
 ACTIVE = frozenset({"queued", "running", "canceling"})
 
-# The short timing of the fault tests (env names of docs/design-issue7: lease, heartbeat,
-# reconciler, re-send). The time limits keep the service's order (solver <= mission,
-# mission + solver < soft < hard < visibility) and are far above any mission used here, except
-# where a test lowers them on purpose.
+# The short timing of the fault tests (SARPLAN_* names of the issue 7 design: lease, heartbeat,
+# reconciler, re-send). The time limits keep the service's order (solver <= mission < soft <
+# hard < visibility) and are far above any mission used here, except where a test lowers them.
 SHORT_TIMING: dict[str, float] = {
     "LEASE_S": 6,
     "HEARTBEAT_INTERVAL_S": 2,
@@ -49,8 +48,6 @@ SHORT_TIMING: dict[str, float] = {
     "TASK_SOFT_TIME_LIMIT_S": 150,
     "TASK_TIME_LIMIT_S": 170,
     "BROKER_VISIBILITY_TIMEOUT_S": 200,
-    # The pre-issue-7 name of the reconciler period (harmless once it is gone).
-    "RECOVERY_INTERVAL_S": 2,
 }
 
 # Slack on every liveness bound: CI's machine has 2 cores and may be busy, so the bounds check

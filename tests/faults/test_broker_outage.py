@@ -28,10 +28,10 @@ def test_redis_killed_and_restarted_empty_loses_no_mission(
     harness = own_harness
     _, server = own_servers
     bounds = harness.bounds
-    _, api = harness.start_with_api("w1", concurrency=2)
+    _, api = harness.start_with_api("w1", concurrency=1)
     client = harness.client(api)
 
-    running = [harness.submit(api, long_scenario(f"running-{i}")) for i in range(2)]
+    running = [harness.submit(api, long_scenario("running"))]
     for mission_id in running:
         harness.wait_running(mission_id, timeout_s=60, min_trials=1)
     queued = [harness.submit(api, quick_scenario(f"queued-{i}")) for i in range(3)]

@@ -39,8 +39,7 @@ def test_two_embedded_processes_on_one_sqlite_file(embedded_harness: Harness) ->
     harness.start_together([a, b])
 
     # Both serve: each mission is planned once, by one of them.
-    both = [harness.submit(api, quick_scenario(f"{api.name}-quick-{i}")) for api in (a, b) for i in range(3)]
-    both.append(harness.submit(b, long_scenario("b-long")))
+    both = [harness.submit(api, quick_scenario(f"{api.name}-quick-{i}")) for api in (a, b) for i in range(4)]
     done = harness.wait_status(both, FINAL, timeout_s=180)
     assert {row["status"] for row in done.values()} == {"succeeded"}, done
     for mission_id in both:

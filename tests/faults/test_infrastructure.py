@@ -44,8 +44,7 @@ def test_private_servers_die_and_come_back(own_servers: tuple[PgCluster, RedisSe
 
 
 def test_a_mission_goes_through_worker_and_api_processes(harness: Harness) -> None:
-    worker = harness.start_worker("w1", concurrency=2)
-    api = harness.start_api("api")
+    (worker,), api = harness.start_with_api("w1", concurrency=2)
     assert len(worker.pool_children()) == 2
 
     mission_id = harness.submit(api, quick_scenario())
