@@ -24,6 +24,7 @@ import os
 import platform
 import signal
 import statistics
+import subprocess
 import sys
 import tempfile
 import threading
@@ -51,11 +52,14 @@ def kill_child(harness: Harness, api: ApiServer, bounds: Bounds, index: int) -> 
     harness.wait_running(mission_id, timeout_s=120, min_trials=5)
     pid = harness.signal_mission_process(mission_id, signal.SIGKILL)
     killed = time.monotonic()
-    row = harness.wait_running(mission_id, timeout_s=bounds.dead_worker_s + 60, not_pid=pid)
-    back = timeline.first(
-        mission_id, after=killed, where=lambda s: s.status == "running" and s.pid not in (None, pid)
+    back = timeline.wait_first(
+        mission_id,
+        after=killed,
+        where=lambda s: s.status == "running" and s.pid not in (None, pid),
+        within_s=bounds.dead_worker_s + 60,
+        what="the mission running again",
     )
-    assert back is not None
+    row = harness.mission(mission_id)
     # Stop it there: the measurement is done and the worker is needed for the next one.
     harness.client(api).post(f"/missions/{mission_id}/cancel")
     harness.wait_status(mission_id, FINAL, timeout_s=120)
@@ -77,8 +81,13 @@ def killer(harness: Harness, api: ApiServer, bounds: Bounds, index: int) -> dict
         harness.wait_running(mission_id, timeout_s=bounds.dead_worker_s + 120, not_pid=pid)
         pid = harness.signal_mission_process(mission_id, signal.SIGKILL)
         kills.append(time.monotonic())
-    harness.wait_status(mission_id, FINAL, timeout_s=bounds.dead_worker_s + 120)
-    failed = timeline.first(mission_id, after=kills[0], where=lambda s: s.status == "failed")
+    failed = timeline.wait_first(
+        mission_id,
+        after=kills[0],
+        where=lambda s: s.status in FINAL,
+        within_s=bounds.max_attempts * (bounds.dead_worker_s + 120),
+        what="the killer mission to end",
+    )
     row = harness.mission(mission_id)
     return {
         "mission": mission_id,
@@ -86,8 +95,8 @@ def killer(harness: Harness, api: ApiServer, bounds: Bounds, index: int) -> dict
         "error_type": (row.get("error") or {}).get("type"),
         "attempts": [a["outcome"] for a in harness.ledger.attempts(mission_id)],
         "between_attempts_s": [b - a for a, b in itertools.pairwise(kills)],
-        "failed_after_first_kill_s": None if failed is None else failed - kills[0],
-        "failed_after_last_kill_s": None if failed is None else failed - kills[-1],
+        "failed_after_first_kill_s": failed - kills[0],
+        "failed_after_last_kill_s": failed - kills[-1],
     }
 
 
@@ -141,6 +150,7 @@ def _summary(values: list[float]) -> dict[str, float | int | None]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--render", action="store_true", help="only rewrite recovery.md from recovery.json")
     parser.add_argument(
         "--kills", type=int, default=6, help="kill -9 of a solving pool process, one mission each"
     )
@@ -149,6 +159,10 @@ def main() -> int:
     )
     parser.add_argument("--killers", type=int, default=2, help="missions killed on every attempt")
     args = parser.parse_args()
+    if args.render:
+        report = json.loads((RESULTS / "recovery.json").read_text())
+        (RESULTS / "recovery.md").write_text(_markdown(report))
+        return 0
 
     from app.config import Settings
 
@@ -222,6 +236,7 @@ def main() -> int:
 
     report = {
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
+        "code": _revision(),
         "machine": {
             "cpus": os.cpu_count(),
             "python": platform.python_version(),
@@ -263,6 +278,22 @@ def main() -> int:
     return 0
 
 
+def _revision() -> str:
+    """The commit measured: ``git rev-parse`` of this checkout, else $BENCH_CODE_REV (a copy)."""
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(RESULTS.parent.parent), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        out = None
+    if out is not None and out.returncode == 0:
+        return out.stdout.strip()
+    return os.environ.get("BENCH_CODE_REV", "unknown")
+
+
 def _fmt(value: Any) -> str:
     return "-" if value is None else f"{value:.1f}"
 
@@ -276,7 +307,8 @@ def _markdown(report: dict[str, Any]) -> str:
     lines = [
         "# Recovery times with the default settings",
         "",
-        f"`python -m bench.recovery`, {report['date']}, {report['machine']['cpus']} CPUs, "
+        f"`python -m bench.recovery` on {report.get('code', 'unknown')}, {report['date']}, "
+        f"{report['machine']['cpus']} CPUs, "
         f"{report['workers']} workers of {s['worker_concurrency']} pool process(es), private PostgreSQL "
         f"and Redis. Settings: lease {s['lease_s']:g} s, heartbeat {s['heartbeat_interval_s']:g} s, "
         f"reconciler every {s['reconcile_interval_s']:g} s, re-send after {s['requeue_after_s']:g} s, "
@@ -302,9 +334,13 @@ def _markdown(report: dict[str, Any]) -> str:
         )
     lines += [
         "",
-        "The lost-message times count from Redis coming back; a reconciler sends a waiting mission "
+        "A killed pool process's mission waits for its lease to expire (30 s after the last renewal, "
+        "which the heartbeat made about when the kill happened) and then for the next reconciler "
+        "round (every 10 s in each worker and in the API, whose rounds run nearly in step when they "
+        "started together); a mission killed on every attempt goes through that three times. The "
+        "lost-message times count from Redis coming back; a reconciler sends a waiting mission "
         "again once its last send is older than the re-send delay, so the time depends on how long "
-        "before the fault it was sent.",
+        "before the fault it was sent (here 2-3 s).",
         "",
     ]
     return "\n".join(lines)

@@ -156,6 +156,7 @@ class Timeline:
         self._ids = list(mission_ids)
         self._interval_s = interval_s
         self.samples: dict[str, list[Sample]] = {mission_id: [] for mission_id in self._ids}
+        self.errors: list[BaseException] = []
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="timeline", daemon=True)
         self._thread.start()
@@ -170,7 +171,8 @@ class Timeline:
             for mission_id in list(self._ids):
                 try:
                     row = self._ledger.mission(mission_id)
-                except Exception:
+                except Exception as exc:
+                    self.errors.append(exc)
                     continue
                 sample = Sample(now, row["status"], row.get("worker"), row["attempt"], row.get("enqueued_at"))
                 history = self.samples[mission_id]
@@ -196,10 +198,26 @@ class Timeline:
                 return max(sample.at, after)
         return None
 
+    def wait_first(
+        self, mission_id: str, *, after: float, where: Callable[[Sample], bool], within_s: float, what: str
+    ) -> float:
+        """Wait until the mission has been seen in a state ``where`` holds at or after ``after``,
+        at most until ``after + within_s``; when (AssertionError past that)."""
+        at = wait_until(
+            lambda: self.first(mission_id, after=after, where=where),
+            timeout_s=max(0.5, after + within_s - time.monotonic()),
+            interval_s=0.1,
+            message=lambda: f"{what} within {within_s:g} s: {self.text(mission_id, after)}",
+        )
+        assert at - after <= within_s, f"{what} after {at - after:.1f} s > {within_s:g} s"
+        return at
+
     def text(self, mission_id: str, since: float = 0.0) -> str:
-        return "; ".join(
+        changes = "; ".join(
             f"+{s.at - since:.1f}s {s.status} {s.worker} #{s.attempt}" for s in self.samples[mission_id]
         )
+        errors = f" ({len(self.errors)} unreadable rounds, last: {self.errors[-1]!r})" if self.errors else ""
+        return changes + errors
 
 
 # --- the harness ----------------------------------------------------------------------------------

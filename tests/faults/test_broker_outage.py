@@ -63,21 +63,23 @@ def test_redis_killed_and_restarted_empty_loses_no_mission(
         timeline.add(mission_id)
 
     lost = [*queued, *during]
-    done = harness.wait_status([*running, *lost], FINAL, timeout_s=180)
-    assert {row["status"] for row in done.values()} == {"succeeded"}, {
-        k: v["status"] for k, v in done.items()
-    }
 
     def resent(sample: Sample) -> bool:
         sent = as_utc(sample.enqueued_at)
         return sample.status != "queued" or (sent is not None and sent >= up_wall)
 
     for mission_id in lost:
-        at = timeline.first(mission_id, after=up, where=resent)
-        assert at is not None and at - up <= bounds.lost_message_s, (
-            f"mission {mission_id} was not sent again within {bounds.lost_message_s:g} s of Redis "
-            f"coming back: {timeline.text(mission_id, up)}"
+        timeline.wait_first(
+            mission_id,
+            after=up,
+            where=resent,
+            within_s=bounds.lost_message_s,
+            what=f"mission {mission_id} sent again after Redis came back",
         )
+    done = harness.wait_status([*running, *lost], FINAL, timeout_s=180)
+    assert {row["status"] for row in done.values()} == {"succeeded"}, {
+        k: v["status"] for k, v in done.items()
+    }
     for mission_id in running:
         outcomes = [a["outcome"] for a in harness.ledger.attempts(mission_id)]
         assert outcomes == ["succeeded"], f"a broker outage cost a running mission its attempt: {outcomes}"

@@ -62,14 +62,15 @@ def test_a_killed_pool_child_s_mission_runs_again_and_a_mission_killing_every_ch
     attempts = harness.ledger.attempts(killer)
     assert [a["outcome"] for a in attempts] == ["lost"] * bounds.max_attempts, attempts
 
+    timeline.wait_first(
+        victim,
+        after=victim_killed,
+        where=lambda s: s.status == "running" and s.pid not in (None, victim_pid),
+        within_s=bounds.dead_worker_s,
+        what="the victim running again",
+    )
     done = harness.wait_status(victim, {"succeeded", "failed", "canceled"}, timeout_s=FINISH_S)
     assert done[victim]["status"] == "succeeded", done
-    back = timeline.first(
-        victim, after=victim_killed, where=lambda s: s.status == "running" and s.pid not in (None, victim_pid)
-    )
-    assert back is not None and back - victim_killed <= bounds.dead_worker_s, timeline.text(
-        victim, victim_killed
-    )
     attempts = harness.ledger.attempts(victim)
     assert [a["outcome"] for a in attempts] == ["lost", "succeeded"], attempts
     assert worker_pid(attempts[0]["worker"]) == victim_pid
@@ -102,16 +103,19 @@ def test_kill_9_of_the_whole_worker_then_a_new_worker_finishes_every_mission(har
     second = harness.start_worker("w2", concurrency=2)
 
     for mission_id in running:
-        back = harness.wait_running(
+        timeline.wait_first(
             mission_id,
-            timeout_s=max(1.0, bounds.dead_worker_s - (time.monotonic() - killed)),
-            not_pid=pids[mission_id],
+            after=killed,
+            where=lambda s, m=mission_id: s.status == "running" and s.pid not in (None, pids[m]),  # type: ignore[misc]
+            within_s=bounds.dead_worker_s,
+            what=f"mission {mission_id} running again",
         )
-        assert worker_node(back["worker"]) == second.nodename, back
     done = harness.wait_status([*running, waiting], {"succeeded", "failed", "canceled"}, timeout_s=FINISH_S)
     assert {row["status"] for row in done.values()} == {"succeeded"}, {
         k: v["status"] for k, v in done.items()
     }
+    for mission_id in running:
+        assert worker_node(done[mission_id]["worker"]) == second.nodename, done[mission_id]
     for mission_id in running:
         outcomes = [a["outcome"] for a in harness.ledger.attempts(mission_id)]
         assert outcomes == ["lost", "succeeded"], (outcomes, timeline.text(mission_id, killed))
