@@ -101,16 +101,18 @@ class _Run:
     def _explore(self, r: int, budget_j: float, claimed: set[int], entered: list[int]) -> bool:
         """Enter the best affordable unexplored neighbour nobody claimed; False if there is none."""
         energy, grid = self.instance.energy, self.instance.grid
+        explored, unexplored_nbrs, explore_j = self.explored, self.unexplored_nbrs, energy.explore_j
         c = self.positions[r]
+        candidates = self.neighbours[c]
+        self.work += len(candidates)
         best: tuple[float, float, float, int] | None = None
-        for j in self.neighbours[c]:
-            self.work += 1
-            if self.explored[j] or j in claimed:
+        for j in candidates:  # the hot loop of the greedy: locals only
+            if explored[j] or j in claimed:
                 continue
-            cost = energy.move_j(grid, c, j) + energy.explore_j[j]
+            cost = energy.move_j(grid, c, j) + explore_j[j]
             if cost > budget_j:
                 continue
-            nbrs = self.unexplored_nbrs[j]
+            nbrs = unexplored_nbrs[j]
             rank: tuple[float, float] = (cost, nbrs) if self.cheapest_first else (nbrs, cost)
             key = (*rank, self.rng.random(), j)
             if best is None or key < best:
@@ -121,7 +123,7 @@ class _Run:
         claimed.add(j)
         self.routes.pop(r, None)
         self.positions[r] = j
-        self.battery[r] -= energy.fixed_j + energy.move_j(grid, c, j) + energy.explore_j[j]
+        self.battery[r] -= energy.fixed_j + energy.move_j(grid, c, j) + explore_j[j]
         entered.append(j)
         return True
 
@@ -162,23 +164,27 @@ class _Run:
 
     def _nearest_target(self, source: int, taken: set[int]) -> list[int] | None:
         """Shortest path (excluding ``source``) to the nearest unexplored cell not in ``taken``."""
+        neighbours, explored = self.neighbours, self.explored
         parent = {source: source}
         queue = deque([source])
-        while queue:
+        visited = 0
+        path: list[int] | None = None
+        while queue and path is None:
             c = queue.popleft()
-            self.work += 1
-            for j in self.neighbours[c]:
+            visited += 1
+            for j in neighbours[c]:
                 if j in parent:
                     continue
                 parent[j] = c
-                if not self.explored[j] and j not in taken:
+                if not explored[j] and j not in taken:
                     path = [j]
                     while parent[path[-1]] != source:
                         path.append(parent[path[-1]])
                     path.reverse()
-                    return path
+                    break
                 queue.append(j)
-        return None
+        self.work += visited
+        return path
 
     def result(self) -> Constructed:
         k = self.instance.required_cells

@@ -26,13 +26,14 @@ class PlannerLimits:
     above it the answer rests on bounds and the constructive plan, with the gap reported."""
     construct_restarts: int = 64
     """Most randomised greedy runs of the constructive plan for one fleet size."""
-    construct_work: int = 5_000_000
+    construct_work: int = 4_000_000
     """Work units of the constructive plan for one fleet size: no greedy run starts once the runs
     so far have used this many (the first run always completes, a started run finishes). A unit
     is one cell looked at: a neighbour ranked as an exploring move, a cell taken off the
-    breadth-first queue toward the nearest unexplored cell, or one robot's transition. About
-    0.5-1 million units a second on a 2-core machine of 2024; a 100x100-cell, 600-instant run with
-    35 robots uses about 300,000."""
+    breadth-first queue toward the nearest unexplored cell, or one robot's transition. The
+    benchmark machine (2 cores) does 0.5-1 million a second; one run on 100x100 cells, 600
+    instants and 35 robots uses about 300,000, so this default gives it about 13 runs, and every
+    50x50-cell case of the suite its 64."""
     exhaustive_max_cells: int = 30
     exhaustive_max_robots: int = 4
     """The exact state search is tried up to this many free cells and robots..."""
