@@ -22,6 +22,7 @@ import itertools
 import json
 import os
 import platform
+import shutil
 import signal
 import statistics
 import subprocess
@@ -227,8 +228,10 @@ def main() -> int:
             logs = harness.logs(40)
             harness.close()
     except BaseException:
-        sys.stderr.write(locals().get("logs", "") + "\n")
+        sys.stderr.write(locals().get("logs", "") + f"\nlogs kept in {work}\n")
         raise
+    else:
+        shutil.rmtree(work, ignore_errors=True)
     finally:
         server.stop()
         cluster.destroy()
