@@ -181,6 +181,10 @@ def child_main(
                 continue
             if mission_id is None:
                 return
+            if parent is not None and not parent.is_alive():
+                # The API process died: whatever it queued here is queued in the database too,
+                # and a live process (or the next start) runs it.
+                return
             events.put(("start", pid, mission_id))
             try:
                 run_mission(engine, mission_id, settings, worker=worker, shutdown=shutdown)
