@@ -24,4 +24,6 @@ ruff check .
 ruff format --check .
 mypy
 lint-imports
-pytest "$@"
+# Two pytest processes, a test file each at a time: the fault suite spends most of its time
+# waiting for leases and outages, the planner tests compute, so the two overlap well on 2 cores.
+pytest -n "${SARPLAN_TEST_PROCESSES:-2}" --dist loadfile "$@"

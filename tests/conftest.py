@@ -8,7 +8,8 @@ Environment:
   its end, so two runs on one machine never share a database.
 - ``SARPLAN_TEST_REDIS_URL`` (default ``redis://127.0.0.1:6379/15``): this run's Celery queue is
   ``sarplan-test-<run id>``; nothing else in that Redis database is touched.
-- ``SARPLAN_TEST_RUN_ID`` (default: this process's pid and start time).
+- ``SARPLAN_TEST_RUN_ID`` (default: this process's pid and start time). Under pytest-xdist
+  each worker adds its name (``gw0``, ...) to the run id and to the database name.
 """
 
 from __future__ import annotations
@@ -39,15 +40,27 @@ from app.services.worker_cmd import worker_argv
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO_DIRS = (REPO / "examples", REPO.parent / "shared" / "scenarios")
-RUN_ID = os.environ.get("SARPLAN_TEST_RUN_ID") or f"{os.getpid()}_{int(time.time())}"
+# Under pytest-xdist each worker process (gw0, gw1, ...) is a run of its own.
+_XDIST_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "")
+RUN_ID = "_".join(
+    p for p in (os.environ.get("SARPLAN_TEST_RUN_ID") or f"{os.getpid()}_{int(time.time())}", _XDIST_WORKER) if p
+)
 TEST_QUEUE = f"sarplan-test-{RUN_ID}"
 # Georeference for the paper's (local-frame) scenarios, so that their plans render as GeoJSON.
 TEST_ORIGIN = {"lon": 11.3426, "lat": 44.4949}
 FINISHED = {"succeeded", "failed", "canceled"}
 
-PG_URL = os.environ.get(
-    "SARPLAN_TEST_DATABASE_URL", f"postgresql+psycopg://postgres@127.0.0.1:5432/sarplan_test_{RUN_ID}"
-)
+def _test_database_url() -> str:
+    given = os.environ.get("SARPLAN_TEST_DATABASE_URL")
+    if not given:
+        return f"postgresql+psycopg://postgres@127.0.0.1:5432/sarplan_test_{RUN_ID}"
+    if not _XDIST_WORKER:
+        return given
+    url = sa.engine.make_url(given)
+    return url.set(database=f"{url.database}_{_XDIST_WORKER}").render_as_string(hide_password=False)
+
+
+PG_URL = _test_database_url()
 REDIS_URL = os.environ.get("SARPLAN_TEST_REDIS_URL", "redis://127.0.0.1:6379/15")
 
 
