@@ -42,13 +42,13 @@ REPO = Path(__file__).resolve().parents[1]
 SCENARIO_DIRS = (REPO / "examples", REPO.parent / "shared" / "scenarios")
 # Under pytest-xdist each worker process (gw0, gw1, ...) is a run of its own.
 _XDIST_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "")
-RUN_ID = "_".join(
-    p for p in (os.environ.get("SARPLAN_TEST_RUN_ID") or f"{os.getpid()}_{int(time.time())}", _XDIST_WORKER) if p
-)
+_BASE_RUN_ID = os.environ.get("SARPLAN_TEST_RUN_ID") or f"{os.getpid()}_{int(time.time())}"
+RUN_ID = f"{_BASE_RUN_ID}_{_XDIST_WORKER}" if _XDIST_WORKER else _BASE_RUN_ID
 TEST_QUEUE = f"sarplan-test-{RUN_ID}"
 # Georeference for the paper's (local-frame) scenarios, so that their plans render as GeoJSON.
 TEST_ORIGIN = {"lon": 11.3426, "lat": 44.4949}
 FINISHED = {"succeeded", "failed", "canceled"}
+
 
 def _test_database_url() -> str:
     given = os.environ.get("SARPLAN_TEST_DATABASE_URL")
