@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Start sarplan on a fresh machine: virtualenv, install, migrate, serve. Embedded default (SQLite
-# ./sarplan.db, planning in a local worker pool) unless SARPLAN_DATABASE_URL / SARPLAN_BROKER_URL
+# ./sarplan.db, planning in child processes) unless SARPLAN_DATABASE_URL / SARPLAN_BROKER_URL
 # point at PostgreSQL and Redis. Extra arguments go to `sarplan serve` (e.g. --host 0.0.0.0).
 set -euo pipefail
 cd "$(dirname "$0")/.."

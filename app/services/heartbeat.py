@@ -64,7 +64,7 @@ class Heartbeat:
         self._thread.start()
 
     def stop(self) -> None:
-        """Stop the thread (after its current write) and write progress still pending, once."""
+        """Stop the thread after its current round."""
         self._stopped.set()
         self._thread.join()
 

@@ -89,15 +89,17 @@ def run_mission(
     heart.start()
     try:
         result = _plan(mission, settings, heart, shutdown, time_limit_errors)
+        if heart.lost:
+            return RunOutcome.lost
+        # The heartbeat keeps renewing the lease while the outcome waits out an outage, so that
+        # no reconciler gives the mission to another process once the database is back.
+        return with_db_retry(
+            lambda: _record_result(engine, mission_id, attempt, result, heart),
+            what=f"recording the outcome of mission {mission_id}",
+            patience_s=settings.db_retry_s,
+        )
     finally:
         heart.stop()
-    if heart.lost:
-        return RunOutcome.lost
-    return with_db_retry(
-        lambda: _record_result(engine, mission_id, attempt, result, heart),
-        what=f"recording the outcome of mission {mission_id}",
-        patience_s=settings.db_retry_s,
-    )
 
 
 def _claim(engine: Engine, mission_id: str, settings: Settings, worker: str) -> tuple[int, Mission] | None:
