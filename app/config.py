@@ -116,7 +116,7 @@ class Settings(BaseSettings):
         default=PlannerLimits.max_fleet_size, ge=1, description="Largest fleet.available (TFS)."
     )
     max_model_binaries: int = Field(
-        default=100_000,
+        default=PlannerLimits.max_model_binaries,
         ge=1,
         description=(
             "Largest MILP (binary variables of one trial) the 'paper' formulation builds "

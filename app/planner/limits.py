@@ -19,8 +19,10 @@ class PlannerLimits:
     """Most time instants N = floor(TRT / epoch_s)."""
     max_fleet_size: int = 100
     """Largest total fleet size TFS."""
-    max_model_binaries: int = 3_000_000
-    """Largest MILP (binary variables of one RP trial) the 'paper' formulation will build."""
+    max_model_binaries: int = 100_000
+    """Largest MILP (binary variables of one RP trial) the 'paper' formulation will build. Measured
+    on a 2-core machine: 65,000 binaries took 17 s to build and 57 s to hand to HiGHS, at 1.3 GB
+    resident (about 20 kB each), so this keeps a model within one worker's memory and minutes."""
     max_exact_binaries: int = 60_000
     """Largest MILP the 'default' formulation builds to close a gap the bounds leave open;
     above it the answer rests on bounds and the constructive plan, with the gap reported."""
