@@ -526,7 +526,3 @@ def mission_problems(ledger: Ledger, mission_id: str, *, finished: bool) -> list
     if status == "failed" and not (mission.get("error") or {}).get("type"):
         problems.append(f"{where}: failed without a reason")
     return problems
-
-
-def elapsed_since(start: float) -> float:
-    return time.monotonic() - start

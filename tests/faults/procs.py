@@ -365,9 +365,6 @@ class ServiceProcess:
     def signal(self, sig: int) -> None:
         os.kill(self.pid, sig)
 
-    def signal_group(self, sig: int) -> None:
-        os.killpg(self.pid, sig)
-
     def wait_exit(self, timeout_s: float) -> int | None:
         """The exit code, or None if it is still running after ``timeout_s``."""
         assert self.process is not None
@@ -556,6 +553,3 @@ class Ledger:
         return int(
             self._rows("SELECT count(*) AS n FROM trials WHERE mission_id = :id", id=mission_id)[0]["n"]
         )
-
-    def all_ids(self) -> list[str]:
-        return [row["id"] for row in self._rows("SELECT id FROM missions ORDER BY created_at")]
