@@ -34,11 +34,10 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from tests.faults.harness import Bounds, Harness, Sample, long_scenario, quick_scenario
+from tests.faults.harness import FINISHED, Bounds, Harness, Sample, long_scenario, quick_scenario
 from tests.faults.procs import ApiServer, PgCluster, RedisServer, Worker, as_utc, kill_everything, wait_until
 
 RESULTS = Path(__file__).resolve().parent / "results"
-FINAL = {"succeeded", "failed", "canceled"}
 WORKERS = ("w1", "w2", "w3")
 
 
@@ -63,7 +62,7 @@ def kill_child(harness: Harness, api: ApiServer, bounds: Bounds, index: int) -> 
     row = harness.mission(mission_id)
     # Stop it there: the measurement is done and the worker is needed for the next one.
     harness.client(api).post(f"/missions/{mission_id}/cancel")
-    harness.wait_status(mission_id, FINAL, timeout_s=120)
+    harness.wait_status(mission_id, FINISHED, timeout_s=120)
     return {
         "mission": mission_id,
         "killed_pid": pid,
@@ -85,7 +84,7 @@ def killer(harness: Harness, api: ApiServer, bounds: Bounds, index: int) -> dict
     failed = timeline.wait_first(
         mission_id,
         after=kills[0],
-        where=lambda s: s.status in FINAL,
+        where=lambda s: s.status in FINISHED,
         within_s=bounds.max_attempts * (bounds.dead_worker_s + 120),
         what="the killer mission to end",
     )
@@ -121,7 +120,7 @@ def lost_messages(
     # Free the workers: the lost missions can then run as soon as they are sent again.
     for mission_id in busy:
         harness.client(api).post(f"/missions/{mission_id}/cancel")
-    harness.wait_status(waiting, FINAL, timeout_s=300)
+    harness.wait_status(waiting, FINISHED, timeout_s=300)
 
     def resent(sample: Sample) -> bool:
         sent = as_utc(sample.enqueued_at)
@@ -139,7 +138,7 @@ def lost_messages(
                 "status": harness.ledger.status(mission_id),
             }
         )
-    harness.wait_status(busy, FINAL, timeout_s=120)
+    harness.wait_status(busy, FINISHED, timeout_s=120)
     return out
 
 

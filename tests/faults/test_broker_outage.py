@@ -13,12 +13,11 @@ from datetime import UTC, datetime
 
 import pytest
 
-from tests.faults.harness import Harness, Sample, long_scenario, quick_scenario
+from tests.faults.harness import FINISHED, Harness, Sample, long_scenario, quick_scenario
 from tests.faults.procs import PgCluster, RedisServer, as_utc, wait_until
 
 pytestmark = pytest.mark.faults
 
-FINAL = {"succeeded", "failed", "canceled"}
 OUTAGE_S = 3.0
 
 
@@ -76,7 +75,7 @@ def test_redis_killed_and_restarted_empty_loses_no_mission(
             within_s=bounds.lost_message_s,
             what=f"mission {mission_id} sent again after Redis came back",
         )
-    done = harness.wait_status([*running, *lost], FINAL, timeout_s=180)
+    done = harness.wait_status([*running, *lost], FINISHED, timeout_s=180)
     assert {row["status"] for row in done.values()} == {"succeeded"}, {
         k: v["status"] for k, v in done.items()
     }

@@ -13,12 +13,11 @@ import time
 
 import pytest
 
-from tests.faults.harness import Harness, long_scenario, quick_scenario
+from tests.faults.harness import FINISHED, Harness, long_scenario, quick_scenario
 from tests.faults.procs import PgCluster, RedisServer
 
 pytestmark = pytest.mark.faults
 
-FINAL = {"succeeded", "failed", "canceled"}
 OUTAGE_S = 30.0
 
 
@@ -70,7 +69,7 @@ def test_postgres_stopped_for_30_s_fails_no_mission(
     )
     assert {p[0].split()[0] for p in probes} == {"GET", "POST"}
 
-    done = harness.wait_status([*running, *queued, *accepted], FINAL, timeout_s=240)
+    done = harness.wait_status([*running, *queued, *accepted], FINISHED, timeout_s=240)
     statuses = {k: (v["status"], v.get("error")) for k, v in done.items()}
     assert {row["status"] for row in done.values()} == {"succeeded"}, statuses
     for mission_id in running:

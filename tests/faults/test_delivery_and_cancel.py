@@ -10,14 +10,13 @@ import time
 import psutil
 import pytest
 
-from tests.faults.harness import SLACK_S, Harness, long_scenario, quick_scenario
+from tests.faults.harness import FINISHED, SLACK_S, Harness, long_scenario, quick_scenario
 from tests.faults.procs import wait_until, worker_node
 
 pytestmark = pytest.mark.faults
 
 START_S = 60.0
 FINISH_S = 180.0
-FINAL = {"succeeded", "failed", "canceled"}
 
 
 def _drained(harness: Harness) -> bool:
@@ -46,7 +45,7 @@ def test_a_mission_delivered_six_times_is_planned_once(harness: Harness) -> None
 
     harness.wait_running(long, timeout_s=START_S)
     harness.send_deliveries(long, 5)  # while it runs
-    done = harness.wait_status([quick, long], FINAL, timeout_s=FINISH_S)
+    done = harness.wait_status([quick, long], FINISHED, timeout_s=FINISH_S)
     assert {row["status"] for row in done.values()} == {"succeeded"}, done
     harness.send_deliveries(quick, 5)  # after it finished
     harness.send_deliveries(long, 5)
@@ -76,13 +75,13 @@ def test_cancel_mid_solve_and_cancel_of_an_orphan(harness: Harness) -> None:
     assert response.status_code == 202, response.text
     assert response.json()["status"] in ("canceling", "canceled"), response.json()
     live_bound = 1.0 + SLACK_S  # the heartbeat thread looks every second
-    harness.wait_status(solving, FINAL, timeout_s=live_bound, what="the canceled mission")
+    harness.wait_status(solving, FINISHED, timeout_s=live_bound, what="the canceled mission")
     assert harness.mission(solving)["status"] == "canceled"
     assert time.monotonic() - asked <= live_bound
     assert psutil.pid_exists(pid) and pid in worker.pool_children(), "a cancel does not kill the child"
 
     after = harness.submit(api, quick_scenario("after-cancel"))
-    done = harness.wait_status(after, FINAL, timeout_s=30, what="the next mission on the freed worker")
+    done = harness.wait_status(after, FINISHED, timeout_s=30, what="the next mission on the freed worker")
     assert done[after]["status"] == "succeeded", done
     assert worker_node(done[after]["worker"]) == worker.nodename
 
@@ -92,7 +91,7 @@ def test_cancel_mid_solve_and_cancel_of_an_orphan(harness: Harness) -> None:
     response = client.post(f"/missions/{orphan}/cancel")
     asked = time.monotonic()
     assert response.status_code == 202, response.text
-    harness.wait_status(orphan, FINAL, timeout_s=bounds.orphan_cancel_s, what="the canceled orphan")
+    harness.wait_status(orphan, FINISHED, timeout_s=bounds.orphan_cancel_s, what="the canceled orphan")
     row = harness.mission(orphan)
     assert row["status"] == "canceled", row
     assert time.monotonic() - asked <= bounds.orphan_cancel_s

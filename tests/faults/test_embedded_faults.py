@@ -15,12 +15,11 @@ import signal
 
 import pytest
 
-from tests.faults.harness import Harness, long_scenario, quick_scenario
+from tests.faults.harness import FINISHED, Harness, long_scenario, quick_scenario
 from tests.faults.procs import ApiServer, wait_until, worker_pid
 
 pytestmark = pytest.mark.faults
 
-FINAL = {"succeeded", "failed", "canceled"}
 EMBEDDED = {"EMBEDDED_WORKERS": 1}
 
 
@@ -40,7 +39,7 @@ def test_two_embedded_processes_on_one_sqlite_file(embedded_harness: Harness) ->
 
     # Both serve: each mission is planned once, by one of them.
     both = [harness.submit(api, quick_scenario(f"{api.name}-quick-{i}")) for api in (a, b) for i in range(4)]
-    done = harness.wait_status(both, FINAL, timeout_s=180)
+    done = harness.wait_status(both, FINISHED, timeout_s=180)
     assert {row["status"] for row in done.values()} == {"succeeded"}, done
     for mission_id in both:
         assert [x["outcome"] for x in harness.ledger.attempts(mission_id)] == ["succeeded"]
@@ -53,7 +52,7 @@ def test_two_embedded_processes_on_one_sqlite_file(embedded_harness: Harness) ->
     assert _owner([a], worker_pid(row["worker"])) is a, row
     waiting = harness.submit(a, quick_scenario("a-waiting"))
     os.kill(a.pid, signal.SIGKILL)
-    done = harness.wait_status([running, waiting], FINAL, timeout_s=180)
+    done = harness.wait_status([running, waiting], FINISHED, timeout_s=180)
     assert {row["status"] for row in done.values()} == {"succeeded"}, done
     wait_until(
         lambda: not a.group_pids(),
@@ -76,7 +75,7 @@ def test_two_embedded_processes_on_one_sqlite_file(embedded_harness: Harness) ->
         mission_id, timeout_s=bounds.dead_worker_s, not_pid=pid, what="the mission in the surviving process"
     )
     assert _owner([survivor], worker_pid(back["worker"])) is survivor, back
-    done = harness.wait_status(mission_id, FINAL, timeout_s=180)
+    done = harness.wait_status(mission_id, FINISHED, timeout_s=180)
     assert done[mission_id]["status"] == "succeeded", done
     assert [x["outcome"] for x in harness.ledger.attempts(mission_id)] == ["lost", "succeeded"]
     harness.check_ledger()

@@ -19,7 +19,7 @@ from typing import Any
 import psutil
 import pytest
 
-from tests.faults.harness import SLACK_S, Harness, long_scenario
+from tests.faults.harness import FINISHED, SLACK_S, Harness, long_scenario
 from tests.faults.procs import as_utc, wait_until, worker_pid
 
 pytestmark = pytest.mark.faults
@@ -31,7 +31,6 @@ LIMITS: dict[str, float] = {
     "TASK_TIME_LIMIT_S": 16,
     "BROKER_VISIBILITY_TIMEOUT_S": 60,
 }
-FINAL = {"succeeded", "failed", "canceled"}
 TIME_LIMIT = "urn:sarplan:problem:planning-time-limit"
 
 
@@ -65,7 +64,7 @@ def test_a_stuck_solver_is_killed_by_the_hard_limit_and_a_long_search_stops_at_i
     def recovered() -> bool:
         row = harness.mission(stuck)
         pid = worker_pid(row.get("worker"))
-        return row["status"] in FINAL or (row["status"] == "running" and pid not in (None, stuck_pid))
+        return row["status"] in FINISHED or (row["status"] == "running" and pid not in (None, stuck_pid))
 
     wait_until(
         recovered,
@@ -88,7 +87,7 @@ def test_a_stuck_solver_is_killed_by_the_hard_limit_and_a_long_search_stops_at_i
     )
     assert "Hard time limit" in worker.log.read_text(errors="replace"), worker.log_tail()
 
-    done = harness.wait_status([stuck, budget], FINAL, timeout_s=120)
+    done = harness.wait_status([stuck, budget], FINISHED, timeout_s=120)
     row = done[stuck]
     assert row["status"] in ("succeeded", "failed"), row
     if row["status"] == "failed":

@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from tests.faults.harness import Harness, long_scenario, quick_scenario
+from tests.faults.harness import FINISHED, Harness, long_scenario, quick_scenario
 from tests.faults.procs import Worker, worker_node, worker_pid
 
 pytestmark = pytest.mark.faults
@@ -54,7 +54,7 @@ def test_a_killed_pool_child_s_mission_runs_again_and_a_mission_killing_every_ch
         killed_pid = harness.signal_mission_process(killer, signal.SIGKILL)
         kills.append(time.monotonic())
 
-    ended = harness.wait_status(killer, {"failed", "succeeded", "canceled"}, timeout_s=bounds.dead_worker_s)
+    ended = harness.wait_status(killer, FINISHED, timeout_s=bounds.dead_worker_s)
     assert time.monotonic() - kills[0] <= bounds.killer_s, timeline.text(killer, kills[0])
     final = ended[killer]
     assert final["status"] == "failed", final
@@ -69,7 +69,7 @@ def test_a_killed_pool_child_s_mission_runs_again_and_a_mission_killing_every_ch
         within_s=bounds.dead_worker_s,
         what="the victim running again",
     )
-    done = harness.wait_status(victim, {"succeeded", "failed", "canceled"}, timeout_s=FINISH_S)
+    done = harness.wait_status(victim, FINISHED, timeout_s=FINISH_S)
     assert done[victim]["status"] == "succeeded", done
     attempts = harness.ledger.attempts(victim)
     assert [a["outcome"] for a in attempts] == ["lost", "succeeded"], attempts
@@ -110,7 +110,7 @@ def test_kill_9_of_the_whole_worker_then_a_new_worker_finishes_every_mission(har
             within_s=bounds.dead_worker_s,
             what=f"mission {mission_id} running again",
         )
-    done = harness.wait_status([*running, waiting], {"succeeded", "failed", "canceled"}, timeout_s=FINISH_S)
+    done = harness.wait_status([*running, waiting], FINISHED, timeout_s=FINISH_S)
     assert {row["status"] for row in done.values()} == {"succeeded"}, {
         k: v["status"] for k, v in done.items()
     }
@@ -176,7 +176,7 @@ def test_warm_shutdown_then_container_stop_hand_the_mission_over(harness: Harnes
     )
     assert worker_node(back["worker"]) == third.nodename, back
 
-    done = harness.wait_status(mission_id, {"succeeded", "failed", "canceled"}, timeout_s=FINISH_S)
+    done = harness.wait_status(mission_id, FINISHED, timeout_s=FINISH_S)
     assert done[mission_id]["status"] == "succeeded", done
     outcomes = [a["outcome"] for a in harness.ledger.attempts(mission_id)]
     assert outcomes in (["released", "released", "succeeded"], ["released", "lost", "succeeded"]), outcomes
