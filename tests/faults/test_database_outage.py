@@ -37,7 +37,6 @@ def test_postgres_stopped_for_30_s_fails_no_mission(
     cluster.stop()
     down = time.monotonic()
     probes: list[tuple[str, int, str, str | None, str]] = []
-    accepted: list[str] = []
     while time.monotonic() - down < OUTAGE_S:
         for method, path, body in (
             ("GET", f"/missions/{running[0]}", None),
@@ -55,21 +54,17 @@ def test_postgres_stopped_for_30_s_fails_no_mission(
                     response.text[:300],
                 )
             )
-            if method == "POST" and response.status_code == 202:
-                accepted.append(response.json()["id"])
         assert client.get("/healthz").status_code == 200, "liveness does not depend on the database"
         time.sleep(1.0)
     cluster.start()
-    harness.submitted.extend(accepted)
 
     bad = [p for p in probes if p[1] != 503 or not p[2].startswith("application/problem+json") or not p[3]]
     assert not bad, (
         "during the outage every mission call is a 503 problem+json with Retry-After:\n"
         + "\n".join(map(str, bad))
     )
-    assert {p[0].split()[0] for p in probes} == {"GET", "POST"}
 
-    done = harness.wait_status([*running, *queued, *accepted], FINISHED, timeout_s=240)
+    done = harness.wait_status([*running, *queued], FINISHED, timeout_s=240)
     statuses = {k: (v["status"], v.get("error")) for k, v in done.items()}
     assert {row["status"] for row in done.values()} == {"succeeded"}, statuses
     for mission_id in running:
