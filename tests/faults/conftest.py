@@ -98,13 +98,9 @@ def own_harness(
 
 
 @pytest.fixture
-def embedded_harness(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[Harness]:
-    """Embedded mode: a SQLite file in tmp, migrated, and no broker."""
-    from app.db.migrate import upgrade
-
-    url = f"sqlite:///{tmp_path / 'sarplan.db'}"
-    upgrade(url)
-    world = Harness(tmp_path / "world", database_url=url, broker_url=None, queue="unused")
+def embedded_harness(request: pytest.FixtureRequest, tmp_path: Path, sqlite_url: str) -> Iterator[Harness]:
+    """Embedded mode: a SQLite file in tmp, migrated (tests/conftest.py ``sqlite_url``), no broker."""
+    world = Harness(tmp_path / "world", database_url=sqlite_url, broker_url=None, queue="unused")
     yield from _run(request, world)
 
 
