@@ -4,7 +4,6 @@ test ends with (no mission lost, none planned twice, none stuck)."""
 
 from __future__ import annotations
 
-import copy
 import itertools
 import os
 import sys
@@ -99,13 +98,13 @@ class Bounds:
 
     @property
     def orphan_cancel_s(self) -> float:
-        """A cancel of a mission whose worker is gone ends it within this."""
-        return self.lease_s + self.reconcile_s + self.slack_s
+        """A cancel of a mission whose worker is gone ends it within this (its lease expires)."""
+        return self.dead_worker_s
 
     @property
     def killer_s(self) -> float:
         """A mission that kills its worker on every attempt is failed within this."""
-        return self.max_attempts * (self.lease_s + self.reconcile_s + self.slack_s)
+        return self.max_attempts * self.dead_worker_s
 
 
 # --- scenarios ------------------------------------------------------------------------------------
@@ -124,7 +123,7 @@ def long_scenario(name: str = "long", fleet: int = 6) -> dict[str, Any]:
     after 1 s), 17 s for 7, a minute and more for 16; two or three at once on two cores take
     about twice as long. Only the time it takes matters here; no test reads its answer.
     """
-    data = copy.deepcopy(slow_scenario())
+    data = slow_scenario()
     data["name"] = name
     data["fleet"]["available"] = fleet
     return data
@@ -264,20 +263,18 @@ class Harness:
             env["SARPLAN_BROKER_URL"] = self.broker_url
         return clean_env(env)
 
+    def _worker(self, name: str, concurrency: int | None, overrides: dict[str, float | str]) -> Worker:
+        return Worker(name, self.env(**overrides), self.dir / f"{name}.log", concurrency=concurrency)
+
     def start_worker(self, name: str, *, concurrency: int | None = 1, **overrides: float | str) -> Worker:
-        worker = Worker(name, self.env(**overrides), self.dir / f"{name}.log", concurrency=concurrency)
-        self.processes.append(worker)
-        worker.start()
+        (worker,) = self.start_workers(name, concurrency=concurrency, **overrides)
         return worker
 
     def start_workers(
         self, *names: str, concurrency: int | None = 1, **overrides: float | str
     ) -> list[Worker]:
         """Several workers started side by side (start-up is mostly imports)."""
-        workers = [
-            Worker(name, self.env(**overrides), self.dir / f"{name}.log", concurrency=concurrency)
-            for name in names
-        ]
+        workers = [self._worker(name, concurrency, overrides) for name in names]
         self.start_together(workers)
         return workers
 
@@ -285,10 +282,7 @@ class Harness:
         self, *names: str, concurrency: int | None = 1, **overrides: float | str
     ) -> tuple[list[Worker], ApiServer]:
         """Workers ``names`` and an API named "api" (broker mode), started side by side."""
-        workers = [
-            Worker(name, self.env(**overrides), self.dir / f"{name}.log", concurrency=concurrency)
-            for name in names
-        ]
+        workers = [self._worker(name, concurrency, overrides) for name in names]
         api = ApiServer("api", self.env(**overrides), self.dir / "api.log")
         self.start_together([*workers, api])
         return workers, api
