@@ -10,10 +10,7 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import statistics
-import subprocess
-import sys
 import tempfile
 import threading
 import time
@@ -23,17 +20,11 @@ from typing import Any
 import httpx
 
 from bench.instances import grid_scenario
+from tests.faults.procs import ApiServer
 
 RESULTS = Path(__file__).resolve().parent / "results"
 POLL_S = 15.0
 CLIENTS = 4
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
 
 
 def _wait(client: httpx.Client, mission_id: str, statuses: set[str], timeout_s: float) -> dict[str, Any]:
@@ -79,26 +70,17 @@ def _poll(base: str, mission_id: str, seconds: float) -> dict[str, float]:
 
 def main() -> None:
     workdir = Path(tempfile.mkdtemp(prefix="sarplan-latency-"))
-    port = _free_port()
     env = {
         **os.environ,
         "SARPLAN_DATABASE_URL": f"sqlite:///{workdir / 'sarplan.db'}",
         "SARPLAN_LOG_LEVEL": "WARNING",
     }
     env.pop("SARPLAN_BROKER_URL", None)
-    log = (workdir / "serve.log").open("wb")
-    server = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "serve", "--port", str(port)], env=env, stdout=log, stderr=log
-    )
-    base = f"http://127.0.0.1:{port}"
+    server = ApiServer("serve", env, workdir / "serve.log")
+    base = server.base_url
     try:
-        with httpx.Client(base_url=base, timeout=30) as client:
-            for _ in range(100):
-                try:
-                    if client.get("/healthz").status_code == 200:
-                        break
-                except httpx.TransportError:
-                    time.sleep(0.2)
+        server.start()
+        with server.client(timeout_s=30) as client:
             small = grid_scenario("small", 5, 5, 10, available=4)
             small_id = client.post("/missions", json=small).json()["id"]
             _wait(client, small_id, {"succeeded"}, 120)
@@ -111,8 +93,7 @@ def main() -> None:
             still = client.get(f"/missions/{big_id}").json()["status"]
             done = _wait(client, big_id, {"succeeded", "failed"}, 1800)
     finally:
-        server.terminate()
-        server.wait(timeout=60)
+        server.stop(grace_s=60)
     report = {
         "clients": CLIENTS,
         "poll_s": POLL_S,
