@@ -22,7 +22,7 @@ import pyomo.environ as pyo
 from app.planner.bounds import ExplorationBound
 from app.planner.energy import explored_sets
 from app.planner.instance import Instance
-from app.planner.model import Objective
+from app.planner.model import Objective, add_objective
 from app.planner.stopping import Stopper, polled
 
 
@@ -167,27 +167,6 @@ def add_flow_cuts(
     m.frontier = pyo.Constraint(range(n), rule=lambda m, t: sum(m.e[t, c] for c in fx.reach[t]) <= upper[t])
 
 
-def add_flow_objective(
-    m: pyo.ConcreteModel, fx: FlowIndex, instance: Instance, bound: ExplorationBound, objective: Objective
-) -> None:
-    """ "completion": eqs. 1, 7 and 9 (d non-increasing, fixed to 1 before the counting bound);
-    "coverage": max sum_c e[t_N, c]."""
-    n, last, k = fx.instants, fx.instants - 1, instance.required_cells
-    if objective == "coverage":
-        m.objective = pyo.Objective(expr=sum(m.e[last, c] for c in fx.reach[last]), sense=pyo.maximize)
-        return
-    earliest = bound.completion_lower_bound(fx.robots, k) or 0
-    m.target = pyo.Constraint(expr=sum(m.e[last, c] for c in fx.reach[last]) >= k)
-    m.d = pyo.Var(range(n), domain=pyo.Binary)
-    m.completion = pyo.Constraint(
-        range(n), rule=lambda m, t: sum(m.e[t, c] for c in fx.reach[t]) >= k * (1 - m.d[t])
-    )
-    m.completion_monotone = pyo.Constraint(range(n - 1), rule=lambda m, t: m.d[t] >= m.d[t + 1])
-    for t in range(min(earliest, n)):
-        m.d[t].fix(1)
-    m.objective = pyo.Objective(expr=sum(m.d[t] for t in range(n)), sense=pyo.minimize)
-
-
 def build_flow_model(
     instance: Instance,
     robots: int,
@@ -210,7 +189,7 @@ def build_flow_model(
     stop.check()
     add_flow_cuts(m, fx, instance, bound, sense_keys)
     stop.check()
-    add_flow_objective(m, fx, instance, bound, objective)
+    add_objective(m, fx, bound, instance.required_cells, objective)
     return m
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, Protocol
 
 import pyomo.environ as pyo
 
@@ -21,6 +21,19 @@ from app.planner.instance import Instance
 from app.planner.stopping import Stopper, polled
 
 Objective = Literal["completion", "coverage"]
+
+
+class Horizon(Protocol):
+    """What the objective families need of an index (:class:`ModelIndex` or the flow model's)."""
+
+    @property
+    def robots(self) -> int: ...
+    @property
+    def instants(self) -> int: ...
+    @property
+    def reach(self) -> list[list[int]]: ...
+    @property
+    def stop(self) -> Stopper: ...
 
 
 @dataclass(frozen=True)
@@ -186,13 +199,13 @@ def add_battery(m: pyo.ConcreteModel, ix: ModelIndex, instance: Instance) -> Non
     m.battery = pyo.Constraint(range(ix.robots), range(ix.instants - 1), rule=polled(ix.stop, rule))
 
 
-def add_target(m: pyo.ConcreteModel, ix: ModelIndex, required: int) -> None:
+def add_target(m: pyo.ConcreteModel, ix: Horizon, required: int) -> None:
     """Eq. 1: sum_c e[t_N, c] >= kappa |AB|, i.e. at least K = ceil(kappa F) cells by t_N."""
     last = ix.instants - 1
     m.target = pyo.Constraint(expr=sum(m.e[last, c] for c in ix.reach[last]) >= required)
 
 
-def add_completion_indicator(m: pyo.ConcreteModel, ix: ModelIndex, required: int, earliest: int) -> None:
+def add_completion_indicator(m: pyo.ConcreteModel, ix: Horizon, required: int, earliest: int) -> None:
     """Eq. 7: sum_c e[t,c] >= kappa (1 - d_t) |AB|; d_t = 1 while fewer than K cells are explored.
 
     Valid strengthening: d is non-increasing (explored counts never fall), and d_t = 1 for every
@@ -206,6 +219,21 @@ def add_completion_indicator(m: pyo.ConcreteModel, ix: ModelIndex, required: int
     m.completion_monotone = pyo.Constraint(range(ix.instants - 1), rule=lambda m, t: m.d[t] >= m.d[t + 1])
     for t in range(min(earliest, ix.instants)):
         m.d[t].fix(1)
+
+
+def add_objective(
+    m: pyo.ConcreteModel, ix: Horizon, bound: ExplorationBound, required: int, objective: Objective
+) -> None:
+    """ "completion": eq. 9, min sum_t d_t, with eqs. 1 and 7; "coverage": max sum_c e[t_N, c].
+    Shared by the per-robot model and the flow relaxation (both index e[t,c] by ``ix.reach``)."""
+    last = ix.instants - 1
+    if objective == "coverage":
+        m.objective = pyo.Objective(expr=sum(m.e[last, c] for c in ix.reach[last]), sense=pyo.maximize)
+        return
+    earliest = bound.completion_lower_bound(ix.robots, required) or 0
+    add_target(m, ix, required)
+    add_completion_indicator(m, ix, required, earliest)
+    m.objective = pyo.Objective(expr=sum(m.d[t] for t in range(ix.instants)), sense=pyo.minimize)
 
 
 def add_exploration_count_cut(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
@@ -282,14 +310,7 @@ def build_model(
         ix.stop.check()
         add()
     ix.stop.check()
-    last = ix.instants - 1
-    if objective == "completion":
-        earliest = bound.completion_lower_bound(robots, instance.required_cells) or 0
-        add_target(m, ix, instance.required_cells)
-        add_completion_indicator(m, ix, instance.required_cells, earliest)
-        m.objective = pyo.Objective(expr=sum(m.d[t] for t in range(ix.instants)), sense=pyo.minimize)
-    else:
-        m.objective = pyo.Objective(expr=sum(m.e[last, c] for c in ix.reach[last]), sense=pyo.maximize)
+    add_objective(m, ix, bound, instance.required_cells, objective)
     return m
 
 
