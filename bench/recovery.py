@@ -30,6 +30,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -148,30 +149,60 @@ def _summary(values: list[float]) -> dict[str, float | int | None]:
     return {"n": len(values), "min": min(values), "median": statistics.median(values), "max": max(values)}
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--render", action="store_true", help="only rewrite recovery.md from recovery.json")
-    parser.add_argument(
-        "--kills", type=int, default=6, help="kill -9 of a solving pool process, one mission each"
-    )
-    parser.add_argument(
-        "--lost-rounds", type=int, default=3, help="Redis restarts with three missions waiting"
-    )
-    parser.add_argument("--killers", type=int, default=2, help="missions killed on every attempt")
-    args = parser.parse_args()
-    if args.render:
-        report = json.loads((RESULTS / "recovery.json").read_text())
-        (RESULTS / "recovery.md").write_text(_markdown(report))
-        return 0
+def _in_threads(*jobs: Callable[[], None]) -> None:
+    """Run ``jobs`` side by side; re-raise the first error of any."""
+    errors: list[BaseException] = []
 
-    from app.config import Settings
+    def guarded(job: Callable[[], None]) -> None:
+        try:
+            job()
+        except BaseException as exc:
+            errors.append(exc)
 
-    defaults = Settings()
-    bounds = Bounds.of({}, slack_s=0.0)
+    threads = [threading.Thread(target=guarded, args=(job,)) for job in jobs]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    if errors:
+        raise errors[0]
+
+
+def measure(
+    args: argparse.Namespace, harness: Harness, server: RedisServer, bounds: Bounds
+) -> dict[str, list[dict[str, Any]]]:
+    """The kill_child and killer runs side by side, then the lost-message rounds."""
+    workers, api = harness.start_with_api(*WORKERS, concurrency=None)
+    _log(f"API and {len(workers)} workers up (default settings)")
+    kill_results: list[dict[str, Any]] = []
+    killer_results: list[dict[str, Any]] = []
+
+    def run_kills() -> None:
+        for i in range(args.kills):
+            kill_results.append(kill_child(harness, api, bounds, i))
+            _log(f"kill_child {i}: running again after {kill_results[-1]['running_again_s']:.1f} s")
+
+    def run_killers() -> None:
+        for i in range(args.killers):
+            killer_results.append(killer(harness, api, bounds, i))
+            _log(f"killer {i}: {killer_results[-1]}")
+
+    _in_threads(run_kills, run_killers)
+    lost: list[dict[str, Any]] = []
+    for round_no in range(args.lost_rounds):
+        lost += lost_messages(harness, api, server, workers, round_no)
+        _log(f"lost_message round {round_no}: {lost[-3:]}")
+    harness.check_ledger()
+    return {"kill_child": kill_results, "killer": killer_results, "lost_message": lost}
+
+
+def run_on_private_servers(args: argparse.Namespace, bounds: Bounds) -> dict[str, list[dict[str, Any]]]:
+    """:func:`measure` on a PostgreSQL cluster and a Redis of its own, removed afterwards (the
+    processes' logs are kept, and their tails shown, if it fails)."""
     work = Path(tempfile.mkdtemp(prefix="sarplan-bench-recovery-"))
     cluster = PgCluster()
     server = RedisServer(work / "redis")
-    started = time.monotonic()
+    logs = ""
     try:
         cluster.start()
         server.start()
@@ -184,50 +215,12 @@ def main() -> int:
         )
         harness.dir.mkdir(parents=True, exist_ok=True)
         try:
-            workers, api = harness.start_with_api(*WORKERS, concurrency=None)
-            _log(f"API and {len(workers)} workers up (default settings)")
-
-            kill_results: list[dict[str, Any]] = []
-            killer_results: list[dict[str, Any]] = []
-
-            errors: list[BaseException] = []
-
-            def run_kills() -> None:
-                try:
-                    for i in range(args.kills):
-                        kill_results.append(kill_child(harness, api, bounds, i))
-                        _log(
-                            f"kill_child {i}: running again after {kill_results[-1]['running_again_s']:.1f} s"
-                        )
-                except BaseException as exc:
-                    errors.append(exc)
-
-            def run_killers() -> None:
-                try:
-                    for i in range(args.killers):
-                        killer_results.append(killer(harness, api, bounds, i))
-                        _log(f"killer {i}: {killer_results[-1]}")
-                except BaseException as exc:
-                    errors.append(exc)
-
-            threads = [threading.Thread(target=run_kills), threading.Thread(target=run_killers)]
-            for thread in threads:
-                thread.start()
-            for thread in threads:
-                thread.join()
-            if errors:
-                raise errors[0]
-
-            lost: list[dict[str, Any]] = []
-            for round_no in range(args.lost_rounds):
-                lost += lost_messages(harness, api, server, workers, round_no)
-                _log(f"lost_message round {round_no}: {lost[-3:]}")
-            harness.check_ledger()
+            results = measure(args, harness, server, bounds)
         finally:
             logs = harness.logs(40)
             harness.close()
     except BaseException:
-        sys.stderr.write(locals().get("logs", "") + f"\nlogs kept in {work}\n")
+        sys.stderr.write(logs + f"\nlogs kept in {work}\n")
         raise
     else:
         shutil.rmtree(work, ignore_errors=True)
@@ -235,8 +228,15 @@ def main() -> int:
         server.stop()
         cluster.destroy()
         kill_everything()
+    return results
 
-    report = {
+
+def _report(results: dict[str, list[dict[str, Any]]], bounds: Bounds, wall_time_s: float) -> dict[str, Any]:
+    from app.config import Settings
+
+    defaults = Settings()
+    kill_results, killer_results, lost = results["kill_child"], results["killer"], results["lost_message"]
+    return {
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "code": _revision(),
         "machine": {
@@ -271,8 +271,30 @@ def main() -> int:
             "runs": lost,
         },
         "killer": {"runs": killer_results},
-        "wall_time_s": time.monotonic() - started,
+        "wall_time_s": wall_time_s,
     }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--render", action="store_true", help="only rewrite recovery.md from recovery.json")
+    parser.add_argument(
+        "--kills", type=int, default=6, help="kill -9 of a solving pool process, one mission each"
+    )
+    parser.add_argument(
+        "--lost-rounds", type=int, default=3, help="Redis restarts with three missions waiting"
+    )
+    parser.add_argument("--killers", type=int, default=2, help="missions killed on every attempt")
+    args = parser.parse_args()
+    if args.render:
+        report = json.loads((RESULTS / "recovery.json").read_text())
+        (RESULTS / "recovery.md").write_text(_markdown(report))
+        return 0
+
+    bounds = Bounds.of({}, slack_s=0.0)
+    started = time.monotonic()
+    results = run_on_private_servers(args, bounds)
+    report = _report(results, bounds, time.monotonic() - started)
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "recovery.json").write_text(json.dumps(report, indent=2, default=str) + "\n")
     (RESULTS / "recovery.md").write_text(_markdown(report))
