@@ -189,13 +189,25 @@ def _no_plan_trial(
             solver=outcome.stats,
         )
     why = stop_phrase(instance, outcome) or "stopped"
+    return _unknown_trial(robots, why, lower_bound, elapsed_s, f" ({model})", outcome.stats)
+
+
+def _unknown_trial(
+    robots: int,
+    why: str,
+    lower_bound: int,
+    elapsed_s: float,
+    where: str = "",
+    stats: SolverStats | None = None,
+) -> Trial:
+    """A trial that ended with neither a plan nor a proof; ``why`` names the limit that stopped it."""
     return Trial(
         fleet_size=robots,
         outcome="unknown",
-        reason=f"{why} with neither a plan nor a proof of infeasibility ({model})",
+        reason=f"{why} with neither a plan nor a proof of infeasibility{where}",
         completion_lower_bound_epochs=lower_bound,
         solve_time_s=round(elapsed_s, 4),
-        solver=outcome.stats,
+        solver=stats,
     )
 
 
@@ -206,13 +218,7 @@ def out_of_time_trial(
     if best is not None:
         trial = feasible_trial(instance, robots, best, lower_bound, elapsed_s, None, how, BUDGET_REACHED)
         return trial, best
-    return Trial(
-        fleet_size=robots,
-        outcome="unknown",
-        reason=f"{BUDGET_REACHED} with neither a plan nor a proof of infeasibility",
-        completion_lower_bound_epochs=lower_bound,
-        solve_time_s=round(elapsed_s, 4),
-    ), None
+    return _unknown_trial(robots, BUDGET_REACHED, lower_bound, elapsed_s), None
 
 
 def _best(a: Solution | None, b: Solution | None) -> Solution | None:
