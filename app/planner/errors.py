@@ -80,25 +80,25 @@ class SolverFailure(SarplanError):
     title = "Solver failure"
 
 
-class PlanningCanceled(SarplanError):
+class _SearchStopped(SarplanError):
+    """The fleet search ended before its answer; ``trials`` holds what was found so far."""
+
+    def __init__(self, detail: str, trials: Sequence[Trial] = ()) -> None:
+        super().__init__(detail)
+        self.trials = list(trials)
+
+
+class PlanningCanceled(_SearchStopped):
     """The caller asked the fleet search to stop; ``trials`` holds what was found so far."""
 
     title = "Planning canceled"
 
-    def __init__(self, detail: str, trials: Sequence[Trial] = ()) -> None:
-        super().__init__(detail)
-        self.trials = list(trials)
 
-
-class PlanningTimeLimit(SarplanError):
+class PlanningTimeLimit(_SearchStopped):
     """The search's deadline passed before it found any plan; ``trials`` holds what was found
     (the trial in progress ends as "unknown", its reason naming the time budget)."""
 
     title = "Planning time limit reached"
-
-    def __init__(self, detail: str, trials: Sequence[Trial] = ()) -> None:
-        super().__init__(detail)
-        self.trials = list(trials)
 
 
 class GeoreferenceError(SarplanError):
