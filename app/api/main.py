@@ -7,7 +7,6 @@ reconciler round at start-up and then every ``reconcile_interval_s``.
 
 from __future__ import annotations
 
-import asyncio
 import contextlib
 import logging
 from collections.abc import AsyncIterator
@@ -21,11 +20,11 @@ from starlette.concurrency import run_in_threadpool
 from app.api.errors import install_error_handlers
 from app.api.routes import health, missions, profiles
 from app.config import Settings, get_settings
-from app.db.engine import is_unavailable, make_engine
+from app.db.engine import make_engine
 from app.planner import EnergyProfile, Scenario
 from app.services.embedded import EmbeddedDispatcher
 from app.services.queue import CeleryDispatcher, Dispatcher
-from app.services.reconciler import Reconciler
+from app.services.reconciler import Reconciler, ReconcilerThread
 
 log = logging.getLogger(__name__)
 
@@ -47,14 +46,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.engine = engine
         app.state.dispatcher = dispatcher
         log.info("sarplan API starting (%s mode)", "embedded" if settings.embedded else "broker")
-        reconciler = Reconciler(engine, dispatcher, settings)
-        recovery = asyncio.create_task(_reconcile_forever(reconciler, settings))
+        reconciler = ReconcilerThread(
+            Reconciler(engine, dispatcher, settings), settings.reconcile_interval_s, name="sarplan-reconciler"
+        )
+        reconciler.start()
         try:
             yield
         finally:
-            recovery.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await recovery
+            await run_in_threadpool(reconciler.stop)
             close = getattr(dispatcher, "close", None)
             if close is not None:
                 await run_in_threadpool(close)
@@ -72,18 +71,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(health.router)
     app.openapi = lambda: _openapi(app)  # type: ignore[method-assign]
     return app
-
-
-async def _reconcile_forever(reconciler: Reconciler, settings: Settings) -> None:
-    while True:
-        try:
-            await run_in_threadpool(reconciler.run_once)
-        except Exception as exc:
-            if is_unavailable(exc):
-                log.warning("reconciler: database unreachable (%s)", type(exc).__name__)
-            else:
-                log.exception("reconciler round failed; next in %g s", settings.reconcile_interval_s)
-        await asyncio.sleep(settings.reconcile_interval_s)
 
 
 def _openapi(app: FastAPI) -> dict[str, Any]:

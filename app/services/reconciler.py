@@ -104,8 +104,8 @@ class Reconciler:
         sent_before = now if not self._swept else now - timedelta(seconds=self._settings.requeue_after_s)
         with session_scope(self._engine) as session:
             due = repo.queued_not_sent_since(session, sent_before=sent_before)
+        self._swept = True
         if not due:
-            self._swept = True
             return
         try:
             held = self._dispatcher.holding([mission_id for mission_id, _ in due])
@@ -126,27 +126,24 @@ class Reconciler:
                     repo.untake_for_send(session, mission_id, taken=now)
                 continue
             report.sent.append(mission_id)
-        self._swept = True
         if report.sent:
             log.info("reconciler: re-sent %d mission(s): %s", len(report.sent), ", ".join(report.sent))
 
 
 class ReconcilerThread:
-    """A reconciler round every ``reconcile_interval_s`` in a daemon thread (workers, embedded)."""
+    """A reconciler round every ``interval_s`` in a daemon thread (worker main process, API)."""
 
     def __init__(self, reconciler: Reconciler, interval_s: float, *, name: str = "reconciler") -> None:
         self._reconciler = reconciler
         self._interval_s = interval_s
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
-        self._wake = threading.Event()
 
     def start(self) -> None:
         self._thread.start()
 
     def stop(self) -> None:
         self._stop.set()
-        self._wake.set()
         self._thread.join(timeout=30)
 
     def _loop(self) -> None:
@@ -162,5 +159,4 @@ class ReconcilerThread:
                     )
                 else:
                     log.exception("reconciler round failed")
-            self._wake.wait(self._interval_s)
-            self._wake.clear()
+            self._stop.wait(self._interval_s)
