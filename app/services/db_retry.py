@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import threading
 import time
 from collections.abc import Callable
 from typing import TypeVar
@@ -24,7 +23,6 @@ def with_db_retry(
     *,
     what: str,
     patience_s: float,
-    interrupt: threading.Event | None = None,
     clock: Callable[[], float] = time.monotonic,
     sleep: Callable[[float], object] = time.sleep,
 ) -> T:
@@ -32,7 +30,7 @@ def with_db_retry(
 
     Waits 0.5 s, then twice as long each time up to 5 s, between tries. Errors that are not an
     outage (see :func:`app.db.engine.is_unavailable`) propagate at once; an outage longer than
-    ``patience_s`` (or ``interrupt`` set) raises :class:`DatabaseUnavailableError`.
+    ``patience_s`` raises :class:`DatabaseUnavailableError`.
     """
     deadline = clock() + patience_s
     wait = _FIRST_WAIT_S
@@ -46,7 +44,7 @@ def with_db_retry(
             tries += 1
             if tries == 1:
                 log.warning("database unavailable while %s (%s); waiting it out", what, type(exc).__name__)
-            if clock() + wait > deadline or (interrupt is not None and interrupt.is_set()):
+            if clock() + wait > deadline:
                 raise DatabaseUnavailableError(
                     f"the database was unreachable for {patience_s:g} s while {what}"
                 ) from exc

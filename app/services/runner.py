@@ -94,7 +94,7 @@ def run_mission(
         # The heartbeat keeps renewing the lease while the outcome waits out an outage, so that
         # no reconciler gives the mission to another process once the database is back.
         return with_db_retry(
-            lambda: _record_result(engine, mission_id, attempt, result, heart),
+            lambda: _record_result(engine, mission_id, attempt, result),
             what=f"recording the outcome of mission {mission_id}",
             patience_s=settings.db_retry_s,
         )
@@ -127,7 +127,7 @@ def capped(scenario: Scenario, settings: Settings) -> Scenario:
     return scenario.model_copy(update={"solver": solver})
 
 
-_Result = Plan | PlanningCanceled | SarplanError
+_Result = Plan | SarplanError
 
 
 def _plan(
@@ -155,8 +155,6 @@ def _plan(
             should_stop=should_stop,
             deadline=deadline,
         )
-    except PlanningCanceled as exc:
-        return exc
     except time_limit_errors:
         return PlanningTimeLimitError(
             f"the task's soft time limit ({settings.task_soft_time_limit_s:g} s) was reached"
@@ -168,16 +166,14 @@ def _plan(
         return InternalError(f"planning failed unexpectedly ({type(exc).__name__})")
 
 
-def _record_result(
-    engine: Engine, mission_id: str, attempt: int, result: _Result, heart: Heartbeat
-) -> RunOutcome:
+def _record_result(engine: Engine, mission_id: str, attempt: int, result: _Result) -> RunOutcome:
     now = utcnow()
     with session_scope(engine) as session:
         if isinstance(result, Plan):
             done = repo.finish_succeeded(session, mission_id, attempt, plan=result, now=now)
             outcome = RunOutcome.succeeded
-        elif isinstance(result, PlanningCanceled) and not isinstance(result, PlanningTimeLimit):
-            done, outcome = _stopped(session, mission_id, attempt, result.trials, heart, now)
+        elif isinstance(result, PlanningCanceled):
+            done, outcome = _stopped(session, mission_id, attempt, result.trials, now)
         else:
             trials = _trials_of(session, mission_id, result)
             error = _as_service_error(result)
@@ -203,11 +199,10 @@ def _stopped(
     mission_id: str,
     attempt: int,
     trials: list[Trial],
-    heart: Heartbeat,
     now: datetime,
 ) -> tuple[bool, RunOutcome]:
     """Canceled by the user, or stopped for a shutdown (the mission goes back to the queue)."""
-    if heart.cancel_requested or repo.mission_status(session, mission_id) is MissionStatus.canceling:
+    if repo.mission_status(session, mission_id) is MissionStatus.canceling:
         done = repo.finish_unsuccessful(
             session,
             mission_id,
@@ -229,6 +224,6 @@ def _as_service_error(error: SarplanError) -> SarplanError:
 
 def _trials_of(session: Session, mission_id: str, error: SarplanError) -> list[Trial]:
     """The trials the error carries, else those the heartbeat stored."""
-    if isinstance(error, PlanningCanceled | PlanningTimeLimit):
+    if isinstance(error, PlanningTimeLimit):
         return error.trials
     return [Trial.model_validate(row.document) for row in repo.list_trials(session, mission_id)]
