@@ -180,7 +180,7 @@ def heartbeat(
         session, *_owned(mission_id, attempt), heartbeat_at=now, lease_expires_at=lease_until
     ):
         return None
-    _touch_attempt_row(session, mission_id, attempt, now)
+    _update_open_run(session, mission_id, attempt, heartbeat_at=now)
     return owner_view(session, mission_id, attempt)
 
 
@@ -194,7 +194,7 @@ def owner_view(session: Session, mission_id: str, attempt: int) -> Ownership | N
     return Ownership(MissionStatus(row[0]), bool(row[1]))
 
 
-def _end_attempt_row(session: Session, mission_id: str, attempt: int, **values: Any) -> None:
+def _update_open_run(session: Session, mission_id: str, attempt: int, **values: Any) -> None:
     """Update the open log row of this attempt (a released attempt's number is used again by
     the next claim, so the open row is the one without an outcome)."""
     session.execute(
@@ -208,8 +208,9 @@ def _end_attempt_row(session: Session, mission_id: str, attempt: int, **values: 
     )
 
 
-def _touch_attempt_row(session: Session, mission_id: str, attempt: int, now: datetime) -> None:
-    _end_attempt_row(session, mission_id, attempt, heartbeat_at=now)
+def _close_run(session: Session, mission_id: str, attempt: int, outcome: str, now: datetime) -> None:
+    """The run ended here, seen by its own process (a run found dead has only an outcome)."""
+    _update_open_run(session, mission_id, attempt, finished_at=now, heartbeat_at=now, outcome=outcome)
 
 
 def list_attempts(session: Session, mission_id: str) -> Sequence[AttemptRow]:
@@ -270,7 +271,7 @@ def finish_succeeded(session: Session, mission_id: str, attempt: int, *, plan: P
         lease_expires_at=None,
     ):
         return False
-    _end_attempt_row(session, mission_id, attempt, finished_at=now, heartbeat_at=now, outcome="succeeded")
+    _close_run(session, mission_id, attempt, "succeeded", now)
     replace_trials(session, mission_id, plan.trials)
     session.add(
         PlanRow(
@@ -310,7 +311,7 @@ def finish_unsuccessful(
         lease_expires_at=None,
     ):
         return False
-    _end_attempt_row(session, mission_id, attempt, finished_at=now, heartbeat_at=now, outcome=status.value)
+    _close_run(session, mission_id, attempt, status.value, now)
     replace_trials(session, mission_id, trials)
     return True
 
@@ -329,7 +330,7 @@ def release_mission(session: Session, mission_id: str, attempt: int, *, now: dat
         finished_at=now,
         lease_expires_at=None,
     ):
-        _end_attempt_row(session, mission_id, attempt, finished_at=now, heartbeat_at=now, outcome="canceled")
+        _close_run(session, mission_id, attempt, "canceled", now)
         return True
     if not _update_mission(
         session,
@@ -345,7 +346,7 @@ def release_mission(session: Session, mission_id: str, attempt: int, *, now: dat
         attempt=col(Mission.attempt) - 1,
     ):
         return False
-    _end_attempt_row(session, mission_id, attempt, finished_at=now, heartbeat_at=now, outcome="released")
+    _close_run(session, mission_id, attempt, "released", now)
     return True
 
 
@@ -453,7 +454,7 @@ def requeue_expired(session: Session, *, now: datetime, max_attempts: int) -> li
             release_requested=False,
             enqueued_at=None,
         ):
-            _end_attempt_row(session, mission_id, attempt, outcome="lost")
+            _update_open_run(session, mission_id, attempt, outcome="lost")
             ids.append(mission_id)
     return ids
 
@@ -484,7 +485,7 @@ def fail_exhausted(session: Session, *, now: datetime, max_attempts: int, error:
                 lease_expires_at=None,
                 trying_fleet_size=None,
             ):
-                _end_attempt_row(session, mission_id, attempt, outcome="lost")
+                _update_open_run(session, mission_id, attempt, outcome="lost")
                 ended += 1
     return ended
 
