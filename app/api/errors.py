@@ -34,6 +34,7 @@ from app.services.errors import (
     InvalidCursorError,
     NotFoundError,
     NotReadyError,
+    RetryLater,
     ServiceUnavailableError,
     problem_document,
 )
@@ -115,11 +116,7 @@ def problem_response(
 
 def sarplan_error_response(error: SarplanError, request: Request | None = None) -> JSONResponse:
     doc = problem_document(error)
-    headers = (
-        {"Retry-After": str(error.retry_after_s)}
-        if isinstance(error, NotReadyError | ServiceUnavailableError)
-        else None
-    )
+    headers = {"Retry-After": str(error.retry_after_s)} if isinstance(error, RetryLater) else None
     errors = _issues(error.issues) if isinstance(error, InvalidScenarioError) else None
     return problem_response(
         status_of(error),

@@ -20,14 +20,18 @@ class ConflictError(SarplanError):
     title = "Conflict"
 
 
-class NotReadyError(ConflictError):
-    """The resource will exist later; ask again after ``retry_after_s`` seconds."""
-
-    title = "Not ready yet"
+class RetryLater(SarplanError):
+    """Asking again after ``retry_after_s`` seconds may succeed (sent as Retry-After)."""
 
     def __init__(self, detail: str, retry_after_s: int) -> None:
         super().__init__(detail)
         self.retry_after_s = retry_after_s
+
+
+class NotReadyError(ConflictError, RetryLater):
+    """The resource will exist later."""
+
+    title = "Not ready yet"
 
 
 class IdempotencyKeyReusedError(SarplanError):
@@ -40,14 +44,13 @@ class InvalidCursorError(SarplanError):
     title = "Invalid cursor"
 
 
-class ServiceUnavailableError(SarplanError):
-    """A dependency is down for now; ask again after ``retry_after_s`` seconds."""
+class ServiceUnavailableError(RetryLater):
+    """A dependency is down for now."""
 
     title = "Service unavailable"
 
     def __init__(self, detail: str, retry_after_s: int = 5) -> None:
-        super().__init__(detail)
-        self.retry_after_s = retry_after_s
+        super().__init__(detail, retry_after_s)
 
 
 class DatabaseUnavailableError(ServiceUnavailableError):
