@@ -80,12 +80,6 @@ class EmbeddedDispatcher:
 
     # --- pool ------------------------------------------------------------------------------------
 
-    def idle(self) -> bool:
-        """No mission waits for or runs in a child process."""
-        self._drain_events()
-        with self._lock:
-            return not self._waiting and not self._running
-
     def child_pids(self) -> list[int]:
         return [child.pid for child in self._children if child.pid is not None and child.is_alive()]
 
