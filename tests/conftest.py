@@ -34,8 +34,10 @@ from sqlalchemy.engine import Engine
 
 from app.api.main import create_app
 from app.config import Settings
-from app.db.engine import make_engine
+from app.db import repository as repo
+from app.db.engine import make_engine, session_scope
 from app.db.migrate import upgrade
+from app.db.models import Mission
 from app.services.worker_cmd import worker_argv
 
 REPO = Path(__file__).resolve().parents[1]
@@ -157,6 +159,14 @@ def wait_for_status(
             return body
         time.sleep(0.2)
     raise AssertionError(f"mission {mission_id} never reached {statuses}; last: {body}")
+
+
+def mission_row(engine: Engine, mission_id: str) -> Mission:
+    """The mission's row as stored now (the test fails if there is none)."""
+    with session_scope(engine) as session:
+        mission = repo.get_mission(session, mission_id)
+        assert mission is not None
+        return mission
 
 
 # --- PostgreSQL and Redis -----------------------------------------------------------------------

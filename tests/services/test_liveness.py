@@ -15,14 +15,14 @@ from sqlalchemy.engine import Engine
 from app.config import Settings
 from app.db import repository as repo
 from app.db.engine import make_engine, session_scope
-from app.db.models import Mission, utcnow
+from app.db.models import utcnow
 from app.planner import SearchProgress, Trial
 from app.services.db_retry import with_db_retry
 from app.services.errors import DatabaseUnavailableError
 from app.services.heartbeat import Heartbeat
 from app.services.missions import accept_mission
 from app.services.reconciler import Reconciler
-from tests.conftest import small_scenario
+from tests.conftest import mission_row, small_scenario
 from tests.fakes import Recorder, Unreachable
 
 # Nothing listens on port 1: connecting fails at once, as with a database that is down.
@@ -45,13 +45,6 @@ def settings(pg_url: str) -> Settings:
 def _accept(engine: Engine, settings: Settings) -> str:
     accepted = accept_mission(engine, Recorder(), settings, small_scenario(), idempotency_key=None)
     return accepted.record.mission.id
-
-
-def _row(engine: Engine, mission_id: str) -> Mission:
-    with session_scope(engine) as session:
-        mission = repo.get_mission(session, mission_id)
-        assert mission is not None
-        return mission
 
 
 def _claim(engine: Engine, mission_id: str, *, lease_until: datetime, worker: str = "w@host:1") -> int:
@@ -87,7 +80,7 @@ def test_an_expired_lease_goes_back_to_the_queue_and_is_sent(clean_pg: Engine, s
     _ready(reconciler, clock, settings)
     report = reconciler.run_once()
     assert (report.requeued, report.sent) == ([mission_id], [mission_id])
-    row = _row(clean_pg, mission_id)
+    row = mission_row(clean_pg, mission_id)
     assert (row.status, row.attempt, row.worker, row.lease_expires_at) == ("queued", 1, None, None)
     with session_scope(clean_pg) as session:
         assert [(a.attempt, a.outcome) for a in repo.list_attempts(session, mission_id)] == [(1, "lost")]
@@ -102,7 +95,7 @@ def test_a_live_lease_is_left_alone(clean_pg: Engine, settings: Settings) -> Non
     reconciler = Reconciler(clean_pg, recorder, settings, clock=clock)
     _ready(reconciler, clock, settings)
     assert reconciler.run_once().requeued == []
-    assert _row(clean_pg, mission_id).status == "running"
+    assert mission_row(clean_pg, mission_id).status == "running"
 
 
 def test_leases_are_not_expired_until_the_reconciler_has_seen_the_database_for_its_grace(
@@ -116,7 +109,7 @@ def test_leases_are_not_expired_until_the_reconciler_has_seen_the_database_for_i
     assert reconciler.run_once().leases_checked is False
     clock.now += settings.lease_grace_s - 0.5
     assert reconciler.run_once().leases_checked is False
-    assert _row(clean_pg, mission_id).status == "running"
+    assert mission_row(clean_pg, mission_id).status == "running"
 
     # The database goes away and comes back: the grace starts again.
     reconciler._engine = make_engine(DOWN_URL)
@@ -146,11 +139,11 @@ def test_a_mission_out_of_attempts_fails_and_an_orphaned_cancel_ends(
     reconciler = Reconciler(clean_pg, Recorder(), settings, clock=clock)
     _ready(reconciler, clock, settings)
     assert reconciler.run_once().ended == 2
-    failed = _row(clean_pg, lost)
+    failed = mission_row(clean_pg, lost)
     assert failed.status == "failed"
     assert failed.error is not None and failed.error["type"] == "urn:sarplan:problem:worker-lost"
     assert "on each of its 3 attempts" in failed.error["detail"]
-    assert _row(clean_pg, canceling).status == "canceled"
+    assert mission_row(clean_pg, canceling).status == "canceled"
 
 
 def test_queued_missions_are_sent_again_only_once_their_send_is_stale(
@@ -193,14 +186,17 @@ def test_of_two_reconcilers_one_sends_and_a_held_mission_is_not_sent(
     ra.run_once()
     rb.run_once()
     assert sorted(a.sent + b.sent) == [first]
-    assert _row(clean_pg, second).enqueued_at is not None and _row(clean_pg, second).enqueued_at > stale
+    assert (
+        mission_row(clean_pg, second).enqueued_at is not None
+        and mission_row(clean_pg, second).enqueued_at > stale
+    )
 
 
 def test_a_send_that_fails_is_tried_at_the_next_round(clean_pg: Engine, settings: Settings) -> None:
     mission_id = _accept(clean_pg, settings)
     _sent_at(clean_pg, mission_id, None)
     assert Reconciler(clean_pg, Unreachable(), settings, clock=Clock()).run_once().sent == []
-    assert _row(clean_pg, mission_id).enqueued_at is None
+    assert mission_row(clean_pg, mission_id).enqueued_at is None
     assert Reconciler(clean_pg, Recorder(), settings, clock=Clock()).run_once().sent == [mission_id]
 
 
@@ -217,12 +213,12 @@ def _heartbeat(engine: Engine, settings: Settings, clock: Clock) -> tuple[str, H
 def test_the_heartbeat_renews_the_lease_when_due(clean_pg: Engine, settings: Settings) -> None:
     clock = Clock()
     mission_id, heart = _heartbeat(clean_pg, settings, clock)
-    before = _row(clean_pg, mission_id)
+    before = mission_row(clean_pg, mission_id)
     heart.beat()
-    assert _row(clean_pg, mission_id).lease_expires_at == before.lease_expires_at  # not due yet
+    assert mission_row(clean_pg, mission_id).lease_expires_at == before.lease_expires_at  # not due yet
     clock.now += settings.heartbeat_interval_s
     heart.beat()
-    after = _row(clean_pg, mission_id)
+    after = mission_row(clean_pg, mission_id)
     assert after.heartbeat_at is not None and before.heartbeat_at is not None
     assert after.heartbeat_at > before.heartbeat_at
     assert after.lease_expires_at == after.heartbeat_at + timedelta(seconds=settings.lease_s)
@@ -253,7 +249,7 @@ def test_the_heartbeat_sees_a_cancel_a_release_and_a_takeover(clean_pg: Engine, 
     clock.now += settings.heartbeat_interval_s
     other.beat()
     assert other.lost
-    assert _row(clean_pg, other_id).trying_fleet_size is None
+    assert mission_row(clean_pg, other_id).trying_fleet_size is None
 
 
 def test_progress_waits_out_an_outage_and_is_written_after(clean_pg: Engine, settings: Settings) -> None:
@@ -266,7 +262,7 @@ def test_progress_waits_out_an_outage_and_is_written_after(clean_pg: Engine, set
     assert not heart.must_stop
     heart._engine = clean_pg
     heart.beat()
-    row = _row(clean_pg, mission_id)
+    row = mission_row(clean_pg, mission_id)
     assert row.trying_fleet_size == 2
     with session_scope(clean_pg) as session:
         assert [t.fleet_size for t in repo.list_trials(session, mission_id)] == [1]

@@ -16,10 +16,10 @@ import workers.celery_app as celery_module
 from app.config import Settings, get_settings
 from app.db import repository as repo
 from app.db.engine import session_scope
-from app.db.models import Mission, utcnow
+from app.db.models import utcnow
 from app.services.missions import accept_mission
 from app.services.queue import PLAN_MISSION_TASK
-from tests.conftest import small_scenario
+from tests.conftest import mission_row, small_scenario
 from tests.fakes import Recorder
 from workers.tasks import plan_mission
 
@@ -44,13 +44,6 @@ def _accept(engine: Engine, settings: Settings) -> str:
     return accepted.record.mission.id
 
 
-def _row(engine: Engine, mission_id: str) -> Mission:
-    with session_scope(engine) as session:
-        mission = repo.get_mission(session, mission_id)
-        assert mission is not None
-        return mission
-
-
 def _trial_ids(engine: Engine, mission_id: str) -> list[int]:
     with engine.connect() as conn:
         rows = conn.execute(
@@ -64,12 +57,12 @@ def test_a_redelivered_message_for_a_finished_mission_does_nothing(
 ) -> None:
     mission_id = _accept(clean_pg, task_settings)
     assert plan_mission.run(mission_id) == "succeeded"
-    before = _row(clean_pg, mission_id)
+    before = mission_row(clean_pg, mission_id)
     trials = _trial_ids(clean_pg, mission_id)
     assert before.status == "succeeded" and before.attempt == 1
 
     assert plan_mission.run(mission_id) == "skipped"
-    after = _row(clean_pg, mission_id)
+    after = mission_row(clean_pg, mission_id)
     assert (after.status, after.attempt, after.finished_at) == (
         "succeeded",
         1,
@@ -95,7 +88,7 @@ def test_a_redelivered_message_for_a_running_mission_does_nothing(
         )
     assert attempt == 1
     assert plan_mission.run(mission_id) == "skipped"
-    row = _row(clean_pg, mission_id)
+    row = mission_row(clean_pg, mission_id)
     assert (row.status, row.attempt, row.started_at, row.worker) == ("running", 1, now, "other@host:1")
     assert _trial_ids(clean_pg, mission_id) == []
 
@@ -111,7 +104,7 @@ def test_a_redelivery_never_takes_over_a_mission_whose_lease_expired(
             session, mission_id, now=expired, lease_until=expired, max_attempts=3, worker="gone@host:1"
         )
     assert plan_mission.run(mission_id) == "skipped"
-    assert _row(clean_pg, mission_id).attempt == 1
+    assert mission_row(clean_pg, mission_id).attempt == 1
 
 
 def test_unknown_or_canceled_missions_are_skipped(clean_pg: Engine, task_settings: Settings) -> None:
@@ -120,7 +113,7 @@ def test_unknown_or_canceled_missions_are_skipped(clean_pg: Engine, task_setting
     with session_scope(clean_pg) as session:
         assert repo.request_cancel(session, mission_id, now=utcnow())
     assert plan_mission.run(mission_id) == "skipped"
-    assert _row(clean_pg, mission_id).status == "canceled"
+    assert mission_row(clean_pg, mission_id).status == "canceled"
 
 
 def test_every_run_is_logged_with_its_process_and_outcome(clean_pg: Engine, task_settings: Settings) -> None:
