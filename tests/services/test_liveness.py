@@ -190,6 +190,15 @@ def test_of_two_reconcilers_one_sends_and_a_held_mission_is_not_sent(
         mission_row(clean_pg, second).enqueued_at is not None
         and mission_row(clean_pg, second).enqueued_at > stale
     )
+    # Two reconcilers that read the same send time at once: only the first compare-and-set wins.
+    third = _accept(clean_pg, settings)
+    _sent_at(clean_pg, third, stale)
+    now = utcnow()
+    outcomes = []
+    for _ in range(2):
+        with session_scope(clean_pg) as session:
+            outcomes.append(repo.take_for_send(session, third, seen=stale, now=now))
+    assert outcomes == [True, False]
 
 
 def test_a_send_that_fails_is_tried_at_the_next_round(clean_pg: Engine, settings: Settings) -> None:
