@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from functools import cache
 from pathlib import Path
+from typing import Literal
 
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -142,6 +143,30 @@ class Settings(BaseSettings):
         default=PlannerLimits.exhaustive_max_states,
         ge=0,
         description="States the exact state search may examine before giving way to the MILP.",
+    )
+
+    auth: Literal["auto", "off"] = Field(
+        default="auto",
+        description=(
+            "auto: API keys are required once any is active; with none the service runs open, "
+            "only on a loopback address. off: open on any address (say so explicitly)."
+        ),
+    )
+    rate_limit_per_minute: int = Field(
+        default=600, ge=1, description="Requests one API key may make per minute (429 beyond)."
+    )
+    tenant_max_active_missions: int = Field(
+        default=20, ge=1, description="Queued plus running missions one tenant may have (429 beyond)."
+    )
+    max_body_bytes: int = Field(
+        default=1_048_576, ge=1024, description="Largest request body accepted (413 beyond)."
+    )
+    max_json_depth: int = Field(
+        default=32, ge=4, description="Deepest nesting of arrays and objects in a request body (400 beyond)."
+    )
+    cors_origins: list[str] = Field(
+        default_factory=list,
+        description='Origins browsers may call the API from, as a JSON list (["https://desk.example"]).',
     )
 
     retry_after_s: int = Field(default=2, ge=1, description="Retry-After sent while a mission is unfinished.")

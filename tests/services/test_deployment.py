@@ -90,7 +90,8 @@ def test_dockerfile_is_slim_non_root_and_serves_after_migrating() -> None:
 def test_docs_list_every_setting_with_its_default() -> None:
     text = (REPO / "README.md").read_text()
     for name, field in Settings.model_fields.items():
-        default = "(unset)" if field.default is None else f"`{field.default}`"
+        value = field.get_default(call_default_factory=True)
+        default = "(unset)" if value is None else f"`{value}`"
         assert f"| `SARPLAN_{name.upper()}` | {default} |" in text, name
 
 
