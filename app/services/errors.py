@@ -61,6 +61,42 @@ class BrokerUnavailableError(ServiceUnavailableError):
     title = "Task broker unavailable"
 
 
+class UnauthorizedError(SarplanError):
+    """No API key, or one that is unknown or revoked (sent with ``WWW-Authenticate: Bearer``)."""
+
+    title = "Unauthorized"
+
+
+class ForbiddenError(SarplanError):
+    """The key is valid but its role may not do this."""
+
+    title = "Forbidden"
+
+
+class QuotaExceededError(RetryLater):
+    """A key's request rate or a tenant's active missions are over their limit."""
+
+    title = "Quota exceeded"
+
+
+class MalformedRequestError(SarplanError):
+    """The body cannot be read as JSON at all (syntax, nesting too deep, a number too long)."""
+
+    title = "Malformed request"
+
+
+class PayloadTooLargeError(SarplanError):
+    title = "Request body too large"
+
+
+class UnsupportedMediaTypeError(SarplanError):
+    title = "Unsupported media type"
+
+
+class NotAcceptableError(SarplanError):
+    title = "Not acceptable"
+
+
 class WorkerLostError(SarplanError):
     """A mission's worker died (or hit its hard time limit) on every attempt."""
 
