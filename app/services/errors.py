@@ -67,6 +67,10 @@ class UnauthorizedError(SarplanError):
     title = "Unauthorized"
 
 
+class InvalidKeyError(UnauthorizedError):
+    """A key was sent but is malformed, unknown or revoked (RFC 6750 ``error="invalid_token"``)."""
+
+
 class ForbiddenError(SarplanError):
     """The key is valid but its role may not do this."""
 
