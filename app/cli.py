@@ -1,4 +1,5 @@
-"""The ``sarplan`` command line: plan a scenario, list profiles, run the service or a worker."""
+"""The ``sarplan`` command line: plan a scenario, list profiles, run the service or a worker,
+manage API keys."""
 
 from __future__ import annotations
 
@@ -131,8 +132,96 @@ def _cmd_profiles(args: argparse.Namespace) -> int:
 
 def _cmd_serve(args: argparse.Namespace) -> int:
     from app.api.server import serve
+    from app.services.access import StartupRefused
 
-    serve(host=args.host, port=args.port)
+    try:
+        serve(host=args.host, port=args.port)
+    except StartupRefused as exc:
+        print(f"sarplan serve: {exc.detail}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _keys_engine() -> Any:
+    """The service database's engine, migrated first (``keys`` works on a fresh database)."""
+    from app.config import get_settings
+    from app.db.engine import make_engine
+    from app.db.migrate import upgrade
+
+    settings = get_settings()
+    upgrade(settings.database_url, migrations_dir=settings.migrations_dir)
+    return make_engine(settings.database_url)
+
+
+def _cmd_keys_create(args: argparse.Namespace) -> int:
+    from app.services.keys import create_key
+
+    engine = _keys_engine()
+    try:
+        created = create_key(engine, tenant=args.tenant, role=args.role, label=args.label)
+    except InvalidScenarioError as exc:
+        for issue in exc.issues:
+            print(f"sarplan keys create: --{issue.field}: {issue.message}", file=sys.stderr)
+        return 2
+    finally:
+        engine.dispose()
+    info = created.info
+    print(created.key)
+    print(
+        f"key {info.id} ({info.prefix}...) for tenant {info.tenant!r}, role {info.role.value}: "
+        "shown once, store it now; only its hash is kept",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _cmd_keys_list(args: argparse.Namespace) -> int:
+    from app.services.keys import list_keys
+
+    engine = _keys_engine()
+    try:
+        keys = list_keys(engine)
+    finally:
+        engine.dispose()
+    if args.json:
+        rows = [
+            {
+                "id": k.id,
+                "tenant": k.tenant,
+                "role": k.role.value,
+                "label": k.label,
+                "prefix": k.prefix,
+                "created_at": k.created_at.isoformat(),
+                "revoked_at": k.revoked_at.isoformat() if k.revoked_at else None,
+            }
+            for k in keys
+        ]
+        print(json.dumps(rows, indent=2))
+        return 0
+    print(f"{'id':>4}  {'prefix':<19} {'tenant':<20} {'role':<8} {'created (UTC)':<19}  {'state':<8} label")
+    for k in keys:
+        state = "revoked" if k.revoked_at else "active"
+        created = k.created_at.strftime("%Y-%m-%d %H:%M:%S")
+        print(
+            f"{k.id:>4}  {k.prefix + '...':<19} {k.tenant:<20} {k.role.value:<8} {created:<19}  "
+            f"{state:<8} {k.label or ''}"
+        )
+    return 0
+
+
+def _cmd_keys_revoke(args: argparse.Namespace) -> int:
+    from app.services.errors import NotFoundError
+    from app.services.keys import revoke_key
+
+    engine = _keys_engine()
+    try:
+        info = revoke_key(engine, args.id)
+    except NotFoundError as exc:
+        print(f"sarplan keys revoke: {exc.detail}", file=sys.stderr)
+        return 2
+    finally:
+        engine.dispose()
+    print(f"key {info.id} ({info.prefix}...) of tenant {info.tenant!r} is revoked")
     return 0
 
 
@@ -191,6 +280,19 @@ def main(argv: list[str] | None = None) -> int:
         help="planning processes of this worker (default SARPLAN_WORKER_CONCURRENCY, 1)",
     )
     p_worker.set_defaults(func=_cmd_worker)
+    p_keys = sub.add_parser("keys", help="create, list and revoke API keys (migrates the database first)")
+    keys_sub = p_keys.add_subparsers(dest="keys_command", required=True)
+    p_create = keys_sub.add_parser("create", help="create a key and print it (shown once)")
+    p_create.add_argument("--tenant", required=True, help="tenant the key acts for (created if new)")
+    p_create.add_argument("--role", required=True, choices=["viewer", "operator", "admin"])
+    p_create.add_argument("--label", default=None, help="what the key is for (shown in listings)")
+    p_create.set_defaults(func=_cmd_keys_create)
+    p_list = keys_sub.add_parser("list", help="list every key (never the keys themselves)")
+    p_list.add_argument("--json", action="store_true", help="print them as JSON")
+    p_list.set_defaults(func=_cmd_keys_list)
+    p_revoke = keys_sub.add_parser("revoke", help="revoke a key by its id")
+    p_revoke.add_argument("id", type=int)
+    p_revoke.set_defaults(func=_cmd_keys_revoke)
     args = parser.parse_args(argv)
     result: int = args.func(args)
     return result

@@ -22,6 +22,7 @@ from app.api.routes import health, missions, profiles
 from app.config import Settings, get_settings
 from app.db.engine import make_engine
 from app.planner import EnergyProfile, Scenario
+from app.services.access import DESCRIPTIONS, access_mode, open_allowed, rate_limiter
 from app.services.embedded import EmbeddedDispatcher
 from app.services.queue import CeleryDispatcher, Dispatcher
 from app.services.reconciler import Reconciler, ReconcilerThread
@@ -33,8 +34,11 @@ battery plans). POST a scenario to /missions, poll the mission, then fetch its p
 GeoJSON. Every error is an RFC 9457 problem document."""
 
 
-def create_app(settings: Settings | None = None) -> FastAPI:
+def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1") -> FastAPI:
+    """The app; ``bind_host`` is the address it is served on (``sarplan serve --host``): with no
+    active API key it runs open only on a loopback address, or with ``SARPLAN_AUTH=off``."""
     settings = settings or get_settings()
+    allowed_open = open_allowed(settings, bind_host)
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -45,6 +49,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.settings = settings
         app.state.engine = engine
         app.state.dispatcher = dispatcher
+        app.state.open_allowed = allowed_open
+        app.state.rate_limiter = rate_limiter(settings)
+        mode = await run_in_threadpool(access_mode, engine, allowed_open, settings)
+        log.warning("sarplan API access: %s", DESCRIPTIONS[mode])
         log.info("sarplan API starting (%s mode)", "embedded" if settings.embedded else "broker")
         reconciler = ReconcilerThread(
             Reconciler(engine, dispatcher, settings), settings.reconcile_interval_s, name="sarplan-reconciler"

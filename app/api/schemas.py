@@ -136,3 +136,12 @@ class ProfilePublic(EnergyProfile):
 class Health(BaseModel):
     status: str
     checks: dict[str, str] = Field(default_factory=dict)
+    access: str | None = Field(
+        default=None,
+        description=(
+            "keys (API keys required), open-loopback (no key is active, reachable from this machine "
+            "only), open-auth-off (no key is active and SARPLAN_AUTH=off), closed (no key is active "
+            "on a public address: every request is refused), or unknown (the database is down)."
+        ),
+    )
+    access_detail: str | None = Field(default=None, description="The access mode in words.")

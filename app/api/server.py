@@ -8,12 +8,24 @@ import uvicorn
 
 from app.api.main import create_app
 from app.config import get_settings
+from app.db.engine import make_engine
 from app.db.migrate import upgrade
+from app.services.access import DESCRIPTIONS, check_startup
+
+log = logging.getLogger(__name__)
 
 
 def serve(host: str, port: int) -> None:
-    """Apply Alembic migrations, then run the API (embedded mode unless a broker is set)."""
+    """Apply Alembic migrations, check that the service may run on ``host`` (StartupRefused when
+    it would be open to other machines), then run the API (embedded mode unless a broker is set)."""
     settings = get_settings()
     logging.basicConfig(level=settings.log_level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     upgrade(settings.database_url, migrations_dir=settings.migrations_dir)
-    uvicorn.run(create_app(settings), host=host, port=port, log_level=settings.log_level.lower())
+    engine = make_engine(settings.database_url)
+    try:
+        mode = check_startup(engine, settings, host)
+    finally:
+        engine.dispose()
+    log.warning("sarplan on %s:%s: %s", host, port, DESCRIPTIONS[mode])
+    app = create_app(settings, bind_host=host)
+    uvicorn.run(app, host=host, port=port, log_level=settings.log_level.lower())

@@ -10,6 +10,8 @@ import sqlalchemy as sa
 from sqlalchemy.engine import Engine
 from sqlmodel import Session
 
+_READ_ONLY = "sarplan_read_only"
+
 
 def is_sqlite(url: str) -> bool:
     return sa.engine.make_url(url).get_backend_name() == "sqlite"
@@ -34,11 +36,15 @@ def make_engine(url: str) -> Engine:
             cursor.close()
 
         @sa.event.listens_for(engine, "begin")
-        def _begin_immediate(connection: sa.Connection) -> None:
+        def _begin(connection: sa.Connection) -> None:
             # A deferred transaction that reads and then writes fails at once with "database is
             # locked" when another thread writes meanwhile; taking the write lock up front makes
-            # concurrent writers wait for the busy timeout instead.
-            connection.exec_driver_sql("BEGIN IMMEDIATE")
+            # concurrent writers wait for the busy timeout instead. Reads (read_scope) take no
+            # lock at all: under WAL they see the last commit and never wait for a writer.
+            if connection.get_execution_options().get(_READ_ONLY):
+                connection.exec_driver_sql("BEGIN DEFERRED")
+            else:
+                connection.exec_driver_sql("BEGIN IMMEDIATE")
 
         return engine
     # A server that does not answer fails a connection attempt after 5 s instead of hanging.
@@ -63,3 +69,16 @@ def session_scope(engine: Engine) -> Iterator[Session]:
         except BaseException:
             session.rollback()
             raise
+
+
+@contextmanager
+def read_scope(engine: Engine) -> Iterator[Session]:
+    """A session for reads only: on SQLite it takes no write lock, so a read never waits for a
+    writer and never makes one wait; on PostgreSQL it is a plain transaction. It is rolled back
+    at the end, so a write through it has no effect."""
+    with Session(engine, expire_on_commit=False) as session:
+        session.connection(execution_options={_READ_ONLY: True})
+        try:
+            yield session
+        finally:
+            session.rollback()

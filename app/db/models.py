@@ -65,16 +65,67 @@ class MissionStatus(StrEnum):
         return self in FINISHED
 
 
+class Role(StrEnum):
+    """What an API key may do within its tenant (each role includes the ones before it)."""
+
+    viewer = "viewer"
+    """Read missions, plans and profiles."""
+    operator = "operator"
+    """Also create and cancel missions and manage the tenant's custom profiles."""
+    admin = "admin"
+    """Everything in the tenant."""
+
+    def includes(self, other: Role) -> bool:
+        order = list(Role)
+        return order.index(self) >= order.index(other)
+
+
+SHARED_TENANT = "*"
+"""The tenant of the built-in profiles, which every tenant reads and none may change. Tenant
+names start with a letter or digit, so no tenant can be called this."""
+DEFAULT_TENANT = "default"
+"""The tenant of requests while the service runs open (no API key), and of missions and
+profiles stored before tenants existed."""
+
 FINISHED = frozenset({MissionStatus.succeeded, MissionStatus.failed, MissionStatus.canceled})
 ACTIVE = frozenset({MissionStatus.queued, MissionStatus.running, MissionStatus.canceling})
 _STATUS_CHECK = "status IN (" + ", ".join(f"'{s.value}'" for s in MissionStatus) + ")"
+_ROLE_CHECK = "role IN (" + ", ".join(f"'{r.value}'" for r in Role) + ")"
+
+
+class Tenant(SQLModel, table=True):
+    """An organisation using the service: it owns missions, plans, custom profiles and keys."""
+
+    __tablename__ = "tenants"
+
+    name: str = Field(primary_key=True, max_length=64)
+    created_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
+
+
+class ApiKey(SQLModel, table=True):
+    """An API key: only its sha256 is stored; ``prefix`` (the key's first characters) names it in
+    listings and logs."""
+
+    __tablename__ = "api_keys"
+    __table_args__ = (sa.CheckConstraint(_ROLE_CHECK, name="role"),)
+
+    id: int | None = Field(default=None, primary_key=True)
+    tenant: str = Field(max_length=64, foreign_key="tenants.name", index=True)
+    role: str = Field(max_length=16)
+    label: str | None = Field(default=None, max_length=200)
+    prefix: str = Field(max_length=16, unique=True)
+    key_hash: str = Field(max_length=64, description="sha256 (hex) of the whole key")
+    created_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
+    revoked_at: datetime | None = Field(default=None, sa_type=UTCDateTime)
 
 
 class Profile(SQLModel, table=True):
-    """An energy profile; ``builtin`` rows are the paper's, seeded by a migration, read-only."""
+    """An energy profile; ``builtin`` rows are the paper's, seeded by a migration, read-only and
+    shared (tenant :data:`SHARED_TENANT`); the others belong to one tenant."""
 
     __tablename__ = "profiles"
 
+    tenant: str = Field(primary_key=True, max_length=64)
     name: str = Field(primary_key=True, max_length=64)
     builtin: bool = Field(default=False)
     document: dict[str, Any] = Field(sa_type=JSONDocument)
@@ -89,17 +140,22 @@ class Mission(SQLModel, table=True):
     __table_args__ = (
         sa.CheckConstraint(_STATUS_CHECK, name="status"),
         sa.CheckConstraint("attempt >= 0", name="attempt"),
-        sa.Index("ix_missions_created_at_id", "created_at", "id"),
+        sa.UniqueConstraint("tenant", "idempotency_key"),
+        sa.Index("ix_missions_tenant_created_at_id", "tenant", "created_at", "id"),
+        sa.Index("ix_missions_tenant_status_created_at", "tenant", "status", "created_at"),
         sa.Index("ix_missions_status_created_at", "status", "created_at"),
         sa.Index("ix_missions_status_lease_expires_at", "status", "lease_expires_at"),
     )
 
     id: str = Field(primary_key=True, max_length=36)
+    tenant: str = Field(max_length=64, foreign_key="tenants.name")
     name: str = Field(max_length=200)
     status: str = Field(default=MissionStatus.queued.value, max_length=16)
     scenario: dict[str, Any] = Field(sa_type=JSONDocument)
     request_hash: str = Field(max_length=64, description="sha256 of the canonical request body")
-    idempotency_key: str | None = Field(default=None, max_length=255, unique=True)
+    idempotency_key: str | None = Field(
+        default=None, max_length=255, description="Unique within the tenant (see __table_args__)."
+    )
     profile_name: str | None = Field(
         default=None, max_length=64, index=True, description="Stored profile the mission names."
     )

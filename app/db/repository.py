@@ -19,26 +19,83 @@ from sqlmodel import Session, col, select
 
 from app.db.models import (
     ACTIVE,
+    SHARED_TENANT,
+    ApiKey,
     AttemptRow,
     Mission,
     MissionStatus,
     PlanRow,
     Profile,
+    Tenant,
     TrialRow,
 )
 from app.planner.plan import Plan, Trial
 
+# --- tenants and keys ------------------------------------------------------------------------
+
+
+def ensure_tenant(session: Session, name: str, *, now: datetime) -> None:
+    """Create the tenant ``name`` unless it exists."""
+    if session.get(Tenant, name) is None:
+        session.add(Tenant(name=name, created_at=now))
+        session.flush()
+
+
+def lock_tenant(session: Session, name: str) -> None:
+    """Lock the tenant's row until the transaction ends (PostgreSQL; SQLite's write lock already
+    serialises writers), so that checking a tenant's quota and inserting a mission is atomic."""
+    session.exec(select(Tenant.name).where(Tenant.name == name).with_for_update()).first()
+
+
+def add_key(session: Session, key: ApiKey) -> ApiKey:
+    session.add(key)
+    session.flush()
+    return key
+
+
+def list_keys(session: Session) -> Sequence[ApiKey]:
+    return session.exec(select(ApiKey).order_by(col(ApiKey.id))).all()
+
+
+def get_key_by_prefix(session: Session, prefix: str) -> ApiKey | None:
+    return session.exec(select(ApiKey).where(ApiKey.prefix == prefix)).first()
+
+
+def revoke_key(session: Session, key_id: int, *, now: datetime) -> ApiKey | None:
+    """Revoke key ``key_id`` (a second revoke keeps the first time); None if there is no such key."""
+    key = session.get(ApiKey, key_id)
+    if key is None:
+        return None
+    if key.revoked_at is None:
+        key.revoked_at = now
+        session.add(key)
+        session.flush()
+    return key
+
+
+def any_active_key(session: Session) -> bool:
+    query = select(ApiKey.id).where(col(ApiKey.revoked_at).is_(None)).limit(1)
+    return session.exec(query).first() is not None
+
+
 # --- profiles ---------------------------------------------------------------------------------
 
 
-def list_profiles(session: Session) -> Sequence[Profile]:
-    return session.exec(select(Profile).order_by(col(Profile.name))).all()
+def _visible_to(tenant: str) -> Any:
+    return col(Profile.tenant).in_([tenant, SHARED_TENANT])
 
 
-def get_profile(session: Session, name: str, *, for_update: bool = False) -> Profile | None:
-    """The profile ``name``; ``for_update`` locks its row (PostgreSQL) until the transaction ends,
-    so a mission that names it and a delete of it cannot interleave."""
-    query = select(Profile).where(Profile.name == name)
+def list_profiles(session: Session, tenant: str) -> Sequence[Profile]:
+    """The shared built-in profiles and the tenant's own, by name."""
+    query = select(Profile).where(_visible_to(tenant)).order_by(col(Profile.name), col(Profile.tenant))
+    return session.exec(query).all()
+
+
+def get_profile(session: Session, tenant: str, name: str, *, for_update: bool = False) -> Profile | None:
+    """The profile ``name`` as the tenant sees it (its own or a built-in one); ``for_update``
+    locks its row (PostgreSQL) until the transaction ends, so a mission that names it and a
+    delete of it cannot interleave."""
+    query = select(Profile).where(_visible_to(tenant), Profile.name == name)
     if for_update:
         query = query.with_for_update()
     return session.exec(query).first()
@@ -54,11 +111,11 @@ def delete_profile(session: Session, profile: Profile) -> None:
     session.flush()
 
 
-def profile_in_use(session: Session, name: str) -> bool:
-    """Whether a queued, running or canceling mission names the stored profile ``name``."""
+def profile_in_use(session: Session, tenant: str, name: str) -> bool:
+    """Whether a queued, running or canceling mission of the tenant names its profile ``name``."""
     query = (
         select(Mission.id)
-        .where(Mission.profile_name == name)
+        .where(Mission.tenant == tenant, Mission.profile_name == name)
         .where(col(Mission.status).in_([s.value for s in ACTIVE]))
         .limit(1)
     )
@@ -77,8 +134,30 @@ def get_mission(session: Session, mission_id: str) -> Mission | None:
     return session.get(Mission, mission_id, populate_existing=True)
 
 
-def get_mission_by_idempotency_key(session: Session, key: str) -> Mission | None:
-    return session.exec(select(Mission).where(Mission.idempotency_key == key)).first()
+def get_tenant_mission(session: Session, tenant: str, mission_id: str) -> Mission | None:
+    """The tenant's mission ``mission_id`` without its scenario document (status reads)."""
+    query = (
+        select(Mission)
+        .where(Mission.id == mission_id, Mission.tenant == tenant)
+        .options(defer(Mission.scenario))  # type: ignore[arg-type]
+        .execution_options(populate_existing=True)
+    )
+    return session.exec(query).first()
+
+
+def get_mission_by_idempotency_key(session: Session, tenant: str, key: str) -> Mission | None:
+    query = select(Mission).where(Mission.tenant == tenant, Mission.idempotency_key == key)
+    return session.exec(query).first()
+
+
+def count_active_missions(session: Session, tenant: str) -> int:
+    """Queued, running and canceling missions of the tenant."""
+    query = (
+        select(sa.func.count())
+        .select_from(Mission)
+        .where(Mission.tenant == tenant, col(Mission.status).in_([s.value for s in ACTIVE]))
+    )
+    return int(session.exec(query).one())
 
 
 @dataclass(frozen=True)
@@ -90,10 +169,11 @@ class PageKey:
 
 
 def list_missions(
-    session: Session, *, status: MissionStatus | None, limit: int, after: PageKey | None
+    session: Session, tenant: str, *, status: MissionStatus | None, limit: int, after: PageKey | None
 ) -> Sequence[Mission]:
-    """Up to ``limit`` missions, newest first, strictly after ``after`` (keyset pagination)."""
-    query = select(Mission)
+    """Up to ``limit`` of the tenant's missions, newest first, strictly after ``after`` (keyset
+    pagination), without their scenario documents."""
+    query = select(Mission).where(Mission.tenant == tenant).options(defer(Mission.scenario))  # type: ignore[arg-type]
     if status is not None:
         query = query.where(Mission.status == status.value)
     if after is not None:
@@ -492,6 +572,11 @@ def fail_exhausted(session: Session, *, now: datetime, max_attempts: int, error:
 
 def get_plan(session: Session, mission_id: str) -> PlanRow | None:
     return session.get(PlanRow, mission_id)
+
+
+def get_plan_summary(session: Session, mission_id: str) -> PlanRow | None:
+    """The plan's summary columns; its document is not loaded."""
+    return plan_summaries_of(session, [mission_id]).get(mission_id)
 
 
 def list_trials(session: Session, mission_id: str) -> Sequence[TrialRow]:

@@ -18,10 +18,11 @@ from sqlmodel import Session
 
 from app.config import Settings
 from app.db import repository as repo
-from app.db.engine import session_scope
+from app.db.engine import read_scope, session_scope
 from app.db.models import Mission, MissionStatus, PlanRow, utcnow
 from app.planner import (
     EnergyProfile,
+    InvalidScenarioError,
     LimitExceededError,
     Plan,
     Scenario,
@@ -38,10 +39,14 @@ from app.services.errors import (
     InvalidCursorError,
     NotFoundError,
     NotReadyError,
+    QuotaExceededError,
 )
 from app.services.queue import Dispatcher
 
 log = logging.getLogger(__name__)
+
+ACTIVE_QUOTA_RETRY_AFTER_S = 30
+"""Retry-After of a tenant at its active-mission quota: about the time a small mission takes."""
 
 
 @dataclass(frozen=True)
@@ -94,29 +99,41 @@ def accept_mission(
     engine: Engine,
     dispatcher: Dispatcher,
     settings: Settings,
+    tenant: str,
     body: object,
     *,
     idempotency_key: str | None,
 ) -> Accepted:
-    """Validate ``body`` completely, store the mission, commit, and only then send it.
+    """Validate ``body`` completely, store the tenant's mission, commit, and only then send it.
 
-    Nothing is stored or sent when the body is invalid. If sending fails the mission stays
-    ``queued`` in the database and :func:`app.services.recovery.resend_orphans` sends it later.
+    Validation (rasterising the area included) runs outside any database transaction; the only
+    write transaction is the short insert. Nothing is stored or sent when the body is invalid,
+    the broker is down or the tenant already has ``tenant_max_active_missions`` unfinished
+    missions. If sending fails the mission stays ``queued`` and a reconciler sends it later.
     """
     scenario = parse_scenario(body)
     check_service_limits(scenario, settings)
     digest = request_hash(body)
     if idempotency_key is not None:
-        earlier = _replay(engine, idempotency_key, digest)
+        earlier = _replay(engine, tenant, idempotency_key, digest)
         if earlier is not None:
             return Accepted(earlier, replayed=True)
     _require_dispatcher(dispatcher, settings)
+    profile, stored_name = _resolve_profile(engine, tenant, scenario, settings)
     try:
         with session_scope(engine) as session:
-            profile, stored_name = _resolve_profile(session, scenario, settings)
+            repo.lock_tenant(session, tenant)
+            gone = stored_name is not None and not repo.get_profile(
+                session, tenant, stored_name, for_update=True
+            )
+            if gone:
+                # Deleted since it was validated: the same answer as if it never existed.
+                raise InvalidScenarioError.single(("fleet", "profile"), f"unknown profile {stored_name!r}")
+            _check_active_quota(session, tenant, settings)
             now = utcnow()
             mission = Mission(
                 id=str(uuid.uuid4()),
+                tenant=tenant,
                 name=scenario.name,
                 status=MissionStatus.queued.value,
                 scenario=body,  # type: ignore[arg-type]  # parse_scenario accepted it: a dict
@@ -128,15 +145,26 @@ def accept_mission(
             )
             repo.add_mission(session, mission)
     except IntegrityError:
-        # A concurrent request with the same Idempotency-Key committed first.
+        # A concurrent request of the tenant with the same Idempotency-Key committed first.
         if idempotency_key is None:
             raise
-        earlier = _replay(engine, idempotency_key, digest)
+        earlier = _replay(engine, tenant, idempotency_key, digest)
         if earlier is None:
             raise
         return Accepted(earlier, replayed=True)
     send_committed(engine, dispatcher, [mission.id])
     return Accepted(MissionRecord(mission, trials=[]), replayed=False)
+
+
+def _check_active_quota(session: Session, tenant: str, settings: Settings) -> None:
+    """The tenant's unfinished missions are capped; the caller holds the tenant's lock."""
+    active = repo.count_active_missions(session, tenant)
+    if active >= settings.tenant_max_active_missions:
+        raise QuotaExceededError(
+            f"tenant {tenant!r} has {active} queued or running missions, this service's limit is "
+            f"{settings.tenant_max_active_missions}; wait for one to finish or cancel one",
+            retry_after_s=ACTIVE_QUOTA_RETRY_AFTER_S,
+        )
 
 
 def _require_dispatcher(dispatcher: Dispatcher, settings: Settings) -> None:
@@ -172,51 +200,52 @@ def send_committed(engine: Engine, dispatcher: Dispatcher, mission_ids: list[str
     return sent
 
 
-def _replay(engine: Engine, key: str, digest: str) -> MissionRecord | None:
-    with session_scope(engine) as session:
-        mission = repo.get_mission_by_idempotency_key(session, key)
+def _replay(engine: Engine, tenant: str, key: str, digest: str) -> MissionRecord | None:
+    with read_scope(engine) as session:
+        mission = repo.get_mission_by_idempotency_key(session, tenant, key)
         if mission is None:
             return None
         if mission.request_hash != digest:
+            # Say nothing of the earlier mission: the key may be shared by mistake.
             raise IdempotencyKeyReusedError(
-                f"Idempotency-Key {key!r} was first used with a different request body (mission {mission.id})"
+                "this Idempotency-Key was first used with a different request body; use a new key "
+                "for a new mission"
             )
         return _record(session, mission)
 
 
 def _resolve_profile(
-    session: Session, scenario: Scenario, settings: Settings
+    engine: Engine, tenant: str, scenario: Scenario, settings: Settings
 ) -> tuple[EnergyProfile, str | None]:
-    """The mission's profile as it is now (it is stored with the mission, so a later change of
-    the profile does not change a queued mission), and the stored profile's name if it names one.
-    The named profile's row stays locked until the mission is committed (see delete_profile)."""
-    named = scenario.fleet.profile
-    if isinstance(named, str):
-        # Lock before reading, so that a concurrent delete either finishes first (and the name
-        # is unknown below) or waits for this mission to be committed (and sees it in use).
-        repo.get_profile(session, named, for_update=True)
-    stored = {row.name: parse_profile(row.document) for row in repo.list_profiles(session)}
+    """Validate the scenario against the profiles the tenant sees, outside any transaction; the
+    mission's profile as it is now (it is stored with the mission, so a later change of the
+    profile does not change a queued mission), and the stored profile's name if it names one."""
+    with read_scope(engine) as session:
+        stored = {row.name: parse_profile(row.document) for row in repo.list_profiles(session, tenant)}
     validate_scenario(scenario, profiles=stored, limits=settings.planner_limits)
+    named = scenario.fleet.profile
     if isinstance(named, EnergyProfile):
         return named, None
     return stored[named], named
 
 
 def _record(session: Session, mission: Mission) -> MissionRecord:
+    """What the API shows of a mission: never the plan document (only its summary)."""
     trials = [Trial.model_validate(t.document) for t in repo.list_trials(session, mission.id)]
-    return MissionRecord(mission, trials, repo.get_plan(session, mission.id))
+    return MissionRecord(mission, trials, repo.get_plan_summary(session, mission.id))
 
 
-def _load(session: Session, mission_id: str) -> Mission:
-    mission = repo.get_mission(session, mission_id)
+def _load(session: Session, tenant: str, mission_id: str) -> Mission:
+    """The tenant's mission; another tenant's is as unknown as one that does not exist."""
+    mission = repo.get_tenant_mission(session, tenant, mission_id)
     if mission is None:
         raise NotFoundError(f"no mission with id {mission_id!r}")
     return mission
 
 
-def get_mission(engine: Engine, mission_id: str) -> MissionRecord:
-    with session_scope(engine) as session:
-        return _record(session, _load(session, mission_id))
+def get_mission(engine: Engine, tenant: str, mission_id: str) -> MissionRecord:
+    with read_scope(engine) as session:
+        return _record(session, _load(session, tenant, mission_id))
 
 
 @dataclass(frozen=True)
@@ -243,12 +272,12 @@ def _decode_cursor(cursor: str) -> repo.PageKey:
 
 
 def list_missions(
-    engine: Engine, *, status: MissionStatus | None, limit: int, cursor: str | None
+    engine: Engine, tenant: str, *, status: MissionStatus | None, limit: int, cursor: str | None
 ) -> MissionPage:
-    """Newest first; ``next_cursor`` is None on the last page."""
+    """The tenant's missions, newest first; ``next_cursor`` is None on the last page."""
     after = _decode_cursor(cursor) if cursor else None
-    with session_scope(engine) as session:
-        missions = list(repo.list_missions(session, status=status, limit=limit + 1, after=after))
+    with read_scope(engine) as session:
+        missions = list(repo.list_missions(session, tenant, status=status, limit=limit + 1, after=after))
         more = len(missions) > limit
         missions = missions[:limit]
         ids = [m.id for m in missions]
@@ -261,21 +290,23 @@ def list_missions(
     return MissionPage(records, _encode_cursor(missions[-1]) if more else None)
 
 
-def cancel_mission(engine: Engine, mission_id: str) -> MissionRecord:
+def cancel_mission(engine: Engine, tenant: str, mission_id: str) -> MissionRecord:
     """Queued missions end canceled now; running ones become canceling and stop at the next
     trial; canceling ones stay so. Finished missions cannot be canceled (ConflictError)."""
     with session_scope(engine) as session:
-        mission = _load(session, mission_id)
+        mission = _load(session, tenant, mission_id)
         if mission.status == MissionStatus.canceling.value:
             return _record(session, mission)
         if not repo.request_cancel(session, mission_id, now=utcnow()):
-            mission = _load(session, mission_id)
+            mission = _load(session, tenant, mission_id)
             raise ConflictError(f"mission {mission_id} is {mission.status} and cannot be canceled")
-        return _record(session, _load(session, mission_id))
+        return _record(session, _load(session, tenant, mission_id))
 
 
-def _ready_plan(session: Session, mission_id: str, settings: Settings) -> tuple[Mission, PlanRow]:
-    mission = _load(session, mission_id)
+def _ready_plan(
+    session: Session, tenant: str, mission_id: str, settings: Settings
+) -> tuple[Mission, PlanRow]:
+    mission = _load(session, tenant, mission_id)
     status = MissionStatus(mission.status)
     if status is MissionStatus.succeeded:
         plan = repo.get_plan(session, mission_id)
@@ -289,16 +320,16 @@ def _ready_plan(session: Session, mission_id: str, settings: Settings) -> tuple[
     )
 
 
-def get_plan(engine: Engine, mission_id: str, settings: Settings) -> dict[str, Any]:
-    with session_scope(engine) as session:
-        _, plan = _ready_plan(session, mission_id, settings)
+def get_plan(engine: Engine, tenant: str, mission_id: str, settings: Settings) -> dict[str, Any]:
+    with read_scope(engine) as session:
+        _, plan = _ready_plan(session, tenant, mission_id, settings)
         return plan.document
 
 
-def get_plan_geojson(engine: Engine, mission_id: str, settings: Settings) -> dict[str, Any]:
+def get_plan_geojson(engine: Engine, tenant: str, mission_id: str, settings: Settings) -> dict[str, Any]:
     """The planner's RFC 7946 rendering (GeoreferenceError if the scenario has no origin)."""
-    with session_scope(engine) as session:
-        mission, plan = _ready_plan(session, mission_id, settings)
-        scenario = parse_scenario(mission.scenario)
+    with read_scope(engine) as session:
+        mission, plan = _ready_plan(session, tenant, mission_id, settings)
+        scenario = parse_scenario(mission.scenario)  # loaded now: status reads defer it
         document = plan.document
     return plan_to_geojson(Plan.model_validate(document), scenario)

@@ -1,5 +1,6 @@
-"""Energy profile use cases. The paper's profiles (seeded by a migration) are read-only; a
-profile named by a queued or running mission cannot be deleted."""
+"""Energy profile use cases. The paper's profiles (seeded by a migration) are shared by every
+tenant and read-only; the others belong to one tenant, and another tenant's are unknown (404).
+A profile named by a queued or running mission cannot be deleted."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from sqlalchemy.engine import Engine
 from sqlmodel import Session
 
 from app.db import repository as repo
-from app.db.engine import session_scope
+from app.db.engine import read_scope, session_scope
 from app.db.models import Profile, utcnow
 from app.planner import EnergyProfile, InvalidProfileError, parse_profile
 from app.services.errors import ConflictError, NotFoundError
@@ -25,8 +26,8 @@ def _stored(row: Profile) -> StoredProfile:
     return StoredProfile(parse_profile(row.document), read_only=row.builtin)
 
 
-def _load(session: Session, name: str, *, for_update: bool = False) -> Profile:
-    row = repo.get_profile(session, name, for_update=for_update)
+def _load(session: Session, tenant: str, name: str, *, for_update: bool = False) -> Profile:
+    row = repo.get_profile(session, tenant, name, for_update=for_update)
     if row is None:
         raise NotFoundError(f"no energy profile named {name!r}")
     return row
@@ -38,28 +39,31 @@ def _writable(row: Profile) -> Profile:
     return row
 
 
-def list_profiles(engine: Engine) -> list[StoredProfile]:
-    with session_scope(engine) as session:
-        return [_stored(row) for row in repo.list_profiles(session)]
+def list_profiles(engine: Engine, tenant: str) -> list[StoredProfile]:
+    """The built-in profiles and the tenant's own."""
+    with read_scope(engine) as session:
+        return [_stored(row) for row in repo.list_profiles(session, tenant)]
 
 
-def get_profile(engine: Engine, name: str) -> StoredProfile:
-    with session_scope(engine) as session:
-        return _stored(_load(session, name))
+def get_profile(engine: Engine, tenant: str, name: str) -> StoredProfile:
+    with read_scope(engine) as session:
+        return _stored(_load(session, tenant, name))
 
 
-def create_profile(engine: Engine, body: object) -> StoredProfile:
+def create_profile(engine: Engine, tenant: str, body: object) -> StoredProfile:
     profile = parse_profile(body)
     with session_scope(engine) as session:
-        if repo.get_profile(session, profile.name) is not None:
+        if repo.get_profile(session, tenant, profile.name) is not None:
             raise ConflictError(f"a profile named {profile.name!r} exists; PUT replaces it")
-        repo.add_profile(session, Profile(name=profile.name, document=profile.model_dump(mode="json")))
+        repo.add_profile(
+            session, Profile(tenant=tenant, name=profile.name, document=profile.model_dump(mode="json"))
+        )
     return StoredProfile(profile, read_only=False)
 
 
-def put_profile(engine: Engine, name: str, body: object) -> tuple[StoredProfile, bool]:
-    """Create or replace the custom profile ``name``; True when it was created. Missions already
-    accepted keep the profile as it was when they were accepted."""
+def put_profile(engine: Engine, tenant: str, name: str, body: object) -> tuple[StoredProfile, bool]:
+    """Create or replace the tenant's custom profile ``name``; True when it was created. Missions
+    already accepted keep the profile as it was when they were accepted."""
     profile = parse_profile(body)
     if profile.name != name:
         raise InvalidProfileError.single(
@@ -67,9 +71,9 @@ def put_profile(engine: Engine, name: str, body: object) -> tuple[StoredProfile,
         )
     document = profile.model_dump(mode="json")
     with session_scope(engine) as session:
-        row = repo.get_profile(session, name, for_update=True)
+        row = repo.get_profile(session, tenant, name, for_update=True)
         if row is None:
-            repo.add_profile(session, Profile(name=name, document=document))
+            repo.add_profile(session, Profile(tenant=tenant, name=name, document=document))
             created = True
         else:
             _writable(row)
@@ -80,10 +84,10 @@ def put_profile(engine: Engine, name: str, body: object) -> tuple[StoredProfile,
     return StoredProfile(profile, read_only=False), created
 
 
-def delete_profile(engine: Engine, name: str) -> None:
+def delete_profile(engine: Engine, tenant: str, name: str) -> None:
     with session_scope(engine) as session:
-        row = _writable(_load(session, name, for_update=True))
-        if repo.profile_in_use(session, name):
+        row = _writable(_load(session, tenant, name, for_update=True))
+        if repo.profile_in_use(session, tenant, name):
             raise ConflictError(
                 f"profile {name!r} is used by a queued or running mission; delete it when they end"
             )

@@ -7,6 +7,7 @@ from fastapi.testclient import TestClient
 from app.api.main import create_app
 from app.config import Settings
 from app.db.engine import make_engine
+from app.db.models import DEFAULT_TENANT
 from app.services.missions import accept_mission
 from tests.api.geojson_checks import check_plan_geojson
 from tests.conftest import FINISHED, TEST_ORIGIN, load_scenario, small_scenario, wait_for_status
@@ -42,7 +43,9 @@ class _Dropped:
 
 def test_missions_queued_before_a_restart_are_planned(embedded_settings: Settings) -> None:
     engine = make_engine(embedded_settings.database_url)
-    accepted = accept_mission(engine, _Dropped(), embedded_settings, small_scenario(), idempotency_key=None)
+    accepted = accept_mission(
+        engine, _Dropped(), embedded_settings, DEFAULT_TENANT, small_scenario(), idempotency_key=None
+    )
     engine.dispose()
     mission_id = accepted.record.mission.id
 

@@ -13,6 +13,7 @@ from sqlalchemy.engine import Engine
 
 from app.api.main import create_app
 from app.config import Settings
+from app.db.models import DEFAULT_TENANT
 from app.services.missions import accept_mission
 from tests.conftest import TEST_QUEUE, small_scenario
 from tests.fakes import Recorder
@@ -74,7 +75,9 @@ def test_a_mission_is_refused_and_not_stored_while_the_broker_is_down(
 def test_reads_and_cancels_work_while_the_broker_is_down(
     no_broker: TestClient, clean_pg: Engine, broker_settings: Settings
 ) -> None:
-    accepted = accept_mission(clean_pg, Recorder(), broker_settings, small_scenario(), idempotency_key=None)
+    accepted = accept_mission(
+        clean_pg, Recorder(), broker_settings, DEFAULT_TENANT, small_scenario(), idempotency_key=None
+    )
     mission_id = accepted.record.mission.id
     assert no_broker.get("/missions").status_code == 200
     assert no_broker.get(f"/missions/{mission_id}").json()["status"] == "queued"

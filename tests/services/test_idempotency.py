@@ -9,6 +9,7 @@ import sqlalchemy as sa
 from sqlalchemy.engine import Engine
 
 from app.config import Settings
+from app.db.models import DEFAULT_TENANT
 from app.services.missions import Accepted, accept_mission
 from tests.conftest import small_scenario
 from tests.fakes import Recorder
@@ -21,7 +22,9 @@ def test_racing_retries_with_one_key_create_one_mission(clean_pg: Engine, broker
 
     def post(_: int) -> Accepted:
         barrier.wait()
-        return accept_mission(clean_pg, recorder, broker_settings, small_scenario(), idempotency_key="race-1")
+        return accept_mission(
+            clean_pg, recorder, broker_settings, DEFAULT_TENANT, small_scenario(), idempotency_key="race-1"
+        )
 
     with ThreadPoolExecutor(max_workers=racers) as pool:
         results = list(pool.map(post, range(racers)))

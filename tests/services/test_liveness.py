@@ -15,7 +15,7 @@ from sqlalchemy.engine import Engine
 from app.config import Settings
 from app.db import repository as repo
 from app.db.engine import make_engine, session_scope
-from app.db.models import utcnow
+from app.db.models import DEFAULT_TENANT, utcnow
 from app.planner import SearchProgress, Trial
 from app.services.db_retry import with_db_retry
 from app.services.errors import DatabaseUnavailableError
@@ -43,7 +43,9 @@ def settings(pg_url: str) -> Settings:
 
 
 def _accept(engine: Engine, settings: Settings) -> str:
-    accepted = accept_mission(engine, Recorder(), settings, small_scenario(), idempotency_key=None)
+    accepted = accept_mission(
+        engine, Recorder(), settings, DEFAULT_TENANT, small_scenario(), idempotency_key=None
+    )
     return accepted.record.mission.id
 
 

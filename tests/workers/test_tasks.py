@@ -16,7 +16,7 @@ import workers.celery_app as celery_module
 from app.config import Settings, get_settings
 from app.db import repository as repo
 from app.db.engine import session_scope
-from app.db.models import utcnow
+from app.db.models import DEFAULT_TENANT, utcnow
 from app.services.missions import accept_mission
 from app.services.queue import PLAN_MISSION_TASK
 from tests.conftest import mission_row, small_scenario
@@ -39,7 +39,9 @@ def task_settings(clean_pg: Engine, pg_url: str, monkeypatch: pytest.MonkeyPatch
 
 def _accept(engine: Engine, settings: Settings) -> str:
     recorder = Recorder()
-    accepted = accept_mission(engine, recorder, settings, small_scenario(), idempotency_key=None)
+    accepted = accept_mission(
+        engine, recorder, settings, DEFAULT_TENANT, small_scenario(), idempotency_key=None
+    )
     assert recorder.sent == [accepted.record.mission.id]
     return accepted.record.mission.id
 

@@ -9,7 +9,7 @@ from fastapi import APIRouter, Header, Query, Request, Response
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
-from app.api.deps import DispatcherDep, EngineDep, SettingsDep
+from app.api.deps import DispatcherDep, EngineDep, Operator, SettingsDep, Viewer
 from app.api.errors import PROBLEM_RESPONSES
 from app.api.examples import SCENARIO_EXAMPLES
 from app.api.schemas import MissionPage, MissionPublic
@@ -60,17 +60,29 @@ async def create_mission(
     engine: EngineDep,
     dispatcher: DispatcherDep,
     settings: SettingsDep,
+    principal: Operator,
     idempotency_key: Annotated[
         str | None,
         Header(
+            min_length=1,
             max_length=255,
-            description="Retry-safe POST: the same key and body return the original mission.",
+            pattern=r"\S",
+            description=(
+                "Retry-safe POST: the same key and body return the original mission. Keys are the "
+                "tenant's own; an empty or blank key is refused."
+            ),
         ),
     ] = None,
 ) -> MissionPublic:
     body = await _json_body(request)
     accepted = await run_in_threadpool(
-        service.accept_mission, engine, dispatcher, settings, body, idempotency_key=idempotency_key
+        service.accept_mission,
+        engine,
+        dispatcher,
+        settings,
+        principal.tenant,
+        body,
+        idempotency_key=idempotency_key,
     )
     mission = MissionPublic.of(accepted.record)
     response.headers.update(_mission_headers(mission, settings))
@@ -83,20 +95,21 @@ async def create_mission(
 def list_missions(
     engine: EngineDep,
     settings: SettingsDep,
+    principal: Viewer,
     status: MissionStatus | None = None,
     limit: Annotated[int | None, Query(ge=1)] = None,
     cursor: Annotated[str | None, Query(max_length=500)] = None,
 ) -> MissionPage:
     size = min(limit or settings.page_size, settings.max_page_size)
-    page = service.list_missions(engine, status=status, limit=size, cursor=cursor)
+    page = service.list_missions(engine, principal.tenant, status=status, limit=size, cursor=cursor)
     return MissionPage(items=[MissionPublic.of(r) for r in page.records], next_cursor=page.next_cursor)
 
 
 @router.get("/{mission_id}", summary="A mission: status, progress, timestamps, links")
 def get_mission(
-    mission_id: str, response: Response, engine: EngineDep, settings: SettingsDep
+    mission_id: str, response: Response, engine: EngineDep, settings: SettingsDep, principal: Viewer
 ) -> MissionPublic:
-    mission = MissionPublic.of(service.get_mission(engine, mission_id))
+    mission = MissionPublic.of(service.get_mission(engine, principal.tenant, mission_id))
     if not mission.status.finished:
         response.headers["Retry-After"] = str(settings.retry_after_s)
     return mission
@@ -108,9 +121,9 @@ def get_mission(
     summary="Cancel: a queued mission ends now, a running one at its next trial",
 )
 def cancel_mission(
-    mission_id: str, response: Response, engine: EngineDep, settings: SettingsDep
+    mission_id: str, response: Response, engine: EngineDep, settings: SettingsDep, principal: Operator
 ) -> MissionPublic:
-    mission = MissionPublic.of(service.cancel_mission(engine, mission_id))
+    mission = MissionPublic.of(service.cancel_mission(engine, principal.tenant, mission_id))
     response.headers.update(_mission_headers(mission, settings))
     return mission
 
@@ -121,8 +134,8 @@ def cancel_mission(
     response_model=None,
     responses={200: {"description": "The planner's Plan", "content": {"application/json": {}}}},
 )
-def get_plan(mission_id: str, engine: EngineDep, settings: SettingsDep) -> JSONResponse:
-    return JSONResponse(service.get_plan(engine, mission_id, settings))
+def get_plan(mission_id: str, engine: EngineDep, settings: SettingsDep, principal: Viewer) -> JSONResponse:
+    return JSONResponse(service.get_plan(engine, principal.tenant, mission_id, settings))
 
 
 @router.get(
@@ -131,5 +144,8 @@ def get_plan(mission_id: str, engine: EngineDep, settings: SettingsDep) -> JSONR
     response_model=None,
     responses={200: {"description": "A FeatureCollection", "content": {GEOJSON: {}}}},
 )
-def get_plan_geojson(mission_id: str, engine: EngineDep, settings: SettingsDep) -> JSONResponse:
-    return JSONResponse(service.get_plan_geojson(engine, mission_id, settings), media_type=GEOJSON)
+def get_plan_geojson(
+    mission_id: str, engine: EngineDep, settings: SettingsDep, principal: Viewer
+) -> JSONResponse:
+    document = service.get_plan_geojson(engine, principal.tenant, mission_id, settings)
+    return JSONResponse(document, media_type=GEOJSON)

@@ -8,7 +8,7 @@ from typing import Any
 from fastapi import APIRouter, Request, Response
 from starlette.concurrency import run_in_threadpool
 
-from app.api.deps import EngineDep
+from app.api.deps import EngineDep, Operator, Viewer
 from app.api.errors import PROBLEM_RESPONSES
 from app.api.examples import PROFILE_EXAMPLE
 from app.api.schemas import ProfilePublic
@@ -38,19 +38,21 @@ async def _json_body(request: Request) -> Any:
 
 
 @router.get("", summary="All energy profiles, the paper's and custom ones")
-def list_profiles(engine: EngineDep) -> list[ProfilePublic]:
-    return [ProfilePublic.of(p) for p in service.list_profiles(engine)]
+def list_profiles(engine: EngineDep, principal: Viewer) -> list[ProfilePublic]:
+    return [ProfilePublic.of(p) for p in service.list_profiles(engine, principal.tenant)]
 
 
 @router.get("/{name}", summary="One energy profile")
-def get_profile(name: str, engine: EngineDep) -> ProfilePublic:
-    return ProfilePublic.of(service.get_profile(engine, name))
+def get_profile(name: str, engine: EngineDep, principal: Viewer) -> ProfilePublic:
+    return ProfilePublic.of(service.get_profile(engine, principal.tenant, name))
 
 
 @router.post("", status_code=201, summary="Store a custom profile", openapi_extra=_PROFILE_BODY)
-async def create_profile(request: Request, response: Response, engine: EngineDep) -> ProfilePublic:
+async def create_profile(
+    request: Request, response: Response, engine: EngineDep, principal: Operator
+) -> ProfilePublic:
     body = await _json_body(request)
-    stored = await run_in_threadpool(service.create_profile, engine, body)
+    stored = await run_in_threadpool(service.create_profile, engine, principal.tenant, body)
     response.headers["Location"] = f"/profiles/{stored.profile.name}"
     return ProfilePublic.of(stored)
 
@@ -60,9 +62,11 @@ async def create_profile(request: Request, response: Response, engine: EngineDep
     summary="Create or replace a custom profile (200 replaced, 201 created)",
     openapi_extra=_PROFILE_BODY,
 )
-async def put_profile(name: str, request: Request, response: Response, engine: EngineDep) -> ProfilePublic:
+async def put_profile(
+    name: str, request: Request, response: Response, engine: EngineDep, principal: Operator
+) -> ProfilePublic:
     body = await _json_body(request)
-    stored, created = await run_in_threadpool(service.put_profile, engine, name, body)
+    stored, created = await run_in_threadpool(service.put_profile, engine, principal.tenant, name, body)
     if created:
         response.status_code = 201
         response.headers["Location"] = f"/profiles/{name}"
@@ -70,6 +74,6 @@ async def put_profile(name: str, request: Request, response: Response, engine: E
 
 
 @router.delete("/{name}", status_code=204, summary="Delete a custom profile no active mission uses")
-def delete_profile(name: str, engine: EngineDep) -> Response:
-    service.delete_profile(engine, name)
+def delete_profile(name: str, engine: EngineDep, principal: Operator) -> Response:
+    service.delete_profile(engine, principal.tenant, name)
     return Response(status_code=204)

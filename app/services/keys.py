@@ -1,0 +1,170 @@
+"""API keys and who a request is: create, list and revoke keys; authenticate a bearer key.
+
+A key is ``sarplan_`` followed by 43 random URL-safe characters (256 bits). Only its sha256 is
+stored; its first 16 characters (``prefix``) find its row and name it in listings and logs. The
+presented key's hash is compared with the stored one in constant time. 256 random bits need no
+slow password hash: nobody can guess a preimage of a stored hash.
+
+With no active key in the database the service runs *open*: every request acts as the tenant
+:data:`~app.db.models.DEFAULT_TENANT` with the admin role, but only where the caller allows it
+(``open_allowed``: bound to a loopback address, or ``SARPLAN_AUTH=off``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import re
+import secrets
+from dataclasses import dataclass
+from datetime import datetime
+
+from sqlalchemy.engine import Engine
+
+from app.db import repository as repo
+from app.db.engine import read_scope, session_scope
+from app.db.models import DEFAULT_TENANT, ApiKey, Role, utcnow
+from app.planner.errors import FieldIssue, InvalidScenarioError
+from app.services.errors import InvalidKeyError, NotFoundError, UnauthorizedError
+
+KEY_SCHEME = "sarplan_"
+PREFIX_LENGTH = 16
+TENANT_NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,63}$")
+
+
+@dataclass(frozen=True)
+class Principal:
+    """Who a request acts as."""
+
+    tenant: str
+    role: Role
+    key_id: int | None
+    """None while the service runs open (no key)."""
+
+    def may(self, role: Role) -> bool:
+        return self.role.includes(role)
+
+
+@dataclass(frozen=True)
+class KeyInfo:
+    """A key as listed: everything but the key itself."""
+
+    id: int
+    tenant: str
+    role: Role
+    label: str | None
+    prefix: str
+    created_at: datetime
+    revoked_at: datetime | None
+
+    @classmethod
+    def of(cls, row: ApiKey) -> KeyInfo:
+        assert row.id is not None
+        return cls(row.id, row.tenant, Role(row.role), row.label, row.prefix, row.created_at, row.revoked_at)
+
+
+@dataclass(frozen=True)
+class CreatedKey:
+    info: KeyInfo
+    key: str
+    """The key itself: shown once, never stored."""
+
+
+def _digest(key: str) -> str:
+    return hashlib.sha256(key.encode()).hexdigest()
+
+
+def _invalid(field: str, message: str) -> InvalidScenarioError:
+    return InvalidScenarioError([FieldIssue((field,), message)])
+
+
+def create_key(engine: Engine, *, tenant: str, role: str, label: str | None = None) -> CreatedKey:
+    """A new key of ``role`` in ``tenant`` (created if new)."""
+    if not TENANT_NAME.match(tenant):
+        raise _invalid(
+            "tenant",
+            f"{tenant!r} is not a tenant name: 1-64 characters a-z, 0-9, '_', '.', '-', "
+            "starting with a letter or digit",
+        )
+    try:
+        chosen = Role(role)
+    except ValueError:
+        raise _invalid("role", f"{role!r} is not one of {', '.join(r.value for r in Role)}") from None
+    if label is not None and len(label) > 200:
+        raise _invalid("label", f"at most 200 characters, got {len(label)}")
+    key = KEY_SCHEME + secrets.token_urlsafe(32)
+    now = utcnow()
+    with session_scope(engine) as session:
+        repo.ensure_tenant(session, tenant, now=now)
+        row = repo.add_key(
+            session,
+            ApiKey(
+                tenant=tenant,
+                role=chosen.value,
+                label=label,
+                prefix=key[:PREFIX_LENGTH],
+                key_hash=_digest(key),
+                created_at=now,
+            ),
+        )
+        return CreatedKey(KeyInfo.of(row), key)
+
+
+def list_keys(engine: Engine) -> list[KeyInfo]:
+    with read_scope(engine) as session:
+        return [KeyInfo.of(row) for row in repo.list_keys(session)]
+
+
+def revoke_key(engine: Engine, key_id: int) -> KeyInfo:
+    with session_scope(engine) as session:
+        row = repo.revoke_key(session, key_id, now=utcnow())
+        if row is None:
+            raise NotFoundError(f"no API key with id {key_id}")
+        return KeyInfo.of(row)
+
+
+def keys_active(engine: Engine) -> bool:
+    """Whether any key is active (then every request needs one)."""
+    with read_scope(engine) as session:
+        return repo.any_active_key(session)
+
+
+def bearer_token(authorization: str | None) -> str | None:
+    """The token of an ``Authorization: Bearer <token>`` header (RFC 6750 sec. 2.1); None when
+    there is no header. Any other form is an UnauthorizedError."""
+    if authorization is None:
+        return None
+    scheme, _, token = authorization.strip().partition(" ")
+    token = token.strip()
+    if scheme.lower() != "bearer" or not token or " " in token:
+        raise InvalidKeyError("the Authorization header must be 'Bearer <API key>'")
+    return token
+
+
+def authenticate(engine: Engine, authorization: str | None, *, open_allowed: bool) -> Principal:
+    """The principal of a request carrying ``authorization`` (the header's value, or None).
+
+    A key that is unknown, malformed or revoked is refused even when the service runs open, so
+    a client never silently acts as another tenant than its key says.
+    """
+    token = bearer_token(authorization)
+    if token is not None:
+        with read_scope(engine) as session:
+            row = repo.get_key_by_prefix(session, token[:PREFIX_LENGTH])
+        # Compare even when no row matched, so the time taken does not tell which prefixes exist.
+        stored = row.key_hash if row is not None else "0" * 64
+        matches = hmac.compare_digest(stored, _digest(token))
+        if row is None or not matches or not token.startswith(KEY_SCHEME):
+            raise InvalidKeyError("the API key is not valid")
+        if row.revoked_at is not None:
+            raise InvalidKeyError(f"the API key {row.prefix}... was revoked")
+        assert row.id is not None
+        return Principal(row.tenant, Role(row.role), row.id)
+    if keys_active(engine):
+        raise UnauthorizedError("an API key is required: send 'Authorization: Bearer <API key>'")
+    if not open_allowed:
+        raise UnauthorizedError(
+            "no API key is active and the service is reachable from other machines, so it does not "
+            "run open; create a key with 'sarplan keys create --tenant NAME --role admin'"
+        )
+    return Principal(DEFAULT_TENANT, Role.admin, None)
