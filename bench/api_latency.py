@@ -74,6 +74,8 @@ def main() -> None:
         **os.environ,
         "SARPLAN_DATABASE_URL": f"sqlite:///{workdir / 'sarplan.db'}",
         "SARPLAN_LOG_LEVEL": "WARNING",
+        # The pollers share one client address; the per-key rate limit is not what is measured.
+        "SARPLAN_RATE_LIMIT_PER_MINUTE": "100000000",
     }
     env.pop("SARPLAN_BROKER_URL", None)
     server = ApiServer("serve", env, workdir / "serve.log")

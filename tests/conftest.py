@@ -47,6 +47,8 @@ _XDIST_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "")
 _BASE_RUN_ID = os.environ.get("SARPLAN_TEST_RUN_ID") or f"{os.getpid()}_{int(time.time())}"
 RUN_ID = f"{_BASE_RUN_ID}_{_XDIST_WORKER}" if _XDIST_WORKER else _BASE_RUN_ID
 TEST_QUEUE = f"sarplan-test-{RUN_ID}"
+TEST_RATE = 1_000_000
+"""Per-key request rate of the test apps: tests poll freely; the rate limit tests set their own."""
 # Georeference for the paper's (local-frame) scenarios, so that their plans render as GeoJSON.
 TEST_ORIGIN = {"lon": 11.3426, "lat": 44.4949}
 FINISHED = {"succeeded", "failed", "canceled"}
@@ -215,6 +217,8 @@ def clear_missions(engine: Engine) -> None:
                 conn.execute(sa.text("DELETE FROM plans"))
                 conn.execute(sa.text("DELETE FROM missions"))
                 conn.execute(sa.text("DELETE FROM profiles WHERE NOT builtin"))
+                conn.execute(sa.text("DELETE FROM api_keys"))
+                conn.execute(sa.text("DELETE FROM tenants WHERE name <> 'default'"))
             return
         except sa.exc.OperationalError:
             if attempt == 4:
@@ -241,7 +245,9 @@ def redis_url() -> Iterator[str]:
 
 @pytest.fixture(scope="session")
 def broker_settings(pg_url: str, redis_url: str) -> Settings:
-    return Settings(database_url=pg_url, broker_url=redis_url, task_queue=TEST_QUEUE)
+    return Settings(
+        database_url=pg_url, broker_url=redis_url, task_queue=TEST_QUEUE, rate_limit_per_minute=TEST_RATE
+    )
 
 
 # --- a real Celery worker -----------------------------------------------------------------------
@@ -305,7 +311,7 @@ def sqlite_url(tmp_path: Path) -> str:
 
 @pytest.fixture
 def embedded_settings(sqlite_url: str) -> Settings:
-    return Settings(database_url=sqlite_url, broker_url=None)
+    return Settings(database_url=sqlite_url, broker_url=None, rate_limit_per_minute=TEST_RATE)
 
 
 @pytest.fixture

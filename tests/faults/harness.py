@@ -255,6 +255,8 @@ class Harness:
             "SARPLAN_DATABASE_URL": self.database_url,
             "SARPLAN_TASK_QUEUE": self.queue,
             "SARPLAN_LOG_LEVEL": "INFO",
+            # The harness polls its APIs often; the per-key rate limit is not under test here.
+            "SARPLAN_RATE_LIMIT_PER_MINUTE": "1000000",
             **timing_env(timing),
             **{f"SARPLAN_{k}": v for k, v in overrides.items() if isinstance(v, str)},
         }
