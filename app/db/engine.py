@@ -74,11 +74,9 @@ def session_scope(engine: Engine) -> Iterator[Session]:
 @contextmanager
 def read_scope(engine: Engine) -> Iterator[Session]:
     """A session for reads only: on SQLite it takes no write lock, so a read never waits for a
-    writer and never makes one wait; on PostgreSQL it is a plain transaction. It is rolled back
-    at the end, so a write through it has no effect."""
+    writer and never makes one wait; on PostgreSQL it is a plain transaction. It is closed, not
+    committed, at the end (its transaction rolls back, so a write through it has no effect), and
+    the objects read keep their loaded values."""
     with Session(engine, expire_on_commit=False) as session:
         session.connection(execution_options={_READ_ONLY: True})
-        try:
-            yield session
-        finally:
-            session.rollback()
+        yield session
