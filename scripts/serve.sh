@@ -9,6 +9,7 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 . .venv/bin/activate
-python -m pip install -q --upgrade pip >/dev/null
-python -m pip install -q -e .
+# The pinned runtime versions (requirements/runtime.lock, made by scripts/lock.sh), then the project.
+python -m pip install -q --require-hashes -r requirements/runtime.lock
+python -m pip install -q --no-deps --no-build-isolation -e .
 exec sarplan serve "$@"

@@ -9,8 +9,16 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 . .venv/bin/activate
-python -m pip install -q --upgrade pip >/dev/null
-python -m pip install -q -e '.[dev]'
+# The locks must say what pyproject.toml says (a dependency added there and not locked would never
+# be installed); then the pinned versions of requirements/dev.lock, which pins pip and the build
+# backend too; then the project itself, resolving nothing more.
+bash scripts/lock.sh --check
+python -m pip install -q --require-hashes -r requirements/dev.lock
+python -m pip install -q --no-deps --no-build-isolation -e .
+
+# Known vulnerabilities in what was just installed fail the run; so does an audit that reached no
+# vulnerability source (scripts/audit.py says what it could and could not audit, and why).
+python scripts/audit.py
 
 bash scripts/ensure_services.sh
 

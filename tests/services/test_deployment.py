@@ -87,6 +87,21 @@ def test_dockerfile_is_slim_non_root_and_serves_after_migrating() -> None:
     assert Path(REPO / "migrations" / "env.py").is_file()
 
 
+def test_dockerfile_installs_the_runtime_lock_then_the_project_alone() -> None:
+    """The image has the pinned versions serve.sh has, hash-checked; installing the project adds none."""
+    text = (REPO / "Dockerfile").read_text().replace("\\\n", " ")
+    runs = [shlex.split(ln.strip().removeprefix("RUN ")) for ln in text.splitlines() if ln.startswith("RUN ")]
+    installs = [
+        run[: run.index("&&")] if "&&" in run else run for run in runs if run[:2] == ["pip", "install"]
+    ]
+    assert installs == [
+        ["pip", "install", "--require-hashes", "-r", "requirements/runtime.lock"],
+        ["pip", "install", "--no-deps", "--no-build-isolation", "."],
+    ]
+    assert "COPY requirements/runtime.lock ./requirements/runtime.lock" in text.splitlines()
+    assert (REPO / "requirements" / "runtime.lock").is_file()
+
+
 def test_docs_list_every_setting_with_its_default() -> None:
     text = (REPO / "README.md").read_text()
     for name, field in Settings.model_fields.items():
