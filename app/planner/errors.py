@@ -67,6 +67,11 @@ class LimitExceededError(InvalidScenarioError):
 
     title = "Scenario exceeds the configured limits"
 
+    @classmethod
+    def of(cls, loc: tuple[str | int, ...], what: str, limit: int, name: str) -> LimitExceededError:
+        """ "<what>; this service's limit is <limit> (<name>)": the value and the limit's name."""
+        return cls([FieldIssue(loc, f"{what}; this service's limit is {limit} ({name})")])
+
 
 class InvalidProfileError(InvalidScenarioError):
     """An energy profile is malformed."""

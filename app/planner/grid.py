@@ -3,6 +3,14 @@
 A cell (col, row) spans [col*s, (col+1)*s) x [row*s, (row+1)*s) in the local frame. It is free
 when its centre lies in the closed area and outside every closed obstacle, and it is not listed in
 ``blocked_cells``. Free cells are numbered 0..F-1 in (row, col) order.
+
+Rasterising tests each cell centre against the area, and against each obstacle only the centres
+within that obstacle's bounding box, vectorised over prepared geometries. Its work (tests made)
+and the grid's size are checked from the extents before any test (``PlannerLimits``).
+
+A polygon ring whose longitudes span more than 180 degrees crosses the antimeridian (no search
+area is half the globe wide): its negative longitudes are read plus 360 degrees, so the ring is
+one continuous range of longitudes, e.g. 179.9 to 180.1 for 179.9 to -179.9.
 """
 
 from __future__ import annotations
@@ -11,13 +19,16 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
+import numpy as np
+import numpy.typing as npt
 import shapely
 from shapely import intersects_xy
 from shapely.geometry import Polygon, box
 from shapely.geometry.base import BaseGeometry
 
-from app.planner.errors import FieldIssue, InvalidScenarioError
+from app.planner.errors import FieldIssue, InvalidScenarioError, LimitExceededError
 from app.planner.geo import LocalFrame
+from app.planner.limits import PlannerLimits
 from app.planner.scenario import (
     GeoJSONPolygon,
     PolygonArea,
@@ -25,6 +36,8 @@ from app.planner.scenario import (
     RectangleObstacle,
     Scenario,
     StartPoint,
+    cells_spanning,
+    check_grid_cells,
 )
 
 Cell = tuple[int, int]
@@ -85,8 +98,18 @@ _STEPS_4 = [(1, 0), (-1, 0), (0, 1), (0, -1)]
 _STEPS_8 = [*_STEPS_4, (1, 1), (1, -1), (-1, 1), (-1, -1)]
 
 
-def _polygon_from_geojson(poly: GeoJSONPolygon) -> Polygon:
-    exterior, *holes = poly.coordinates
+def crosses_antimeridian(poly: GeoJSONPolygon) -> bool:
+    """True when the polygon's longitudes span more than 180 degrees (see the module docstring)."""
+    lons = [lon for ring in poly.coordinates for lon, _ in ring]
+    return max(lons) - min(lons) > 180
+
+
+def _unwrapped(ring: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    return [(lon + 360 if lon < 0 else lon, lat) for lon, lat in ring]
+
+
+def _polygon_from_geojson(poly: GeoJSONPolygon, unwrap: bool = False) -> Polygon:
+    exterior, *holes = [_unwrapped(r) if unwrap else r for r in poly.coordinates]
     return Polygon(exterior, holes)
 
 
@@ -105,7 +128,7 @@ def local_geometry(
         ]
         return area_local, obstacles, frame
     assert isinstance(area, PolygonArea)
-    lonlat = _polygon_from_geojson(area.polygon)
+    lonlat = _polygon_from_geojson(area.polygon, unwrap=crosses_antimeridian(area.polygon))
     if not lonlat.is_valid:
         raise InvalidScenarioError.single(
             ("area", "polygon"), "the polygon is not valid (self-intersecting?)"
@@ -121,50 +144,89 @@ def local_geometry(
         if isinstance(o, RectangleObstacle):
             obstacles_local.append(box(o.x_m, o.y_m, o.x_m + o.width_m, o.y_m + o.height_m))
         else:
-            geo = _polygon_from_geojson(o)
+            # The projection is centred on the area, so an obstacle's longitudes on either side
+            # of the antimeridian land on the right side of it without unwrapping.
+            geo = _polygon_from_geojson(o, unwrap=crosses_antimeridian(o))
             obstacles_local.append(shapely.transform(geo, frame.to_local_array))
     return area_local, obstacles_local, frame
 
 
-def build_grid(scenario: Scenario, max_cells: int) -> Grid:
+def grid_shape(area_local: BaseGeometry, cell_size_m: float) -> tuple[int, int]:
+    """(cols, rows) of the bounding grid of the area (its south-west corner is the origin)."""
+    _, _, maxx, maxy = area_local.bounds
+    return cells_spanning(maxx, cell_size_m), cells_spanning(maxy, cell_size_m)
+
+
+def _window(geom: BaseGeometry, s: float, cols: int, rows: int) -> tuple[range, range]:
+    """Columns and rows whose cell centres may lie in ``geom``'s bounding box (one cell of
+    margin for rounding; the test itself is exact)."""
+    minx, miny, maxx, maxy = geom.bounds
+    c0 = max(0, math.floor(minx / s - 0.5) - 1)
+    c1 = min(cols, math.ceil(maxx / s - 0.5) + 2)
+    r0 = max(0, math.floor(miny / s - 0.5) - 1)
+    r1 = min(rows, math.ceil(maxy / s - 0.5) + 2)
+    return range(c0, max(c0, c1)), range(r0, max(r0, r1))
+
+
+def raster_work(obstacles: list[BaseGeometry], s: float, cols: int, rows: int) -> int:
+    """Point-in-polygon tests of :func:`build_grid`: the grid's cells, plus each obstacle's window."""
+    windows = [_window(o, s, cols, rows) for o in obstacles]
+    return cols * rows + sum(len(c) * len(r) for c, r in windows)
+
+
+def check_raster_limits(
+    scenario: Scenario, cols: int, rows: int, obstacles: list[BaseGeometry], limits: PlannerLimits
+) -> None:
+    """The grid's size and the rasterisation's work against the limits (before rasterising)."""
+    s = scenario.cell_size_m
+    check_grid_cells(cols, rows, s, limits)
+    work = raster_work(obstacles, s, cols, rows)
+    if work > limits.max_raster_work:
+        what = (
+            f"{len(obstacles)} obstacles over a {cols} x {rows} grid take {work} point tests to "
+            "rasterise (use fewer or smaller obstacles, or larger cells)"
+        )
+        raise LimitExceededError.of(("obstacles",), what, limits.max_raster_work, "max_raster_work")
+
+
+def _centres(cols: range, rows: range, s: float) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    cc, rr = np.meshgrid(np.asarray(cols, dtype=np.float64), np.asarray(rows, dtype=np.float64))
+    return (cc.ravel() + 0.5) * s, (rr.ravel() + 0.5) * s
+
+
+def build_grid(scenario: Scenario, limits: PlannerLimits) -> Grid:
     """Rasterise the scenario's area (cell centres, closed sets) into free cells."""
     area_local, obstacles, frame = local_geometry(scenario)
     s = scenario.cell_size_m
-    _, _, maxx, maxy = area_local.bounds
-    cols = max(1, math.ceil(maxx / s - 1e-9))
-    rows = max(1, math.ceil(maxy / s - 1e-9))
-    if cols * rows > 50 * max_cells:
-        raise InvalidScenarioError.single(
-            ("cell_size_m",),
-            f"the area spans {cols} x {rows} = {cols * rows} cells of {s:g} m, far above the "
-            f"configured limit of {max_cells} cells; use larger cells",
-        )
+    cols, rows = grid_shape(area_local, s)
+    check_raster_limits(scenario, cols, rows, obstacles, limits)
     for i, (c, r) in enumerate(scenario.blocked_cells):
         if not (0 <= c < cols and 0 <= r < rows):
             raise InvalidScenarioError.single(
                 ("blocked_cells", i), f"cell [{c}, {r}] is outside the {cols} x {rows} grid"
             )
-    blocked = {(c, r) for c, r in scenario.blocked_cells}
-    cells: list[Cell] = []
-    for r in range(rows):
-        ys = [(r + 0.5) * s] * cols
-        xs = [(c + 0.5) * s for c in range(cols)]
-        inside = intersects_xy(area_local, xs, ys)
-        for c in range(cols):
-            if not inside[c] or (c, r) in blocked:
-                continue
-            x, y = xs[c], ys[c]
-            if any(intersects_xy(o, x, y) for o in obstacles):
-                continue
-            cells.append((c, r))
+    xs, ys = _centres(range(cols), range(rows), s)
+    shapely.prepare(area_local)
+    free = intersects_xy(area_local, xs, ys).reshape(rows, cols)
+    for obstacle in obstacles:
+        wc, wr = _window(obstacle, s, cols, rows)
+        if not wc or not wr:
+            continue
+        shapely.prepare(obstacle)
+        ox, oy = _centres(wc, wr, s)
+        inside = intersects_xy(obstacle, ox, oy).reshape(len(wr), len(wc))
+        free[wr.start : wr.stop, wc.start : wc.stop] &= ~inside
+    for c, r in scenario.blocked_cells:
+        free[r, c] = False
+    cells: list[Cell] = [(int(c), int(r)) for r, c in zip(*np.nonzero(free), strict=True)]
     if not cells:
         raise InvalidScenarioError.single(
             ("area",), "the area has no free cell (every cell centre is outside it or blocked)"
         )
-    if len(cells) > max_cells:
-        raise InvalidScenarioError.single(
+    if len(cells) > limits.max_cells:
+        raise LimitExceededError.single(
             ("cell_size_m",),
-            f"{len(cells)} free cells exceed the configured limit of {max_cells}; use larger cells",
+            f"{len(cells)} free cells exceed the configured limit of {limits.max_cells}; use larger cells",
         )
     return Grid(cols, rows, s, cells, scenario.connectivity, area_local, obstacles, frame)
 

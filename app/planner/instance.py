@@ -16,7 +16,7 @@ from app.planner.errors import FieldIssue, InvalidScenarioError, LimitExceededEr
 from app.planner.grid import Grid, build_grid, locate_point, start_cell
 from app.planner.limits import PlannerLimits
 from app.planner.profiles import EnergyProfile, builtin_profiles
-from app.planner.scenario import Scenario, StartPoint
+from app.planner.scenario import Scenario, StartPoint, check_input_sizes
 
 
 @dataclass(frozen=True)
@@ -113,12 +113,8 @@ def build_instance(
         )
     if limit_issues:
         raise LimitExceededError(limit_issues)
-    try:
-        grid = build_grid(scenario, limits.max_cells)
-    except InvalidScenarioError as exc:
-        if any("configured limit" in i.message for i in exc.issues):
-            raise LimitExceededError(exc.issues) from None
-        raise
+    check_input_sizes(scenario, limits)
+    grid = build_grid(scenario, limits)
     start = start_cell(grid, scenario)
     bs = scenario.base_station
     base_m = None

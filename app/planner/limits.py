@@ -19,6 +19,21 @@ class PlannerLimits:
     """Most time instants N = floor(TRT / epoch_s)."""
     max_fleet_size: int = 100
     """Largest total fleet size TFS."""
+    max_grid_cells: int = 250_000
+    """Most cells of the bounding grid ceil(width / s) x ceil(height / s), free or not: checked
+    from the area's extent before rasterising (``max_cells`` counts free cells, known only after).
+    MEASURED_GRID"""
+    max_obstacles: int = 1_000
+    """Most entries of ``obstacles``. MEASURED_OBSTACLES"""
+    max_blocked_cells: int = 100_000
+    """Most entries of ``blocked_cells``. MEASURED_BLOCKED"""
+    max_polygon_vertices: int = 20_000
+    """Most positions of all GeoJSON rings together: the area's rings and every polygon
+    obstacle's. MEASURED_VERTICES"""
+    max_raster_work: int = 5_000_000
+    """Most point-in-polygon tests of the rasterisation: one per cell of the bounding grid (is its
+    centre in the area?) plus, for each obstacle, one per grid cell within the obstacle's bounding
+    box (is it in the obstacle?). Checked from the extents before rasterising. MEASURED_RASTER"""
     max_model_binaries: int = 100_000
     """Largest MILP (binary variables of one RP trial) the 'paper' formulation will build. Measured
     on a 2-core machine: 65,000 binaries took 17 s to build and 57 s to hand to HiGHS, at 1.3 GB

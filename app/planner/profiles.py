@@ -10,6 +10,7 @@ import itertools
 import json
 from functools import cache
 from importlib import resources
+from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
@@ -17,11 +18,19 @@ from app.planner.errors import FieldIssue, InvalidProfileError
 
 _NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"
 
+_Speed = Annotated[float, Field(gt=0, description="Speed [m/s].")]
+_Power = Annotated[float, Field(gt=0, description="Power [W].")]
+
 
 class EnergyProfile(BaseModel):
-    """The energy profile of one robot type; units are in the field names."""
+    """The energy profile of one robot type; units are in the field names.
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    Every number must be finite (``Infinity`` and ``NaN``, which Python's json reads, are
+    refused). The JSON schema states every rule the validator enforces except two it cannot
+    express: motion points have distinct speeds, and none is above ``max_speed_mps``.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     name: str = Field(pattern=_NAME_PATTERN, description="Profile name, e.g. 'wheeled'.")
     description: str | None = Field(default=None, max_length=2000)
@@ -29,9 +38,11 @@ class EnergyProfile(BaseModel):
     tx_w: float = Field(gt=0, description="Cellular transmission power P_TX [W] at the reference distance.")
     sensing_w: float = Field(gt=0, description="Sensing power P_SEN [W] (cameras, LiDAR, processing).")
     idle_w: float = Field(gt=0, description="Idle power [W], always drawn.")
-    motion_w_at_mps: list[tuple[float, float]] = Field(
+    motion_w_at_mps: list[tuple[_Speed, _Power]] = Field(
         min_length=1,
-        description="Measured motion power: [speed m/s, power W] points.",
+        description=(
+            "Measured motion power: [speed m/s, power W] points, speeds distinct and at most max_speed_mps."
+        ),
     )
     battery_j: float = Field(gt=0, description="Battery capacity B_max [J].")
     max_speed_mps: float = Field(gt=0, description="Maximum speed [m/s].")
@@ -46,11 +57,6 @@ class EnergyProfile(BaseModel):
     @field_validator("motion_w_at_mps")
     @classmethod
     def _motion_points(cls, points: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        for speed, power in points:
-            if speed <= 0:
-                raise ValueError("every motion point needs a speed > 0 m/s")
-            if power <= 0:
-                raise ValueError("every motion point needs a power > 0 W")
         speeds = [s for s, _ in points]
         if len(set(speeds)) != len(speeds):
             raise ValueError("motion points must have distinct speeds")

@@ -4,11 +4,19 @@ Frames: the local frame is metres with its origin at the area's south-west corne
 y north. A rectangular area lives directly in that frame (optionally georeferenced by the
 lon/lat of its south-west corner); a GeoJSON polygon area (WGS84 lon/lat) is projected to a local
 azimuthal-equidistant frame centred on the polygon and shifted so that the south-west corner of its
-bounding box is the origin (see :mod:`app.planner.geo`).
+bounding box is the origin (see :mod:`app.planner.geo`). A polygon ring whose longitudes span
+more than 180 degrees is read as crossing the antimeridian (see :mod:`app.planner.grid`).
+
+Every number must be finite: ``Infinity`` and ``NaN`` (which Python's json reads) are refused in
+every field. The published JSON schema states every rule the validators enforce, except those
+that compare two values: TRT at least one epoch, a closed ring's first and last positions, and the
+size limits of the service (:class:`app.planner.limits.PlannerLimits`, checked by
+:func:`parse_scenario`).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any, Literal
 
 from pydantic import (
@@ -22,22 +30,29 @@ from pydantic import (
     model_validator,
 )
 
-from app.planner.errors import FieldIssue, InvalidScenarioError
+from app.planner.errors import FieldIssue, InvalidScenarioError, LimitExceededError
+from app.planner.limits import PlannerLimits
 from app.planner.profiles import EnergyProfile
 
-PositiveM = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-FiniteM = Annotated[float, Field(allow_inf_nan=False)]
+PositiveM = Annotated[float, Field(gt=0)]
+FiniteM = float
+Lon = Annotated[float, Field(ge=-180, le=180)]
+Lat = Annotated[float, Field(ge=-90, le=90)]
+Position = tuple[Lon, Lat]
+"""An RFC 7946 position: [lon, lat] in degrees."""
+Ring = Annotated[list[Position], Field(min_length=4, description="A closed ring: first == last.")]
+CellIndex = Annotated[int, Field(ge=0)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class LonLat(_Strict):
     """A WGS84 position in degrees."""
 
-    lon: float = Field(ge=-180, le=180)
-    lat: float = Field(ge=-90, le=90)
+    lon: Lon
+    lat: Lat
 
 
 class LocalPoint(_Strict):
@@ -51,19 +66,14 @@ class GeoJSONPolygon(_Strict):
     """An RFC 7946 Polygon: rings of [lon, lat] positions, the first exterior, the rest holes."""
 
     type: Literal["Polygon"]
-    coordinates: list[list[tuple[float, float]]] = Field(min_length=1)
+    coordinates: list[Ring] = Field(min_length=1)
 
     @field_validator("coordinates")
     @classmethod
     def _rings(cls, rings: list[list[tuple[float, float]]]) -> list[list[tuple[float, float]]]:
         for i, ring in enumerate(rings):
-            if len(ring) < 4:
-                raise ValueError(f"ring {i} needs at least 4 positions (a closed triangle)")
             if tuple(ring[0]) != tuple(ring[-1]):
                 raise ValueError(f"ring {i} is not closed: first and last positions differ")
-            for lon, lat in ring:
-                if not (-180 <= lon <= 180 and -90 <= lat <= 90):
-                    raise ValueError(f"ring {i} has a position outside lon/lat range: {lon}, {lat}")
         return rings
 
 
@@ -92,13 +102,28 @@ class RectangleObstacle(_Strict):
     height_m: PositiveM
 
 
+def _given(*names: str) -> dict[str, Any]:
+    """JSON schema: each of ``names`` is present and a number (null counts as absent)."""
+    return {"required": list(names), "properties": {n: {"type": "number"} for n in names}}
+
+
+def _one_position_schema(schema: dict[str, Any]) -> None:
+    # _one_position below, as JSON schema: x_m and y_m without lon/lat, or lon and lat without x/y.
+    schema["oneOf"] = [
+        {**_given("x_m", "y_m"), "not": {"anyOf": [_given("lon"), _given("lat")]}},
+        {**_given("lon", "lat"), "not": {"anyOf": [_given("x_m"), _given("y_m")]}},
+    ]
+
+
 class StartPoint(_Strict):
     """Where every robot starts: local x_m/y_m, or lon/lat for a georeferenced area."""
 
+    model_config = ConfigDict(json_schema_extra=_one_position_schema)
+
     x_m: FiniteM | None = None
     y_m: FiniteM | None = None
-    lon: float | None = Field(default=None, ge=-180, le=180)
-    lat: float | None = Field(default=None, ge=-90, le=90)
+    lon: Lon | None = None
+    lat: Lat | None = None
 
     @model_validator(mode="after")
     def _one_position(self) -> StartPoint:
@@ -179,8 +204,28 @@ class SolverOptions(_Strict):
     seed: int = Field(default=0, ge=0, description="Seed of the randomised constructive plan.")
 
 
+def _rectangle_rules_schema(schema: dict[str, Any]) -> None:
+    # Two rules of _consistency below, as JSON schema: a rectangle area takes no GeoJSON
+    # obstacle, and lon/lat positions need its origin.
+    rectangle: dict[str, Any] = {"not": {"required": ["polygon"]}}
+    no_origin = {"not": {"required": ["origin"], "properties": {"origin": {"type": "object"}}}}
+    lonlat = {"not": {"type": "object", **_given("lon")}}
+    schema["allOf"] = [
+        {
+            "if": {"required": ["area"], "properties": {"area": rectangle}},
+            "then": {"properties": {"obstacles": {"items": {"not": {"required": ["type"]}}}}},
+        },
+        {
+            "if": {"required": ["area"], "properties": {"area": {"allOf": [rectangle, no_origin]}}},
+            "then": {"properties": {"start": lonlat, "base_station": lonlat}},
+        },
+    ]
+
+
 class Scenario(_Strict):
     """A mission request: the area, the fleet and the targets (ERR, TRT)."""
+
+    model_config = ConfigDict(json_schema_extra=_rectangle_rules_schema)
 
     name: str = Field(min_length=1, max_length=200)
     description: str | None = Field(default=None, max_length=5000)
@@ -195,7 +240,7 @@ class Scenario(_Strict):
         description="Start point; default the centre of the free cell with lowest (row, col).",
     )
     obstacles: list[ObstacleSpec] = Field(default_factory=list)
-    blocked_cells: list[tuple[int, int]] = Field(
+    blocked_cells: list[tuple[CellIndex, CellIndex]] = Field(
         default_factory=list, description="Cells removed from the grid, as [col, row]."
     )
     base_station: BaseStation | None = None
@@ -253,8 +298,60 @@ def _loc(raw: tuple[int | str, ...]) -> tuple[str | int, ...]:
     return tuple(p for p in raw if not (isinstance(p, str) and (p[:1].isupper() or "[" in p)))
 
 
-def parse_scenario(data: object) -> Scenario:
-    """Validate a scenario document; raise :class:`InvalidScenarioError` naming each bad field."""
+def parse_scenario(data: object, limits: PlannerLimits | None = None) -> Scenario:
+    """Validate a scenario document; raise :class:`InvalidScenarioError` naming each bad field,
+    or :class:`LimitExceededError` when its size is above ``limits`` (see
+    :func:`check_input_sizes`; default limits when None)."""
+    scenario = _validate(data)
+    check_input_sizes(scenario, limits or PlannerLimits())
+    return scenario
+
+
+def cells_spanning(length_m: float, cell_size_m: float) -> int:
+    """Cells of side ``cell_size_m`` covering [0, length_m] (at least one)."""
+    return max(1, math.ceil(length_m / cell_size_m - 1e-9))
+
+
+def check_input_sizes(scenario: Scenario, limits: PlannerLimits) -> None:
+    """The size limits that need no geometry, in O(size of the input): obstacles, blocked cells,
+    GeoJSON positions, and the bounding grid of a rectangle area (a polygon area's grid is known
+    once projected, and checked then, before rasterising: :func:`app.planner.grid.build_grid`)."""
+    if len(scenario.obstacles) > limits.max_obstacles:
+        n = len(scenario.obstacles)
+        raise LimitExceededError.of(("obstacles",), f"{n} obstacles", limits.max_obstacles, "max_obstacles")
+    if len(scenario.blocked_cells) > limits.max_blocked_cells:
+        n = len(scenario.blocked_cells)
+        what = f"{n} blocked cells"
+        raise LimitExceededError.of(("blocked_cells",), what, limits.max_blocked_cells, "max_blocked_cells")
+    rings: list[tuple[tuple[str | int, ...], GeoJSONPolygon]] = []
+    if isinstance(scenario.area, PolygonArea):
+        rings.append((("area", "polygon", "coordinates"), scenario.area.polygon))
+    rings.extend(
+        (("obstacles", i, "coordinates"), o)
+        for i, o in enumerate(scenario.obstacles)
+        if isinstance(o, GeoJSONPolygon)
+    )
+    total = 0
+    for loc, polygon in rings:
+        total += sum(len(ring) for ring in polygon.coordinates)
+        if total > limits.max_polygon_vertices:
+            what = f"{total} polygon positions (area and obstacle rings together) up to here"
+            raise LimitExceededError.of(loc, what, limits.max_polygon_vertices, "max_polygon_vertices")
+    if isinstance(scenario.area, RectangleArea):
+        s = scenario.cell_size_m
+        check_grid_cells(
+            cells_spanning(scenario.area.width_m, s), cells_spanning(scenario.area.height_m, s), s, limits
+        )
+
+
+def check_grid_cells(cols: int, rows: int, cell_size_m: float, limits: PlannerLimits) -> None:
+    """The bounding grid's cells against ``max_grid_cells``."""
+    if cols * rows > limits.max_grid_cells:
+        what = f"the area spans {cols} x {rows} = {cols * rows} cells of {cell_size_m:g} m (use larger cells)"
+        raise LimitExceededError.of(("cell_size_m",), what, limits.max_grid_cells, "max_grid_cells")
+
+
+def _validate(data: object) -> Scenario:
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
