@@ -49,7 +49,12 @@ def test_unexpected_errors_are_500_problems_without_a_trace(embedded_settings: S
 
 
 def test_health_and_readiness_in_broker_mode(broker_client: TestClient) -> None:
-    assert broker_client.get("/healthz").json() == {"status": "ok", "checks": {}}
+    assert broker_client.get("/healthz").json() == {
+        "status": "ok",
+        "checks": {},
+        "access": "open-loopback",
+        "access_detail": "open: no API key is active; reachable from this machine only (loopback)",
+    }
     assert broker_client.get("/readyz").json() == {
         "status": "ok",
         "checks": {"database": "ok", "broker": "ok"},

@@ -35,12 +35,13 @@ def test_same_idempotency_key_with_another_body_is_rejected(broker_client: TestC
     )
     assert other.status_code == 422
     assert other.headers["content-type"] == "application/problem+json"
+    assert first.json()["id"] not in other.text  # the key may be another client's by mistake
     assert other.json() == {
         "type": "urn:sarplan:problem:idempotency-key-reused",
         "title": "Idempotency-Key reused with a different request",
         "status": 422,
-        "detail": "Idempotency-Key 'abc-2' was first used with a different request body "
-        f"(mission {first.json()['id']})",
+        "detail": "this Idempotency-Key was first used with a different request body; use a new "
+        "key for a new mission",
         "instance": "/missions",
     }
 

@@ -19,7 +19,16 @@ from app.db.models import SQLModel
 from app.planner import builtin_profiles
 from tests.conftest import PG_URL, drop_database, recreate_database
 
-TABLES = {"api_keys", "tenants", "alembic_version", "missions", "mission_attempts", "plans", "profiles", "trials"}
+TABLES = {
+    "api_keys",
+    "tenants",
+    "alembic_version",
+    "missions",
+    "mission_attempts",
+    "plans",
+    "profiles",
+    "trials",
+}
 
 
 @pytest.fixture(params=["postgresql", "sqlite"])

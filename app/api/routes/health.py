@@ -28,7 +28,11 @@ def healthz(request: Request, engine: EngineDep, settings: SettingsDep) -> Healt
     return Health(status="ok", access=mode.value, access_detail=DESCRIPTIONS[mode])
 
 
-@router.get("/readyz", summary="The database and, when configured, the broker are reachable")
+@router.get(
+    "/readyz",
+    response_model_exclude_none=True,
+    summary="The database and, when configured, the broker are reachable",
+)
 async def readyz(engine: EngineDep, dispatcher: DispatcherDep, settings: SettingsDep) -> Health:
     checks: dict[str, str] = {}
     failures: list[str] = []
