@@ -129,6 +129,37 @@ class Settings(BaseSettings):
         ge=0,
         description="Largest exact model the 'default' formulation builds to close a gap.",
     )
+    max_grid_cells: int = Field(
+        default=PlannerLimits.max_grid_cells,
+        ge=1,
+        description="Most cells of a scenario's bounding grid, free or not (checked before rasterising).",
+    )
+    max_obstacles: int = Field(
+        default=PlannerLimits.max_obstacles, ge=0, description="Most entries of a scenario's obstacles."
+    )
+    max_blocked_cells: int = Field(
+        default=PlannerLimits.max_blocked_cells,
+        ge=0,
+        description="Most entries of a scenario's blocked_cells.",
+    )
+    max_polygon_vertices: int = Field(
+        default=PlannerLimits.max_polygon_vertices,
+        ge=4,
+        description="Most GeoJSON positions of a scenario: area and obstacle rings together.",
+    )
+    max_raster_work: int = Field(
+        default=PlannerLimits.max_raster_work,
+        ge=1,
+        description=(
+            "Most point tests of rasterising a scenario: its grid cells plus, per obstacle, "
+            "the cells of its bounding box."
+        ),
+    )
+    max_model_terms: int = Field(
+        default=PlannerLimits.max_model_terms,
+        ge=1,
+        description="Largest model (constraint terms, counted before the build) either formulation builds.",
+    )
     construct_restarts: int = Field(
         default=PlannerLimits.construct_restarts,
         ge=1,
@@ -209,6 +240,12 @@ class Settings(BaseSettings):
             max_fleet_size=self.max_fleet_size,
             max_model_binaries=self.max_model_binaries,
             max_exact_binaries=self.max_exact_binaries,
+            max_grid_cells=self.max_grid_cells,
+            max_obstacles=self.max_obstacles,
+            max_blocked_cells=self.max_blocked_cells,
+            max_polygon_vertices=self.max_polygon_vertices,
+            max_raster_work=self.max_raster_work,
+            max_model_terms=self.max_model_terms,
             construct_restarts=self.construct_restarts,
             construct_work=self.construct_work,
             exhaustive_max_states=self.exhaustive_max_states,

@@ -51,5 +51,10 @@ class LocalFrame:
         lon, lat = self._inverse.transform(x_m + self.x0_m, y_m + self.y0_m)
         return float(lon), float(lat)
 
+    def to_lonlat_array(self, xy: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """Vectorised :meth:`to_lonlat` for an (n, 2) array of local x/y rows."""
+        lon, lat = self._inverse.transform(xy[:, 0] + self.x0_m, xy[:, 1] + self.y0_m)
+        return np.column_stack([np.asarray(lon), np.asarray(lat)])
+
     def shifted(self, x0_m: float, y0_m: float) -> LocalFrame:
         return LocalFrame(self.lon0, self.lat0, self.x0_m + x0_m, self.y0_m + y0_m)

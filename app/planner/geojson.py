@@ -1,13 +1,19 @@
 """Render a plan as RFC 7946 GeoJSON (WGS84 lon/lat, at most 7 decimals, closed rings).
 
 Planning happens in the local metric frame; this is the only place that converts to lon/lat.
+Every longitude written is in [-180, 180]. An area or obstacle that crosses the antimeridian is
+cut there into a MultiPolygon whose parts do not cross it (RFC 7946 sec. 3.1.9); a robot's path
+keeps one position per instant (its ``datetimes`` and ``instants`` follow them), so it is not cut,
+only its longitudes are brought into range.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from shapely.geometry import MultiPolygon, Polygon
+import numpy as np
+import shapely
+from shapely.geometry import MultiPolygon, Polygon, box
 from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
@@ -22,16 +28,56 @@ from app.planner.scenario import Scenario
 _DECIMALS = 7
 
 
+def normal_lon(lon: float) -> float:
+    """``lon`` in [-180, 180] (180 stays 180)."""
+    wrapped = (lon + 180.0) % 360.0 - 180.0
+    return 180.0 if wrapped == -180.0 and lon > 0 else wrapped
+
+
 def _position(frame: LocalFrame, x: float, y: float) -> list[float]:
     lon, lat = frame.to_lonlat(x, y)
-    return [round(lon, _DECIMALS), round(lat, _DECIMALS)]
+    return [round(normal_lon(lon), _DECIMALS), round(lat, _DECIMALS)]
 
 
-def _ring(frame: LocalFrame, coords: Any) -> list[list[float]]:
-    ring = [_position(frame, x, y) for x, y in coords]
+def _ring(coords: Any) -> list[list[float]]:
+    ring = [[round(normal_lon(lon), _DECIMALS), round(lat, _DECIMALS)] for lon, lat in coords]
     if ring[0] != ring[-1]:
         ring.append(ring[0])
     return ring
+
+
+def _to_lonlat(frame: LocalFrame, geom: Polygon) -> Polygon:
+    """The polygon in lon/lat, its longitudes continuous around the frame's centre (so beyond
+    180 or below -180 where it crosses the antimeridian)."""
+    centre = normal_lon(frame.lon0)
+
+    def convert(xy: Any) -> Any:
+        lonlat = frame.to_lonlat_array(xy)
+        lonlat[:, 0] = centre + (lonlat[:, 0] - centre + 180.0) % 360.0 - 180.0
+        return lonlat
+
+    return shapely.transform(geom, convert)
+
+
+_SIDES = [
+    (box(-540.0, -90.0, -180.0, 90.0), 360.0),
+    (box(-180.0, -90.0, 180.0, 90.0), 0.0),
+    (box(180.0, -90.0, 540.0, 90.0), -360.0),
+]
+
+
+def _cut_at_antimeridian(poly: Polygon) -> list[Polygon]:
+    """RFC 7946 sec. 3.1.9: the parts of ``poly`` on each side of the antimeridian, each shifted
+    into [-180, 180]."""
+    minx, _, maxx, _ = poly.bounds
+    if minx >= -180.0 and maxx <= 180.0:
+        return [poly]
+    parts: list[Polygon] = []
+    for side, shift in _SIDES:
+        piece = poly.intersection(side)
+        moved = shapely.transform(piece, lambda xy, dx=shift: xy + np.array([dx, 0.0]))
+        parts.extend(p for p in _polygons(moved) if not p.is_empty)
+    return parts
 
 
 def _polygons(geom: BaseGeometry) -> list[Polygon]:
@@ -44,8 +90,9 @@ def _polygons(geom: BaseGeometry) -> list[Polygon]:
 
 def _polygon_geometry(frame: LocalFrame, geom: BaseGeometry) -> dict[str, Any]:
     # RFC 7946 3.1.6: exterior rings counterclockwise, holes clockwise.
-    polys = [orient(p, sign=1.0) for p in _polygons(geom)]
-    rings = [[_ring(frame, p.exterior.coords), *(_ring(frame, h.coords) for h in p.interiors)] for p in polys]
+    lonlat = [part for p in _polygons(geom) for part in _cut_at_antimeridian(_to_lonlat(frame, p))]
+    polys = [orient(p, sign=1.0) for p in lonlat]
+    rings = [[_ring(p.exterior.coords), *(_ring(h.coords) for h in p.interiors)] for p in polys]
     if len(rings) == 1:
         return {"type": "Polygon", "coordinates": rings[0]}
     return {"type": "MultiPolygon", "coordinates": rings}

@@ -151,18 +151,3 @@ def paper_model_binaries(instance: Instance, robots: int) -> int:
     n = instance.instants
     reach = sum(n - d for d in instance.distance if 0 <= d < n)
     return robots * reach + reach + n
-
-
-def check_model_size(instance: Instance, limits: PlannerLimits) -> None:
-    size = paper_model_binaries(instance, instance.fleet_available)
-    if size > limits.max_model_binaries:
-        raise LimitExceededError(
-            [
-                FieldIssue(
-                    ("fleet", "available"),
-                    f"the model for {instance.fleet_available} robots over {instance.instants} "
-                    f"instants and {instance.grid.free_count} cells has {size} binaries, above the "
-                    f"configured limit of {limits.max_model_binaries}",
-                )
-            ]
-        )

@@ -41,6 +41,14 @@ class PlannerLimits:
     max_exact_binaries: int = 60_000
     """Largest MILP the 'default' formulation builds to close a gap the bounds leave open;
     above it the answer rests on bounds and the constructive plan, with the gap reported."""
+    max_model_terms: int = 5_000_000
+    """Largest model, in constraint terms (nonzeros, counted before the build by
+    :mod:`app.planner.model_size`), that either formulation builds. Binaries do not bound it: the
+    exploration-count cut grows as N^2 per cell (3 cells over 5,000 instants: 50,000 integer
+    variables, 25 million terms). MEASURED_TERMS
+    Above it, a 'default' trial rests on the bounds and the constructive plan (its gap reported,
+    or "unknown" with this reason); a 'paper' scenario is refused at validation, as for
+    ``max_model_binaries``, because that formulation has nothing but the model."""
     construct_restarts: int = 64
     """Most randomised greedy runs of the constructive plan for one fleet size."""
     construct_work: int = 4_000_000

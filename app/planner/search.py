@@ -27,8 +27,9 @@ from dataclasses import dataclass, field
 
 from app.planner.bounds import ExplorationBound, describe_infeasibility, exploration_bound
 from app.planner.errors import PlanningCanceled, PlanningTimeLimit
-from app.planner.instance import Instance, build_instance, check_model_size
+from app.planner.instance import Instance, build_instance
 from app.planner.limits import PlannerLimits
+from app.planner.model_size import check_model_size
 from app.planner.plan import Plan, Trial
 from app.planner.plan_builder import Solution, assemble_plan
 from app.planner.profiles import EnergyProfile

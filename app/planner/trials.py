@@ -11,7 +11,9 @@
    constructive plan: "infeasible" and its optimum are valid for RP, and when batteries cannot
    bind (or its decomposed paths pass the energy replay) its plan is optimal for RP;
 4. only when energy binds and a gap is left, the per-robot RP MILP from the best plan so far.
-Models larger than ``PlannerLimits.max_exact_binaries`` are not built; the gap is reported.
+Models larger than ``PlannerLimits.max_exact_binaries`` (integer variables) or
+``max_model_terms`` (constraint terms, counted before the build) are not built; the gap is
+reported.
 
 Every stage is bounded by work limits (greedy work units, state-search states, HiGHS nodes when
 ``solver.max_nodes`` is set) and by the trial's ``solver.time_limit_s``. When the search's
@@ -29,16 +31,11 @@ from app.planner.bounds import ExplorationBound
 from app.planner.construct import Constructed, construct
 from app.planner.errors import SolverFailure
 from app.planner.exhaustive import ExactAnswer, search
-from app.planner.flow_model import (
-    build_flow_model,
-    decompose,
-    energy_cannot_bind,
-    flow_model_size,
-    set_flow_start,
-)
-from app.planner.instance import Instance, paper_model_binaries
+from app.planner.flow_model import build_flow_model, decompose, energy_cannot_bind, set_flow_start
+from app.planner.instance import Instance
 from app.planner.limits import PlannerLimits
 from app.planner.model import Objective, build_model, robot_paths, set_start_values
+from app.planner.model_size import flow_model_too_large, robot_model_too_large
 from app.planner.plan import SolverStats, Trial
 from app.planner.plan_builder import Solution
 from app.planner.solve import SolveOptions, SolveOutcome, solve
@@ -318,11 +315,11 @@ def _exact_stages(
     if exact is not None:
         return _exhaustive_trial(instance, robots, exact, stage)
     stop.check()
-    size = flow_model_size(instance)
-    if size > limits.max_exact_binaries:
+    too_large = flow_model_too_large(instance, limits)
+    if too_large is not None:
         explored = stage.built.explored_by_instant[-1]
         return _beyond_limits(
-            instance, robots, stage.best, stage.lb, stage.clock.elapsed(), explored, size, limits
+            instance, robots, stage.best, stage.lb, stage.clock.elapsed(), explored, too_large
         )
     outcome, relaxed = solve_flow_model(instance, robots, bound, "completion", stage.best, stop)
     elapsed = stage.clock.elapsed()
@@ -336,7 +333,7 @@ def _exact_stages(
     if best is not None and best.completion_epochs <= stage.lb:
         how = "flow relaxation, exact here"
         return feasible_trial(instance, robots, best, stage.lb, elapsed, outcome.stats, how), best
-    if energy_cannot_bind(instance) or paper_model_binaries(instance, robots) > limits.max_exact_binaries:
+    if energy_cannot_bind(instance) or robot_model_too_large(instance, robots, limits):
         # Batteries cannot bind: the relaxation's bound is the best proof there is.
         if best is None:
             return _no_plan_trial(instance, robots, outcome, stage.lb, elapsed, "flow relaxation"), None
@@ -418,18 +415,17 @@ def _beyond_limits(
     lb: int,
     elapsed_s: float,
     explored: int,
-    size: int,
-    limits: PlannerLimits,
+    too_large: str,
 ) -> tuple[Trial, Solution | None]:
+    """The exact model is not built (``too_large`` says why): the constructive plan, or "unknown"."""
     if best is not None:
-        how = f"constructive plan; the exact model ({size} integer variables) is above the limit"
+        how = f"constructive plan; {too_large}"
         return feasible_trial(instance, robots, best, lb, elapsed_s, None, how), best
     return Trial(
         fleet_size=robots,
         outcome="unknown",
         reason=(
-            f"the constructive plan explores {explored} of {instance.required_cells} cells and the "
-            f"exact model ({size} integer variables) is above the limit {limits.max_exact_binaries}"
+            f"the constructive plan explores {explored} of {instance.required_cells} cells and {too_large}"
         ),
         completion_lower_bound_epochs=lb,
         solve_time_s=round(elapsed_s, 4),
@@ -483,14 +479,14 @@ def _default_coverage(
         found.upper = exact.max_explored
         return True
     stop.check()
-    if flow_model_size(instance) > limits.max_exact_binaries:
+    if flow_model_too_large(instance, limits) is not None:
         return True
     outcome, relaxed = solve_flow_model(instance, robots, bound, "coverage", found.best, stop)
     found.upper = _floor_bound(outcome, found.upper)
     found.best = _more(found.best, relaxed)
     if found.explored() >= found.upper or energy_cannot_bind(instance):
         return True
-    return paper_model_binaries(instance, robots) > limits.max_exact_binaries
+    return robot_model_too_large(instance, robots, limits)
 
 
 def _robot_coverage(instance: Instance, bound: ExplorationBound, stop: Stopper, found: _Coverage) -> None:
