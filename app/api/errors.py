@@ -2,7 +2,10 @@
 error hierarchy (:class:`SarplanError`) to HTTP status codes.
 
 Handlers cover our errors, FastAPI's request validation, Starlette's HTTP errors (404 for an
-unknown route, 405) and anything unexpected (500, logged, no stack trace in the response).
+unknown route, 405 with every method of the path in ``Allow``) and anything unexpected (500,
+logged, no stack trace in the response). Every problem carries the security headers and
+``Cache-Control: no-store`` itself, so that a 500 (sent by Starlette's outermost middleware,
+outside ours) has them too.
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from app.api.routing import allowed_methods
+from app.api.security import SECURITY_HEADERS
 from app.db.engine import is_unavailable
 from app.planner import (
     FieldIssue,
@@ -30,12 +35,20 @@ from app.planner import (
 from app.services.errors import (
     ConflictError,
     DatabaseUnavailableError,
+    ForbiddenError,
     IdempotencyKeyReusedError,
     InvalidCursorError,
+    InvalidKeyError,
+    MalformedRequestError,
+    NotAcceptableError,
     NotFoundError,
     NotReadyError,
+    PayloadTooLargeError,
+    QuotaExceededError,
     RetryLater,
     ServiceUnavailableError,
+    UnauthorizedError,
+    UnsupportedMediaTypeError,
     problem_document,
 )
 
@@ -43,13 +56,24 @@ log = logging.getLogger(__name__)
 
 _UNAVAILABLE_RETRY_AFTER_S = 5
 PROBLEM_JSON = "application/problem+json"
+ORIGINAL_METHOD = "sarplan.original_method"
+"""Scope key under which the HEAD middleware keeps the method it rewrote to GET."""
+JSON_BODY_TYPE = "application/json"
+"""The one media type request bodies may have (``app.api.body``); sent in ``Accept`` with a 415."""
 
 # Most specific class first; the first match wins.
 STATUS_OF: tuple[tuple[type[SarplanError], HTTPStatus], ...] = (
     (InvalidScenarioError, HTTPStatus.UNPROCESSABLE_ENTITY),
     (IdempotencyKeyReusedError, HTTPStatus.UNPROCESSABLE_ENTITY),
     (InvalidCursorError, HTTPStatus.BAD_REQUEST),
+    (MalformedRequestError, HTTPStatus.BAD_REQUEST),
+    (UnauthorizedError, HTTPStatus.UNAUTHORIZED),
+    (ForbiddenError, HTTPStatus.FORBIDDEN),
     (NotFoundError, HTTPStatus.NOT_FOUND),
+    (NotAcceptableError, HTTPStatus.NOT_ACCEPTABLE),
+    (PayloadTooLargeError, HTTPStatus.REQUEST_ENTITY_TOO_LARGE),
+    (UnsupportedMediaTypeError, HTTPStatus.UNSUPPORTED_MEDIA_TYPE),
+    (QuotaExceededError, HTTPStatus.TOO_MANY_REQUESTS),
     (NotReadyError, HTTPStatus.CONFLICT),
     (ConflictError, HTTPStatus.CONFLICT),
     (GeoreferenceError, HTTPStatus.CONFLICT),
@@ -110,13 +134,32 @@ def problem_response(
         problem.model_dump(exclude_none=True),
         status_code=status,
         media_type=PROBLEM_JSON,
-        headers=headers,
+        headers={**SECURITY_HEADERS, "Cache-Control": "no-store", **(headers or {})},
     )
+
+
+def www_authenticate(error: UnauthorizedError) -> str:
+    """RFC 6750 sec. 3: no error code when no key was sent, ``invalid_token`` for a bad one."""
+    if isinstance(error, InvalidKeyError):
+        return 'Bearer realm="sarplan", error="invalid_token"'
+    return 'Bearer realm="sarplan"'
+
+
+def error_headers(error: SarplanError) -> dict[str, str]:
+    """The headers a problem of this class is sent with (RFC 9110 and RFC 6750)."""
+    headers: dict[str, str] = {}
+    if isinstance(error, RetryLater):
+        headers["Retry-After"] = str(error.retry_after_s)
+    if isinstance(error, UnauthorizedError):
+        headers["WWW-Authenticate"] = www_authenticate(error)
+    if isinstance(error, UnsupportedMediaTypeError):
+        headers["Accept"] = JSON_BODY_TYPE  # RFC 9110 sec. 15.5.16
+    return headers
 
 
 def sarplan_error_response(error: SarplanError, request: Request | None = None) -> JSONResponse:
     doc = problem_document(error)
-    headers = {"Retry-After": str(error.retry_after_s)} if isinstance(error, RetryLater) else None
+    headers = error_headers(error)
     errors = _issues(error.issues) if isinstance(error, InvalidScenarioError) else None
     return problem_response(
         status_of(error),
@@ -170,9 +213,15 @@ async def _on_http_error(request: Request, exc: Exception) -> JSONResponse:
     detail = exc.detail if isinstance(exc.detail, str) else HTTPStatus(exc.status_code).description
     if exc.status_code == HTTPStatus.NOT_FOUND and exc.detail == "Not Found":
         detail = f"no route matches {request.url.path}"
-    elif exc.status_code == HTTPStatus.METHOD_NOT_ALLOWED:
-        detail = f"{request.method} is not allowed on {request.url.path}"
-    return _http_problem(exc.status_code, detail, request, headers=exc.headers)
+    headers = dict(exc.headers or {})
+    if exc.status_code == HTTPStatus.METHOD_NOT_ALLOWED:
+        # Starlette names the methods of the first route that matched the path; Allow lists
+        # every method of the path (RFC 9110 sec. 15.5.6).
+        methods = allowed_methods(request.scope)
+        headers["Allow"] = ", ".join(methods)
+        method = request.scope.get(ORIGINAL_METHOD, request.method)
+        detail = f"{method} is not allowed on {request.url.path}"
+    return _http_problem(exc.status_code, detail, request, headers=headers)
 
 
 async def _on_database_error(request: Request, exc: Exception) -> JSONResponse:
@@ -206,7 +255,6 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(Exception, _on_unexpected)
 
 
-PROBLEM_RESPONSES: dict[int | str, dict[str, Any]] = {
-    "4XX": {"model": Problem, "content": {PROBLEM_JSON: {}}, "description": "Client error"},
-    "5XX": {"model": Problem, "content": {PROBLEM_JSON: {}}, "description": "Server error"},
-}
+PROBLEM_RESPONSES: dict[int | str, dict[str, Any]] = {}
+"""Routers pass this to FastAPI; it is empty because :mod:`app.api.openapi` documents each
+operation's problems (status by status, with their headers) from what the service can send."""

@@ -13,15 +13,14 @@ from collections.abc import AsyncIterator
 from typing import Any
 
 from fastapi import FastAPI
-from fastapi.openapi.utils import get_openapi
-from pydantic.json_schema import models_json_schema
 from starlette.concurrency import run_in_threadpool
 
 from app.api.errors import install_error_handlers
+from app.api.http import install_http_middleware
+from app.api.openapi import build_openapi
 from app.api.routes import health, missions, profiles
 from app.config import Settings, get_settings
 from app.db.engine import make_engine
-from app.planner import EnergyProfile, Scenario
 from app.services.access import DESCRIPTIONS, access_mode, open_allowed, rate_limiter
 from app.services.embedded import EmbeddedDispatcher
 from app.services.queue import CeleryDispatcher, Dispatcher
@@ -51,8 +50,12 @@ def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1"
         app.state.dispatcher = dispatcher
         app.state.open_allowed = allowed_open
         app.state.rate_limiter = rate_limiter(settings)
-        mode = await run_in_threadpool(access_mode, engine, allowed_open, settings)
-        log.warning("sarplan API access: %s", DESCRIPTIONS[mode])
+        try:
+            mode = await run_in_threadpool(access_mode, engine, allowed_open, settings)
+            log.warning("sarplan API access: %s", DESCRIPTIONS[mode])
+        except Exception as exc:
+            # The API starts while the database is down (it answers 503 until it is back).
+            log.warning("sarplan API access not known yet: the database is unreachable (%s)", exc)
         log.info("sarplan API starting (%s mode)", "embedded" if settings.embedded else "broker")
         reconciler = ReconcilerThread(
             Reconciler(engine, dispatcher, settings), settings.reconcile_interval_s, name="sarplan-reconciler"
@@ -74,6 +77,7 @@ def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1"
         lifespan=lifespan,
     )
     install_error_handlers(app)
+    install_http_middleware(app, settings)
     app.include_router(missions.router)
     app.include_router(profiles.router)
     app.include_router(health.router)
@@ -82,18 +86,7 @@ def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1"
 
 
 def _openapi(app: FastAPI) -> dict[str, Any]:
-    """FastAPI's schema plus the request bodies the routes parse themselves (so that the
-    planner, not FastAPI, reports invalid fields)."""
+    """The OpenAPI document of :mod:`app.api.openapi`, built once."""
     if app.openapi_schema is None:
-        schema = get_openapi(
-            title=app.title, version=app.version, description=app.description, routes=app.routes
-        )
-        _, defs = models_json_schema(
-            [(Scenario, "validation"), (EnergyProfile, "validation")],
-            ref_template="#/components/schemas/{model}",
-        )
-        components = schema.setdefault("components", {}).setdefault("schemas", {})
-        for name, definition in defs.get("$defs", {}).items():
-            components.setdefault(name, definition)
-        app.openapi_schema = schema
+        app.openapi_schema = build_openapi(app)
     return app.openapi_schema

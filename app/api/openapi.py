@@ -1,0 +1,297 @@
+"""The OpenAPI document, made to say what the service really sends.
+
+FastAPI documents each route's declared success and a generic 422. This module adds, per
+operation, every other answer the service gives, with its media type and headers:
+
+- problems (``application/problem+json``, schema ``Problem``): 500 always; 503 wherever the
+  database is read; 401/403/429 on every operation that needs a key; 404 where a path names a
+  resource; 406 where there is content to negotiate; 400/413/415/422 where a JSON body is read;
+  422 where FastAPI validates a query or header parameter; and the domain's own (:data:`DOMAIN`);
+- headers: ``ETag`` on every 200 JSON GET and its 304 (with ``If-None-Match``), ``Location``,
+  ``Retry-After`` and ``Idempotent-Replayed`` where the routes send them (:data:`SUCCESS_HEADERS`),
+  ``Retry-After`` on 409/429/503, ``WWW-Authenticate`` on 401, ``Accept`` on 415;
+- the 201 of a PUT that creates a profile; the ``Plan`` and GeoJSON schemas of the plan routes;
+- the ``bearerAuth`` scheme (API keys), required everywhere but :data:`PUBLIC_PATHS`;
+- links from a created mission or profile to the operations on it (``$response.body#/id``), which
+  clients and schemathesis' stateful phase follow.
+
+``tests/api/test_schemathesis.py`` checks the result against the running service.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Iterable
+from http import HTTPStatus
+from typing import Any
+
+from fastapi import FastAPI
+from fastapi.openapi.utils import get_openapi
+from pydantic.json_schema import models_json_schema
+
+from app.api.errors import PROBLEM_JSON, Problem
+from app.planner import EnergyProfile, Plan, Scenario
+
+REF = "#/components/schemas/{model}"
+PUBLIC_PATHS = frozenset({"/healthz", "/readyz"})
+"""Operations that need no key (probes)."""
+NO_DATABASE_PATHS = frozenset({"/healthz"})
+"""Operations that answer without the database (liveness)."""
+UNSAFE = frozenset({"post", "put", "patch", "delete"})
+HTTP_METHODS = ("get", "put", "post", "delete", "patch", "head", "options", "trace")
+
+MISSION = "/missions/{mission_id}"
+DOMAIN: dict[tuple[str, str], tuple[int, ...]] = {
+    ("get", "/missions"): (400,),  # a cursor this service did not issue
+    ("post", "/missions"): (429,),  # the tenant's active missions (also the key's rate)
+    ("post", f"{MISSION}/cancel"): (409,),  # already finished
+    ("get", f"{MISSION}/plan"): (409,),  # not ready (Retry-After), or ended without a plan
+    ("get", f"{MISSION}/plan.geojson"): (409,),  # as /plan, or no georeference
+    ("post", "/profiles"): (409,),  # the name exists
+    ("put", "/profiles/{name}"): (409,),  # one of the paper's (read-only) profiles
+    ("delete", "/profiles/{name}"): (409,),  # read-only, or an active mission uses it
+}
+"""Problems that come from the domain, not from HTTP, per operation."""
+
+
+def _header(description: str, *, required: bool = False, **schema: Any) -> dict[str, Any]:
+    return {"description": description, "required": required, "schema": {"type": "string", **schema}}
+
+
+LOCATION = _header("The URL of the resource (relative to the service).", required=True)
+RETRY_AFTER_WHILE_RUNNING = _header(
+    "Seconds until polling again is useful; sent while the mission is unfinished.", pattern=r"^\d+$"
+)
+RETRY_AFTER = _header("Seconds after which the request may succeed.", required=True, pattern=r"^\d+$")
+ETAG = _header("Strong validator of this representation; send it as If-None-Match.", required=True)
+REPLAYED = _header(
+    "Sent when an earlier request with the same Idempotency-Key and body is answered again.",
+    enum=["true"],
+)
+
+SUCCESS_HEADERS: dict[tuple[str, str, str], dict[str, dict[str, Any]]] = {
+    ("post", "/missions", "202"): {
+        "Location": LOCATION,
+        "Retry-After": RETRY_AFTER_WHILE_RUNNING,
+        "Idempotent-Replayed": REPLAYED,
+    },
+    ("post", f"{MISSION}/cancel", "202"): {"Location": LOCATION, "Retry-After": RETRY_AFTER_WHILE_RUNNING},
+    ("get", MISSION, "200"): {"Retry-After": RETRY_AFTER_WHILE_RUNNING},
+    ("post", "/profiles", "201"): {"Location": LOCATION},
+    ("put", "/profiles/{name}", "201"): {"Location": LOCATION},
+}
+"""Headers the routes set on their successes."""
+
+# (link name, target method, target path, parameter, runtime expression)
+LINKS: dict[tuple[str, str, str], tuple[tuple[str, str, str, str, str], ...]] = {
+    ("post", "/missions", "202"): (
+        ("GetMission", "get", MISSION, "mission_id", "$response.body#/id"),
+        ("CancelMission", "post", f"{MISSION}/cancel", "mission_id", "$response.body#/id"),
+        ("GetPlan", "get", f"{MISSION}/plan", "mission_id", "$response.body#/id"),
+        ("GetPlanGeoJSON", "get", f"{MISSION}/plan.geojson", "mission_id", "$response.body#/id"),
+    ),
+    ("post", f"{MISSION}/cancel", "202"): (
+        ("GetMission", "get", MISSION, "mission_id", "$response.body#/id"),
+    ),
+    ("post", "/profiles", "201"): (
+        ("GetProfile", "get", "/profiles/{name}", "name", "$response.body#/name"),
+        ("PutProfile", "put", "/profiles/{name}", "name", "$response.body#/name"),
+        ("DeleteProfile", "delete", "/profiles/{name}", "name", "$response.body#/name"),
+    ),
+    ("put", "/profiles/{name}", "201"): (
+        ("GetProfile", "get", "/profiles/{name}", "name", "$response.body#/name"),
+        ("DeleteProfile", "delete", "/profiles/{name}", "name", "$response.body#/name"),
+    ),
+    ("put", "/profiles/{name}", "200"): (
+        ("GetProfile", "get", "/profiles/{name}", "name", "$response.body#/name"),
+        ("DeleteProfile", "delete", "/profiles/{name}", "name", "$response.body#/name"),
+    ),
+}
+
+CONTENT_SCHEMAS: dict[tuple[str, str, str], dict[str, Any]] = {
+    ("get", f"{MISSION}/plan", "application/json"): {"$ref": REF.format(model="Plan")},
+}
+GEOJSON_FEATURE_COLLECTION: dict[str, Any] = {
+    "type": "object",
+    "description": "An RFC 7946 FeatureCollection (WGS84 lon/lat).",
+    "required": ["type", "features"],
+    "properties": {
+        "type": {"const": "FeatureCollection"},
+        "features": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "required": ["type", "geometry", "properties"],
+                "properties": {"type": {"const": "Feature"}},
+            },
+        },
+    },
+}
+
+BEARER_AUTH = {
+    "type": "http",
+    "scheme": "bearer",
+    "description": (
+        "An API key (`sarplan keys create --tenant T --role viewer|operator|admin`), sent as "
+        "`Authorization: Bearer sarplan_...`. With no active key the service runs open on a "
+        "loopback address (or with SARPLAN_AUTH=off) and needs none."
+    ),
+}
+
+PROBLEM_DESCRIPTIONS: dict[int, str] = {
+    400: "The body is not well-formed JSON (syntax, UTF-8, nesting, number size) or a cursor is bad.",
+    401: "No API key, or one that is malformed, unknown or revoked.",
+    403: "The key's role may not do this, or a browser on a web origin that is not allowed asked.",
+    404: "No such resource (for this key's tenant).",
+    406: "Accept admits none of the media types this operation produces.",
+    409: "The resource's state does not allow this now.",
+    413: "The body is larger than SARPLAN_MAX_BODY_BYTES.",
+    415: "The body is not application/json.",
+    422: "The request is well-formed but invalid; `errors` names each bad field.",
+    429: "The key's request rate or the tenant's active missions are over their limit.",
+    500: "The server failed; the error is logged.",
+    503: "The database (or, for POST /missions, the broker) cannot be reached now.",
+}
+
+
+def _problem_headers(status: int, operation_key: tuple[str, str]) -> dict[str, dict[str, Any]]:
+    if status in (429, 503):
+        return {"Retry-After": RETRY_AFTER}
+    if status == 409 and operation_key[1].endswith(("/plan", "/plan.geojson")):
+        return {"Retry-After": {**RETRY_AFTER, "required": False}}
+    if status == 401:
+        return {
+            "WWW-Authenticate": _header(
+                'RFC 6750: `Bearer realm="sarplan"`, with `error="invalid_token"` when a key was '
+                "sent but is bad.",
+                required=True,
+            )
+        }
+    if status == 415:
+        return {"Accept": _header("The media type request bodies may have.", required=True)}
+    return {}
+
+
+def problem_statuses(method: str, path: str, operation: dict[str, Any]) -> list[int]:
+    """Every problem status the operation can answer (see the module docstring)."""
+    locations = {p.get("in") for p in operation.get("parameters", [])}
+    has_body = "requestBody" in operation
+    produces = any(
+        r.get("content") for s, r in operation.get("responses", {}).items() if str(s).startswith("2")
+    )
+    statuses = {500, *DOMAIN.get((method, path), ())}
+    if path not in NO_DATABASE_PATHS:
+        statuses.add(503)
+    if path not in PUBLIC_PATHS:
+        statuses |= {401, 403, 429}
+    if "path" in locations and method != "put":  # PUT creates what is missing
+        statuses.add(404)
+    if produces:
+        statuses.add(406)
+    if has_body:
+        statuses |= {400, 413, 415, 422}
+    if locations & {"query", "header"}:
+        statuses.add(422)
+    return sorted(statuses)
+
+
+def _problem_response(status: int, operation_key: tuple[str, str]) -> dict[str, Any]:
+    response: dict[str, Any] = {
+        "description": PROBLEM_DESCRIPTIONS.get(status, HTTPStatus(status).phrase),
+        "content": {PROBLEM_JSON: {"schema": {"$ref": REF.format(model="Problem")}}},
+    }
+    headers = _problem_headers(status, operation_key)
+    if headers:
+        response["headers"] = headers
+    return response
+
+
+def _operation_ids(paths: dict[str, Any]) -> dict[tuple[str, str], str]:
+    return {
+        (method, path): operation["operationId"]
+        for path, item in paths.items()
+        for method, operation in item.items()
+        if method in HTTP_METHODS and "operationId" in operation
+    }
+
+
+def _document_operation(method: str, path: str, operation: dict[str, Any], ids: dict[Any, str]) -> None:
+    key = (method, path)
+    responses: dict[str, Any] = operation["responses"]
+    for status in [s for s in responses if not str(s).startswith(("2", "3"))]:
+        del responses[status]  # FastAPI's application/json 422; replaced below
+    problems = problem_statuses(method, path, operation)
+    if method == "put" and path == "/profiles/{name}" and "201" not in responses:
+        responses["201"] = {**copy.deepcopy(responses["200"]), "description": "Created"}
+        responses["200"]["description"] = "Replaced"
+    for status, response in responses.items():
+        for media_type, content in response.get("content", {}).items():
+            schema = CONTENT_SCHEMAS.get((method, path, media_type))
+            if media_type == "application/geo+json" or path.endswith("/plan.geojson"):
+                schema = GEOJSON_FEATURE_COLLECTION
+            if schema is not None:
+                content["schema"] = schema
+        headers = dict(SUCCESS_HEADERS.get((method, path, status), {}))
+        if method == "get" and status == "200" and response.get("content"):
+            headers["ETag"] = ETAG
+        if headers:
+            response["headers"] = {**response.get("headers", {}), **headers}
+        links = LINKS.get((method, path, status), ())
+        if links:
+            response["links"] = {
+                name: {"operationId": ids[(m, p)], "parameters": {param: expression}}
+                for name, m, p, param, expression in links
+            }
+    if method == "get" and responses.get("200", {}).get("content"):
+        retry_after = SUCCESS_HEADERS.get((method, path, "200"), {})
+        responses["304"] = {
+            "description": "Not modified: If-None-Match names the current ETag (no body).",
+            "headers": {"ETag": ETAG, **retry_after},
+        }
+        operation.setdefault("parameters", []).append(
+            {
+                "name": "If-None-Match",
+                "in": "header",
+                "required": False,
+                "description": "An ETag from an earlier answer: 304 if the representation is unchanged.",
+                "schema": {"type": "string"},
+            }
+        )
+    for problem in problems:
+        responses[str(problem)] = _problem_response(problem, key)
+    operation["security"] = [] if path in PUBLIC_PATHS else [{"bearerAuth": []}]
+
+
+def _add_component_schemas(components: dict[str, Any], definitions: Iterable[tuple[str, Any]]) -> None:
+    for name, definition in definitions:
+        components.setdefault(name, definition)
+
+
+def build_openapi(app: FastAPI) -> dict[str, Any]:
+    """FastAPI's schema, completed as the module docstring says."""
+    schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
+    components = schema.setdefault("components", {})
+    schemas = components.setdefault("schemas", {})
+    # The request bodies the routes parse themselves (so that the planner, not FastAPI, reports
+    # invalid fields), the plan document and the problem document.
+    _, defs = models_json_schema(
+        [
+            (Scenario, "validation"),
+            (EnergyProfile, "validation"),
+            (Plan, "serialization"),
+            (Problem, "serialization"),
+        ],
+        ref_template=REF,
+    )
+    _add_component_schemas(schemas, defs.get("$defs", {}).items())
+    for unused in ("HTTPValidationError", "ValidationError"):
+        schemas.pop(unused, None)
+    components["securitySchemes"] = {"bearerAuth": BEARER_AUTH}
+    schema["security"] = [{"bearerAuth": []}]
+    paths: dict[str, Any] = schema.get("paths", {})
+    ids = _operation_ids(paths)
+    for path, item in paths.items():
+        for method, operation in item.items():
+            if method in HTTP_METHODS:
+                _document_operation(method, path, operation, ids)
+    return schema

@@ -1,0 +1,81 @@
+"""What the app serves at a request's path: its methods (from the router) and the operation the
+OpenAPI document describes there.
+
+Starlette answers a 405 with the methods of the first route whose path matched; a path served
+by several routes (``GET /missions`` and ``POST /missions``) needs the union of them all. The
+router is asked through ``BaseRoute.matches`` alone, once per method, which holds for every
+kind of route (FastAPI's included routers too) without reading their internals.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Any
+
+from starlette.routing import BaseRoute, Match
+from starlette.types import Scope
+
+SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
+_PROBED = ("DELETE", "GET", "PATCH", "POST", "PUT")
+
+
+def _routes(scope: Scope) -> list[BaseRoute]:
+    return list(getattr(getattr(scope.get("app"), "router", None), "routes", []))
+
+
+def _match(routes: list[BaseRoute], scope: Scope, method: str) -> Match:
+    probe = {**scope, "type": "http", "method": method}
+    best = Match.NONE
+    for route in routes:
+        match, _ = route.matches(probe)
+        if match is Match.FULL:
+            return match
+        if match is Match.PARTIAL:
+            best = match
+    return best
+
+
+def path_exists(scope: Scope) -> bool:
+    """Whether any route serves the request's path (with some method)."""
+    return _match(_routes(scope), scope, scope["method"]) is not Match.NONE
+
+
+def allowed_methods(scope: Scope) -> list[str]:
+    """Every method served at the request's path, HEAD wherever GET is (the HEAD middleware
+    answers it)."""
+    routes = _routes(scope)
+    methods = {m for m in _PROBED if _match(routes, scope, m) is Match.FULL}
+    if "GET" in methods:
+        methods.add("HEAD")
+    return sorted(methods)
+
+
+@dataclass(frozen=True)
+class Operation:
+    path: str
+    """The OpenAPI path template, e.g. ``/missions/{mission_id}``."""
+    method: str
+    """Lower case, as in the document."""
+    spec: dict[str, Any]
+
+
+class Operations:
+    """The operations of an OpenAPI document, found by a request's path and method."""
+
+    def __init__(self, openapi: dict[str, Any]) -> None:
+        templates = []
+        for path, item in openapi.get("paths", {}).items():
+            parts = re.split(r"\{[^}/]+\}", path)
+            regex = re.compile("[^/]+".join(re.escape(part) for part in parts) + r"\Z")
+            templates.append((len("".join(parts)), path, regex, item))
+        # A literal segment wins over a parameter (as a route declared first would).
+        templates.sort(key=lambda t: -t[0])
+        self._templates = [(path, regex, item) for _, path, regex, item in templates]
+
+    def find(self, path: str, method: str) -> Operation | None:
+        for template, regex, item in self._templates:
+            if regex.match(path):
+                spec = item.get(method.lower())
+                return Operation(template, method.lower(), spec) if spec is not None else None
+        return None
