@@ -1,9 +1,14 @@
 # sarplan with PostgreSQL, Redis and Celery workers: `docker compose up --build`, then
 # http://127.0.0.1:8000/docs. Scale workers with `docker compose up --scale worker=4`.
+# The API listens on 0.0.0.0 inside its container, so it needs an API key before it starts
+# (it refuses to run open there): first
+#   docker compose run --rm api sarplan keys create --tenant ops --role admin
+# and send the printed key as `Authorization: Bearer <key>`. SARPLAN_AUTH=off runs it open.
 x-sarplan-env: &sarplan-env
   SARPLAN_DATABASE_URL: postgresql+psycopg://sarplan:sarplan@postgres:5432/sarplan
   SARPLAN_BROKER_URL: redis://redis:6379/0
   SARPLAN_LOG_LEVEL: INFO
+  SARPLAN_AUTH: auto
 
 services:
   postgres:
