@@ -22,18 +22,25 @@ class PlannerLimits:
     max_grid_cells: int = 250_000
     """Most cells of the bounding grid ceil(width / s) x ceil(height / s), free or not: checked
     from the area's extent before rasterising (``max_cells`` counts free cells, known only after).
-    MEASURED_GRID"""
+    A 500 x 500 grid's centre tests take about 0.08 s here (about 0.3 us a point test, 2 cores);
+    validating one with 10,000 free cells (the rest under one obstacle) took 0.25-0.57 s."""
     max_obstacles: int = 1_000
-    """Most entries of ``obstacles``. MEASURED_OBSTACLES"""
+    """Most entries of ``obstacles``. A far obstacle costs no point test (its window is
+    empty): 1,000 of them on a 250,000-cell grid validated (up to the free-cells check) in 0.53 s."""
     max_blocked_cells: int = 100_000
-    """Most entries of ``blocked_cells``. MEASURED_BLOCKED"""
+    """Most entries of ``blocked_cells``. 100,000 pairs are about 1 MB of JSON (the service's body
+    limit): json.loads 0.4 s, parsing 0.1-0.4 s, the grid 0.14 s here."""
     max_polygon_vertices: int = 20_000
     """Most positions of all GeoJSON rings together: the area's rings and every polygon
-    obstacle's. MEASURED_VERTICES"""
-    max_raster_work: int = 5_000_000
+    obstacle's. 20,000 positions (0.8 MB of JSON)
+    are projected and checked for validity in 0.26 s; a 20,000-position circle at 5 m cells
+    (9,800 free cells) validated in 0.8 s. Each position is written again in plan.geojson."""
+    max_raster_work: int = 2_000_000
     """Most point-in-polygon tests of the rasterisation: one per cell of the bounding grid (is its
     centre in the area?) plus, for each obstacle, one per grid cell within the obstacle's bounding
-    box (is it in the obstacle?). Checked from the extents before rasterising. MEASURED_RASTER"""
+    box (is it in the obstacle?). Checked from the extents before rasterising. About 0.3 us a test here
+    (shapely, prepared geometries), so at most about 0.6 s: a 500 x 500 grid with 7 obstacles
+    covering it, the worst input this admits, validated in 0.65 s."""
     max_model_binaries: int = 100_000
     """Largest MILP (binary variables of one RP trial) the 'paper' formulation will build. Measured
     on a 2-core machine: 65,000 binaries took 17 s to build and 57 s to hand to HiGHS, at 1.3 GB
@@ -41,11 +48,14 @@ class PlannerLimits:
     max_exact_binaries: int = 60_000
     """Largest MILP the 'default' formulation builds to close a gap the bounds leave open;
     above it the answer rests on bounds and the constructive plan, with the gap reported."""
-    max_model_terms: int = 5_000_000
+    max_model_terms: int = 2_000_000
     """Largest model, in constraint terms (nonzeros, counted before the build by
     :mod:`app.planner.model_size`), that either formulation builds. Binaries do not bound it: the
     exploration-count cut grows as N^2 per cell (3 cells over 5,000 instants: 50,000 integer
-    variables, 25 million terms). MEASURED_TERMS
+    variables, 25 million terms).
+    Measured (bench/results/model_size_limits.md, 2 cores): 1.1 million terms take 20-50 s to
+    build and hand to HiGHS at 270-380 MB, 2.4 million 67 s at 430 MB, 4.2 million 159 s at
+    680 MB; so one build at this default takes about a minute and well under 1 GB.
     Above it, a 'default' trial rests on the bounds and the constructive plan (its gap reported,
     or "unknown" with this reason); a 'paper' scenario is refused at validation, as for
     ``max_model_binaries``, because that formulation has nothing but the model."""

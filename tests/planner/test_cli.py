@@ -81,6 +81,30 @@ def test_plan_unknown_profile_exits_2(run: Any, tmp_path: Path) -> None:
     assert "fleet.profile: unknown energy profile 'hovercraft'" in result.stderr
 
 
+def test_plan_above_a_size_limit_exits_2_naming_the_limit(run: Any, tmp_path: Path) -> None:
+    huge = json.loads((EXAMPLES / "paper-50x50-wheeled.json").read_text())
+    huge.update(area={"width_m": 500_000, "height_m": 1}, cell_size_m=1, start=None)
+    path = tmp_path / "huge.json"
+    path.write_text(json.dumps(huge))
+    result = run("plan", str(path))
+    assert result.returncode == 2
+    assert (
+        "cell_size_m: the area spans 500000 x 1 = 500000 cells of 1 m (use larger cells); this "
+        "service's limit is 250000 (max_grid_cells)"
+    ) in result.stderr
+    assert result.stdout == ""
+
+
+def test_plan_refuses_json_infinity(run: Any, tmp_path: Path) -> None:
+    path = tmp_path / "inf.json"
+    text = (EXAMPLES / "paper-50x50-wheeled.json").read_text()
+    path.write_text(text.replace('"target_response_time_s": 90', '"target_response_time_s": Infinity'))
+    assert "Infinity" in path.read_text()
+    result = run("plan", str(path))
+    assert result.returncode == 2
+    assert "target_response_time_s: Input should be a finite number" in result.stderr
+
+
 def test_plan_missing_file_and_bad_json(run: Any, tmp_path: Path) -> None:
     result = run("plan", str(tmp_path / "nope.json"))
     assert result.returncode == 1 and "no such file" in result.stderr
