@@ -77,8 +77,8 @@ def test_a_deadline_inside_a_model_build_ends_the_search() -> None:
     # the deadline passes inside the build and the trial ends without a solve.
     data = grid_scenario("20x20", 20, 20, 60, obstacle_fraction=0.1, seed=21, formulation="paper")
     with pytest.raises(PlanningTimeLimit) as info:
-        # Its 10-robot model (182,506 binaries) is above the default size limit: allow it here.
-        limits = PlannerLimits(max_model_binaries=1_000_000)
+        # Its 10-robot model (182,506 binaries) is above the default size limits: allow it here.
+        limits = PlannerLimits(max_model_binaries=1_000_000, max_model_terms=100_000_000)
         plan_mission(parse_scenario(data), limits=limits, deadline=time.monotonic() + 1.0)
     last = info.value.trials[-1]
     assert last.outcome == "unknown" and last.solver is None
