@@ -63,3 +63,5 @@ Viewer = Annotated[Principal, Depends(_requiring(Role.viewer))]
 """Reads: any valid key."""
 Operator = Annotated[Principal, Depends(_requiring(Role.operator))]
 """Creating and cancelling missions, managing the tenant's profiles."""
+Admin = Annotated[Principal, Depends(_requiring(Role.admin))]
+"""Managing the tenant's API keys."""

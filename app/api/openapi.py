@@ -30,6 +30,7 @@ from fastapi.openapi.utils import get_openapi
 from pydantic.json_schema import models_json_schema
 
 from app.api.errors import PROBLEM_JSON, Problem
+from app.api.schemas import KeyRequest
 from app.planner import EnergyProfile, Plan, Scenario
 
 REF = "#/components/schemas/{model}"
@@ -262,6 +263,33 @@ def _document_operation(method: str, path: str, operation: dict[str, Any], ids: 
     operation["security"] = [] if path in PUBLIC_PATHS else [{"bearerAuth": []}]
 
 
+def homogeneous_tuples_as_items(node: Any) -> None:
+    """Rewrite, in place, every ``prefixItems`` tuple whose members validate alike (they differ
+    in description at most) as ``items`` with ``minItems``/``maxItems``: the same values are
+    valid, and schemathesis (4.32) turns ``prefixItems`` into a draft-4 list of ``items`` that its
+    own response validator then rejects (schemathesis issues 3842 and 4099)."""
+    if isinstance(node, list):
+        for child in node:
+            homogeneous_tuples_as_items(child)
+        return
+    if not isinstance(node, dict):
+        return
+    for child in node.values():
+        homogeneous_tuples_as_items(child)
+    members = node.get("prefixItems")
+    if not isinstance(members, list) or not members or "items" in node:
+        return
+    bare = [{k: v for k, v in m.items() if k not in ("description", "title")} for m in members]
+    if any(b != bare[0] for b in bare):
+        return
+    named = [m["description"] for m in members if "description" in m]
+    del node["prefixItems"]
+    node["items"] = bare[0]
+    node["minItems"] = node["maxItems"] = len(members)
+    if named and "description" not in node:
+        node["description"] = " ".join(f"{i}: {d}" for i, d in enumerate(named, start=1))
+
+
 def _add_component_schemas(components: dict[str, Any], definitions: Iterable[tuple[str, Any]]) -> None:
     for name, definition in definitions:
         components.setdefault(name, definition)
@@ -278,6 +306,7 @@ def build_openapi(app: FastAPI) -> dict[str, Any]:
         [
             (Scenario, "validation"),
             (EnergyProfile, "validation"),
+            (KeyRequest, "validation"),
             (Plan, "serialization"),
             (Problem, "serialization"),
         ],
@@ -286,6 +315,7 @@ def build_openapi(app: FastAPI) -> dict[str, Any]:
     _add_component_schemas(schemas, defs.get("$defs", {}).items())
     for unused in ("HTTPValidationError", "ValidationError"):
         schemas.pop(unused, None)
+    homogeneous_tuples_as_items(schemas)
     components["securitySchemes"] = {"bearerAuth": BEARER_AUTH}
     schema["security"] = [{"bearerAuth": []}]
     paths: dict[str, Any] = schema.get("paths", {})

@@ -5,10 +5,11 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
-from app.db.models import MissionStatus, utcnow
+from app.db.models import MissionStatus, Role, utcnow
 from app.planner import EnergyProfile, Trial
+from app.services.keys import CreatedKey, KeyInfo
 from app.services.missions import MissionRecord
 from app.services.profiles import StoredProfile
 
@@ -131,6 +132,47 @@ class ProfilePublic(EnergyProfile):
     @classmethod
     def of(cls, stored: StoredProfile) -> ProfilePublic:
         return cls(**stored.profile.model_dump(), read_only=stored.read_only)
+
+
+class KeyRequest(BaseModel):
+    """A new key of the tenant."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    role: Role
+    label: str | None = Field(default=None, max_length=200, description="What the key is for.")
+
+
+class KeyPublic(BaseModel):
+    """An API key as listed: its id, the first 16 characters that name it, never the key."""
+
+    id: int
+    tenant: str
+    role: Role
+    label: str | None
+    prefix: str
+    created_at: datetime
+    revoked_at: datetime | None
+
+    @classmethod
+    def of(cls, info: KeyInfo) -> KeyPublic:
+        return cls(
+            id=info.id,
+            tenant=info.tenant,
+            role=info.role,
+            label=info.label,
+            prefix=info.prefix,
+            created_at=info.created_at,
+            revoked_at=info.revoked_at,
+        )
+
+
+class KeyCreated(KeyPublic):
+    key: str = Field(description="The key itself: shown in this answer only, store it now.")
+
+    @classmethod
+    def of_created(cls, created: CreatedKey) -> KeyCreated:
+        return cls(**KeyPublic.of(created.info).model_dump(), key=created.key)
 
 
 class Health(BaseModel):

@@ -53,18 +53,23 @@ def add_key(session: Session, key: ApiKey) -> ApiKey:
     return key
 
 
-def list_keys(session: Session) -> Sequence[ApiKey]:
-    return session.exec(select(ApiKey).order_by(col(ApiKey.id))).all()
+def list_keys(session: Session, tenant: str | None = None) -> Sequence[ApiKey]:
+    """Every key (or the tenant's), oldest first."""
+    query = select(ApiKey).order_by(col(ApiKey.id))
+    if tenant is not None:
+        query = query.where(ApiKey.tenant == tenant)
+    return session.exec(query).all()
 
 
 def get_key_by_prefix(session: Session, prefix: str) -> ApiKey | None:
     return session.exec(select(ApiKey).where(ApiKey.prefix == prefix)).first()
 
 
-def revoke_key(session: Session, key_id: int, *, now: datetime) -> ApiKey | None:
-    """Revoke key ``key_id`` (a second revoke keeps the first time); None if there is no such key."""
+def revoke_key(session: Session, key_id: int, tenant: str | None, *, now: datetime) -> ApiKey | None:
+    """Revoke key ``key_id`` (a second revoke keeps the first time); None if there is no such key
+    (in ``tenant``, when given)."""
     key = session.get(ApiKey, key_id)
-    if key is None:
+    if key is None or (tenant is not None and key.tenant != tenant):
         return None
     if key.revoked_at is None:
         key.revoked_at = now

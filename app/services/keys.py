@@ -110,14 +110,16 @@ def create_key(engine: Engine, *, tenant: str, role: str, label: str | None = No
         return CreatedKey(KeyInfo.of(row), key)
 
 
-def list_keys(engine: Engine) -> list[KeyInfo]:
+def list_keys(engine: Engine, *, tenant: str | None = None) -> list[KeyInfo]:
+    """Every key, or the tenant's."""
     with read_scope(engine) as session:
-        return [KeyInfo.of(row) for row in repo.list_keys(session)]
+        return [KeyInfo.of(row) for row in repo.list_keys(session, tenant)]
 
 
-def revoke_key(engine: Engine, key_id: int) -> KeyInfo:
+def revoke_key(engine: Engine, key_id: int, *, tenant: str | None = None) -> KeyInfo:
+    """Revoke key ``key_id`` (of ``tenant`` when given: another tenant's is not found)."""
     with session_scope(engine) as session:
-        row = repo.revoke_key(session, key_id, now=utcnow())
+        row = repo.revoke_key(session, key_id, tenant, now=utcnow())
         if row is None:
             raise NotFoundError(f"no API key with id {key_id}")
         return KeyInfo.of(row)

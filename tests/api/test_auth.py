@@ -340,3 +340,34 @@ def test_missions_stored_before_tenants_belong_to_the_default_tenant(tmp_path: P
         assert tenants == {"mine": "default", "wheeled": "*", "quadruped": "*"}
     finally:
         engine.dispose()
+
+
+def test_a_tenant_admin_manages_the_tenants_keys(embedded_client: TestClient, engine: Engine) -> None:
+    admin = _key(engine, "alpha", "admin")
+    operator = _key(engine, "alpha", "operator")
+    beta_admin = _key(engine, "beta", "admin")
+    listed = embedded_client.get("/keys", headers=admin).json()
+    assert [(k["tenant"], k["role"]) for k in listed] == [("alpha", "admin"), ("alpha", "operator")]
+    assert all("key" not in k and "key_hash" not in k for k in listed)
+    assert embedded_client.get("/keys", headers=operator).status_code == 403
+    assert embedded_client.post("/keys", json={"role": "viewer"}, headers=operator).status_code == 403
+
+    created = embedded_client.post("/keys", json={"role": "viewer", "label": "wall"}, headers=admin)
+    assert created.status_code == 201, created.text
+    new = created.json()
+    assert new["tenant"] == "alpha" and new["role"] == "viewer" and new["key"].startswith(new["prefix"])
+    assert created.headers["location"] == f"/keys/{new['id']}"
+    viewer = {"Authorization": f"Bearer {new['key']}"}
+    assert embedded_client.get("/missions", headers=viewer).status_code == 200
+    assert new["key"] not in embedded_client.get("/keys", headers=admin).text
+
+    assert embedded_client.delete(f"/keys/{new['id']}", headers=beta_admin).status_code == 404
+    revoked = embedded_client.delete(f"/keys/{new['id']}", headers=admin)
+    assert revoked.status_code == 200 and revoked.json()["revoked_at"] is not None
+    _assert_401(embedded_client.get("/missions", headers=viewer), invalid_token=True)
+
+    bad = embedded_client.post("/keys", json={"role": "root"}, headers=admin)
+    assert bad.status_code == 422
+    assert bad.json()["errors"][0]["pointer"] == "/role"
+    unknown = embedded_client.post("/keys", json={"role": "viewer", "tenant": "beta"}, headers=admin)
+    assert unknown.status_code == 422  # a key is always of the admin's own tenant

@@ -123,14 +123,16 @@ def test_configured_limits_are_named_with_their_numbers(client: TestClient) -> N
 
 def test_body_that_is_not_json_or_not_an_object(client: TestClient) -> None:
     response = client.post("/missions", content=b"{bad", headers={"content-type": "application/json"})
-    assert response.status_code == 422
-    assert response.json()["errors"] == [
-        {
-            "pointer": "",
-            "detail": "the body is not valid JSON: Expecting property name enclosed in double "
-            "quotes: line 1 column 2 (char 1)",
-        }
-    ]
+    # Not JSON at all is a malformed request (400); JSON that is not a scenario is a 422.
+    assert response.status_code == 400
+    assert response.json() == {
+        "type": "urn:sarplan:problem:malformed-request",
+        "title": "Malformed request",
+        "status": 400,
+        "detail": "the body is not valid JSON: Expecting property name enclosed in double quotes: "
+        "line 1 column 2 (char 1)",
+        "instance": "/missions",
+    }
     assert rejected(client, [1, 2]) == [
         {"pointer": "", "detail": "Input should be a valid dictionary or instance of Scenario"}
     ]

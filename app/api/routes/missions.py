@@ -2,19 +2,18 @@
 
 from __future__ import annotations
 
-import json
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import APIRouter, Header, Query, Request, Response
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
+from app.api.body import read_json_body
 from app.api.deps import DispatcherDep, EngineDep, Operator, SettingsDep, Viewer
 from app.api.errors import PROBLEM_RESPONSES
 from app.api.examples import SCENARIO_EXAMPLES
 from app.api.schemas import MissionPage, MissionPublic
 from app.db.models import MissionStatus
-from app.planner import InvalidScenarioError
 from app.services import missions as service
 
 router = APIRouter(prefix="/missions", tags=["missions"], responses=PROBLEM_RESPONSES)
@@ -27,14 +26,6 @@ def _mission_headers(mission: MissionPublic, settings: SettingsDep) -> dict[str,
     if not mission.status.finished:
         headers["Retry-After"] = str(settings.retry_after_s)
     return headers
-
-
-async def _json_body(request: Request) -> Any:
-    raw = await request.body()
-    try:
-        return json.loads(raw)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InvalidScenarioError.single((), f"the body is not valid JSON: {exc}") from None
 
 
 @router.post(
@@ -74,7 +65,7 @@ async def create_mission(
         ),
     ] = None,
 ) -> MissionPublic:
-    body = await _json_body(request)
+    body = await read_json_body(request, settings)
     accepted = await run_in_threadpool(
         service.accept_mission,
         engine,

@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-import json
-from typing import Any
-
 from fastapi import APIRouter, Request, Response
 from starlette.concurrency import run_in_threadpool
 
-from app.api.deps import EngineDep, Operator, Viewer
+from app.api.body import read_json_body
+from app.api.deps import EngineDep, Operator, SettingsDep, Viewer
 from app.api.errors import PROBLEM_RESPONSES
 from app.api.examples import PROFILE_EXAMPLE
 from app.api.schemas import ProfilePublic
-from app.planner import InvalidProfileError
 from app.services import profiles as service
 
 router = APIRouter(prefix="/profiles", tags=["profiles"], responses=PROBLEM_RESPONSES)
@@ -30,13 +27,6 @@ _PROFILE_BODY = {
 }
 
 
-async def _json_body(request: Request) -> Any:
-    try:
-        return json.loads(await request.body())
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InvalidProfileError.single((), f"the body is not valid JSON: {exc}") from None
-
-
 @router.get("", summary="All energy profiles, the paper's and custom ones")
 def list_profiles(engine: EngineDep, principal: Viewer) -> list[ProfilePublic]:
     return [ProfilePublic.of(p) for p in service.list_profiles(engine, principal.tenant)]
@@ -49,9 +39,9 @@ def get_profile(name: str, engine: EngineDep, principal: Viewer) -> ProfilePubli
 
 @router.post("", status_code=201, summary="Store a custom profile", openapi_extra=_PROFILE_BODY)
 async def create_profile(
-    request: Request, response: Response, engine: EngineDep, principal: Operator
+    request: Request, response: Response, engine: EngineDep, settings: SettingsDep, principal: Operator
 ) -> ProfilePublic:
-    body = await _json_body(request)
+    body = await read_json_body(request, settings)
     stored = await run_in_threadpool(service.create_profile, engine, principal.tenant, body)
     response.headers["Location"] = f"/profiles/{stored.profile.name}"
     return ProfilePublic.of(stored)
@@ -63,9 +53,14 @@ async def create_profile(
     openapi_extra=_PROFILE_BODY,
 )
 async def put_profile(
-    name: str, request: Request, response: Response, engine: EngineDep, principal: Operator
+    name: str,
+    request: Request,
+    response: Response,
+    engine: EngineDep,
+    settings: SettingsDep,
+    principal: Operator,
 ) -> ProfilePublic:
-    body = await _json_body(request)
+    body = await read_json_body(request, settings)
     stored, created = await run_in_threadpool(service.put_profile, engine, principal.tenant, name, body)
     if created:
         response.status_code = 201
