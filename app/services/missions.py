@@ -111,7 +111,7 @@ def accept_mission(
     the broker is down or the tenant already has ``tenant_max_active_missions`` unfinished
     missions. If sending fails the mission stays ``queued`` and a reconciler sends it later.
     """
-    scenario = parse_scenario(body)
+    scenario = parse_scenario(body, settings.planner_limits)
     check_service_limits(scenario, settings)
     digest = request_hash(body)
     if idempotency_key is not None:
@@ -330,6 +330,6 @@ def get_plan_geojson(engine: Engine, tenant: str, mission_id: str, settings: Set
     """The planner's RFC 7946 rendering (GeoreferenceError if the scenario has no origin)."""
     with read_scope(engine) as session:
         mission, plan = _ready_plan(session, tenant, mission_id, settings)
-        scenario = parse_scenario(mission.scenario)  # loaded now: status reads defer it
+        scenario = parse_scenario(mission.scenario, settings.planner_limits)  # status reads defer it
         document = plan.document
     return plan_to_geojson(Plan.model_validate(document), scenario)

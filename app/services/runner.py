@@ -145,7 +145,7 @@ def _plan(
     # The budget covers everything from here on: parsing, model builds, solves.
     deadline = time.monotonic() + settings.mission_time_limit_s
     try:
-        scenario = capped(parse_scenario(mission.scenario), settings)
+        scenario = capped(parse_scenario(mission.scenario, settings.planner_limits), settings)
         profile = parse_profile(mission.profile)
         return plan_mission(
             scenario,
