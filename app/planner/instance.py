@@ -7,6 +7,7 @@ Both roundings use the decimal values as written (0.7 * 10 is 7, not 7.000000000
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from decimal import Decimal
@@ -86,6 +87,14 @@ def build_instance(
             )
         )
     epoch_s = scenario.epoch_length_s
+    if not 0 < epoch_s < math.inf:
+        # cell_size_m / speed_mps underflows (or overflows) a float: no epoch to plan in.
+        where = ("epoch_s",) if scenario.epoch_s is not None else ("cell_size_m",)
+        raise InvalidScenarioError.single(
+            where,
+            f"the epoch cell_size_m / speed_mps = {scenario.cell_size_m:g} / {scenario.speed_mps:g} "
+            "is not a representable positive number of seconds",
+        )
     n = instants_in(scenario.target_response_time_s, epoch_s)
     if n < 1:
         issues.append(

@@ -18,8 +18,8 @@ from app.planner.errors import FieldIssue, InvalidProfileError
 
 _NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"
 
-_Speed = Annotated[float, Field(gt=0, description="Speed [m/s].")]
-_Power = Annotated[float, Field(gt=0, description="Power [W].")]
+_Speed = Annotated[float, Field(strict=True, gt=0, description="Speed [m/s].")]
+_Power = Annotated[float, Field(strict=True, gt=0, description="Power [W].")]
 
 
 class EnergyProfile(BaseModel):
@@ -34,25 +34,31 @@ class EnergyProfile(BaseModel):
 
     name: str = Field(pattern=_NAME_PATTERN, description="Profile name, e.g. 'wheeled'.")
     description: str | None = Field(default=None, max_length=2000)
-    rx_w: float = Field(gt=0, description="Cellular reception power P_RX [W], always drawn.")
-    tx_w: float = Field(gt=0, description="Cellular transmission power P_TX [W] at the reference distance.")
-    sensing_w: float = Field(gt=0, description="Sensing power P_SEN [W] (cameras, LiDAR, processing).")
-    idle_w: float = Field(gt=0, description="Idle power [W], always drawn.")
+    rx_w: float = Field(strict=True, gt=0, description="Cellular reception power P_RX [W], always drawn.")
+    tx_w: float = Field(
+        strict=True, gt=0, description="Cellular transmission power P_TX [W] at the reference distance."
+    )
+    sensing_w: float = Field(
+        strict=True, gt=0, description="Sensing power P_SEN [W] (cameras, LiDAR, processing)."
+    )
+    idle_w: float = Field(strict=True, gt=0, description="Idle power [W], always drawn.")
     motion_w_at_mps: list[tuple[_Speed, _Power]] = Field(
         min_length=1,
         description=(
             "Measured motion power: [speed m/s, power W] points, speeds distinct and at most max_speed_mps."
         ),
     )
-    battery_j: float = Field(gt=0, description="Battery capacity B_max [J].")
-    max_speed_mps: float = Field(gt=0, description="Maximum speed [m/s].")
-    sensing_components_w: dict[str, float] | None = Field(
+    battery_j: float = Field(strict=True, gt=0, description="Battery capacity B_max [J].")
+    max_speed_mps: float = Field(strict=True, gt=0, description="Maximum speed [m/s].")
+    sensing_components_w: dict[str, Annotated[float, Field(strict=True)]] | None = Field(
         default=None, description="Optional breakdown of sensing_w [W] (informative)."
     )
-    optional_components_w: dict[str, float] | None = Field(
+    optional_components_w: dict[str, Annotated[float, Field(strict=True)]] | None = Field(
         default=None, description="Optional extra components not included in sensing_w [W]."
     )
-    idle_lying_w: float | None = Field(default=None, ge=0, description="Idle power lying down [W].")
+    idle_lying_w: float | None = Field(
+        strict=True, default=None, ge=0, description="Idle power lying down [W]."
+    )
 
     @field_validator("motion_w_at_mps")
     @classmethod

@@ -21,6 +21,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Discriminator,
     Field,
@@ -34,14 +35,24 @@ from app.planner.errors import FieldIssue, InvalidScenarioError, LimitExceededEr
 from app.planner.limits import PlannerLimits
 from app.planner.profiles import EnergyProfile
 
-PositiveM = Annotated[float, Field(gt=0)]
-FiniteM = float
-Lon = Annotated[float, Field(ge=-180, le=180)]
-Lat = Annotated[float, Field(ge=-90, le=90)]
+
+def not_bool(value: object) -> object:
+    """JSON true/false are not numbers (pydantic would read them as 1 and 0). Number fields
+    are strict floats, which take integers but not booleans; integer fields take this check, so
+    that 2.0 stays an integer as in JSON Schema."""
+    if isinstance(value, bool):
+        raise ValueError("Input should be a valid integer, not true or false")
+    return value
+
+
+PositiveM = Annotated[float, Field(strict=True, gt=0)]
+FiniteM = Annotated[float, Field(strict=True)]
+Lon = Annotated[float, Field(strict=True, ge=-180, le=180)]
+Lat = Annotated[float, Field(strict=True, ge=-90, le=90)]
 Position = tuple[Lon, Lat]
 """An RFC 7946 position: [lon, lat] in degrees."""
 Ring = Annotated[list[Position], Field(min_length=4, description="A closed ring: first == last.")]
-CellIndex = Annotated[int, Field(ge=0)]
+CellIndex = Annotated[int, Field(ge=0), BeforeValidator(not_bool)]
 
 
 class _Strict(BaseModel):
@@ -140,7 +151,7 @@ class BaseStation(StartPoint):
     P_TX(d) = P_TX * (max(d, d0) / d0) ** n."""
 
     reference_distance_m: PositiveM = 50.0
-    path_loss_exponent: float = Field(default=2.0, ge=0, le=10)
+    path_loss_exponent: float = Field(strict=True, default=2.0, ge=0, le=10)
 
 
 def _tag_by_key(key: str, present: str, absent: str) -> Any:
@@ -173,7 +184,9 @@ class Fleet(_Strict):
     """The fleet: one energy profile (a name or inline) and the total fleet size TFS."""
 
     profile: ProfileSpec = Field(description="A profile name or an inline profile.")
-    available: int = Field(ge=1, description="Total fleet size TFS: robots that may be sent.")
+    available: Annotated[int, BeforeValidator(not_bool)] = Field(
+        ge=1, description="Total fleet size TFS: robots that may be sent."
+    )
 
 
 Formulation = Literal["default", "paper"]
@@ -182,12 +195,13 @@ Formulation = Literal["default", "paper"]
 class SolverOptions(_Strict):
     """Options for each MILP solve of the fleet search."""
 
-    time_limit_s: float = Field(default=120.0, gt=0, allow_inf_nan=False, description="Per trial.")
-    mip_rel_gap: float = Field(default=0.0, ge=0, lt=1)
-    threads: int = Field(default=1, ge=1, le=64)
-    max_nodes: int | None = Field(
+    time_limit_s: float = Field(
+        strict=True, default=120.0, gt=0, allow_inf_nan=False, description="Per trial."
+    )
+    mip_rel_gap: float = Field(strict=True, default=0.0, ge=0, lt=1)
+    threads: Annotated[int, BeforeValidator(not_bool)] = Field(default=1, ge=1, le=64)
+    max_nodes: Annotated[int, Field(ge=1), BeforeValidator(not_bool)] | None = Field(
         default=None,
-        ge=1,
         description=(
             "Branch-and-bound nodes of each MILP solve (HiGHS mip_max_nodes): a work limit that "
             "gives the same answer on any machine. A solve stopped by it reports like one "
@@ -201,7 +215,9 @@ class SolverOptions(_Strict):
             "remains; 'paper': the RP MILP of the paper for every fleet size (the reference)."
         ),
     )
-    seed: int = Field(default=0, ge=0, description="Seed of the randomised constructive plan.")
+    seed: Annotated[int, BeforeValidator(not_bool)] = Field(
+        default=0, ge=0, description="Seed of the randomised constructive plan."
+    )
 
 
 def _rectangle_rules_schema(schema: dict[str, Any]) -> None:
@@ -244,7 +260,9 @@ class Scenario(_Strict):
         default_factory=list, description="Cells removed from the grid, as [col, row]."
     )
     base_station: BaseStation | None = None
-    exploration_rate: float = Field(gt=0, le=1, description="ERR, the fraction of free cells to explore.")
+    exploration_rate: float = Field(
+        strict=True, gt=0, le=1, description="ERR, the fraction of free cells to explore."
+    )
     target_response_time_s: PositiveM = Field(description="TRT [s].")
     fleet: Fleet
     connectivity: Literal[4, 8] = 8
@@ -339,6 +357,10 @@ def check_input_sizes(scenario: Scenario, limits: PlannerLimits) -> None:
             raise LimitExceededError.of(loc, what, limits.max_polygon_vertices, "max_polygon_vertices")
     if isinstance(scenario.area, RectangleArea):
         s = scenario.cell_size_m
+        longest_m = max(scenario.area.width_m, scenario.area.height_m)
+        if not math.isfinite(longest_m / s):
+            what = f"an area {longest_m:g} m across in cells of {s:g} m is more cells than a float counts"
+            raise LimitExceededError.of(("cell_size_m",), what, limits.max_grid_cells, "max_grid_cells")
         check_grid_cells(
             cells_spanning(scenario.area.width_m, s), cells_spanning(scenario.area.height_m, s), s, limits
         )

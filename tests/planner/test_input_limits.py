@@ -485,3 +485,48 @@ def test_each_limit_is_a_setting(name: str, monkeypatch: pytest.MonkeyPatch) -> 
     assert getattr(Settings().planner_limits, name) == getattr(PlannerLimits(), name)
     monkeypatch.setenv(f"SARPLAN_{name.upper()}", "1234")
     assert getattr(Settings().planner_limits, name) == 1234
+
+
+# --- booleans and epochs that no float can hold (found by schemathesis) ---------------------------
+
+
+@pytest.mark.parametrize(
+    ("path", "value"),
+    [
+        (("cell_size_m",), True),
+        (("exploration_rate",), False),
+        (("fleet", "available"), True),
+        (("solver", "seed"), False),
+        (("blocked_cells",), [[True, 0]]),
+    ],
+)
+def test_true_and_false_are_not_numbers(
+    base_scenario: dict[str, Any], path: tuple[str, ...], value: Any
+) -> None:
+    doc = copy.deepcopy(base_scenario)
+    doc.setdefault("solver", {})
+    _set(doc, path, value)
+    with pytest.raises(InvalidScenarioError) as caught:
+        parse_scenario(doc)
+    assert caught.value.issues[0].pointer.startswith("/" + "/".join(path))
+    assert not admits(Scenario.model_json_schema(), doc)
+
+
+def test_integers_written_as_floats_stay_integers(base_scenario: dict[str, Any]) -> None:
+    base_scenario["fleet"]["available"] = 2.0
+    assert parse_scenario(base_scenario).fleet.available == 2
+
+
+def test_a_profile_flag_is_not_a_power() -> None:
+    doc = builtin_profiles()["wheeled"].model_dump(mode="json", exclude_none=True)
+    doc["idle_lying_w"] = False
+    with pytest.raises(InvalidScenarioError) as caught:
+        parse_profile(doc)
+    assert caught.value.issues[0].pointer == "/idle_lying_w"
+
+
+def test_an_epoch_that_underflows_is_refused_not_divided_by(base_scenario: dict[str, Any]) -> None:
+    base_scenario.update(cell_size_m=5e-324, speed_mps=2.0)
+    with pytest.raises(InvalidScenarioError) as caught:
+        validate_scenario(parse_scenario(base_scenario))
+    assert caught.value.issues[0].pointer in ("/cell_size_m", "/area/width_m")
