@@ -80,6 +80,7 @@ SUCCESS_HEADERS: dict[tuple[str, str, str], dict[str, dict[str, Any]]] = {
     ("get", MISSION, "200"): {"Retry-After": RETRY_AFTER_WHILE_RUNNING},
     ("post", "/profiles", "201"): {"Location": LOCATION},
     ("put", "/profiles/{name}", "201"): {"Location": LOCATION},
+    ("post", "/keys", "201"): {"Location": LOCATION},
 }
 """Headers the routes set on their successes."""
 
@@ -107,6 +108,7 @@ LINKS: dict[tuple[str, str, str], tuple[tuple[str, str, str, str, str], ...]] = 
         ("GetProfile", "get", "/profiles/{name}", "name", "$response.body#/name"),
         ("DeleteProfile", "delete", "/profiles/{name}", "name", "$response.body#/name"),
     ),
+    ("post", "/keys", "201"): (("RevokeKey", "delete", "/keys/{key_id}", "key_id", "$response.body#/id"),),
 }
 
 CONTENT_SCHEMAS: dict[tuple[str, str, str], dict[str, Any]] = {
@@ -175,7 +177,13 @@ def _problem_headers(status: int, operation_key: tuple[str, str]) -> dict[str, d
 
 def problem_statuses(method: str, path: str, operation: dict[str, Any]) -> list[int]:
     """Every problem status the operation can answer (see the module docstring)."""
-    locations = {p.get("in") for p in operation.get("parameters", [])}
+    parameters = operation.get("parameters", [])
+    locations = {p.get("in") for p in parameters}
+    # FastAPI validates query and header parameters, and path parameters that are not strings.
+    validated = any(
+        p.get("in") in ("query", "header") or p.get("schema", {}).get("type", "string") != "string"
+        for p in parameters
+    )
     has_body = "requestBody" in operation
     produces = any(
         r.get("content") for s, r in operation.get("responses", {}).items() if str(s).startswith("2")
@@ -191,7 +199,7 @@ def problem_statuses(method: str, path: str, operation: dict[str, Any]) -> list[
         statuses.add(406)
     if has_body:
         statuses |= {400, 413, 415, 422}
-    if locations & {"query", "header"}:
+    if validated:
         statuses.add(422)
     return sorted(statuses)
 
@@ -237,12 +245,13 @@ def _document_operation(method: str, path: str, operation: dict[str, Any], ids: 
             headers["ETag"] = ETAG
         if headers:
             response["headers"] = {**response.get("headers", {}), **headers}
-        links = LINKS.get((method, path, status), ())
+        links = {
+            name: {"operationId": ids[(m, p)], "parameters": {param: expression}}
+            for name, m, p, param, expression in LINKS.get((method, path, status), ())
+            if (m, p) in ids  # a router left out of this app (tests build smaller apps)
+        }
         if links:
-            response["links"] = {
-                name: {"operationId": ids[(m, p)], "parameters": {param: expression}}
-                for name, m, p, param, expression in links
-            }
+            response["links"] = links
     if method == "get" and responses.get("200", {}).get("content"):
         retry_after = SUCCESS_HEADERS.get((method, path, "200"), {})
         responses["304"] = {

@@ -230,6 +230,23 @@ def test_invalid_utf8_is_400(echo: TestClient) -> None:
     assert _post(echo, '{"a": ' + "9" * MAX_INTEGER_DIGITS + "}").status_code == 200
 
 
+@pytest.mark.parametrize(
+    ("method", "path"), [("POST", "/missions"), ("POST", "/profiles"), ("PUT", "/profiles/tiny")]
+)
+def test_every_route_with_a_body_reads_it_so(embedded_client: TestClient, method: str, path: str) -> None:
+    def send(body: bytes | str, content_type: str = "application/json") -> Any:
+        return embedded_client.request(method, path, content=body, headers={"Content-Type": content_type})
+
+    _problem(send('{"name": "tiny"}', "text/plain"), 415, "unsupported-media-type")
+    _problem(send(b" " * (1_048_576 + 1)), 413, "payload-too-large")
+    nested = _problem(send("[" * 10_000 + "]" * 10_000), 400, "malformed-request")
+    assert nested["detail"] == "the body nests arrays and objects deeper than the 32 levels accepted"
+    _problem(send('{"name": ' + "1" * 5000 + "}"), 400, "malformed-request")
+    _problem(send('{"name": NaN}'), 400, "malformed-request")
+    assert embedded_client.get("/missions").json()["items"] == []
+    assert embedded_client.get("/profiles/tiny").status_code == 404
+
+
 # --- 405, HEAD ----------------------------------------------------------------------------------
 
 
@@ -424,6 +441,9 @@ def test_a_foreign_page_can_neither_create_nor_cancel(cors: TestClient, content_
     _problem(cors.post(f"/missions/{mission_id}/cancel", headers={"Origin": "null"}), 403, "forbidden")
     assert [m["id"] for m in cors.get("/missions").json()["items"]] == [mission_id]
     assert cors.get(f"/missions/{mission_id}").json()["status"] != "canceled"
+    # The same form from no origin at all (curl) is still not JSON: 415.
+    no_origin = cors.post("/missions", content=body, headers={"Content-Type": content_type})
+    _problem(no_origin, 415, "unsupported-media-type")
 
 
 def test_same_origin_and_listed_origins_may_change_state(cors: TestClient) -> None:
@@ -457,6 +477,7 @@ def test_security_headers_on_every_answer(embedded_settings: Settings) -> None:
             "404": client.get("/missions/nope"),
             "405": client.delete("/missions"),
             "406": client.get("/missions", headers={"Accept": "text/html"}),
+            "415": client.post("/missions", content="x", headers={"Content-Type": "text/plain"}),
             "500": client.get("/boom"),
         }
         for status, response in answers.items():
@@ -465,7 +486,7 @@ def test_security_headers_on_every_answer(embedded_settings: Settings) -> None:
                 assert response.headers[name] == value, (status, name)
             assert response.headers["content-security-policy"] == API_CSP, status
         assert answers["200"].headers["cache-control"] == "no-cache"
-        for status in ("202", "404", "405", "406", "500"):
+        for status in ("202", "404", "405", "406", "415", "500"):
             assert answers[status].headers["cache-control"] == "no-store", status
 
         docs = client.get("/docs")
