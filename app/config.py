@@ -183,6 +183,11 @@ class Settings(BaseSettings):
             "only on a loopback address. off: open on any address (say so explicitly)."
         ),
     )
+    auth_cache_s: float = Field(
+        default=2.0,
+        ge=0,
+        description="How long an API process remembers a key's check (a revoked key is refused within it).",
+    )
     rate_limit_per_minute: int = Field(
         default=600, ge=1, description="Requests one API key may make per minute (429 beyond)."
     )

@@ -246,7 +246,11 @@ def redis_url() -> Iterator[str]:
 @pytest.fixture(scope="session")
 def broker_settings(pg_url: str, redis_url: str) -> Settings:
     return Settings(
-        database_url=pg_url, broker_url=redis_url, task_queue=TEST_QUEUE, rate_limit_per_minute=TEST_RATE
+        database_url=pg_url,
+        broker_url=redis_url,
+        task_queue=TEST_QUEUE,
+        rate_limit_per_minute=TEST_RATE,
+        auth_cache_s=0,
     )
 
 
@@ -311,7 +315,8 @@ def sqlite_url(tmp_path: Path) -> str:
 
 @pytest.fixture
 def embedded_settings(sqlite_url: str) -> Settings:
-    return Settings(database_url=sqlite_url, broker_url=None, rate_limit_per_minute=TEST_RATE)
+    # auth_cache_s=0: a key created or revoked by a test counts at once (the cache has its own test).
+    return Settings(database_url=sqlite_url, broker_url=None, rate_limit_per_minute=TEST_RATE, auth_cache_s=0)
 
 
 @pytest.fixture

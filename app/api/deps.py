@@ -3,30 +3,38 @@ principal of the request with the role its route needs."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from typing import Annotated, cast
 
 from fastapi import Depends, Request
 from sqlalchemy.engine import Engine
+from starlette.concurrency import run_in_threadpool
 
 from app.config import Settings
 from app.db.models import Role
 from app.services.errors import ForbiddenError
-from app.services.keys import Principal, authenticate
+from app.services.keys import Authenticator, Principal
 from app.services.queue import Dispatcher
 from app.services.ratelimit import RateLimiter
 
+# The dependencies that only read app.state are coroutines: FastAPI runs a plain function
+# dependency in a worker thread, a hop that costs more than the read.
 
-def get_settings(request: Request) -> Settings:
+
+async def get_settings(request: Request) -> Settings:
     return cast(Settings, request.app.state.settings)
 
 
-def get_engine(request: Request) -> Engine:
+async def get_engine(request: Request) -> Engine:
     return cast(Engine, request.app.state.engine)
 
 
-def get_dispatcher(request: Request) -> Dispatcher:
+async def get_dispatcher(request: Request) -> Dispatcher:
     return cast(Dispatcher, request.app.state.dispatcher)
+
+
+async def get_authenticator(request: Request) -> Authenticator:
+    return cast(Authenticator, request.app.state.authenticator)
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
@@ -34,22 +42,23 @@ EngineDep = Annotated[Engine, Depends(get_engine)]
 DispatcherDep = Annotated[Dispatcher, Depends(get_dispatcher)]
 
 
-def _principal(request: Request, engine: EngineDep) -> Principal:
+async def _principal(request: Request) -> Principal:
     """Who the request acts as (401 without a valid key when keys are on), counted against its
-    key's request rate (429 beyond it; while open, per client address)."""
-    principal = authenticate(
-        engine,
-        request.headers.get("authorization"),
-        open_allowed=bool(request.app.state.open_allowed),
-    )
+    key's request rate (429 beyond it; while open, per client address). A check remembered by
+    the authenticator costs no database query (and no thread)."""
+    authenticator = cast(Authenticator, request.app.state.authenticator)
+    authorization = request.headers.get("authorization")
+    principal = authenticator.cached(authorization)
+    if principal is None:
+        principal = await run_in_threadpool(authenticator.authenticate, authorization)
     limiter = cast(RateLimiter, request.app.state.rate_limiter)
     client = request.client.host if request.client is not None else "unknown"
     limiter.hit(f"key:{principal.key_id}" if principal.key_id is not None else f"addr:{client}")
     return principal
 
 
-def _requiring(role: Role) -> Callable[[Principal], Principal]:
-    def check(principal: Annotated[Principal, Depends(_principal)]) -> Principal:
+def _requiring(role: Role) -> Callable[[Principal], Awaitable[Principal]]:
+    async def check(principal: Annotated[Principal, Depends(_principal)]) -> Principal:
         if not principal.may(role):
             raise ForbiddenError(
                 f"a {principal.role.value} key may not do this; it needs the {role.value} role"
@@ -65,3 +74,4 @@ Operator = Annotated[Principal, Depends(_requiring(Role.operator))]
 """Creating and cancelling missions, managing the tenant's profiles."""
 Admin = Annotated[Principal, Depends(_requiring(Role.admin))]
 """Managing the tenant's API keys."""
+AuthenticatorDep = Annotated[Authenticator, Depends(get_authenticator)]

@@ -15,6 +15,7 @@ from typing import Any
 from fastapi import FastAPI
 from starlette.concurrency import run_in_threadpool
 
+from app.api.cache import STATUS_CACHE_ENTRIES, FinishedDocuments
 from app.api.errors import install_error_handlers
 from app.api.http import install_http_middleware
 from app.api.openapi import build_openapi
@@ -23,6 +24,7 @@ from app.config import Settings, get_settings
 from app.db.engine import make_engine
 from app.services.access import DESCRIPTIONS, access_mode, open_allowed, rate_limiter
 from app.services.embedded import EmbeddedDispatcher
+from app.services.keys import Authenticator
 from app.services.queue import CeleryDispatcher, Dispatcher
 from app.services.reconciler import Reconciler, ReconcilerThread
 
@@ -50,6 +52,10 @@ def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1"
         app.state.dispatcher = dispatcher
         app.state.open_allowed = allowed_open
         app.state.rate_limiter = rate_limiter(settings)
+        app.state.authenticator = Authenticator(
+            engine, open_allowed=allowed_open, ttl_s=settings.auth_cache_s
+        )
+        app.state.status_cache = FinishedDocuments(STATUS_CACHE_ENTRIES)
         try:
             mode = await run_in_threadpool(access_mode, engine, allowed_open, settings)
             log.warning("sarplan API access: %s", DESCRIPTIONS[mode])

@@ -16,6 +16,9 @@ import hashlib
 import hmac
 import re
 import secrets
+import threading
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime
 
@@ -170,3 +173,56 @@ def authenticate(engine: Engine, authorization: str | None, *, open_allowed: boo
             "run open; create a key with 'sarplan keys create --tenant NAME --role admin'"
         )
     return Principal(DEFAULT_TENANT, Role.admin, None)
+
+
+class Authenticator:
+    """:func:`authenticate` with its answers remembered for ``ttl_s`` seconds, so that a poll
+    costs no database query. A key revoked elsewhere (the CLI, another API process) is refused
+    within ``ttl_s``; one revoked through this process at once (:meth:`forget`)."""
+
+    def __init__(
+        self, engine: Engine, *, open_allowed: bool, ttl_s: float, clock: Callable[[], float] = time.monotonic
+    ) -> None:
+        self._engine = engine
+        self._open_allowed = open_allowed
+        self._ttl_s = ttl_s
+        self._clock = clock
+        self._lock = threading.Lock()
+        self._answers: dict[str | None, tuple[float, Principal | UnauthorizedError]] = {}
+
+    def cached(self, authorization: str | None) -> Principal | None:
+        """The remembered principal of this header; raises the remembered refusal; None when
+        nothing fresh is remembered."""
+        with self._lock:
+            entry = self._answers.get(authorization)
+        if entry is None or self._clock() - entry[0] >= self._ttl_s:
+            return None
+        if isinstance(entry[1], UnauthorizedError):
+            raise entry[1]
+        return entry[1]
+
+    def authenticate(self, authorization: str | None) -> Principal:
+        """Authenticate from the database and remember the answer."""
+        now = self._clock()
+        try:
+            answer: Principal | UnauthorizedError = authenticate(
+                self._engine, authorization, open_allowed=self._open_allowed
+            )
+        except UnauthorizedError as exc:
+            answer = exc
+        if self._ttl_s > 0:
+            with self._lock:
+                if len(self._answers) >= _MAX_REMEMBERED:
+                    self._answers.clear()
+                self._answers[authorization] = (now, answer)
+        if isinstance(answer, UnauthorizedError):
+            raise answer
+        return answer
+
+    def forget(self) -> None:
+        with self._lock:
+            self._answers.clear()
+
+
+_MAX_REMEMBERED = 10_000
+"""Distinct Authorization headers remembered at most (a flood of made-up keys only empties it)."""

@@ -11,7 +11,7 @@ from pydantic import ValidationError
 from starlette.concurrency import run_in_threadpool
 
 from app.api.body import read_json_body
-from app.api.deps import Admin, EngineDep, SettingsDep
+from app.api.deps import Admin, AuthenticatorDep, EngineDep, SettingsDep
 from app.api.errors import PROBLEM_RESPONSES
 from app.api.schemas import KeyCreated, KeyPublic, KeyRequest
 from app.planner import FieldIssue, InvalidScenarioError
@@ -44,7 +44,12 @@ def list_keys(engine: EngineDep, principal: Admin) -> list[KeyPublic]:
     openapi_extra=_KEY_BODY,
 )
 async def create_key(
-    request: Request, response: Response, engine: EngineDep, settings: SettingsDep, principal: Admin
+    request: Request,
+    response: Response,
+    engine: EngineDep,
+    settings: SettingsDep,
+    authenticator: AuthenticatorDep,
+    principal: Admin,
 ) -> KeyCreated:
     body = await read_json_body(request, settings)
     try:
@@ -54,10 +59,15 @@ async def create_key(
     created = await run_in_threadpool(
         service.create_key, engine, tenant=principal.tenant, role=asked.role.value, label=asked.label
     )
+    authenticator.forget()
     response.headers["Location"] = f"/keys/{created.info.id}"
     return KeyCreated.of_created(created)
 
 
 @router.delete("/{key_id}", summary="Revoke one of the tenant's keys (it is refused from now on)")
-def revoke_key(key_id: int, engine: EngineDep, principal: Admin) -> KeyPublic:
-    return KeyPublic.of(service.revoke_key(engine, key_id, tenant=principal.tenant))
+def revoke_key(
+    key_id: int, engine: EngineDep, authenticator: AuthenticatorDep, principal: Admin
+) -> KeyPublic:
+    revoked = service.revoke_key(engine, key_id, tenant=principal.tenant)
+    authenticator.forget()  # refused by this process at once
+    return KeyPublic.of(revoked)

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, cast
 
 from fastapi import APIRouter, Header, Query, Request, Response
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
 from app.api.body import read_json_body
+from app.api.cache import FinishedDocuments
 from app.api.deps import DispatcherDep, EngineDep, Operator, SettingsDep, Viewer
 from app.api.errors import PROBLEM_RESPONSES
 from app.api.examples import SCENARIO_EXAMPLES
@@ -96,14 +97,28 @@ def list_missions(
     return MissionPage(items=[MissionPublic.of(r) for r in page.records], next_cursor=page.next_cursor)
 
 
-@router.get("/{mission_id}", summary="A mission: status, progress, timestamps, links")
-def get_mission(
-    mission_id: str, response: Response, engine: EngineDep, settings: SettingsDep, principal: Viewer
-) -> MissionPublic:
-    mission = MissionPublic.of(service.get_mission(engine, principal.tenant, mission_id))
-    if not mission.status.finished:
-        response.headers["Retry-After"] = str(settings.retry_after_s)
-    return mission
+@router.get(
+    "/{mission_id}",
+    summary="A mission: status, progress, timestamps, links",
+    response_model=MissionPublic,
+)
+async def get_mission(
+    mission_id: str, request: Request, engine: EngineDep, settings: SettingsDep, principal: Viewer
+) -> Response:
+    """A finished mission's document never changes: it is rendered once per process and then
+    served from memory, so polling it costs no query and no rendering."""
+    cache = cast(FinishedDocuments, request.app.state.status_cache)
+    document = cache.get(principal.tenant, mission_id)
+    headers: dict[str, str] = {}
+    if document is None:
+        record = await run_in_threadpool(service.get_mission, engine, principal.tenant, mission_id)
+        mission = MissionPublic.of(record)
+        document = mission.model_dump_json().encode()
+        if mission.status.finished:
+            cache.put(principal.tenant, mission_id, document)
+        else:
+            headers["Retry-After"] = str(settings.retry_after_s)
+    return Response(document, media_type="application/json", headers=headers)
 
 
 @router.post(
