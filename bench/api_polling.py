@@ -79,7 +79,7 @@ def _wait(client: httpx.Client, mission_id: str, timeout_s: float) -> dict[str, 
     raise RuntimeError(f"mission {mission_id} did not finish within {timeout_s:g} s")
 
 
-async def _run_case(base: str, case: Case, pollers: int) -> Result:
+async def _run_case(base: str, case: Case, pollers: int, interval_s: float = 0.0) -> Result:
     headers: dict[str, str] = {}
     async with httpx.AsyncClient(base_url=base, timeout=60) as probe:
         first = await probe.get(case.path)
@@ -90,10 +90,16 @@ async def _run_case(base: str, case: Case, pollers: int) -> Result:
     statuses: dict[int, int] = {}
     received = [0]
 
-    async def poller() -> None:
+    async def poller(index: int) -> None:
         async with httpx.AsyncClient(base_url=base, timeout=60, headers=headers) as client:
             await client.get(case.path)  # warm the connection
+            # Paced pollers (a dashboard waiting interval_s between polls) start spread evenly
+            # over one interval, so that they do not all fire at once.
+            next_send = time.perf_counter() + interval_s * index / pollers
             for _ in range(case.requests):
+                if interval_s > 0:
+                    await asyncio.sleep(max(0.0, next_send - time.perf_counter()))
+                    next_send += interval_s
                 started = time.perf_counter()
                 response = await client.get(case.path)
                 latencies.append(time.perf_counter() - started)
@@ -101,7 +107,7 @@ async def _run_case(base: str, case: Case, pollers: int) -> Result:
                 received[0] += len(response.content)
 
     started = time.perf_counter()
-    await asyncio.gather(*(poller() for _ in range(pollers)))
+    await asyncio.gather(*(poller(i) for i in range(pollers)))
     elapsed = time.perf_counter() - started
     latencies.sort()
     return Result(
@@ -117,7 +123,7 @@ async def _run_case(base: str, case: Case, pollers: int) -> Result:
 
 
 def measure(
-    source: Path | None, pollers: int, requests: int, plan_requests: int
+    source: Path | None, pollers: int, requests: int, plan_requests: int, interval_s: float = 0.0
 ) -> tuple[list[Result], dict[str, Any]]:
     """Run every case against a fresh server (serving the code at ``source``, else this tree)."""
     workdir = Path(tempfile.mkdtemp(prefix="sarplan-polling-"))
@@ -153,7 +159,7 @@ def measure(
             Case("GET /missions/{id}/plan, If-None-Match", plan, plan_requests, conditional=True),
             Case("GET /missions/{id}/plan", plan, plan_requests),
         ]
-        results = [asyncio.run(_run_case(server.base_url, case, pollers)) for case in cases]
+        results = [asyncio.run(_run_case(server.base_url, case, pollers, interval_s)) for case in cases]
     finally:
         server.stop(grace_s=30)
     mission = {
@@ -199,19 +205,30 @@ def main() -> None:
     parser.add_argument("--requests", type=int, default=40, help="requests per poller and case")
     parser.add_argument("--plan-requests", type=int, default=4, help="requests per poller to /plan")
     parser.add_argument("--before", help="also measure the service at this commit")
+    parser.add_argument(
+        "--interval-s",
+        type=float,
+        default=0.0,
+        help="each poller waits this long between polls (0: back to back, the worst case); results "
+        "go to api_polling_paced.md",
+    )
     args = parser.parse_args()
     runs: list[tuple[str, list[Result], dict[str, Any]]] = []
     if args.before:
-        results, mission = measure(checkout(args.before), args.pollers, args.requests, args.plan_requests)
+        results, mission = measure(
+            checkout(args.before), args.pollers, args.requests, args.plan_requests, args.interval_s
+        )
         runs.append((f"before: `{_commit(args.before)}`", results, mission))
-    results, mission = measure(None, args.pollers, args.requests, args.plan_requests)
+    results, mission = measure(None, args.pollers, args.requests, args.plan_requests, args.interval_s)
     runs.append((f"now: `{_commit('HEAD')}` (and the working tree)", results, mission))
 
     lines = [
         "# Polling the read endpoints, embedded mode",
         "",
         f"`python -m bench.api_polling --pollers {args.pollers} --requests {args.requests} "
-        f"--plan-requests {args.plan_requests}" + (f" --before {args.before}`" if args.before else "`"),
+        f"--plan-requests {args.plan_requests}"
+        + (f" --interval-s {args.interval_s:g}" if args.interval_s else "")
+        + (f" --before {args.before}`" if args.before else "`"),
         "",
         f"{args.pollers} concurrent pollers (asyncio tasks of one client process, one connection "
         f"each) send {args.requests} requests each per case ({args.plan_requests} to the plan), once "
@@ -220,6 +237,14 @@ def main() -> None:
         f"includes the client's own scheduling of {args.pollers} tasks on the same machine "
         f"({os.cpu_count()} cores, {platform.python_implementation()} {platform.python_version()}, "
         "server and client sharing them, other engineers' test runs too).",
+        "",
+        (
+            f"Paced: each poller sends one request every {args.interval_s:g} s (offered load "
+            f"{args.pollers / args.interval_s:g} req/s), as a dashboard honouring Retry-After does."
+            if args.interval_s
+            else "Back to back: each poller sends its next request as soon as the last answer is in, so "
+            "latency is the queue of all pollers behind one server process (the worst case)."
+        ),
         "",
     ]
     for label, results, mission in runs:
@@ -234,7 +259,7 @@ def main() -> None:
         ]
     RESULTS.mkdir(exist_ok=True)
     text = "\n".join(lines)
-    (RESULTS / "api_polling.md").write_text(text)
+    (RESULTS / ("api_polling_paced.md" if args.interval_s else "api_polling.md")).write_text(text)
     print(text)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from datetime import datetime
 from typing import Any
 
@@ -156,15 +157,7 @@ class KeyPublic(BaseModel):
 
     @classmethod
     def of(cls, info: KeyInfo) -> KeyPublic:
-        return cls(
-            id=info.id,
-            tenant=info.tenant,
-            role=info.role,
-            label=info.label,
-            prefix=info.prefix,
-            created_at=info.created_at,
-            revoked_at=info.revoked_at,
-        )
+        return cls(**dataclasses.asdict(info))
 
 
 class KeyCreated(KeyPublic):
