@@ -123,10 +123,12 @@ def accept_mission(
     try:
         with session_scope(engine) as session:
             repo.lock_tenant(session, tenant)
-            gone = stored_name is not None and not repo.get_profile(
-                session, tenant, stored_name, for_update=True
+            locked = (
+                None
+                if stored_name is None
+                else repo.get_profile(session, tenant, stored_name, for_update=True)
             )
-            if gone:
+            if stored_name is not None and locked is None:
                 # Deleted since it was validated: the same answer as if it never existed.
                 raise InvalidScenarioError.single(("fleet", "profile"), f"unknown profile {stored_name!r}")
             _check_active_quota(session, tenant, settings)
