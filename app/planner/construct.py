@@ -27,6 +27,7 @@ import random
 from collections import deque
 from dataclasses import dataclass
 
+from app.planner.energy import battery_tolerance_j
 from app.planner.instance import Instance
 from app.planner.stopping import Stopper
 
@@ -80,7 +81,7 @@ class _Run:
             for r in range(len(self.battery)):
                 self.battery[r] -= fixed_j
         else:
-            reserve_j = fixed_j * (self.instance.instants - 2 - t) - _TOL
+            reserve_j = fixed_j * (self.instance.instants - 2 - t) - battery_tolerance_j(self.instance.energy)
             self.rng.shuffle(self.order)
             claimed: set[int] = set()
             targets = {route[-1] for route in self.routes.values()}

@@ -15,9 +15,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 
 from app.planner.grid import Grid
 from app.planner.profiles import EnergyProfile
+from app.planner.timebase import exact, joules
+
+BATTERY_REL_TOL = 1e-9
+"""A battery within this fraction of its capacity below zero counts as zero: float rounding only
+(the energies are exact decimals rounded once each; sums of them are not exact)."""
 
 
 @dataclass(frozen=True)
@@ -40,42 +46,72 @@ class EnergyModel:
         return self.move_diagonal_j if grid.is_diagonal(i, j) else self.move_straight_j
 
 
+def battery_tolerance_j(energy: EnergyModel) -> float:
+    """The rounding slack of every battery check [J] (see ``BATTERY_REL_TOL``)."""
+    return BATTERY_REL_TOL * energy.battery_j
+
+
 def tx_power_w(
     profile: EnergyProfile,
-    centre_m: tuple[float, float],
+    centre_m: tuple[Fraction, Fraction],
     base_station_m: tuple[float, float] | None,
     reference_distance_m: float,
     path_loss_exponent: float,
-) -> float:
-    """P_TX at a cell: constant, or growing with distance to the base station."""
+) -> Fraction:
+    """P_TX at a cell [W]: constant, or growing with distance d to the base station,
+    P_TX * (max(d, d0) / d0) ** n = P_TX * (max(d^2, d0^2) / d0^2) ** (n / 2).
+
+    Exact when n is even (the squared distance of exact positions is exact); otherwise the
+    power of the exact squared ratio is taken in floating point."""
+    tx = exact(profile.tx_w)
     if base_station_m is None:
-        return profile.tx_w
-    d = math.dist(centre_m, base_station_m)
-    ratio: float = max(d, reference_distance_m) / reference_distance_m
-    return profile.tx_w * math.pow(ratio, path_loss_exponent)
+        return tx
+    bx, by = (exact(v) for v in base_station_m)
+    d0 = exact(reference_distance_m)
+    d2 = (centre_m[0] - bx) ** 2 + (centre_m[1] - by) ** 2
+    ratio_sq = max(d2, d0 * d0) / (d0 * d0)
+    half = exact(path_loss_exponent) / 2
+    if half.denominator == 1:
+        return tx * ratio_sq ** int(half)
+    return tx * exact(math.pow(float(ratio_sq), float(half)))
 
 
 def build_energy_model(
     profile: EnergyProfile,
     grid: Grid,
     speed_mps: float,
-    epoch_s: float,
+    epoch: Fraction,
     base_station_m: tuple[float, float] | None,
     reference_distance_m: float = 50.0,
     path_loss_exponent: float = 2.0,
 ) -> EnergyModel:
-    explore = [
-        (
-            profile.sensing_w
-            + tx_power_w(profile, grid.centre_m(i), base_station_m, reference_distance_m, path_loss_exponent)
-        )
-        * epoch_s
-        for i in range(grid.free_count)
-    ]
+    """Per-epoch energies [J] from Table I's powers [W] and the exact epoch (each rounded once)."""
+    sensing = exact(profile.sensing_w)
+    s = exact(grid.cell_size_m)
+    half = Fraction(1, 2)
+    if base_station_m is None:
+        explore = [float((sensing + exact(profile.tx_w)) * epoch)] * grid.free_count
+    else:
+        explore = [
+            float(
+                (
+                    sensing
+                    + tx_power_w(
+                        profile,
+                        ((c + half) * s, (r + half) * s),
+                        base_station_m,
+                        reference_distance_m,
+                        path_loss_exponent,
+                    )
+                )
+                * epoch
+            )
+            for c, r in grid.cells
+        ]
     return EnergyModel(
         battery_j=profile.battery_j,
-        fixed_j=(profile.rx_w + profile.idle_w) * epoch_s,
-        move_straight_j=profile.motion_w(speed_mps) * epoch_s,
+        fixed_j=float((exact(profile.rx_w) + exact(profile.idle_w)) * epoch),
+        move_straight_j=joules(profile.motion_w(speed_mps), epoch),
         explore_j=explore,
     )
 

@@ -26,6 +26,7 @@ import itertools
 from collections.abc import Iterator
 from dataclasses import dataclass
 
+from app.planner.energy import battery_tolerance_j
 from app.planner.instance import Instance
 from app.planner.stopping import Stopper
 
@@ -114,7 +115,9 @@ class _StateSearch:
 
     def _expand(self, layer: dict[Key, Parent], t: int, target: int) -> dict[Key, Parent]:
         """The next layer: successors that can still reach ``target`` cells, non-dominated."""
-        reserve_j = self.instance.energy.fixed_j * (self.n - 2 - t) - _TOL
+        reserve_j = self.instance.energy.fixed_j * (self.n - 2 - t) - battery_tolerance_j(
+            self.instance.energy
+        )
         nxt: dict[Key, Parent] = {}
         fronts: Front = {}
         for key in layer:

@@ -20,7 +20,7 @@ from shapely.geometry.polygon import orient
 from app.planner.errors import GeoreferenceError
 from app.planner.geo import LocalFrame
 from app.planner.grid import local_geometry
-from app.planner.instance import build_instance, instants_in
+from app.planner.instance import build_instance
 from app.planner.plan import Plan
 from app.planner.profiles import EnergyProfile
 from app.planner.scenario import Scenario
@@ -173,7 +173,7 @@ def plan_to_geojson(
             "exploration_rate": plan.exploration_rate,
             "target_response_time_s": plan.target_response_time_s,
             "epoch_s": plan.grid.epoch_s,
-            "instants": instants_in(plan.target_response_time_s, plan.grid.epoch_s),
+            "instants": plan.grid.instants,
             "message": plan.message,
         },
     }

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from fractions import Fraction
 
 import numpy as np
 import numpy.typing as npt
@@ -39,6 +40,7 @@ from app.planner.scenario import (
     cells_spanning,
     check_grid_cells,
 )
+from app.planner.timebase import exact
 
 Cell = tuple[int, int]
 """(col, row)."""
@@ -194,6 +196,52 @@ def _centres(cols: range, rows: range, s: float) -> tuple[npt.NDArray[np.float64
     return (cc.ravel() + 0.5) * s, (rr.ravel() + 0.5) * s
 
 
+def _polygon_free(
+    area_local: BaseGeometry, obstacles: list[BaseGeometry], s: float, cols: int, rows: int
+) -> npt.NDArray[np.bool_]:
+    """Free cells of a projected polygon area: shapely's tests of the cell centres (floats)."""
+    xs, ys = _centres(range(cols), range(rows), s)
+    shapely.prepare(area_local)
+    free: npt.NDArray[np.bool_] = np.asarray(intersects_xy(area_local, xs, ys), dtype=np.bool_).reshape(
+        rows, cols
+    )
+    for obstacle in obstacles:
+        wc, wr = _window(obstacle, s, cols, rows)
+        if not wc or not wr:
+            continue
+        shapely.prepare(obstacle)
+        ox, oy = _centres(wc, wr, s)
+        inside = intersects_xy(obstacle, ox, oy).reshape(len(wr), len(wc))
+        free[wr.start : wr.stop, wc.start : wc.stop] &= ~inside
+    return free
+
+
+def centres_within(low_m: Fraction, high_m: Fraction, step_m: Fraction, count: int) -> range:
+    """Indices i in [0, count) whose centre (i + 1/2) * step_m lies in the closed
+    [low_m, high_m], exactly (an obstacle edge through a centre covers it)."""
+    first = math.ceil(low_m / step_m - Fraction(1, 2))
+    last = math.floor(high_m / step_m - Fraction(1, 2))
+    return range(max(0, first), min(count, last + 1))
+
+
+def _rectangle_free(scenario: Scenario, area: RectangleArea, cols: int, rows: int) -> npt.NDArray[np.bool_]:
+    """Free cells of a rectangle area with rectangle obstacles, in exact arithmetic."""
+    s = exact(scenario.cell_size_m)
+    zero = Fraction(0)
+    free = np.zeros((rows, cols), dtype=np.bool_)
+    in_c = centres_within(zero, exact(area.width_m), s, cols)
+    in_r = centres_within(zero, exact(area.height_m), s, rows)
+    free[in_r.start : in_r.stop, in_c.start : in_c.stop] = True
+    for o in scenario.obstacles:
+        if not isinstance(o, RectangleObstacle):
+            continue
+        x0, y0 = exact(o.x_m), exact(o.y_m)
+        oc = centres_within(x0, x0 + exact(o.width_m), s, cols)
+        orow = centres_within(y0, y0 + exact(o.height_m), s, rows)
+        free[orow.start : orow.stop, oc.start : oc.stop] = False
+    return free
+
+
 def build_grid(scenario: Scenario, limits: PlannerLimits) -> Grid:
     """Rasterise the scenario's area (cell centres, closed sets) into free cells."""
     area_local, obstacles, frame = local_geometry(scenario)
@@ -205,17 +253,10 @@ def build_grid(scenario: Scenario, limits: PlannerLimits) -> Grid:
             raise InvalidScenarioError.single(
                 ("blocked_cells", i), f"cell [{c}, {r}] is outside the {cols} x {rows} grid"
             )
-    xs, ys = _centres(range(cols), range(rows), s)
-    shapely.prepare(area_local)
-    free = intersects_xy(area_local, xs, ys).reshape(rows, cols)
-    for obstacle in obstacles:
-        wc, wr = _window(obstacle, s, cols, rows)
-        if not wc or not wr:
-            continue
-        shapely.prepare(obstacle)
-        ox, oy = _centres(wc, wr, s)
-        inside = intersects_xy(obstacle, ox, oy).reshape(len(wr), len(wc))
-        free[wr.start : wr.stop, wc.start : wc.stop] &= ~inside
+    if isinstance(scenario.area, RectangleArea):
+        free = _rectangle_free(scenario, scenario.area, cols, rows)
+    else:
+        free = _polygon_free(area_local, obstacles, s, cols, rows)
     for c, r in scenario.blocked_cells:
         free[r, c] = False
     cells: list[Cell] = [(int(c), int(r)) for r, c in zip(*np.nonzero(free), strict=True)]
@@ -245,8 +286,8 @@ def start_cell(grid: Grid, scenario: Scenario) -> int:
     if scenario.start is None:
         return 0
     x, y = locate_point(grid, scenario.start, ("start",))
-    s = grid.cell_size_m
-    cell = (math.floor(x / s), math.floor(y / s))
+    step = exact(grid.cell_size_m)
+    cell = (math.floor(exact(x) / step), math.floor(exact(y) / step))
     if cell in grid.index:
         return grid.index[cell]
     c, r = cell

@@ -2,7 +2,8 @@
 
 Time (paper Sec. IV): N = floor(TRT / epoch_s) instants t_1..t_N; t_1 is deployment (0 s), t_i is
 at (i - 1) * epoch_s. Target (eq. 1): K = ceil(ERR * F) of the F free cells explored by t_N.
-Both roundings use the decimal values as written (0.7 * 10 is 7, not 7.000000000000001).
+Both come from the decimal values as written, in exact arithmetic (:mod:`app.planner.timebase`):
+0.7 * 10 is 7, not 7.000000000000001, and 600 s of epochs 100 m / 1.5 m/s is 9 instants, not 8.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from decimal import Decimal
+from fractions import Fraction
 
 from app.planner.energy import EnergyModel, build_energy_model
 from app.planner.errors import FieldIssue, InvalidScenarioError, LimitExceededError
@@ -18,6 +19,7 @@ from app.planner.grid import Grid, build_grid, locate_point, start_cell
 from app.planner.limits import PlannerLimits
 from app.planner.profiles import EnergyProfile, builtin_profiles
 from app.planner.scenario import Scenario, StartPoint, check_input_sizes
+from app.planner.timebase import instants, required_cells, seconds
 
 
 @dataclass(frozen=True)
@@ -27,6 +29,8 @@ class Instance:
     grid: Grid
     energy: EnergyModel
     epoch_s: float
+    epoch: Fraction
+    """epoch_s, exact."""
     instants: int
     """N"""
     required_cells: int
@@ -38,19 +42,7 @@ class Instance:
 
     def time_s(self, t: int) -> float:
         """Seconds from deployment of 0-based instant t."""
-        return t * self.epoch_s
-
-
-def _dec(x: float) -> Decimal:
-    return Decimal(repr(x))
-
-
-def instants_in(trt_s: float, epoch_s: float) -> int:
-    return int((_dec(trt_s) / _dec(epoch_s)).to_integral_value(rounding="ROUND_FLOOR"))
-
-
-def required_cells(rate: float, free: int) -> int:
-    return int((_dec(rate) * free).to_integral_value(rounding="ROUND_CEILING"))
+        return seconds(t, self.epoch)
 
 
 def resolve_profile(scenario: Scenario, profiles: Mapping[str, EnergyProfile] | None) -> EnergyProfile:
@@ -86,7 +78,8 @@ def build_instance(
                 f"{profile.name!r} ({profile.max_speed_mps:g} m/s)",
             )
         )
-    epoch_s = scenario.epoch_length_s
+    epoch = scenario.epoch
+    epoch_s = float(epoch)
     if not 0 < epoch_s < math.inf:
         # cell_size_m / speed_mps underflows (or overflows) a float: no epoch to plan in.
         where = ("epoch_s",) if scenario.epoch_s is not None else ("cell_size_m",)
@@ -95,7 +88,7 @@ def build_instance(
             f"the epoch cell_size_m / speed_mps = {scenario.cell_size_m:g} / {scenario.speed_mps:g} "
             "is not a representable positive number of seconds",
         )
-    n = instants_in(scenario.target_response_time_s, epoch_s)
+    n = instants(scenario.target_response_time_s, epoch)
     if n < 1:
         issues.append(
             FieldIssue(
@@ -135,7 +128,7 @@ def build_instance(
         profile,
         grid,
         scenario.speed_mps,
-        epoch_s,
+        epoch,
         base_m,
         bs.reference_distance_m if bs else 50.0,
         bs.path_loss_exponent if bs else 2.0,
@@ -146,6 +139,7 @@ def build_instance(
         grid=grid,
         energy=energy,
         epoch_s=epoch_s,
+        epoch=epoch,
         instants=n,
         required_cells=required_cells(scenario.exploration_rate, grid.free_count),
         start=start,

@@ -17,6 +17,7 @@ size limits of the service (:class:`app.planner.limits.PlannerLimits`, checked b
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 from typing import Annotated, Any, Literal
 
 from pydantic import (
@@ -34,6 +35,7 @@ from pydantic import (
 from app.planner.errors import FieldIssue, InvalidScenarioError, LimitExceededError
 from app.planner.limits import PlannerLimits
 from app.planner.profiles import EnergyProfile
+from app.planner.timebase import epoch_fraction, exact, instants
 
 
 def not_bool(value: object) -> object:
@@ -269,13 +271,18 @@ class Scenario(_Strict):
     solver: SolverOptions = Field(default_factory=SolverOptions)
 
     @property
+    def epoch(self) -> Fraction:
+        """The epoch length [s], exact (see :mod:`app.planner.timebase`)."""
+        return epoch_fraction(self.cell_size_m, self.speed_mps, self.epoch_s)
+
+    @property
     def epoch_length_s(self) -> float:
-        return self.epoch_s if self.epoch_s is not None else self.cell_size_m / self.speed_mps
+        return float(self.epoch)
 
     @model_validator(mode="after")
     def _consistency(self) -> Scenario:
         issues: list[FieldIssue] = []
-        if self.target_response_time_s < self.epoch_length_s * (1 - 1e-12):
+        if self.epoch > 0 and instants(self.target_response_time_s, self.epoch) < 1:
             issues.append(
                 FieldIssue(
                     ("target_response_time_s",),
@@ -327,7 +334,7 @@ def parse_scenario(data: object, limits: PlannerLimits | None = None) -> Scenari
 
 def cells_spanning(length_m: float, cell_size_m: float) -> int:
     """Cells of side ``cell_size_m`` covering [0, length_m] (at least one)."""
-    return max(1, math.ceil(length_m / cell_size_m - 1e-9))
+    return max(1, math.ceil(exact(length_m) / exact(cell_size_m)))
 
 
 def check_input_sizes(scenario: Scenario, limits: PlannerLimits) -> None:
