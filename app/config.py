@@ -13,7 +13,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from app.planner.limits import PlannerLimits
+from app.planner.types.limits import PlannerLimits
 
 DEFAULT_DATABASE_URL = "sqlite:///./sarplan.db"
 

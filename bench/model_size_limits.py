@@ -5,7 +5,7 @@
 Each case builds one model (the 'default' formulation's flow relaxation, or the per-robot RP
 model) in a fresh interpreter, hands it to HiGHS (the translation every solve does first), and
 records the model's size (integer variables, constraint terms counted before the build by
-:mod:`app.planner.model_size`, and terms Pyomo actually made), the seconds of the build and of the
+:mod:`app.planner.exact.model_size`, and terms Pyomo actually made), the seconds of the build and of the
 translation, and the process's peak resident memory. No solve: the limit is about what a worker
 can build. Writes bench/results/model_size_limits.md.
 """
@@ -57,14 +57,14 @@ def measure_one(kind: str, cols: int, rows: int, instants: int, robots: int) -> 
     """Build and translate one model in this process; its sizes, seconds and peak RSS."""
     import pyomo.environ as pyo
 
-    from app.planner.bounds import exploration_bound
-    from app.planner.flow_model import build_flow_model, flow_model_size
-    from app.planner.instance import build_instance, paper_model_binaries
-    from app.planner.limits import PlannerLimits
-    from app.planner.model import build_model
-    from app.planner.model_size import flow_model_terms, robot_model_terms
-    from app.planner.scenario import parse_scenario
-    from app.planner.solve import _translate
+    from app.planner.compile.bounds import exploration_bound
+    from app.planner.compile.instance import build_instance, paper_model_binaries
+    from app.planner.exact.flow_model import build_flow_model, flow_model_size
+    from app.planner.exact.model_size import flow_model_terms, robot_model_terms
+    from app.planner.exact.robot_model import build_model
+    from app.planner.exact.solver import _translate
+    from app.planner.types.limits import PlannerLimits
+    from app.planner.types.scenario import parse_scenario
 
     instance = build_instance(parse_scenario(_scenario(cols, rows, instants, robots)), limits=PlannerLimits())
     bound = exploration_bound(instance)
@@ -114,7 +114,7 @@ def _report(rows: list[dict[str, Any]], commit: str) -> str:
         f"{datetime.now(UTC).isoformat(timespec='seconds')}, {os.cpu_count()} CPUs, "
         f"{platform.machine()}, Python {platform.python_version()}. One fresh process per row: "
         "build the model, hand it to HiGHS (no solve). Terms are counted before the build "
-        "(app/planner/model_size.py; a few per cent above what Pyomo keeps: fixed variables count).",
+        "(app/planner/exact/model_size.py; a few per cent above what Pyomo keeps: fixed variables count).",
         "",
         "| model | grid | N | R | integer vars | constraints | terms | build s | to HiGHS s | "
         "us/term | peak RSS MB |",

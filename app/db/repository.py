@@ -29,7 +29,7 @@ from app.db.models import (
     Tenant,
     TrialRow,
 )
-from app.planner.plan import Plan, Trial
+from app.planner.types.plan import Plan, Trial
 
 # --- tenants and keys ------------------------------------------------------------------------
 

@@ -3,7 +3,9 @@
 No web, queue or database code lives here (enforced by import-linter contracts).
 """
 
-from app.planner.errors import (
+from app.planner.fleet.search import SearchProgress, plan_mission, validate_scenario
+from app.planner.output.geojson import plan_to_geojson
+from app.planner.types.errors import (
     FieldIssue,
     GeoreferenceError,
     InvalidProfileError,
@@ -14,12 +16,10 @@ from app.planner.errors import (
     SarplanError,
     SolverFailure,
 )
-from app.planner.geojson import plan_to_geojson
-from app.planner.limits import PlannerLimits
-from app.planner.plan import Plan, Trial
-from app.planner.profiles import EnergyProfile, builtin_profiles, parse_profile
-from app.planner.scenario import Scenario, parse_scenario
-from app.planner.search import SearchProgress, plan_mission, validate_scenario
+from app.planner.types.limits import PlannerLimits
+from app.planner.types.plan import Plan, Trial
+from app.planner.types.profiles import EnergyProfile, builtin_profiles, parse_profile
+from app.planner.types.scenario import Scenario, parse_scenario
 
 __all__ = [
     "EnergyProfile",

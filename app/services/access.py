@@ -8,7 +8,7 @@ from enum import StrEnum
 from sqlalchemy.engine import Engine
 
 from app.config import Settings
-from app.planner.errors import SarplanError
+from app.planner.types.errors import SarplanError
 from app.services.keys import keys_active
 from app.services.ratelimit import MemoryCounter, RateLimiter, RedisCounter
 

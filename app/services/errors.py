@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import re
 
-from app.planner.errors import SarplanError
+from app.planner.types.errors import SarplanError
 
 
 class NotFoundError(SarplanError):

@@ -27,7 +27,7 @@ from sqlalchemy.engine import Engine
 from app.db import repository as repo
 from app.db.engine import read_scope, session_scope
 from app.db.models import DEFAULT_TENANT, ApiKey, Role, utcnow
-from app.planner.errors import FieldIssue, InvalidScenarioError
+from app.planner.types.errors import FieldIssue, InvalidScenarioError
 from app.services.errors import InvalidKeyError, NotFoundError, UnauthorizedError
 
 KEY_SCHEME = "sarplan_"

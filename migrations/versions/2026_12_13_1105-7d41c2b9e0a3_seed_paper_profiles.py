@@ -18,7 +18,7 @@ down_revision: str | None = "2ca087fd5101"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
-# The profiles as they were when this migration was written (app/planner/data/profiles.json);
+# The profiles as they were when this migration was written (app/planner/types/data/profiles.json);
 # tests/db checks that the seeded rows still equal the planner's built-in profiles.
 PAPER_PROFILES: list[dict[str, Any]] = [
     {

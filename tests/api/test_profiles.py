@@ -110,3 +110,24 @@ def test_a_mission_plans_with_a_stored_profile(broker_client: TestClient) -> Non
     assert done["profile"] == "tiny"
     plan = broker_client.get(f"/missions/{mission_id}/plan").json()
     assert plan["profile"] == EnergyProfile.model_validate(TINY).model_dump(mode="json")
+
+
+def test_geojson_of_an_infeasible_mission_with_a_stored_profile(broker_client: TestClient) -> None:
+    """Regression (issue 9): the GeoJSON of a plan with no robot used to compile the scenario
+    again without the stored profiles, and answered 422 "unknown energy profile"."""
+    weak = {**TINY, "name": "weak", "battery_j": 50.0}  # the fixed draw alone empties it
+    assert broker_client.post("/profiles", json=weak).status_code == 201
+    body = small_scenario(fleet={"profile": "weak", "available": 2})
+    mission_id = broker_client.post("/missions", json=body).json()["id"]
+    done = wait_for_status(broker_client, mission_id, FINISHED)
+    assert done["status"] == "succeeded"
+    plan = broker_client.get(f"/missions/{mission_id}/plan").json()
+    assert plan["status"] == "infeasible"
+    assert plan["robots"] == []
+    assert plan["start"] == {"col": 0, "row": 0, "x_m": 5.0, "y_m": 5.0}
+    geo = broker_client.get(f"/missions/{mission_id}/plan.geojson")
+    assert geo.status_code == 200, geo.text
+    starts = [f for f in geo.json()["features"] if f["properties"]["kind"] == "start"]
+    assert len(starts) == 1
+    assert starts[0]["geometry"]["type"] == "Point"
+    assert [f["properties"]["kind"] for f in geo.json()["features"]] == ["area", "start"]

@@ -16,8 +16,8 @@ from collections.abc import Mapping
 from itertools import pairwise
 from typing import Any
 
-from app.planner.plan import Plan, RobotPlan
-from app.planner.scenario import Scenario, parse_scenario
+from app.planner.types.plan import Plan, RobotPlan
+from app.planner.types.scenario import Scenario, parse_scenario
 from tests.planner.oracle import Cell, Spec, build_spec
 
 _REL_TOL = 1e-6

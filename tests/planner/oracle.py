@@ -6,17 +6,25 @@ eqs. 1-9, then searches every joint robot path of a tiny instance.
 
 Conventions (the specification's, restated):
 
+- Numbers are read as written: each float of the scenario is the decimal its ``repr`` prints
+  (1.5 is 3/2, 0.1 is 1/10), and every count below is computed from those decimals in exact
+  rational arithmetic (:class:`fractions.Fraction`), never from a rounded float quotient.
 - Cells: ``col = floor(x / s)``, ``row = floor(y / s)``, ``cols = ceil(width / s)``,
-  ``rows = ceil(height / s)``. A cell is free when its centre lies inside the closed area and outside
-  every closed obstacle rectangle, and it is not in ``blocked_cells``. The start cell holds the start
-  point; by default it is the free cell with the lowest ``(row, col)``.
+  ``rows = ceil(height / s)``. A cell is free when its centre ``((col + 1/2) s, (row + 1/2) s)``
+  lies inside the closed area and outside every closed obstacle rectangle (exactly: an edge through
+  a centre covers it), and it is not in ``blocked_cells``. The start cell holds the start point;
+  by default it is the free cell with the lowest ``(row, col)``.
 - Moves: stay, or go to one of the 8 (or 4) neighbouring free cells. Diagonal moves beside blocked
   cells are allowed (eq. 3 has no corner-cutting rule).
-- Time: ``N = floor(TRT / epoch_s)`` instants; at ``t_1`` every robot is at the start cell, which is
-  explored. ``K = ceil(ERR * free_cells)`` cells must be explored by ``t_N`` (eq. 1). Completion is
-  the number of instants at which fewer than ``K`` cells are explored (sum of ``d_t``, eqs. 7 and 9).
+- Time: ``epoch_s`` defaults to ``cell_size_m / speed_mps`` (exactly: 100 m at 1.5 m/s is
+  200/3 s); ``N = floor(TRT / epoch_s)`` instants, exactly (600 s of 200/3 s epochs is 9, where
+  the float quotient 600 / 66.66666666666667 floors to 8); at ``t_1`` every robot is at the start
+  cell, which is explored. ``K = ceil(ERR * free_cells)`` cells must be explored by ``t_N``
+  (eq. 1), exactly (0.7 of 10 cells is 7). Completion is the number of instants at which fewer
+  than ``K`` cells are explored (sum of ``d_t``, eqs. 7 and 9).
 - Energy per robot and transition ``t -> t+1`` from ``c`` to ``c'`` (eq. 8, powers times
-  ``epoch_s``): always ``(P_RX + P_idle) * epoch_s``; when ``c' != c`` also
+  ``epoch_s``, the float nearest the exact epoch; float sums, so batteries are compared with a
+  relative tolerance): always ``(P_RX + P_idle) * epoch_s``; when ``c' != c`` also
   ``P_motion(speed) * epoch_s``, times ``sqrt(2)`` for a diagonal move; when ``c'`` was not explored
   at ``t`` also ``(P_SEN + P_TX(c')) * epoch_s`` (two robots entering the same unexplored cell in the
   same transition both pay). The battery starts full and stays ``>= 0`` at every instant.
@@ -37,18 +45,25 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
+from fractions import Fraction
 from functools import cached_property
 from itertools import combinations_with_replacement, pairwise, product
 from typing import Any
 
-from app.planner.profiles import EnergyProfile, builtin_profiles
-from app.planner.scenario import RectangleArea, RectangleObstacle, Scenario, parse_scenario
+from app.planner.types.profiles import EnergyProfile, builtin_profiles
+from app.planner.types.scenario import RectangleArea, RectangleObstacle, Scenario, parse_scenario
 
 Cell = tuple[int, int]  # (col, row)
 
-# Floating tolerances. Rounding only: the spec's quantities are exact, float arithmetic is not.
-_COUNT_EPS = 1e-9  # for floor(TRT / epoch) and ceil(ERR * free): 0.7 * 10 is 7.000000000000001
-_BATTERY_REL_EPS = 1e-9  # a battery within 1e-9 * capacity below zero counts as zero
+# Floating tolerance of the energy model only (the counts are exact, see ``dec``): sums of float
+# energies are not exact, so a battery within 1e-9 * capacity below zero counts as zero.
+_BATTERY_REL_EPS = 1e-9
+
+
+def dec(value: float) -> Fraction:
+    """The decimal ``value`` is written as (its shortest ``repr``), as an exact fraction: 0.1 is
+    1/10, not the binary float 3602879701896397 / 2**55."""
+    return Fraction(repr(value))
 
 
 @dataclass(frozen=True)
@@ -71,7 +86,8 @@ class SpecGrid:
 
     def centre(self, cell: Cell) -> tuple[float, float]:
         col, row = cell
-        return ((col + 0.5) * self.cell_size_m, (row + 0.5) * self.cell_size_m)
+        s, half = dec(self.cell_size_m), Fraction(1, 2)
+        return (float((col + half) * s), float((row + half) * s))
 
     def neighbours(self, cell: Cell) -> list[tuple[Cell, bool]]:
         """Free cells one move away (not the cell itself), with ``True`` for a diagonal move."""
@@ -125,6 +141,7 @@ class Spec:
     energy: SpecEnergy
     profile: EnergyProfile
     total_fleet_size: int
+    epoch_exact: Fraction  # epoch_s as an exact fraction (epoch_s is its nearest float)
 
     @property
     def battery_eps(self) -> float:
@@ -169,25 +186,25 @@ def build_grid(scenario: Scenario) -> SpecGrid:
     area = scenario.area
     if not isinstance(area, RectangleArea):
         raise NotImplementedError("the oracle handles rectangle areas only")
-    s = scenario.cell_size_m
-    cols = math.ceil(area.width_m / s - _COUNT_EPS)
-    rows = math.ceil(area.height_m / s - _COUNT_EPS)
+    s = dec(scenario.cell_size_m)
+    width, height = dec(area.width_m), dec(area.height_m)
+    cols = math.ceil(width / s)
+    rows = math.ceil(height / s)
+    boxes: list[tuple[Fraction, Fraction, Fraction, Fraction]] = []
+    for ob in scenario.obstacles:
+        if not isinstance(ob, RectangleObstacle):
+            raise NotImplementedError("the oracle handles rectangle obstacles only")
+        x0, y0 = dec(ob.x_m), dec(ob.y_m)
+        boxes.append((x0, y0, x0 + dec(ob.width_m), y0 + dec(ob.height_m)))
     blocked = {(int(c), int(r)) for c, r in scenario.blocked_cells}
+    half = Fraction(1, 2)
     free: list[Cell] = []
     for row in range(rows):
         for col in range(cols):
-            cx, cy = (col + 0.5) * s, (row + 0.5) * s
-            if not (0.0 <= cx <= area.width_m and 0.0 <= cy <= area.height_m):
+            cx, cy = (col + half) * s, (row + half) * s  # exact centres, closed sets
+            if not (0 <= cx <= width and 0 <= cy <= height):
                 continue
-            in_obstacle = False
-            for ob in scenario.obstacles:
-                if not isinstance(ob, RectangleObstacle):
-                    raise NotImplementedError("the oracle handles rectangle obstacles only")
-                x0, y0 = ob.x_m, ob.y_m
-                x1, y1 = x0 + ob.width_m, y0 + ob.height_m
-                if x0 <= cx <= x1 and y0 <= cy <= y1:
-                    in_obstacle = True
-                    break
+            in_obstacle = any(x0 <= cx <= x1 and y0 <= cy <= y1 for x0, y0, x1, y1 in boxes)
             if in_obstacle or (col, row) in blocked:
                 continue
             free.append((col, row))
@@ -198,13 +215,13 @@ def build_grid(scenario: Scenario) -> SpecGrid:
     else:
         if scenario.start.x_m is None or scenario.start.y_m is None:
             raise NotImplementedError("the oracle handles local start points only")
-        start = (math.floor(scenario.start.x_m / s), math.floor(scenario.start.y_m / s))
+        start = (math.floor(dec(scenario.start.x_m) / s), math.floor(dec(scenario.start.y_m) / s))
         if start not in free:
             raise ValueError(f"start cell {start} is not free")
     return SpecGrid(
         cols=cols,
         rows=rows,
-        cell_size_m=s,
+        cell_size_m=scenario.cell_size_m,
         free=tuple(free),
         start=start,
         connectivity=scenario.connectivity,
@@ -215,9 +232,13 @@ def build_spec(scenario_in: Scenario | Mapping[str, Any]) -> Spec:
     scenario = _as_scenario(scenario_in)
     grid = build_grid(scenario)
     profile = resolve_profile(scenario)
-    epoch = scenario.epoch_s if scenario.epoch_s is not None else scenario.cell_size_m / scenario.speed_mps
-    instants = math.floor(scenario.target_response_time_s / epoch + _COUNT_EPS)
-    required = math.ceil(scenario.exploration_rate * len(grid.free) - _COUNT_EPS)
+    if scenario.epoch_s is not None:
+        epoch_exact = dec(scenario.epoch_s)
+    else:
+        epoch_exact = dec(scenario.cell_size_m) / dec(scenario.speed_mps)
+    instants = math.floor(dec(scenario.target_response_time_s) / epoch_exact)
+    required = math.ceil(dec(scenario.exploration_rate) * len(grid.free))
+    epoch = float(epoch_exact)  # for the energies and instant times (float tolerances apply)
     sense: dict[Cell, float] = {}
     bs = scenario.base_station
     for cell in grid.free:
@@ -244,6 +265,7 @@ def build_spec(scenario_in: Scenario | Mapping[str, Any]) -> Spec:
         energy=energy,
         profile=profile,
         total_fleet_size=scenario.fleet.available,
+        epoch_exact=epoch_exact,
     )
 
 

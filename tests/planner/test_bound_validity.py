@@ -13,14 +13,15 @@ from typing import Any
 import pytest
 
 from app.planner import parse_scenario
-from app.planner.bounds import exploration_bound
-from app.planner.construct import construct
-from app.planner.flow_model import build_flow_model
-from app.planner.instance import build_instance
-from app.planner.plan import Trial
-from app.planner.plan_builder import Solution, assemble_plan
-from app.planner.solve import SolveOptions, solve
-from app.planner.trials import feasible_trial
+from app.planner.compile.bounds import exploration_bound
+from app.planner.compile.instance import build_instance
+from app.planner.compile.solution import Solution
+from app.planner.exact.flow_model import build_flow_model
+from app.planner.exact.solver import SolveOptions, solve
+from app.planner.fleet.strategies import feasible_trial
+from app.planner.heuristics.greedy import construct
+from app.planner.output.assemble import assemble_plan
+from app.planner.types.plan import Trial
 from tests.planner.invariants import check_plan
 from tests.planner.oracle import build_spec, max_explored_cells, min_completion_epochs
 from tests.planner.test_exactness import PARAMS, SLOW

@@ -5,8 +5,8 @@ from __future__ import annotations
 from typing import Any
 
 from app.planner import parse_scenario
-from app.planner.bounds import exploration_bound
-from app.planner.instance import build_instance
+from app.planner.compile.bounds import exploration_bound
+from app.planner.compile.instance import build_instance
 from tests.planner.conftest import load_example
 
 

@@ -9,9 +9,9 @@ import random
 import pytest
 
 from app.planner import parse_scenario
-from app.planner.construct import construct, greedy_once
-from app.planner.energy import replay
-from app.planner.instance import build_instance
+from app.planner.compile.instance import build_instance
+from app.planner.compile.solution import replay
+from app.planner.heuristics.greedy import construct, greedy_once
 from bench.instances import SMALL_BATTERY, grid_scenario
 
 CASES = [

@@ -17,15 +17,15 @@ from typing import Any
 import pytest
 
 from app.planner import PlannerLimits, PlanningCanceled, PlanningTimeLimit, parse_scenario, plan_mission
-from app.planner.bounds import exploration_bound
-from app.planner.construct import construct
-from app.planner.exhaustive import search
-from app.planner.flow_model import build_flow_model
-from app.planner.instance import build_instance
-from app.planner.model import build_model
-from app.planner.solve import SolveOptions, solve
-from app.planner.stopping import DeadlineReached, Stopper, StopRequested
-from app.planner.trials import BUDGET_REACHED
+from app.planner.compile.bounds import exploration_bound
+from app.planner.compile.instance import build_instance
+from app.planner.exact.flow_model import build_flow_model
+from app.planner.exact.robot_model import build_model
+from app.planner.exact.solver import SolveOptions, solve
+from app.planner.exact.state_search import search
+from app.planner.fleet.strategies import BUDGET_REACHED
+from app.planner.heuristics.greedy import construct
+from app.planner.types.stopping import DeadlineReached, Stopper, StopRequested
 from bench.instances import grid_scenario
 from tests.planner.invariants import check_plan
 from tests.planner.test_energy_binding_regressions import FUZZ350
@@ -132,7 +132,7 @@ def test_a_solve_stopped_by_the_deadline_is_an_outcome() -> None:
     model, options = _hard_model()
     outcome = solve(model, options, 0.0, stop=Stopper(deadline=time.monotonic() + 0.5))
     assert outcome.stopped_by == "deadline"
-    assert outcome.status in ("time_limit_feasible", "time_limit_no_solution")
+    assert outcome.status in ("stopped_feasible", "stopped_no_solution")
 
 
 def test_an_exception_raised_by_should_stop_inside_highs_is_raised_after_the_run() -> None:

@@ -22,8 +22,8 @@ from typing import Any
 import pytest
 
 from app.planner import plan_mission
-from app.planner.plan import Plan
-from app.planner.scenario import parse_scenario
+from app.planner.types.plan import Plan
+from app.planner.types.scenario import parse_scenario
 from tests.planner.invariants import check_plan, check_trials_monotone
 from tests.planner.oracle import OracleAnswer, solve_exhaustively
 

@@ -25,14 +25,14 @@ from app.planner import (
     plan_to_geojson,
     validate_scenario,
 )
-from app.planner import grid as grid_module
-from app.planner.bounds import exploration_bound
-from app.planner.flow_model import build_flow_model
-from app.planner.instance import build_instance
-from app.planner.model import build_model
-from app.planner.model_size import flow_model_terms, robot_model_terms
-from app.planner.profiles import EnergyProfile, builtin_profiles
-from app.planner.scenario import Scenario
+from app.planner.compile import grid as grid_module
+from app.planner.compile.bounds import exploration_bound
+from app.planner.compile.instance import build_instance
+from app.planner.exact.flow_model import build_flow_model
+from app.planner.exact.model_size import flow_model_terms, robot_model_terms
+from app.planner.exact.robot_model import build_model
+from app.planner.types.profiles import EnergyProfile, builtin_profiles
+from app.planner.types.scenario import Scenario
 from tests.planner.schema_subset import admits
 
 

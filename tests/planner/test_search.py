@@ -53,7 +53,7 @@ def test_node_limited_trial_is_unknown_never_infeasible() -> None:
     assert unknown.reason == (
         "node limit of 1 reached with neither a plan nor a proof of infeasibility (RP model)"
     )
-    assert unknown.solver is not None and unknown.solver.status == "time_limit_no_solution"
+    assert unknown.solver is not None and unknown.solver.status == "stopped_no_solution"
     assert plan.status == "feasible" and plan.fleet_size == 3
     assert not plan.fleet_size_proven_minimal and plan.fleet_size_lower_bound == 2
     assert "Not proven minimal: fleet sizes 2..2 are undecided" in plan.message

@@ -9,13 +9,13 @@ from typing import Any
 
 import pytest
 
-import app.planner.construct as construct_module
+import app.planner.heuristics.greedy as construct_module
 from app.planner import PlannerLimits, parse_scenario, plan_mission
-from app.planner.construct import construct
-from app.planner.exhaustive import _StateSearch, search
-from app.planner.instance import build_instance
-from app.planner.plan import Plan
-from app.planner.stopping import Stopper
+from app.planner.compile.instance import build_instance
+from app.planner.exact.state_search import _StateSearch, search
+from app.planner.heuristics.greedy import construct
+from app.planner.types.plan import Plan
+from app.planner.types.stopping import Stopper
 from bench.instances import grid_scenario
 from tests.planner.invariants import check_plan, check_trials_monotone
 from tests.planner.test_energy_binding_regressions import FUZZ350, FUZZ473

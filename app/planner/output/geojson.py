@@ -17,13 +17,12 @@ from shapely.geometry import MultiPolygon, Polygon, box
 from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
-from app.planner.errors import GeoreferenceError
-from app.planner.geo import LocalFrame
-from app.planner.grid import local_geometry
-from app.planner.instance import build_instance
-from app.planner.plan import Plan
-from app.planner.profiles import EnergyProfile
-from app.planner.scenario import Scenario
+from app.planner.compile.geo import LocalFrame
+from app.planner.compile.grid import build_grid, local_geometry, start_cell
+from app.planner.types.errors import GeoreferenceError
+from app.planner.types.limits import PlannerLimits
+from app.planner.types.plan import Plan
+from app.planner.types.scenario import Scenario
 
 _DECIMALS = 7
 
@@ -98,10 +97,24 @@ def _polygon_geometry(frame: LocalFrame, geom: BaseGeometry) -> dict[str, Any]:
     return {"type": "MultiPolygon", "coordinates": rings}
 
 
-def plan_to_geojson(
-    plan: Plan, scenario: Scenario, profiles: dict[str, EnergyProfile] | None = None
-) -> dict[str, Any]:
-    """The plan as a FeatureCollection: area, obstacles, start, one LineString per robot."""
+def _start_m(plan: Plan, scenario: Scenario) -> tuple[float, float]:
+    """The start cell's centre, from the plan. Plans stored before they carried their start:
+    a robot's first position, or (no robot) the start cell of the scenario's grid, which needs
+    neither the energy profile nor anything else of the mission's compilation."""
+    if plan.start is not None:
+        return plan.start.x_m, plan.start.y_m
+    if plan.robots:
+        first = plan.robots[0].path[0]
+        return first.x_m, first.y_m
+    grid = build_grid(scenario, PlannerLimits())
+    return grid.centre_m(start_cell(grid, scenario))
+
+
+def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
+    """The plan as a FeatureCollection: area, obstacles, start, one LineString per robot.
+
+    Everything comes from the plan and the scenario's geometry: nothing is planned or compiled
+    again (a stored custom profile the plan used is not needed)."""
     area, obstacles, frame = local_geometry(scenario)
     if frame is None:
         raise GeoreferenceError(
@@ -123,12 +136,7 @@ def plan_to_geojson(
                 "properties": {"kind": "obstacle", "index": i},
             }
         )
-    if plan.robots:
-        start = plan.robots[0].path[0]
-        start_xy = (start.x_m, start.y_m)
-    else:
-        instance = build_instance(scenario, profiles=profiles)
-        start_xy = instance.grid.centre_m(instance.start)
+    start_xy = _start_m(plan, scenario)
     features.append(
         {
             "type": "Feature",

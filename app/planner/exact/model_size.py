@@ -13,10 +13,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from app.planner.errors import FieldIssue, LimitExceededError
-from app.planner.flow_model import flow_model_size
-from app.planner.instance import Instance, paper_model_binaries
-from app.planner.limits import PlannerLimits
+from app.planner.compile.instance import Instance, paper_model_binaries
+from app.planner.exact.flow_model import flow_model_size
+from app.planner.types.errors import FieldIssue, LimitExceededError
+from app.planner.types.limits import PlannerLimits
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ def _shared_terms(rc: _Reach, start: int, copies: int) -> int:
 
 
 def flow_model_terms(instance: Instance) -> int:
-    """Constraint terms of :func:`app.planner.flow_model.build_flow_model` (any robot count)."""
+    """Constraint terms of :func:`app.planner.exact.flow_model.build_flow_model` (any robot count)."""
     rc = _reach(instance)
     start = instance.start
     grid = instance.grid
@@ -84,7 +84,7 @@ def flow_model_terms(instance: Instance) -> int:
 
 
 def robot_model_terms(instance: Instance, robots: int) -> int:
-    """Constraint terms of :func:`app.planner.model.build_model` for ``robots`` robots."""
+    """Constraint terms of :func:`app.planner.exact.robot_model.build_model` for ``robots`` robots."""
     rc = _reach(instance)
     start, grid, n = instance.start, instance.grid, rc.n
     t, p, i, k = rc.t_count, rc.p_count, rc.in_terms, rc.closed

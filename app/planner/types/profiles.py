@@ -1,7 +1,7 @@
 """Robot energy profiles (paper Sec. V, Tables I and II).
 
 Powers are in watts. The paper's eq. 8 subtracts powers once per epoch; sarplan multiplies every
-power by the epoch length ``epoch_s`` to get joules (see :mod:`app.planner.energy`).
+power by the epoch length ``epoch_s`` to get joules (see :mod:`app.planner.compile.energy`).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from app.planner.errors import FieldIssue, InvalidProfileError
+from app.planner.types.errors import FieldIssue, InvalidProfileError
 
 _NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"
 
@@ -104,6 +104,6 @@ def parse_profile(data: object, loc: tuple[str | int, ...] = ()) -> EnergyProfil
 @cache
 def builtin_profiles() -> dict[str, EnergyProfile]:
     """The paper's two profiles, keyed by name (read-only data shipped with the package)."""
-    raw = json.loads(resources.files("app.planner").joinpath("data/profiles.json").read_text())
+    raw = json.loads(resources.files("app.planner.types").joinpath("data/profiles.json").read_text())
     profiles = [EnergyProfile.model_validate(item) for item in raw]
     return {p.name: p for p in profiles}

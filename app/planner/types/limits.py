@@ -50,7 +50,7 @@ class PlannerLimits:
     above it the answer rests on bounds and the constructive plan, with the gap reported."""
     max_model_terms: int = 2_000_000
     """Largest model, in constraint terms (nonzeros, counted before the build by
-    :mod:`app.planner.model_size`), that either formulation builds. Binaries do not bound it: the
+    :mod:`app.planner.exact.model_size`), that either formulation builds. Binaries do not bound it: the
     exploration-count cut grows as N^2 per cell (3 cells over 5,000 instants: 50,000 integer
     variables, 25 million terms).
     Measured (bench/results/model_size_limits.md, 2 cores): 1.1 million terms take 20-50 s to

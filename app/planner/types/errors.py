@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from app.planner.plan import Trial
+    from app.planner.types.plan import Trial
 
 
 class SarplanError(Exception):

@@ -19,11 +19,12 @@ from typing import Any
 
 import pyomo.environ as pyo
 
-from app.planner.bounds import ExplorationBound
-from app.planner.energy import explored_sets
-from app.planner.instance import Instance
-from app.planner.model import Objective, add_objective
-from app.planner.stopping import Stopper, polled
+from app.planner.compile.bounds import ExplorationBound
+from app.planner.compile.instance import Instance
+from app.planner.compile.solution import explored_sets
+from app.planner.exact.robot_model import Objective, add_objective
+from app.planner.types.errors import SolverFailure
+from app.planner.types.stopping import Stopper, polled
 
 
 def energy_cannot_bind(instance: Instance) -> bool:
@@ -208,7 +209,7 @@ def decompose(m: pyo.ConcreteModel, instance: Instance, robots: int) -> list[lis
             c = path[-1]
             options = remaining.get((t, c))
             if not options:
-                raise ValueError(f"flow does not conserve at instant {t + 1}, cell {c}")
+                raise SolverFailure(f"the solver's flow does not conserve at instant {t + 1}, cell {c}")
             j, units = options[-1]
             if units == 1:
                 options.pop()

@@ -1,7 +1,7 @@
 """The fleet search: Algorithm 1 of the paper, with proofs kept honest.
 
 R = 1, 2, ... TFS: the first R whose RP(T, R, kappa) is feasible is the answer. A fleet size is
-ruled out either by a counting bound (:mod:`app.planner.bounds`) or by the solver's proof of
+ruled out either by a counting bound (:mod:`app.planner.compile.bounds`) or by the solver's proof of
 infeasibility. A trial stopped by its time limit without a solution is "unknown": the search goes
 on to R + 1 (feasibility is monotone in R), but the answer is then not proven minimal.
 
@@ -25,17 +25,18 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
-from app.planner.bounds import ExplorationBound, describe_infeasibility, exploration_bound
-from app.planner.errors import PlanningCanceled, PlanningTimeLimit
-from app.planner.instance import Instance, build_instance
-from app.planner.limits import PlannerLimits
-from app.planner.model_size import check_model_size
-from app.planner.plan import Plan, Trial
-from app.planner.plan_builder import Solution, assemble_plan
-from app.planner.profiles import EnergyProfile
-from app.planner.scenario import Scenario
-from app.planner.stopping import StopCallback, Stopper, StopRequested
-from app.planner.trials import best_coverage, default_trial, paper_trial
+from app.planner.compile.bounds import ExplorationBound, describe_infeasibility, exploration_bound
+from app.planner.compile.instance import Instance, build_instance
+from app.planner.compile.solution import Solution
+from app.planner.exact.model_size import check_model_size
+from app.planner.fleet.strategies import best_coverage, default_trial, paper_trial
+from app.planner.output.assemble import assemble_plan
+from app.planner.types.errors import PlanningCanceled, PlanningTimeLimit
+from app.planner.types.limits import PlannerLimits
+from app.planner.types.plan import Plan, Trial
+from app.planner.types.profiles import EnergyProfile
+from app.planner.types.scenario import Scenario
+from app.planner.types.stopping import StopCallback, Stopper, StopRequested
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """A constructive plan: randomised greedy exploration with energy checked at every move.
 
 It gives a feasible plan (an upper bound on completion) quickly. When its completion equals the
-counting lower bound of :mod:`app.planner.bounds`, the plan is optimal without any MILP.
+counting lower bound of :mod:`app.planner.compile.bounds`, the plan is optimal without any MILP.
 
 Rules of one transition t -> t+1, robots in a random order:
 - a robot enters an unexplored neighbour nobody else has claimed this transition, if it can
@@ -27,9 +27,9 @@ import random
 from collections import deque
 from dataclasses import dataclass
 
-from app.planner.energy import battery_tolerance_j
-from app.planner.instance import Instance
-from app.planner.stopping import Stopper
+from app.planner.compile.energy import battery_tolerance_j
+from app.planner.compile.instance import Instance
+from app.planner.types.stopping import Stopper
 
 _TOL = 1e-9
 _POLL_EVERY = 8
@@ -86,7 +86,7 @@ class _Run:
             claimed: set[int] = set()
             targets = {route[-1] for route in self.routes.values()}
             for r in self.order:
-                budget_j = self.battery[r] - fixed_j - reserve_j
+                budget_j = self.battery[r] - reserve_j
                 if not self._explore(r, budget_j, claimed, entered):
                     self._walk(r, budget_j, claimed, targets, entered)
         for j in entered:
@@ -102,7 +102,7 @@ class _Run:
     def _explore(self, r: int, budget_j: float, claimed: set[int], entered: list[int]) -> bool:
         """Enter the best affordable unexplored neighbour nobody claimed; False if there is none."""
         energy, grid = self.instance.energy, self.instance.grid
-        explored, unexplored_nbrs, explore_j = self.explored, self.unexplored_nbrs, energy.explore_j
+        explored, unexplored_nbrs = self.explored, self.unexplored_nbrs
         c = self.positions[r]
         candidates = self.neighbours[c]
         self.work += len(candidates)
@@ -110,7 +110,7 @@ class _Run:
         for j in candidates:  # the hot loop of the greedy: locals only
             if explored[j] or j in claimed:
                 continue
-            cost = energy.move_j(grid, c, j) + explore_j[j]
+            cost = energy.transition_j(grid, c, j, True)
             if cost > budget_j:
                 continue
             nbrs = unexplored_nbrs[j]
@@ -124,7 +124,7 @@ class _Run:
         claimed.add(j)
         self.routes.pop(r, None)
         self.positions[r] = j
-        self.battery[r] -= energy.fixed_j + energy.move_j(grid, c, j) + explore_j[j]
+        self.battery[r] -= energy.transition_j(grid, c, j, True)
         entered.append(j)
         return True
 
@@ -142,17 +142,15 @@ class _Run:
             if route is None:
                 route = self._nearest_target(c, claimed)
         j = route[0] if route else c
-        move = energy.move_j(grid, c, j)
-        if j != c and not self.explored[j]:
-            move += energy.explore_j[j]
-            if j in claimed:
-                j, move = c, 0.0
-        if j == c or move > budget_j:
+        if j in claimed:
+            j = c
+        cost = energy.transition_j(grid, c, j, not self.explored[j])
+        if j == c or cost > budget_j:
             self.routes.pop(r, None)
-            self.battery[r] -= energy.fixed_j
+            self.battery[r] -= energy.transition_j(grid, c, c, False)
             return
         self.positions[r] = j
-        self.battery[r] -= energy.fixed_j + move
+        self.battery[r] -= cost
         if not self.explored[j]:
             claimed.add(j)
             entered.append(j)

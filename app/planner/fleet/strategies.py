@@ -1,13 +1,13 @@
 """Deciding one fleet size R: is RP(T, R, kappa) feasible, and how fast can R robots finish?
 
-"paper" formulation: the per-robot RP MILP of :mod:`app.planner.model`, as the paper states it
+"paper" formulation: the per-robot RP MILP of :mod:`app.planner.exact.robot_model`, as the paper states it
 (with the valid strengthenings of that module).
 
 "default" formulation, cheapest proof first:
-1. the constructive plan (:mod:`app.planner.construct`); meeting the counting lower bound on
+1. the constructive plan (:mod:`app.planner.heuristics.greedy`); meeting the counting lower bound on
    completion proves it optimal;
-2. the exact state search (:mod:`app.planner.exhaustive`) on instances small enough for it;
-3. the aggregated arc-flow relaxation (:mod:`app.planner.flow_model`), started from the
+2. the exact state search (:mod:`app.planner.exact.state_search`) on instances small enough for it;
+3. the aggregated arc-flow relaxation (:mod:`app.planner.exact.flow_model`), started from the
    constructive plan: "infeasible" and its optimum are valid for RP, and when batteries cannot
    bind (or its decomposed paths pass the energy replay) its plan is optimal for RP;
 4. only when energy binds and a gap is left, the per-robot RP MILP from the best plan so far.
@@ -27,19 +27,19 @@ import math
 import time
 from dataclasses import dataclass
 
-from app.planner.bounds import ExplorationBound
-from app.planner.construct import Constructed, construct
-from app.planner.errors import SolverFailure
-from app.planner.exhaustive import ExactAnswer, search
-from app.planner.flow_model import build_flow_model, decompose, energy_cannot_bind, set_flow_start
-from app.planner.instance import Instance
-from app.planner.limits import PlannerLimits
-from app.planner.model import Objective, build_model, robot_paths, set_start_values
-from app.planner.model_size import flow_model_too_large, robot_model_too_large
-from app.planner.plan import SolverStats, Trial
-from app.planner.plan_builder import Solution
-from app.planner.solve import SolveOptions, SolveOutcome, solve
-from app.planner.stopping import DeadlineReached, Stopper
+from app.planner.compile.bounds import ExplorationBound
+from app.planner.compile.instance import Instance
+from app.planner.compile.solution import Solution
+from app.planner.exact.flow_model import build_flow_model, decompose, energy_cannot_bind, set_flow_start
+from app.planner.exact.model_size import flow_model_too_large, robot_model_too_large
+from app.planner.exact.robot_model import Objective, build_model, robot_paths, set_start_values
+from app.planner.exact.solver import SolveOptions, SolveOutcome, solve
+from app.planner.exact.state_search import ExactAnswer, search
+from app.planner.heuristics.greedy import Constructed, construct
+from app.planner.types.errors import SolverFailure
+from app.planner.types.limits import PlannerLimits
+from app.planner.types.plan import SolverStats, Trial
+from app.planner.types.stopping import DeadlineReached, Stopper
 
 BUDGET_REACHED = "the search's time budget was reached"
 
@@ -113,10 +113,9 @@ def solve_flow_model(
     outcome = solve(model, _options(instance), clock.elapsed(), warm_start=start is not None, stop=stop)
     if not outcome.has_solution:
         return outcome, None
-    try:
-        return outcome, Solution.from_paths(instance, decompose(model, instance, robots))
-    except SolverFailure:
-        return outcome, None  # a robot's battery would run out: the relaxation is not a plan
+    relaxed = Solution.replayed(instance, decompose(model, instance, robots))
+    # The relaxation pools the batteries: where one of its robots runs dry it is not a plan.
+    return outcome, relaxed if relaxed.battery_ok else None
 
 
 def _ceil_bound(value: float | None, floor: int) -> int:
@@ -134,6 +133,10 @@ def stop_phrase(instance: Instance, outcome: SolveOutcome) -> str | None:
         return BUDGET_REACHED
     if outcome.stopped_by == "node_limit":
         return f"node limit of {instance.scenario.solver.max_nodes} reached"
+    if outcome.stopped_by == "iteration_limit":
+        return "HiGHS's iteration limit reached"
+    if outcome.stopped_by == "solution_limit":
+        return "HiGHS's solution limit reached"
     if outcome.stopped_by == "time_limit":
         return f"time limit {instance.scenario.solver.time_limit_s:g} s reached"
     return None
@@ -165,7 +168,7 @@ def feasible_trial(
         outcome="optimal" if proven else "feasible",
         reason=reason,
         completion_epochs=solution.completion_epochs,
-        completion_s=solution.completion_epochs * instance.epoch_s,
+        completion_s=instance.time_s(solution.completion_epochs),
         completion_lower_bound_epochs=solution.completion_epochs if proven else lower_bound,
         explored_fraction_by_instant=_fractions(instance, solution),
         solve_time_s=round(elapsed_s, 4),

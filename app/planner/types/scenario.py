@@ -4,13 +4,13 @@ Frames: the local frame is metres with its origin at the area's south-west corne
 y north. A rectangular area lives directly in that frame (optionally georeferenced by the
 lon/lat of its south-west corner); a GeoJSON polygon area (WGS84 lon/lat) is projected to a local
 azimuthal-equidistant frame centred on the polygon and shifted so that the south-west corner of its
-bounding box is the origin (see :mod:`app.planner.geo`). A polygon ring whose longitudes span
-more than 180 degrees is read as crossing the antimeridian (see :mod:`app.planner.grid`).
+bounding box is the origin (see :mod:`app.planner.compile.geo`). A polygon ring whose longitudes span
+more than 180 degrees is read as crossing the antimeridian (see :mod:`app.planner.compile.grid`).
 
 Every number must be finite: ``Infinity`` and ``NaN`` (which Python's json reads) are refused in
 every field. The published JSON schema states every rule the validators enforce, except those
 that compare two values: TRT at least one epoch, a closed ring's first and last positions, and the
-size limits of the service (:class:`app.planner.limits.PlannerLimits`, checked by
+size limits of the service (:class:`app.planner.types.limits.PlannerLimits`, checked by
 :func:`parse_scenario`).
 """
 
@@ -32,10 +32,10 @@ from pydantic import (
     model_validator,
 )
 
-from app.planner.errors import FieldIssue, InvalidScenarioError, LimitExceededError
-from app.planner.limits import PlannerLimits
-from app.planner.profiles import EnergyProfile
-from app.planner.timebase import epoch_fraction, exact, instants
+from app.planner.types.errors import FieldIssue, InvalidScenarioError, LimitExceededError
+from app.planner.types.limits import PlannerLimits
+from app.planner.types.profiles import EnergyProfile
+from app.planner.types.timebase import epoch_fraction, exact, instants
 
 
 def not_bool(value: object) -> object:
@@ -272,7 +272,7 @@ class Scenario(_Strict):
 
     @property
     def epoch(self) -> Fraction:
-        """The epoch length [s], exact (see :mod:`app.planner.timebase`)."""
+        """The epoch length [s], exact (see :mod:`app.planner.types.timebase`)."""
         return epoch_fraction(self.cell_size_m, self.speed_mps, self.epoch_s)
 
     @property
@@ -340,7 +340,7 @@ def cells_spanning(length_m: float, cell_size_m: float) -> int:
 def check_input_sizes(scenario: Scenario, limits: PlannerLimits) -> None:
     """The size limits that need no geometry, in O(size of the input): obstacles, blocked cells,
     GeoJSON positions, and the bounding grid of a rectangle area (a polygon area's grid is known
-    once projected, and checked then, before rasterising: :func:`app.planner.grid.build_grid`)."""
+    once projected, and checked then, before rasterising: :func:`app.planner.compile.grid.build_grid`)."""
     if len(scenario.obstacles) > limits.max_obstacles:
         n = len(scenario.obstacles)
         raise LimitExceededError.of(("obstacles",), f"{n} obstacles", limits.max_obstacles, "max_obstacles")

@@ -15,10 +15,10 @@ from typing import Literal, Protocol
 
 import pyomo.environ as pyo
 
-from app.planner.bounds import ExplorationBound
-from app.planner.energy import explored_sets
-from app.planner.instance import Instance
-from app.planner.stopping import Stopper, polled
+from app.planner.compile.bounds import ExplorationBound
+from app.planner.compile.instance import Instance
+from app.planner.compile.solution import explored_sets, replay
+from app.planner.types.stopping import Stopper, polled
 
 Objective = Literal["completion", "coverage"]
 
@@ -340,14 +340,7 @@ def set_start_values(m: pyo.ConcreteModel, instance: Instance, paths: list[list[
             m.e[t, c].set_value(1 if c in explored_at[t] else 0)
     for r, t, c in m.S_INDEX:
         m.s[r, t, c].set_value(1 if paths[r][t] == c and c not in explored_at[t - 1] else 0)
-    battery = [[instance.energy.battery_j] * n for _ in range(robots)]
-    for r in range(robots):
-        for t in range(n - 1):
-            c, j = paths[r][t], paths[r][t + 1]
-            cost = instance.energy.fixed_j + instance.energy.move_j(instance.grid, c, j)
-            if j not in explored_at[t]:
-                cost += instance.energy.explore_j[j]
-            battery[r][t + 1] = battery[r][t] - cost
+    battery = replay(instance.grid, instance.energy, paths).battery_j
     for r in range(robots):
         for t in range(1, n):
             m.b[r, t].set_value(max(0.0, battery[r][t]))

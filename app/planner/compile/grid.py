@@ -27,10 +27,10 @@ from shapely import intersects_xy
 from shapely.geometry import Polygon, box
 from shapely.geometry.base import BaseGeometry
 
-from app.planner.errors import FieldIssue, InvalidScenarioError, LimitExceededError
-from app.planner.geo import LocalFrame
-from app.planner.limits import PlannerLimits
-from app.planner.scenario import (
+from app.planner.compile.geo import LocalFrame
+from app.planner.types.errors import FieldIssue, InvalidScenarioError, LimitExceededError
+from app.planner.types.limits import PlannerLimits
+from app.planner.types.scenario import (
     GeoJSONPolygon,
     PolygonArea,
     RectangleArea,
@@ -40,7 +40,7 @@ from app.planner.scenario import (
     cells_spanning,
     check_grid_cells,
 )
-from app.planner.timebase import exact
+from app.planner.types.timebase import exact
 
 Cell = tuple[int, int]
 """(col, row)."""

@@ -26,9 +26,9 @@ import itertools
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-from app.planner.energy import battery_tolerance_j
-from app.planner.instance import Instance
-from app.planner.stopping import Stopper
+from app.planner.compile.energy import battery_tolerance_j
+from app.planner.compile.instance import Instance
+from app.planner.types.stopping import Stopper
 
 _TOL = 1e-9
 _POLL_EVERY = 1024
@@ -161,11 +161,9 @@ class _StateSearch:
             # (move, its new-cell bit, its capacity) for each affordable move of one robot.
             choices: list[tuple[Move, int, int]] = []
             for j in self.moves[cell]:
-                cost = energy.fixed_j + energy.move_j(grid, cell, j)
-                gain = 0
-                if not mask >> j & 1:
-                    cost += energy.explore_j[j]
-                    gain = 1 << j
+                explores = not mask >> j & 1
+                cost = energy.transition_j(grid, cell, j, explores)
+                gain = 1 << j if explores else 0
                 if battery - cost >= reserve_j:
                     left = battery - cost
                     choices.append(((j, left), gain, self._capacity(left, reserve_j, remaining)))

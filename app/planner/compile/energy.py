@@ -17,9 +17,9 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 
-from app.planner.grid import Grid
-from app.planner.profiles import EnergyProfile
-from app.planner.timebase import exact, joules
+from app.planner.compile.grid import Grid
+from app.planner.types.profiles import EnergyProfile
+from app.planner.types.timebase import exact, joules
 
 BATTERY_REL_TOL = 1e-9
 """A battery within this fraction of its capacity below zero counts as zero: float rounding only
@@ -41,9 +41,19 @@ class EnergyModel:
         return self.move_straight_j * math.sqrt(2.0)
 
     def move_j(self, grid: Grid, i: int, j: int) -> float:
+        """P_motion(v) * epoch_s for a move from i to j (times sqrt(2) if diagonal; 0 to stay)."""
         if i == j:
             return 0.0
         return self.move_diagonal_j if grid.is_diagonal(i, j) else self.move_straight_j
+
+    def transition_j(self, grid: Grid, i: int, j: int, explores: bool) -> float:
+        """Eq. 8: the energy of one transition from cell i to cell j, which ``explores`` (j was
+        not explored at the previous instant): the fixed draw, the motion, the sensing and
+        transmission. The one place the sum of eq. 8 is written."""
+        cost = self.fixed_j + self.move_j(grid, i, j)
+        if explores:
+            cost += self.explore_j[j]
+        return cost
 
 
 def battery_tolerance_j(energy: EnergyModel) -> float:
@@ -114,46 +124,3 @@ def build_energy_model(
         move_straight_j=joules(profile.motion_w(speed_mps), epoch),
         explore_j=explore,
     )
-
-
-@dataclass(frozen=True)
-class Replay:
-    """The energy model and exploration applied to joint paths (our check on every solve)."""
-
-    explored_by_instant: list[int]
-    battery_j: list[list[float]]
-    """battery_j[r][t]"""
-    first_explorations: list[int]
-    """Per robot: cells it entered while unexplored (sensing paid)."""
-
-
-def explored_sets(paths: list[list[int]]) -> list[set[int]]:
-    """Cells explored by each instant (eqs. 4-6): the union of all visits up to it."""
-    sets: list[set[int]] = []
-    seen: set[int] = set()
-    for t in range(len(paths[0])):
-        seen |= {path[t] for path in paths}
-        sets.append(set(seen))
-    return sets
-
-
-def replay(grid: Grid, energy: EnergyModel, paths: list[list[int]]) -> Replay:
-    """Apply eqs. 4-6 and 8 to joint paths (paths[r][t] = cell index at instant t)."""
-    n = len(paths[0])
-    explored = {paths[0][0]}
-    counts = [len(explored)]
-    battery = [[energy.battery_j] for _ in paths]
-    firsts = [0] * len(paths)
-    for t in range(n - 1):
-        entered: set[int] = set()
-        for r, path in enumerate(paths):
-            c, c2 = path[t], path[t + 1]
-            cost = energy.fixed_j + energy.move_j(grid, c, c2)
-            if c2 not in explored:
-                cost += energy.explore_j[c2]
-                firsts[r] += 1
-            entered.add(c2)
-            battery[r].append(battery[r][-1] - cost)
-        explored |= entered
-        counts.append(len(explored))
-    return Replay(counts, battery, firsts)

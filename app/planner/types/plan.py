@@ -7,11 +7,11 @@ the K-th cell is explored, i.e. sum_t d_t of eqs. 7 and 9.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
-from app.planner.profiles import EnergyProfile
+from app.planner.types.profiles import EnergyProfile
 
 TrialOutcome = Literal[
     "infeasible_by_bound",  # ruled out by a counting bound before any solve
@@ -33,10 +33,32 @@ class _Value(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-class SolverStats(_Value):
-    """One MILP solve, in our own terms (no solver object leaves ``solve.py``)."""
+SolveStatus = Literal["optimal", "infeasible", "stopped_feasible", "stopped_no_solution"]
+"""How one MILP solve ended: proven optimal, proven infeasible, or stopped by a limit
+(``SolverStats.stopped_by``) with or without a solution."""
 
-    status: Literal["optimal", "infeasible", "time_limit_feasible", "time_limit_no_solution"]
+StopReason = Literal["time_limit", "node_limit", "iteration_limit", "solution_limit", "deadline"]
+"""The limit that stopped a solve before its proof: the trial's time limit, HiGHS's node,
+iteration or solution limit, or the deadline of the whole search."""
+
+_STATUS_BEFORE_ISSUE_9 = {
+    "time_limit_feasible": "stopped_feasible",
+    "time_limit_no_solution": "stopped_no_solution",
+}
+
+
+def _stored_status(value: object) -> object:
+    """Plans stored before issue 9 named every stop a time limit."""
+    return _STATUS_BEFORE_ISSUE_9.get(value, value) if isinstance(value, str) else value
+
+
+class SolverStats(_Value):
+    """One MILP solve, in our own terms (no solver object leaves ``app.planner.exact.solver``)."""
+
+    status: Annotated[SolveStatus, BeforeValidator(_stored_status)]
+    stopped_by: StopReason | None = Field(
+        default=None, description="The limit that stopped the solve before a proof (None: it ended with one)."
+    )
     objective: float | None = None
     best_bound: float | None = None
     gap: float | None = Field(default=None, description="Relative MIP gap at the end.")
@@ -70,6 +92,15 @@ class GridSummary(_Value):
     instants: int = Field(description="N = floor(TRT / epoch_s) instants t_1..t_N.")
     epoch_s: float
     horizon_s: float = Field(description="(N - 1) * epoch_s: time of the last instant.")
+
+
+class CellPoint(_Value):
+    """A grid cell and its centre in the local frame."""
+
+    col: int
+    row: int
+    x_m: float = Field(description="Cell centre, local frame.")
+    y_m: float
 
 
 class PathPoint(_Value):
@@ -109,6 +140,11 @@ class Plan(_Value):
     total_fleet_size: int
     profile: EnergyProfile
     grid: GridSummary
+    start: CellPoint | None = Field(
+        default=None,
+        description="The start cell (every robot's first position). Absent only from plans stored "
+        "before this field existed.",
+    )
     exploration_rate: float
     target_response_time_s: float
     completion_epochs: int | None

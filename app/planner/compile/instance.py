@@ -2,7 +2,7 @@
 
 Time (paper Sec. IV): N = floor(TRT / epoch_s) instants t_1..t_N; t_1 is deployment (0 s), t_i is
 at (i - 1) * epoch_s. Target (eq. 1): K = ceil(ERR * F) of the F free cells explored by t_N.
-Both come from the decimal values as written, in exact arithmetic (:mod:`app.planner.timebase`):
+Both come from the decimal values as written, in exact arithmetic (:mod:`app.planner.types.timebase`):
 0.7 * 10 is 7, not 7.000000000000001, and 600 s of epochs 100 m / 1.5 m/s is 9 instants, not 8.
 """
 
@@ -13,13 +13,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 
-from app.planner.energy import EnergyModel, build_energy_model
-from app.planner.errors import FieldIssue, InvalidScenarioError, LimitExceededError
-from app.planner.grid import Grid, build_grid, locate_point, start_cell
-from app.planner.limits import PlannerLimits
-from app.planner.profiles import EnergyProfile, builtin_profiles
-from app.planner.scenario import Scenario, StartPoint, check_input_sizes
-from app.planner.timebase import instants, required_cells, seconds
+from app.planner.compile.energy import EnergyModel, build_energy_model
+from app.planner.compile.grid import Grid, build_grid, locate_point, start_cell
+from app.planner.types.errors import FieldIssue, InvalidScenarioError, LimitExceededError
+from app.planner.types.limits import PlannerLimits
+from app.planner.types.profiles import EnergyProfile, builtin_profiles
+from app.planner.types.scenario import Scenario, StartPoint, check_input_sizes
+from app.planner.types.timebase import instants, required_cells, seconds
 
 
 @dataclass(frozen=True)

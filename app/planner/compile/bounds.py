@@ -14,7 +14,7 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 
-from app.planner.instance import Instance
+from app.planner.compile.instance import Instance
 
 _REL_TOL = 1e-9
 

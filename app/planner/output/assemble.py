@@ -1,15 +1,12 @@
-"""Turn solved paths into a :class:`Plan`. Every number in the plan is recomputed from the paths
-by the energy model (:func:`app.planner.energy.replay`), never read from solver variables, and a
-solution that breaks the model's rules is rejected as a solver failure."""
+"""Turn a solution (joint paths replayed by :mod:`app.planner.compile.solution`) and the trials
+of the fleet search into a :class:`Plan`."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-from app.planner.energy import Replay, replay
-from app.planner.errors import SolverFailure
-from app.planner.instance import Instance
-from app.planner.plan import (
+from app.planner.compile.instance import Instance
+from app.planner.compile.solution import Solution
+from app.planner.types.plan import (
+    CellPoint,
     GridSummary,
     PathPoint,
     Plan,
@@ -19,33 +16,11 @@ from app.planner.plan import (
     Trial,
 )
 
-_BATTERY_TOL_J = 1e-6
 
-
-@dataclass(frozen=True)
-class Solution:
-    paths: list[list[int]]
-    replay: Replay
-    completion_epochs: int
-    """sum_t d_t: instants with fewer than K cells explored (N when never reached)."""
-
-    @classmethod
-    def from_paths(cls, instance: Instance, paths: list[list[int]]) -> Solution:
-        grid = instance.grid
-        for r, path in enumerate(paths):
-            if path[0] != instance.start:
-                raise SolverFailure(f"robot {r + 1} does not start at the start cell")
-            for t in range(len(path) - 1):
-                if path[t + 1] != path[t] and path[t + 1] not in grid.neighbours[path[t]]:
-                    raise SolverFailure(f"robot {r + 1} jumps between instants {t + 1} and {t + 2}")
-        rep = replay(grid, instance.energy, paths)
-        tol = _BATTERY_TOL_J + 1e-9 * instance.energy.battery_j
-        for r, series in enumerate(rep.battery_j):
-            if min(series) < -tol:
-                raise SolverFailure(f"robot {r + 1}'s battery drops below zero in the solver's plan")
-        k = instance.required_cells
-        completion = sum(1 for n in rep.explored_by_instant if n < k)
-        return cls(paths, rep, completion)
+def _cell_point(instance: Instance, cell: int) -> CellPoint:
+    col, row = instance.grid.cells[cell]
+    x, y = instance.grid.centre_m(cell)
+    return CellPoint(col=col, row=row, x_m=x, y_m=y)
 
 
 def _robot_plans(instance: Instance, solution: Solution) -> list[RobotPlan]:
@@ -116,7 +91,7 @@ def assemble_plan(
         message = (
             f"{answer_trial.fleet_size} robot(s) explore {k} of {free} cells "
             f"({instance.scenario.exploration_rate:.0%}) in {completion} epochs "
-            f"({completion * instance.epoch_s:g} s)."
+            f"({instance.time_s(completion):g} s)."
         )
         if not minimal:
             message += (
@@ -181,10 +156,11 @@ def assemble_plan(
             epoch_s=instance.epoch_s,
             horizon_s=instance.time_s(instance.instants - 1),
         ),
+        start=_cell_point(instance, instance.start),
         exploration_rate=instance.scenario.exploration_rate,
         target_response_time_s=instance.scenario.target_response_time_s,
         completion_epochs=completion,
-        completion_s=completion * instance.epoch_s if completion is not None else None,
+        completion_s=instance.time_s(completion) if completion is not None else None,
         completion_lower_bound_epochs=completion_lb,
         explored_cells=explored,
         explored_area_m2=explored * grid.cell_size_m**2,

@@ -24,19 +24,16 @@ import math
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import highspy
 import numpy as np
 import pyomo.environ as pyo
 from pyomo.contrib.solver.solvers.highs import Highs
 
-from app.planner.errors import SolverFailure
-from app.planner.plan import SolverStats
-from app.planner.stopping import Stopper
-
-SolveStatus = Literal["optimal", "infeasible", "time_limit_feasible", "time_limit_no_solution"]
-StopReason = Literal["time_limit", "node_limit", "deadline"]
+from app.planner.types.errors import SolverFailure
+from app.planner.types.plan import SolverStats, SolveStatus, StopReason
+from app.planner.types.stopping import Stopper
 
 _FEASIBLE = 2  # HiGHS kSolutionStatusFeasible
 _POLL_S = 0.05
@@ -59,12 +56,15 @@ class SolveOutcome:
     stats: SolverStats
     has_solution: bool
     """Values of the best solution are loaded into the model's variables."""
-    stopped_by: StopReason | None = None
-    """Which limit ended the solve before a proof (None when it ended with one)."""
 
     @property
     def status(self) -> SolveStatus:
         return self.stats.status
+
+    @property
+    def stopped_by(self) -> StopReason | None:
+        """Which limit ended the solve before a proof (None when it ended with one)."""
+        return self.stats.stopped_by
 
 
 class _SchedulerState:
@@ -220,15 +220,19 @@ def _status(
         return "optimal", True, None
     if model_status in (ms.kInfeasible, ms.kUnboundedOrInfeasible):
         return "infeasible", False, None
-    stopped = model_status in (ms.kTimeLimit, ms.kIterationLimit, ms.kInterrupt, ms.kSolutionLimit)
-    if not (stopped or deadline):
-        raise SolverFailure(f"HiGHS ended with {highs.modelStatusToString(model_status)}")
-    reason: StopReason = "time_limit"
+    reason: StopReason
     if deadline:
         reason = "deadline"  # whatever HiGHS says once interrupted, never a failure
-    elif model_status == ms.kSolutionLimit and options.max_nodes is not None:
-        reason = "node_limit"
-    return ("time_limit_feasible" if has_solution else "time_limit_no_solution"), has_solution, reason
+    elif model_status == ms.kTimeLimit:
+        reason = "time_limit"
+    elif model_status == ms.kIterationLimit:
+        reason = "iteration_limit"
+    elif model_status == ms.kSolutionLimit:
+        # HiGHS ends a search stopped by mip_max_nodes with its "solution limit" status.
+        reason = "node_limit" if options.max_nodes is not None else "solution_limit"
+    else:
+        raise SolverFailure(f"HiGHS ended with {highs.modelStatusToString(model_status)}")
+    return ("stopped_feasible" if has_solution else "stopped_no_solution"), has_solution, reason
 
 
 def solve(
@@ -269,6 +273,7 @@ def solve(
         gap = 0.0 if abs(objective - bound) < 1e-9 else abs(objective - bound) / max(abs(objective), 1e-10)
     stats = SolverStats(
         status=status,
+        stopped_by=stopped_by,
         objective=objective,
         best_bound=bound,
         gap=gap,
@@ -278,7 +283,7 @@ def solve(
         binaries=binaries,
         constraints=constraints,
     )
-    return SolveOutcome(stats=stats, has_solution=has_solution, stopped_by=stopped_by)
+    return SolveOutcome(stats=stats, has_solution=has_solution)
 
 
 def _finite(value: float | None) -> float | None:

@@ -1,0 +1,1 @@
+"""What the planner hands back: the plan assembled from a solution, and its GeoJSON."""
