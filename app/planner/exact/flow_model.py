@@ -14,6 +14,7 @@ robot indices there is no symmetry to break, and the model is R times smaller.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,7 +23,17 @@ import pyomo.environ as pyo
 from app.planner.compile.bounds import ExplorationBound
 from app.planner.compile.instance import Instance
 from app.planner.compile.solution import explored_sets
-from app.planner.exact.robot_model import Objective, add_objective
+from app.planner.exact.constraints import (
+    Arrivals,
+    Objective,
+    add_exploration_count_cut,
+    add_exploration_variables,
+    add_explored_monotone,
+    add_explored_upper,
+    add_objective,
+    explored,
+    sensed_by_instant,
+)
 from app.planner.types.errors import SolverFailure
 from app.planner.types.stopping import Stopper, polled
 
@@ -64,108 +75,121 @@ def _flow_index(instance: Instance, robots: int, stop: Stopper) -> FlowIndex:
     return FlowIndex(robots, n, instance.start, reach, arcs, out_arcs, in_arcs, stop)
 
 
-def _inflow(m: pyo.ConcreteModel, fx: FlowIndex, t: int, c: int) -> Any:
-    """sum_r l[r,t,c] in aggregate: the robots arriving at (t, c)."""
-    if t == 0:
-        return fx.robots if c == fx.start else 0
-    return sum(m.z[a] for a in fx.in_arcs.get((t, c), []))
+def inflow(fx: FlowIndex) -> Arrivals:
+    """sum_r l[r,t,c] in aggregate: the robots arriving at (t, c), all R at the start at t_1."""
 
+    def arrivals(m: pyo.ConcreteModel, t: int, c: int) -> Any:
+        if t == 0:
+            return fx.robots if c == fx.start else 0
+        return sum(m.z[a] for a in fx.in_arcs.get((t, c), []))
 
-def _e_prev(m: pyo.ConcreteModel, t: int, c: int) -> Any:
-    return m.e[t - 1, c] if (t - 1, c) in m.E else 0
+    return arrivals
 
 
 def add_arc_flow(m: pyo.ConcreteModel, fx: FlowIndex) -> None:
-    """Eqs. 2-3 in aggregate: z[t,c,c'] robots move along each arc, and what arrives at (t, c)
-    leaves it."""
+    """z[t,c,c'] in {0..R}: the robots moving from c at t to c' in {c} U N(c) at t + 1, the sum
+    over r of the per-robot model's arc variables x[r,t,c,c'] (eq. 3's moves, eq. 8's motion)."""
     m.ARCS = pyo.Set(dimen=3, initialize=fx.arcs)
-    # Sparse, as in model.py: variables are made inside the polled rules.
+    # Sparse, as in the per-robot model: variables are made inside the polled rules.
     m.z = pyo.Var(m.ARCS, domain=pyo.NonNegativeIntegers, bounds=(0, fx.robots), dense=False)
-    fx.stop.check()
+
+
+def add_flow_conservation(m: pyo.ConcreteModel, fx: FlowIndex) -> None:
+    """Eqs. 2-3 in aggregate: what arrives at (t, c) leaves it along arcs to c or a neighbour,
+    sum_{c'} z[t,c,c'] = inflow(t, c), with inflow(0, start) = R. Summed over robots, eq. 2 (one
+    place per robot) and the per-robot flow of eq. 3 give exactly this; an integer flow of R
+    units splits back into R paths (:func:`decompose`)."""
+    arrivals = inflow(fx)
     m.conservation = pyo.Constraint(
         [(t, c) for t in range(fx.instants - 1) for c in fx.reach[t]],
-        rule=polled(fx.stop, lambda m, t, c: sum(m.z[a] for a in fx.out_arcs[t, c]) == _inflow(m, fx, t, c)),
+        rule=polled(fx.stop, lambda m, t, c: sum(m.z[a] for a in fx.out_arcs[t, c]) == arrivals(m, t, c)),
     )
 
 
-def add_flow_exploration(m: pyo.ConcreteModel, fx: FlowIndex) -> None:
-    """Eqs. 4-6 with sum_r l[r,t,c] = inflow(t, c); eq. 6 as R e[t,c] >= inflow(t, c)."""
-    m.E = pyo.Set(dimen=2, initialize=[(t, c) for t in range(fx.instants) for c in fx.reach[t]])
-    m.e = pyo.Var(m.E, domain=pyo.Binary, dense=False)
-    m.e[0, fx.start].fix(1)
-    rest = [(t, c) for (t, c) in m.E if t > 0]
-    m.explored_upper = pyo.Constraint(
-        rest, rule=polled(fx.stop, lambda m, t, c: m.e[t, c] <= _e_prev(m, t, c) + _inflow(m, fx, t, c))
-    )
-    m.explored_monotone = pyo.Constraint(
-        [(t, c) for (t, c) in rest if (t - 1, c) in m.E],
-        rule=polled(fx.stop, lambda m, t, c: m.e[t, c] >= m.e[t - 1, c]),
-    )
+def add_explored_by_arrivals(m: pyo.ConcreteModel, fx: FlowIndex) -> None:
+    """Eq. 6 in aggregate: R e[t,c] >= inflow(t, c), for t >= 1 (a cell robots are at is explored)."""
+    arrivals = inflow(fx)
     m.explored_visit = pyo.Constraint(
-        rest, rule=polled(fx.stop, lambda m, t, c: fx.robots * m.e[t, c] >= _inflow(m, fx, t, c))
+        [(t, c) for (t, c) in m.E_INDEX if t > 0],
+        rule=polled(fx.stop, lambda m, t, c: fx.robots * m.e[t, c] >= arrivals(m, t, c)),
     )
 
 
-def add_flow_sensing(m: pyo.ConcreteModel, fx: FlowIndex) -> list[tuple[int, int]]:
-    """Sensing entries s[t,c]: robots entering (t, c) while c is unexplored at t - 1 (eq. 8's
-    product), and c becomes explored at t only if robots paid sensing there:
-    e[t,c] <= e[t-1,c] + s[t,c]. Returns the (t, c) keys of s."""
-    keys = [(t, c) for (t, c) in m.E if t > 0 and c != fx.start]
+def add_flow_sensing(m: pyo.ConcreteModel, fx: FlowIndex) -> None:
+    """s[t,c] in [0, R]: the robots entering (t, c) while c is unexplored at t - 1, the sum over r
+    of the per-robot s[r,t,c] = (1 - e[t-1,c]) l[r,t,c] of eq. 8's sensing and transmission
+    term, for t >= 1 and c not the start. Its lower envelope:
+
+        s[t,c] >= inflow(t, c) - R e[t-1,c]
+
+    (all arrivals pay sensing at an unexplored cell; with e[t-1,c] = 1 the right side is <= 0).
+    The upper side is :func:`add_sensing_upper`; s <= R (1 - e[t-1,c]) is not written."""
+    keys = [(t, c) for (t, c) in m.E_INDEX if t > 0 and c != fx.start]
     m.SENSE = pyo.Set(dimen=2, initialize=keys)
     m.s = pyo.Var(m.SENSE, bounds=(0, fx.robots), dense=False)
+    arrivals = inflow(fx)
     m.sensing = pyo.Constraint(
         keys,
         rule=polled(
-            fx.stop, lambda m, t, c: m.s[t, c] >= _inflow(m, fx, t, c) - fx.robots * _e_prev(m, t, c)
+            fx.stop, lambda m, t, c: m.s[t, c] >= arrivals(m, t, c) - fx.robots * explored(m, t - 1, c)
         ),
     )
+
+
+def add_explored_paid(m: pyo.ConcreteModel, fx: FlowIndex) -> None:
+    """Valid strengthening of eq. 4: e[t,c] <= e[t-1,c] + s[t,c]. A cell newly explored at t was
+    entered at t while unexplored, so s[t,c] = inflow(t, c) >= 1 in every plan."""
     # (Tried in the per-robot model too, where it slowed HiGHS's search for a first plan.)
     m.explored_paid = pyo.Constraint(
-        keys, rule=polled(fx.stop, lambda m, t, c: m.e[t, c] <= _e_prev(m, t, c) + m.s[t, c])
+        list(m.SENSE), rule=polled(fx.stop, lambda m, t, c: m.e[t, c] <= explored(m, t - 1, c) + m.s[t, c])
     )
+
+
+def add_sensing_upper(m: pyo.ConcreteModel, fx: FlowIndex) -> None:
+    """The upper envelope of s: s[t,c] <= inflow(t, c) (only robots there pay its sensing)."""
+    arrivals = inflow(fx)
     m.sensing_upper = pyo.Constraint(
-        keys, rule=polled(fx.stop, lambda m, t, c: m.s[t, c] <= _inflow(m, fx, t, c))
+        list(m.SENSE), rule=polled(fx.stop, lambda m, t, c: m.s[t, c] <= arrivals(m, t, c))
     )
-    return keys
 
 
-def add_flow_cuts(
-    m: pyo.ConcreteModel,
-    fx: FlowIndex,
-    instance: Instance,
-    bound: ExplorationBound,
-    sense_keys: list[tuple[int, int]],
-) -> None:
-    """Valid aggregate cuts: explored cells come from sensing entries; each robot's exploring
-    moves are capped by its battery (bounds.py); the fleet's energy (eq. 8 summed over robots);
-    the frontier bound E(t) on explored cells."""
-    energy, grid, n = instance.energy, instance.grid, fx.instants
-    by_t: dict[int, list[tuple[int, int]]] = {}
-    for key in sense_keys:
-        by_t.setdefault(key[0], []).append(key)
-    if sense_keys:
-        m.exploration_count = pyo.Constraint(
-            range(1, n),
-            rule=polled(
-                fx.stop,
-                lambda m, t: (
-                    sum(m.e[t, c] for c in fx.reach[t])
-                    <= 1 + sum(m.s[k] for tt in range(1, t + 1) for k in by_t.get(tt, []))
-                ),
-                every=10,
-            ),
-        )
-        m.exploring_cap = pyo.Constraint(
-            expr=sum(m.s[k] for k in sense_keys) <= fx.robots * bound.exploring_moves_per_robot
-        )
-        fx.stop.check()
-        motion = sum(energy.move_j(grid, c, j) * m.z[t, c, j] for (t, c, j) in fx.arcs if c != j)
-        sensing = sum(energy.explore_j[c] * m.s[t, c] for (t, c) in sense_keys)
-        m.fleet_energy = pyo.Constraint(
-            expr=motion + sensing <= fx.robots * (energy.battery_j - energy.fixed_j * (n - 1))
-        )
+def add_exploring_cap(m: pyo.ConcreteModel, fx: FlowIndex, bound: ExplorationBound) -> None:
+    """Valid cut, the per-robot model's energy cut summed over robots: each robot enters at most
+    m = ``bound.exploring_moves_per_robot`` unexplored cells (bounds.py's energy bound), so
+    sum_{t,c} s[t,c] <= R m."""
+    if not m.SENSE:
+        return
+    m.exploring_cap = pyo.Constraint(
+        expr=sum(m.s[k] for k in m.SENSE) <= fx.robots * bound.exploring_moves_per_robot
+    )
+
+
+def add_fleet_energy(m: pyo.ConcreteModel, fx: FlowIndex, instance: Instance) -> None:
+    """Eq. 8 summed over robots and epochs, with b[r,0] = B_max and b[r,t_N] >= 0:
+
+        sum_{t, c != c'} P_move(c,c') dt z[t,c,c'] + sum_{t,c} (P_SEN + P_TX(c)) dt s[t,c]
+            <= R (B_max - (P_RX + P_idle) dt (N - 1)).
+
+    The fleet's batteries are pooled, so a solution may run one robot dry (the decomposed paths
+    are replayed; :func:`energy_cannot_bind` says when that cannot happen)."""
+    if not m.SENSE:
+        return
+    energy, grid = instance.energy, instance.grid
+    fx.stop.check()
+    motion = sum(energy.move_j(grid, c, j) * m.z[t, c, j] for (t, c, j) in fx.arcs if c != j)
+    sensing = sum(energy.explore_j[c] * m.s[t, c] for (t, c) in m.SENSE)
+    m.fleet_energy = pyo.Constraint(
+        expr=motion + sensing <= fx.robots * (energy.battery_j - energy.fixed_j * (fx.instants - 1))
+    )
+
+
+def add_frontier(m: pyo.ConcreteModel, fx: FlowIndex, bound: ExplorationBound) -> None:
+    """Valid cut, the counting bound E(t) of bounds.py (reach, time, energy and transit, proved
+    there): sum_c e[t,c] <= E(t) for every instant t."""
     upper = bound.explored_upper_bounds(fx.robots)
-    m.frontier = pyo.Constraint(range(n), rule=lambda m, t: sum(m.e[t, c] for c in fx.reach[t]) <= upper[t])
+    m.frontier = pyo.Constraint(
+        range(fx.instants), rule=lambda m, t: sum(m.e[t, c] for c in fx.reach[t]) <= upper[t]
+    )
 
 
 def build_flow_model(
@@ -181,14 +205,24 @@ def build_flow_model(
     stop.check()
     fx = _flow_index(instance, robots, stop)
     m = pyo.ConcreteModel(name=f"RP_flow_R{robots}")
-    stop.check()
-    add_arc_flow(m, fx)
-    stop.check()
-    add_flow_exploration(m, fx)
-    stop.check()
-    sense_keys = add_flow_sensing(m, fx)
-    stop.check()
-    add_flow_cuts(m, fx, instance, bound, sense_keys)
+    families: list[Callable[[], None]] = [
+        lambda: add_arc_flow(m, fx),
+        lambda: add_flow_conservation(m, fx),
+        lambda: add_exploration_variables(m, fx, instance.start),
+        lambda: add_explored_upper(m, fx, inflow(fx)),
+        lambda: add_explored_monotone(m, fx),
+        lambda: add_explored_by_arrivals(m, fx),
+        lambda: add_flow_sensing(m, fx),
+        lambda: add_explored_paid(m, fx),
+        lambda: add_sensing_upper(m, fx),
+        lambda: add_exploration_count_cut(m, fx, sensed_by_instant(m.SENSE, instant_at=0)),
+        lambda: add_exploring_cap(m, fx, bound),
+        lambda: add_fleet_energy(m, fx, instance),
+        lambda: add_frontier(m, fx, bound),
+    ]
+    for add in families:
+        stop.check()
+        add()
     stop.check()
     add_objective(m, fx, bound, instance.required_cells, objective)
     return m
@@ -230,7 +264,7 @@ def set_flow_start(m: pyo.ConcreteModel, instance: Instance, paths: list[list[in
     for key in m.ARCS:
         m.z[key].set_value(counts.get(key, 0))
     explored_at = explored_sets(paths)
-    for t, c in m.E:
+    for t, c in m.E_INDEX:
         if not m.e[t, c].fixed:
             m.e[t, c].set_value(1 if c in explored_at[t] else 0)
     for t, c in m.SENSE:

@@ -1,5 +1,9 @@
 """RP(T, R, kappa) of the paper (Sec. IV) as a Pyomo model, one function per family.
 
+The families the flow relaxation shares (e and eqs. 1, 4, 5, 7, 9, the exploration-count cut)
+are in :mod:`app.planner.exact.constraints`; the per-robot ones (l, x, s, b and eqs. 2, 3, 6, 8,
+the energy cut and the symmetry breaking) are here, in the order :func:`build_model` adds them.
+
 Index conventions: 0-based instants t = 0..N-1 (paper t_1..t_N), robots r = 0..R-1, free cells
 c = 0..F-1. Variables l[r,t,c] and e[t,c] exist only where cell c is reachable by instant t (at
 most t moves from the start); elsewhere they are 0 by construction. The products of eq. 8 are
@@ -11,29 +15,33 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, Protocol
 
 import pyomo.environ as pyo
 
 from app.planner.compile.bounds import ExplorationBound
 from app.planner.compile.instance import Instance
 from app.planner.compile.solution import explored_sets, replay
+from app.planner.exact.constraints import (
+    Arrivals,
+    Objective,
+    add_exploration_count_cut,
+    add_exploration_variables,
+    add_explored_monotone,
+    add_explored_upper,
+    add_objective,
+    explored,
+    sensed_by_instant,
+)
 from app.planner.types.stopping import Stopper, polled
 
-Objective = Literal["completion", "coverage"]
-
-
-class Horizon(Protocol):
-    """What the objective families need of an index (:class:`ModelIndex` or the flow model's)."""
-
-    @property
-    def robots(self) -> int: ...
-    @property
-    def instants(self) -> int: ...
-    @property
-    def reach(self) -> list[list[int]]: ...
-    @property
-    def stop(self) -> Stopper: ...
+__all__ = [
+    "ModelIndex",
+    "Objective",
+    "add_objective",
+    "build_model",
+    "robot_paths",
+    "set_start_values",
+]
 
 
 @dataclass(frozen=True)
@@ -117,35 +125,16 @@ def add_moves(m: pyo.ConcreteModel, ix: ModelIndex, instance: Instance) -> None:
     )
 
 
-def _e(m: pyo.ConcreteModel, t: int, c: int) -> object:
-    return m.e[t, c] if (t, c) in m.E_INDEX else 0
+def robots_at(ix: ModelIndex) -> Arrivals:
+    """sum_r l[r,t,c], the left side of eq. 6 and the arrivals of eq. 4."""
+    return lambda m, t, c: sum(m.l[r, t, c] for r in range(ix.robots))
 
 
-def add_exploration_tracking(m: pyo.ConcreteModel, ix: ModelIndex, start: int) -> None:
-    """Eqs. 4-6: e[t,c] is 1 exactly when some robot has been at c at some instant <= t.
-
-    Eq. 4  e[t,c] <= e[t-1,c] + sum_r l[r,t,c]
-    Eq. 5  e[t,c] >= e[t-1,c]
-    Eq. 6  |R| e[t,c] >= sum_r l[r,t,c], written per robot (e[t,c] >= l[r,t,c]): the same
-           integer points, a tighter relaxation.
-    """
-    m.E_INDEX = pyo.Set(dimen=2, initialize=[(t, c) for t in range(ix.instants) for c in ix.reach[t]])
-    m.e = pyo.Var(m.E_INDEX, domain=pyo.Binary, dense=False)
-    m.e[0, start].fix(1)
-    rest = [(t, c) for (t, c) in m.E_INDEX if t > 0]
-    m.explored_upper = pyo.Constraint(
-        rest,
-        rule=polled(
-            ix.stop,
-            lambda m, t, c: m.e[t, c] <= _e(m, t - 1, c) + sum(m.l[r, t, c] for r in range(ix.robots)),
-        ),
-    )
-    m.explored_monotone = pyo.Constraint(
-        [(t, c) for (t, c) in rest if (t - 1, c) in m.E_INDEX],
-        rule=polled(ix.stop, lambda m, t, c: m.e[t, c] >= m.e[t - 1, c]),
-    )
+def add_explored_by_each_robot(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
+    """Eq. 6, |R| e[t,c] >= sum_r l[r,t,c] (a cell where a robot is is explored), written per
+    robot, e[t,c] >= l[r,t,c]: the same integer points (l and e are binary), a tighter relaxation."""
     m.explored_visit = pyo.Constraint(
-        [(r, t, c) for r in range(ix.robots) for (t, c) in rest],
+        [(r, t, c) for r in range(ix.robots) for (t, c) in m.E_INDEX if t > 0],
         rule=polled(ix.stop, lambda m, r, t, c: m.e[t, c] >= m.l[r, t, c]),
     )
 
@@ -159,7 +148,7 @@ def add_sensing_indicator(m: pyo.ConcreteModel, ix: ModelIndex, start: int) -> N
     m.S_INDEX = pyo.Set(dimen=3, initialize=keys)
     m.s = pyo.Var(m.S_INDEX, bounds=(0, 1), dense=False)
     m.sensing_lower = pyo.Constraint(
-        keys, rule=polled(ix.stop, lambda m, r, t, c: m.s[r, t, c] >= m.l[r, t, c] - _e(m, t - 1, c))
+        keys, rule=polled(ix.stop, lambda m, r, t, c: m.s[r, t, c] >= m.l[r, t, c] - explored(m, t - 1, c))
     )
     m.sensing_upper_l = pyo.Constraint(
         keys, rule=polled(ix.stop, lambda m, r, t, c: m.s[r, t, c] <= m.l[r, t, c])
@@ -199,83 +188,37 @@ def add_battery(m: pyo.ConcreteModel, ix: ModelIndex, instance: Instance) -> Non
     m.battery = pyo.Constraint(range(ix.robots), range(ix.instants - 1), rule=polled(ix.stop, rule))
 
 
-def add_target(m: pyo.ConcreteModel, ix: Horizon, required: int) -> None:
-    """Eq. 1: sum_c e[t_N, c] >= kappa |AB|, i.e. at least K = ceil(kappa F) cells by t_N."""
-    last = ix.instants - 1
-    m.target = pyo.Constraint(expr=sum(m.e[last, c] for c in ix.reach[last]) >= required)
-
-
-def add_completion_indicator(m: pyo.ConcreteModel, ix: Horizon, required: int, earliest: int) -> None:
-    """Eq. 7: sum_c e[t,c] >= kappa (1 - d_t) |AB|; d_t = 1 while fewer than K cells are explored.
-
-    Valid strengthening: d is non-increasing (explored counts never fall), and d_t = 1 for every
-    t before ``earliest``, the counting lower bound on completion.
-    """
-    m.d = pyo.Var(range(ix.instants), domain=pyo.Binary)
-    m.completion = pyo.Constraint(
-        range(ix.instants),
-        rule=polled(ix.stop, lambda m, t: sum(m.e[t, c] for c in ix.reach[t]) >= required * (1 - m.d[t])),
-    )
-    m.completion_monotone = pyo.Constraint(range(ix.instants - 1), rule=lambda m, t: m.d[t] >= m.d[t + 1])
-    for t in range(min(earliest, ix.instants)):
-        m.d[t].fix(1)
-
-
-def add_objective(
-    m: pyo.ConcreteModel, ix: Horizon, bound: ExplorationBound, required: int, objective: Objective
-) -> None:
-    """ "completion": eq. 9, min sum_t d_t, with eqs. 1 and 7; "coverage": max sum_c e[t_N, c].
-    Shared by the per-robot model and the flow relaxation (both index e[t,c] by ``ix.reach``)."""
-    last = ix.instants - 1
-    if objective == "coverage":
-        m.objective = pyo.Objective(expr=sum(m.e[last, c] for c in ix.reach[last]), sense=pyo.maximize)
-        return
-    earliest = bound.completion_lower_bound(ix.robots, required) or 0
-    add_target(m, ix, required)
-    add_completion_indicator(m, ix, required, earliest)
-    m.objective = pyo.Objective(expr=sum(m.d[t] for t in range(ix.instants)), sense=pyo.minimize)
-
-
-def add_exploration_count_cut(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
-    """Valid cut: every cell explored after t_1 was entered unexplored by some robot, so
-    sum_c e[t,c] <= 1 + sum_{r, t' <= t, c} s[r,t',c]."""
-    by_t: dict[int, list[tuple[int, int, int]]] = {}
-    for key in m.S_INDEX:
-        by_t.setdefault(key[1], []).append(key)
-
-    def rule(m: pyo.ConcreteModel, t: int) -> object:
-        sensed = sum(m.s[k] for tt in range(1, t + 1) for k in by_t.get(tt, []))
-        return sum(m.e[t, c] for c in ix.reach[t]) <= 1 + sensed
-
-    if not m.S_INDEX:
-        return
-    m.exploration_count = pyo.Constraint(range(1, ix.instants), rule=polled(ix.stop, rule, every=10))
-
-
-def add_symmetry_breaking(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
-    """Identical robots: order them by the number of cells they explore first (non-increasing).
-    Any plan can be relabelled to satisfy this, so no optimum is cut off."""
+def _sensed_by_robot(m: pyo.ConcreteModel, ix: ModelIndex) -> dict[int, list[tuple[int, int, int]]]:
     per_robot: dict[int, list[tuple[int, int, int]]] = {r: [] for r in range(ix.robots)}
     for key in m.S_INDEX:
         per_robot[key[0]].append(key)
-    if not m.S_INDEX:
-        return  # no cell besides the start is reachable: nothing to order
-    m.symmetry = pyo.Constraint(
-        range(ix.robots - 1),
-        rule=lambda m, r: sum(m.s[k] for k in per_robot[r]) >= sum(m.s[k] for k in per_robot[r + 1]),
-    )
+    return per_robot
 
 
 def add_energy_cut(m: pyo.ConcreteModel, ix: ModelIndex, bound: ExplorationBound) -> None:
-    """Valid cut from the energy counting bound: each robot enters at most m unexplored cells."""
-    per_robot: dict[int, list[tuple[int, int, int]]] = {r: [] for r in range(ix.robots)}
-    for key in m.S_INDEX:
-        per_robot[key[0]].append(key)
-    cap = bound.exploring_moves_per_robot
+    """Valid cut from the energy counting bound (bounds.py): after the fixed draw of eq. 8 on all
+    N - 1 transitions, each exploring move costs at least a straight move plus the sensing and
+    transmission of a distinct cell, so robot r enters at most m unexplored cells:
+    sum_{t,c} s[r,t,c] <= m (``bound.exploring_moves_per_robot``)."""
     if not m.S_INDEX:
-        return
+        return  # no cell besides the start is reachable
+    per_robot = _sensed_by_robot(m, ix)
+    cap = bound.exploring_moves_per_robot
     m.energy_cap = pyo.Constraint(
         range(ix.robots), rule=lambda m, r: sum(m.s[k] for k in per_robot[r]) <= cap
+    )
+
+
+def add_symmetry_breaking(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
+    """Valid symmetry breaking (robots are identical): order them by the cells they explore first,
+    sum_{t,c} s[r,t,c] >= sum_{t,c} s[r+1,t,c]. Any plan can be relabelled to satisfy this, so no
+    optimum is cut off."""
+    if not m.S_INDEX:
+        return  # no cell besides the start is reachable: nothing to order
+    per_robot = _sensed_by_robot(m, ix)
+    m.symmetry = pyo.Constraint(
+        range(ix.robots - 1),
+        rule=lambda m, r: sum(m.s[k] for k in per_robot[r]) >= sum(m.s[k] for k in per_robot[r + 1]),
     )
 
 
@@ -299,10 +242,13 @@ def build_model(
         lambda: add_position_variables(m, ix, instance.start),
         lambda: add_one_place_per_robot(m, ix),
         lambda: add_moves(m, ix, instance),
-        lambda: add_exploration_tracking(m, ix, instance.start),
+        lambda: add_exploration_variables(m, ix, instance.start),
+        lambda: add_explored_upper(m, ix, robots_at(ix)),
+        lambda: add_explored_monotone(m, ix),
+        lambda: add_explored_by_each_robot(m, ix),
         lambda: add_sensing_indicator(m, ix, instance.start),
         lambda: add_battery(m, ix, instance),
-        lambda: add_exploration_count_cut(m, ix),
+        lambda: add_exploration_count_cut(m, ix, sensed_by_instant(m.S_INDEX, instant_at=1)),
         lambda: add_energy_cut(m, ix, bound),
         lambda: add_symmetry_breaking(m, ix),
     ]

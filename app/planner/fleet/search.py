@@ -21,6 +21,7 @@ Two formulations decide a trial (``solver.formulation``):
 
 from __future__ import annotations
 
+import random
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -28,12 +29,20 @@ from dataclasses import dataclass, field
 from app.planner.compile.bounds import ExplorationBound, describe_infeasibility, exploration_bound
 from app.planner.compile.instance import Instance, build_instance
 from app.planner.compile.solution import Solution
+from app.planner.exact.flow_model import energy_cannot_bind
 from app.planner.exact.model_size import check_model_size
-from app.planner.fleet.strategies import best_coverage, default_trial, paper_trial
+from app.planner.fleet.strategies import (
+    BUDGET_REACHED,
+    best_coverage,
+    default_trial,
+    feasible_trial,
+    paper_trial,
+)
+from app.planner.heuristics.greedy import greedy_once
 from app.planner.output.assemble import assemble_plan
 from app.planner.types.errors import PlanningCanceled, PlanningTimeLimit
 from app.planner.types.limits import PlannerLimits
-from app.planner.types.plan import Plan, Trial
+from app.planner.types.plan import BestSoFar, Plan, Trial
 from app.planner.types.profiles import EnergyProfile
 from app.planner.types.scenario import Scenario
 from app.planner.types.stopping import StopCallback, Stopper, StopRequested
@@ -41,10 +50,12 @@ from app.planner.types.stopping import StopCallback, Stopper, StopRequested
 
 @dataclass(frozen=True)
 class SearchProgress:
-    """Reported before each trial and after each one."""
+    """Reported before each trial, after each one, and whenever a better plan is found."""
 
     trying_fleet_size: int | None
     trials: list[Trial] = field(default_factory=list)
+    best: BestSoFar | None = None
+    """The best plan found so far (fewest robots, then earliest completion), if any."""
 
 
 ProgressCallback = Callable[[SearchProgress], None]
@@ -73,10 +84,89 @@ class _Search:
     on_progress: ProgressCallback | None
     bound: ExplorationBound
     trials: list[Trial] = field(default_factory=list)
+    incumbent: _Incumbent | None = None
+    trying: int | None = None
 
     def report(self, trying: int | None) -> None:
+        self.trying = trying
         if self.on_progress is not None:
-            self.on_progress(SearchProgress(trying, list(self.trials)))
+            self.on_progress(SearchProgress(trying, list(self.trials), self._best()))
+
+    def _best(self) -> BestSoFar | None:
+        inc = self.incumbent
+        if inc is None:
+            return None
+        return BestSoFar(
+            fleet_size=inc.robots,
+            fleet_size_lower_bound=self.fleet_lower_bound(),
+            completion_epochs=inc.solution.completion_epochs,
+            completion_s=self.instance.time_s(inc.solution.completion_epochs),
+            completion_lower_bound_epochs=inc.completion_lb,
+        )
+
+    def first_unbounded(self) -> int | None:
+        """The smallest fleet size the counting bounds do not rule out (None: they rule out all)."""
+        instance, bound = self.instance, self.bound
+        k, last = instance.required_cells, instance.instants - 1
+        return next(
+            (r for r in range(1, instance.fleet_available + 1) if bound.max_explored(r, last) >= k), None
+        )
+
+    def fleet_lower_bound(self) -> int:
+        """The smallest fleet size not ruled out by the bounds and the trials so far."""
+        ruled_out = 0
+        for trial in self.trials:
+            if trial.outcome not in ("infeasible", "infeasible_by_bound"):
+                break
+            ruled_out += 1
+        return max(ruled_out + 1, self.first_unbounded() or 1)
+
+    def offer(self, robots: int, solution: Solution, completion_lb: int) -> None:
+        """A plan found somewhere in the search: kept (and reported) if it is the best so far."""
+        inc = self.incumbent
+        if inc is None or (robots, solution.completion_epochs) < (inc.robots, inc.solution.completion_epochs):
+            self.incumbent = _Incumbent(robots, solution, completion_lb)
+            self.report(self.trying)
+
+    def quick_upper_bound(self) -> None:
+        """One greedy run at fleet sizes R0, R0 + 1, R0 + 3, R0 + 7, ... (R0 the first size the
+        bounds leave), until one meets the target: a plan to show while the search proves the
+        minimum, and to answer with if the time budget ends the search first."""
+        instance, bound = self.instance, self.bound
+        k = instance.required_cells
+        first = self.first_unbounded()
+        if first is None:
+            return
+        binds = not energy_cannot_bind(instance)  # then cheaper moves first: energy is the limit
+        step, robots, work = 1, first, 0
+        while robots <= instance.fleet_available and work < self.limits.construct_work:
+            self.stop.check_cancel()
+            rng = random.Random(instance.scenario.solver.seed)
+            built = greedy_once(instance, robots, rng, True, cheapest_first=binds, stop=self.stop)
+            work += built.work
+            if built.reached_target:
+                lb = bound.completion_lower_bound(robots, k) or 0
+                self.offer(robots, Solution.from_paths(instance, built.paths), lb)
+                return
+            if self.stop.expired() or robots == instance.fleet_available:
+                return
+            robots = min(instance.fleet_available, first + step)
+            step *= 2
+
+    def time_limit_answer(self) -> Solution | None:
+        """The deadline ended the search with no answer: the best plan found so far, as a trial
+        whose fleet size is not proven minimal (the sizes below it are left undecided)."""
+        inc = self.incumbent
+        if inc is None:
+            return None
+        self.trials = [t for t in self.trials if t.fleet_size < inc.robots]
+        how = "the best plan found before the time budget ran out"
+        self.trials.append(
+            feasible_trial(
+                self.instance, inc.robots, inc.solution, inc.completion_lb, 0.0, None, how, BUDGET_REACHED
+            )
+        )
+        return inc.solution
 
     def fleet_sizes(self) -> Solution | None:
         """R = 1, 2, ...: the plan of the first feasible fleet size (None when there is none,
@@ -96,13 +186,22 @@ class _Search:
             if instance.scenario.solver.formulation == "paper":
                 trial, solution = paper_trial(instance, robots, bound, self.stop)
             else:
-                trial, solution = default_trial(instance, robots, bound, self.limits, self.stop)
+                trial, solution = default_trial(instance, robots, bound, self.limits, self.stop, self.offer)
             self.stop.check_cancel()
             self.trials.append(trial)
+            if solution is not None:
+                self.offer(robots, solution, trial.completion_lower_bound_epochs or 0)
             self.report(None)
             if solution is not None or self.stop.reached:
                 return solution
         return None
+
+
+@dataclass(frozen=True)
+class _Incumbent:
+    robots: int
+    solution: Solution
+    completion_lb: int
 
 
 def plan_mission(
@@ -129,7 +228,11 @@ def plan_mission(
         check_model_size(instance, limits)
     run = _Search(instance, limits, stop, on_progress, exploration_bound(instance))
     try:
+        if scenario.solver.formulation != "paper":
+            run.quick_upper_bound()
         answer = run.fleet_sizes()
+        if answer is None and stop.reached:
+            answer = run.time_limit_answer()
         if answer is None and stop.reached:
             raise PlanningTimeLimit(
                 "the time budget of the search was reached before any plan was found", trials=run.trials

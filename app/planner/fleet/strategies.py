@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from app.planner.compile.bounds import ExplorationBound
@@ -272,17 +273,24 @@ def _construct(
     )
 
 
+PlanFound = Callable[[int, Solution, int], None]
+"""Told of each plan a trial finds before it ends: (robots, plan, completion lower bound)."""
+
+
 def default_trial(
     instance: Instance,
     robots: int,
     bound: ExplorationBound,
     limits: PlannerLimits,
     stop: Stopper,
+    on_plan: PlanFound | None = None,
 ) -> tuple[Trial, Solution | None]:
     lb = bound.completion_lower_bound(robots, instance.required_cells) or 0
     clock = _Clock.start()
     built = _construct(instance, robots, limits, stop, target=lb)
     best = Solution.from_paths(instance, built.paths) if built.reached_target else None
+    if best is not None and on_plan is not None:
+        on_plan(robots, best, lb)
     if best is not None and best.completion_epochs <= lb:
         how = f"constructive plan meets the counting lower bound of {lb} epochs"
         return feasible_trial(instance, robots, best, lb, clock.elapsed(), None, how), best

@@ -83,6 +83,18 @@ class Trial(_Value):
     solver: SolverStats | None = None
 
 
+class BestSoFar(_Value):
+    """The best plan the search has found so far, while it goes on (an anytime answer)."""
+
+    fleet_size: int = Field(description="Robots of the best plan so far.")
+    fleet_size_lower_bound: int = Field(description="Smallest fleet size not yet ruled out.")
+    completion_epochs: int
+    completion_s: float
+    completion_lower_bound_epochs: int | None = Field(
+        description="Proven lower bound on the completion of ``fleet_size`` robots."
+    )
+
+
 class GridSummary(_Value):
     cols: int
     rows: int
