@@ -102,9 +102,9 @@ def load_scenario(name: str, *, georeferenced: bool = True) -> dict[str, Any]:
 
 
 def slow_scenario() -> dict[str, Any]:
-    """A serpentine maze where energy binds: fleet sizes 1-4 fall to the counting bounds, then
-    HiGHS proves 5, 6, ... 16 infeasible one by one (measured: about 1-3 s each, 27 s in all),
-    so a cancel lands in the middle of the search."""
+    """A serpentine maze where energy binds: fleet sizes 1-6 fall to the counting bounds (the
+    transit bound among them), then each further size takes HiGHS seconds (measured: about 5 s
+    each for 7 and 8), so a cancel lands in the middle of the search."""
     walls = [(100, 0), (300, 100), (500, 0)]
     return {
         "name": "slow-search",

@@ -9,7 +9,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field
 
 from app.db.models import MissionStatus, Role, utcnow
-from app.planner import EnergyProfile, Trial
+from app.planner import BestSoFar, EnergyProfile, Trial
 from app.services.keys import CreatedKey, KeyInfo
 from app.services.missions import MissionRecord
 from app.services.profiles import StoredProfile
@@ -21,6 +21,13 @@ class Progress(BaseModel):
     )
     trials_finished: int
     trials: list[Trial] = Field(description="Each fleet size tried so far and its outcome.")
+    best: BestSoFar | None = Field(
+        default=None,
+        description=(
+            "While the search runs: its best plan so far (fleet size and the smallest size not yet "
+            "ruled out, completion and its proven lower bound). None before a first plan."
+        ),
+    )
 
 
 class PlanSummary(BaseModel):
@@ -89,6 +96,7 @@ class MissionPublic(BaseModel):
                 trying_fleet_size=mission.trying_fleet_size,
                 trials_finished=len(record.trials),
                 trials=record.trials,
+                best=BestSoFar.model_validate(mission.best_so_far) if mission.best_so_far else None,
             ),
             attempt=mission.attempt,
             worker=mission.worker if active else None,

@@ -163,6 +163,8 @@ class Mission(SQLModel, table=True):
         sa_type=JSONDocument, description="The profile as resolved when the mission was accepted."
     )
     trying_fleet_size: int | None = Field(default=None)
+    best_so_far: dict[str, Any] | None = Field(default=None, sa_type=JSONDocument)
+    """The search's best plan so far while an attempt runs (BestSoFar as JSON)."""
     attempt: int = Field(default=0)
     error: dict[str, Any] | None = Field(default=None, sa_type=JSONDocument)
     created_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)

@@ -29,7 +29,7 @@ from app.db.models import (
     Tenant,
     TrialRow,
 )
-from app.planner.types.plan import Plan, Trial
+from app.planner.types.plan import BestSoFar, Plan, Trial
 
 # --- tenants and keys ------------------------------------------------------------------------
 
@@ -225,6 +225,7 @@ def claim_mission(
         worker=worker,
         release_requested=False,
         trying_fleet_size=None,
+        best_so_far=None,
         error=None,
     )
     if changed != 1:
@@ -336,9 +337,12 @@ def record_progress(
     *,
     trying_fleet_size: int | None,
     trials: Sequence[Trial],
+    best: BestSoFar | None = None,
 ) -> bool:
     """Store the search's progress if ``attempt`` still owns the mission."""
-    if not _update_mission(session, *_owned(mission_id, attempt), trying_fleet_size=trying_fleet_size):
+    best_doc = best.model_dump(mode="json") if best is not None else None
+    owned = _owned(mission_id, attempt)
+    if not _update_mission(session, *owned, trying_fleet_size=trying_fleet_size, best_so_far=best_doc):
         return False
     replace_trials(session, mission_id, trials)
     return True
@@ -352,6 +356,7 @@ def finish_succeeded(session: Session, mission_id: str, attempt: int, *, plan: P
         *_owned(mission_id, attempt),
         status=MissionStatus.succeeded.value,
         trying_fleet_size=None,
+        best_so_far=None,
         finished_at=now,
         lease_expires_at=None,
     ):
@@ -391,6 +396,7 @@ def finish_unsuccessful(
         *_owned(mission_id, attempt),
         status=status.value,
         trying_fleet_size=None,
+        best_so_far=None,
         error=error,
         finished_at=now,
         lease_expires_at=None,
@@ -412,6 +418,7 @@ def release_mission(session: Session, mission_id: str, attempt: int, *, now: dat
         Mission.status == MissionStatus.canceling.value,
         status=MissionStatus.canceled.value,
         trying_fleet_size=None,
+        best_so_far=None,
         finished_at=now,
         lease_expires_at=None,
     ):
@@ -424,6 +431,7 @@ def release_mission(session: Session, mission_id: str, attempt: int, *, now: dat
         Mission.status == MissionStatus.running.value,
         status=MissionStatus.queued.value,
         trying_fleet_size=None,
+        best_so_far=None,
         lease_expires_at=None,
         worker=None,
         release_requested=False,
@@ -534,6 +542,7 @@ def requeue_expired(session: Session, *, now: datetime, max_attempts: int) -> li
             col(Mission.lease_expires_at) <= now,
             status=MissionStatus.queued.value,
             trying_fleet_size=None,
+            best_so_far=None,
             lease_expires_at=None,
             worker=None,
             release_requested=False,
@@ -569,6 +578,7 @@ def fail_exhausted(session: Session, *, now: datetime, max_attempts: int, error:
                 finished_at=now,
                 lease_expires_at=None,
                 trying_fleet_size=None,
+                best_so_far=None,
             ):
                 _update_open_run(session, mission_id, attempt, outcome="lost")
                 ended += 1

@@ -17,11 +17,12 @@ from app.planner.types.errors import (
     SolverFailure,
 )
 from app.planner.types.limits import PlannerLimits
-from app.planner.types.plan import Plan, Trial
+from app.planner.types.plan import BestSoFar, Plan, Trial
 from app.planner.types.profiles import EnergyProfile, builtin_profiles, parse_profile
 from app.planner.types.scenario import Scenario, parse_scenario
 
 __all__ = [
+    "BestSoFar",
     "EnergyProfile",
     "FieldIssue",
     "GeoreferenceError",

@@ -138,5 +138,6 @@ class Heartbeat:
                 self._attempt,
                 trying_fleet_size=progress.trying_fleet_size,
                 trials=progress.trials,
+                best=progress.best,
             )
         return view
