@@ -2,6 +2,7 @@
 instance against its family's target, write bench/results/frontier.md and frontier.json.
 
     python -m bench.frontier [--family T1 ...] [--limit N] [--budget-s S] [--fresh]
+    python -m bench.frontier --report-only     # rewrite frontier.md from frontier.json
 
 Each instance runs in a fresh subprocess (``python -m bench.frontier --child``: the job as JSON on
 stdin, one JSON line out) with a hard timeout of its budget plus a margin, so one slow case cannot
@@ -373,6 +374,29 @@ def summaries(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def notes(rows: list[dict[str, Any]]) -> list[str]:
+    """Things worth a look, found from the rows (not targets)."""
+    out = []
+    for r in rows:
+        wall, budget, cpu = r.get("wall_s") or 0.0, r["budget_s"], r.get("cpu_s") or 0.0
+        done = r.get("trials_done_cpu_s")
+        if wall > budget + 2.0:
+            out.append(f"`{r['name']}`: returned {wall - budget:.1f} s after its deadline ({budget:.0f} s).")
+        if done is not None and cpu > 1.0 and cpu - done > 0.5 * cpu:
+            out.append(
+                f"`{r['name']}`: {r.get('status')} decided after {done:.2f} s CPU; the rest of its "
+                f"{cpu:.2f} s came after the last trial (best coverage of all TFS robots)."
+            )
+        planned = r.get("status") in ("optimal", "feasible", "infeasible", "unknown")
+        if planned and not r.get("time_limit_reached") and wall >= budget - 0.5:
+            out.append(f"`{r['name']}`: ran to its deadline, but the plan says time_limit_reached false.")
+        if r.get("planner_changed_during_run"):
+            out.append(f"`{r['name']}`: app/planner changed on disk while it ran (others' edits; the child imports at its start).")
+        if r.get("check"):
+            out.append(f"`{r['name']}`: the replay disagrees: {'; '.join(r['check'])}")
+    return [f"- {line}" for line in out] or ["- none"]
+
+
 def write_markdown(rows: list[dict[str, Any]], meta: dict[str, Any], path: Path) -> None:
     lines = [
         "# Frontier benchmark (issue 9)",
@@ -393,6 +417,10 @@ def write_markdown(rows: list[dict[str, Any]], meta: dict[str, Any], path: Path)
         "## Summary",
         "",
         *summaries(rows),
+        "",
+        "## Notes (found from the rows)",
+        "",
+        *notes(rows),
         "",
         "## Instances",
         "",
@@ -445,10 +473,15 @@ def main() -> int:
     parser.add_argument("--budget-s", type=float, help="deadline of each search (default: per family)")
     parser.add_argument("--margin-s", type=float, default=60.0, help="hard timeout = budget + this")
     parser.add_argument("--fresh", action="store_true", help="do not merge into the existing results")
+    parser.add_argument("--report-only", action="store_true", help="rewrite frontier.md from frontier.json")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
         sys.stdout.write(json.dumps(child(json.loads(sys.stdin.read()))) + "\n")
+        return 0
+    if args.report_only:
+        saved = json.loads((RESULTS / "frontier.json").read_text())
+        write_markdown(saved["rows"], saved["meta"], RESULTS / "frontier.md")
         return 0
 
     selected = [c for c in cases() if not args.family or c.family in args.family]
