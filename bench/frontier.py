@@ -391,7 +391,10 @@ def notes(rows: list[dict[str, Any]]) -> list[str]:
         if planned and not r.get("time_limit_reached") and wall >= budget - 0.5:
             out.append(f"`{r['name']}`: ran to its deadline, but the plan says time_limit_reached false.")
         if r.get("planner_changed_during_run"):
-            out.append(f"`{r['name']}`: app/planner changed on disk while it ran (others' edits; the child imports at its start).")
+            out.append(
+                f"`{r['name']}`: app/planner changed on disk while it ran "
+                "(others' edits; the child imports at its start)."
+            )
         if r.get("check"):
             out.append(f"`{r['name']}`: the replay disagrees: {'; '.join(r['check'])}")
     return [f"- {line}" for line in out] or ["- none"]
