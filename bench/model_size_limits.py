@@ -65,6 +65,7 @@ def measure_one(kind: str, cols: int, rows: int, instants: int, robots: int) -> 
     from app.planner.exact.solver import _translate
     from app.planner.types.limits import PlannerLimits
     from app.planner.types.scenario import parse_scenario
+    from app.planner.types.stopping import Stopper
 
     instance = build_instance(parse_scenario(_scenario(cols, rows, instants, robots)), limits=PlannerLimits())
     bound = exploration_bound(instance)
@@ -78,7 +79,7 @@ def measure_one(kind: str, cols: int, rows: int, instants: int, robots: int) -> 
     else:
         model = build_model(instance, robots, bound)
     built = time.perf_counter()
-    _translate(model)
+    _translate(model, Stopper())
     translated = time.perf_counter()
     constraints = sum(1 for _ in model.component_data_objects(pyo.Constraint, active=True))
     return {

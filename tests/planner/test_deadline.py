@@ -140,8 +140,10 @@ def test_an_exception_raised_by_should_stop_inside_highs_is_raised_after_the_run
     threads: list[str] = []
 
     def should_stop() -> bool:
+        # Polled before and during the translation and by the waiting thread too: raise only
+        # from HiGHS's own thread, inside its interrupt callback.
         threads.append(threading.current_thread().name)
-        if len(threads) >= 2:  # the first poll is before the translation, the next ones in HiGHS
+        if threads[-1] == "sarplan-highs":
             raise HostTimeLimit("soft time limit")
         return False
 

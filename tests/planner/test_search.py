@@ -6,7 +6,7 @@ import copy
 
 import pytest
 
-from app.planner import PlanningCanceled, SearchProgress, parse_scenario, plan_mission
+from app.planner import PlannerLimits, PlanningCanceled, SearchProgress, parse_scenario, plan_mission
 from tests.planner.conftest import load_example
 from tests.planner.invariants import check_plan
 from tests.planner.test_exactness import CASES
@@ -70,9 +70,11 @@ def test_node_limited_trial_is_unknown_never_infeasible() -> None:
 
 
 def test_node_limited_plan_is_feasible_with_the_limit_named() -> None:
-    data = copy.deepcopy(dict(CASES_BY_NAME["t33-exact-battery"]))
-    data["solver"] = {"time_limit_s": 600, "formulation": "paper", "max_nodes": 1}
-    plan = plan_mission(parse_scenario(data))
+    # Without the state search, the per-robot MILP starts from the constructive plan (5 epochs)
+    # and one node does not prove the optimum of 4.
+    data = copy.deepcopy(dict(CASES_BY_NAME["t44-b365"]))
+    data["solver"] = {"time_limit_s": 600, "formulation": "default", "max_nodes": 1}
+    plan = plan_mission(parse_scenario(data), limits=PlannerLimits(exhaustive_max_cells=0))
     last = plan.trials[-1]
     assert last.outcome == "feasible" and last.completion_epochs == 5
     assert last.reason.endswith("not proven optimal (node limit of 1 reached)")

@@ -113,8 +113,11 @@ def test_default_limits_restart_the_greedy(greedy_runs: list[int]) -> None:
 def test_state_search_limit_gives_way_to_the_milp_with_the_same_answer() -> None:
     data = _case("t43-b285")
     exact = plan_mission(parse_scenario(data))
-    milp = plan_mission(parse_scenario(data), limits=PlannerLimits(exhaustive_max_states=50))
-    assert exact.trials[-1].reason == "optimal: completion 4 epochs (exhaustive search over joint states)"
+    milp = plan_mission(parse_scenario(data), limits=PlannerLimits(exhaustive_max_states=5))
+    # The search looks only for plans completing before the constructive plan's 4 epochs.
+    assert exact.trials[-1].reason == (
+        "optimal: completion 4 epochs (exhaustive search over joint states: none completes before 4 epochs)"
+    )
     assert milp.trials[-1].reason == "optimal: completion 4 epochs (RP MILP from the best plan)"
     for plan in (exact, milp):
         assert (plan.status, plan.fleet_size, plan.completion_epochs) == ("optimal", 3, 4)

@@ -29,11 +29,11 @@ from typing import Any
 import highspy
 import numpy as np
 import pyomo.environ as pyo
-from pyomo.contrib.solver.solvers.highs import Highs
+from pyomo.repn.standard_repn import generate_standard_repn
 
 from app.planner.types.errors import SolverFailure
 from app.planner.types.plan import SolverStats, SolveStatus, StopReason
-from app.planner.types.stopping import Stopper
+from app.planner.types.stopping import RULE_POLL_EVERY, Stopper, StopRequested
 
 _FEASIBLE = 2  # HiGHS kSolutionStatusFeasible
 _POLL_S = 0.05
@@ -128,8 +128,14 @@ def _run_highs(highs: Any, interrupt: _Interrupt) -> None:
     while True:
         try:
             while not done.wait(_POLL_S):
-                pass
+                if interrupt.stop.should_stop is not None and interrupt.stop.should_stop():
+                    # HiGHS calls back only now and then (never in presolve): a cancel does not
+                    # wait for it. The callback interrupts the run at its next call.
+                    interrupt.keep(StopRequested())
+                    raise StopRequested
             break
+        except StopRequested:
+            raise
         except BaseException as exc:  # kept, and raised again after the run
             interrupt.keep(exc)
     if failure:
@@ -149,17 +155,103 @@ def _size(model: pyo.ConcreteModel) -> tuple[int, int, int]:
     return variables, binaries, constraints
 
 
-def _translate(model: pyo.ConcreteModel) -> tuple[Any, list[tuple[Any, int]]]:
-    """The HiGHS instance of ``model`` and the (variable, column) pairs."""
-    interface = Highs()
-    interface.set_instance(model)
-    columns: dict[int, int] = interface._pyomo_var_to_solver_var_map
-    pairs = [
-        (var, columns[id(var)])
-        for var in model.component_data_objects(pyo.Var, active=True)
-        if id(var) in columns
-    ]
-    return interface._solver_model, pairs
+_ROWS_PER_BATCH = 5000
+"""Rows handed to HiGHS at a time; the stop request and the deadline are polled between batches
+and every ``RULE_POLL_EVERY`` rows (the translation takes seconds on the largest models)."""
+
+
+def _translate(model: pyo.ConcreteModel, stop: Stopper) -> tuple[Any, list[tuple[Any, int]]]:
+    """The HiGHS instance of the linear ``model`` and the (variable, column) pairs.
+
+    Our own translation rather than Pyomo's persistent interface, which cannot be interrupted:
+    each constraint's linear form (Pyomo's standard representation) becomes a row, polled like a
+    model build, so a cancel or the deadline stops it within a fraction of a second."""
+    inf = highspy.kHighsInf
+    pairs: list[tuple[Any, int]] = []
+    columns: dict[int, int] = {}
+    lower: list[float] = []
+    upper: list[float] = []
+    integers: list[int] = []
+    for var in model.component_data_objects(pyo.Var, active=True):
+        if var.fixed:
+            continue
+        index = len(pairs)
+        columns[id(var)] = index
+        pairs.append((var, index))
+        lower.append(-inf if var.lb is None else float(var.lb))
+        upper.append(inf if var.ub is None else float(var.ub))
+        if var.is_integer():
+            integers.append(index)
+    highs = highspy.Highs()  # type: ignore[no-untyped-call]
+    highs.setOptionValue("output_flag", False)
+    n = len(pairs)
+    highs.addVars(n, np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64))
+    if integers:
+        kinds = np.full(len(integers), highspy.HighsVarType.kInteger.value, dtype=np.uint8)
+        highs.changeColsIntegrality(len(integers), np.asarray(integers, dtype=np.int32), kinds)
+    _objective(highs, model, columns, n)
+    rows = _Rows()
+    for count, con in enumerate(model.component_data_objects(pyo.Constraint, active=True), start=1):
+        if count % RULE_POLL_EVERY == 0:
+            stop.check()
+        repn = generate_standard_repn(con.body, compute_values=True, quadratic=False)
+        if not repn.is_linear():
+            raise SolverFailure(f"constraint {con.name} is not linear")
+        shift = float(repn.constant)
+        lo = -inf if con.lower is None else float(pyo.value(con.lower)) - shift
+        hi = inf if con.upper is None else float(pyo.value(con.upper)) - shift
+        rows.add(lo, hi, [columns[id(v)] for v in repn.linear_vars], repn.linear_coefs)
+        if len(rows.lower) >= _ROWS_PER_BATCH:
+            rows.flush(highs)
+    rows.flush(highs)
+    return highs, pairs
+
+
+def _objective(highs: Any, model: pyo.ConcreteModel, columns: dict[int, int], n: int) -> None:
+    objectives = list(model.component_data_objects(pyo.Objective, active=True))
+    if len(objectives) != 1:
+        raise SolverFailure(f"the model has {len(objectives)} active objectives, not one")
+    objective = objectives[0]
+    repn = generate_standard_repn(objective.expr, compute_values=True, quadratic=False)
+    costs = np.zeros(n, dtype=np.float64)
+    for var, coef in zip(repn.linear_vars, repn.linear_coefs, strict=True):
+        costs[columns[id(var)]] += float(coef)
+    highs.changeColsCost(n, np.arange(n, dtype=np.int32), costs)
+    highs.changeObjectiveOffset(float(repn.constant))
+    if objective.sense == pyo.maximize:
+        highs.changeObjectiveSense(highspy.ObjSense.kMaximize)
+
+
+class _Rows:
+    """Rows waiting to be handed to HiGHS, in compressed sparse row form."""
+
+    def __init__(self) -> None:
+        self.lower: list[float] = []
+        self.upper: list[float] = []
+        self.starts: list[int] = []
+        self.index: list[int] = []
+        self.value: list[float] = []
+
+    def add(self, lo: float, hi: float, cols: list[int], coefs: Any) -> None:
+        self.lower.append(lo)
+        self.upper.append(hi)
+        self.starts.append(len(self.index))
+        self.index.extend(cols)
+        self.value.extend(float(c) for c in coefs)
+
+    def flush(self, highs: Any) -> None:
+        if not self.lower:
+            return
+        highs.addRows(
+            len(self.lower),
+            np.asarray(self.lower, dtype=np.float64),
+            np.asarray(self.upper, dtype=np.float64),
+            len(self.index),
+            np.asarray(self.starts, dtype=np.int32),
+            np.asarray(self.index, dtype=np.int32),
+            np.asarray(self.value, dtype=np.float64),
+        )
+        self.__init__()  # type: ignore[misc]
 
 
 def _set_mip_start(highs: Any, pairs: list[tuple[Any, int]]) -> None:
@@ -194,7 +286,7 @@ def _run(
     Raises DeadlineReached or StopRequested before the translation, and again whatever the
     interrupt callback or the wait kept."""
     stop.check()  # the translation can take as long as the build: do not start it late
-    highs, pairs = _translate(model)
+    highs, pairs = _translate(model, stop)
     time_limit_s, deadline_bound = _time_limit_s(options, stop)
     _configure(highs, options, time_limit_s)
     if warm_start:

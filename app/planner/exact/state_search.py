@@ -65,7 +65,14 @@ class _OutOfWork(Exception):
 
 class _StateSearch:
     def __init__(
-        self, instance: Instance, robots: int, goal: str, max_states: int, stop: Stopper, known: int = 1
+        self,
+        instance: Instance,
+        robots: int,
+        goal: str,
+        max_states: int,
+        stop: Stopper,
+        known: int = 1,
+        horizon: int | None = None,
     ) -> None:
         grid = instance.grid
         energy = instance.energy
@@ -82,6 +89,8 @@ class _StateSearch:
             (energy.explore_j[c] for c in range(grid.free_count) if c != instance.start), default=0.0
         )
         self.known = known
+        self.horizon = self.n - 1 if horizon is None else min(horizon, self.n - 1)
+        """The last instant by which K must be explored (goal "completion")."""
         self.examined = 0
 
     def run(self) -> ExactAnswer | None:
@@ -92,10 +101,11 @@ class _StateSearch:
         best_count, best_key, best_t = 1, start_key, 0
         if self.goal == "completion" and k <= 1:
             return ExactAnswer(_trace(history, 0, start_key, n), 0, 1)
-        for t in range(n - 1):
+        last = self.horizon if self.goal == "completion" else n - 1
+        for t in range(last):
             target = k if self.goal == "completion" else max(best_count, self.known) + 1
             try:
-                layer = self._expand(history[-1], t, target)
+                layer = self._expand(history[-1], t, target, last)
             except _OutOfWork:
                 return None
             history.append(layer)
@@ -113,8 +123,9 @@ class _StateSearch:
             return ExactAnswer(None, None, self.known)  # nothing beats the known plan: it is optimal
         return ExactAnswer(_trace(history, best_t, best_key, n), None, best_count)
 
-    def _expand(self, layer: dict[Key, Parent], t: int, target: int) -> dict[Key, Parent]:
-        """The next layer: successors that can still reach ``target`` cells, non-dominated."""
+    def _expand(self, layer: dict[Key, Parent], t: int, target: int, last: int) -> dict[Key, Parent]:
+        """The next layer: successors that can still reach ``target`` cells by instant ``last``,
+        non-dominated. Batteries keep the fixed draw of every transition up to t_N."""
         reserve_j = self.instance.energy.fixed_j * (self.n - 2 - t) - battery_tolerance_j(
             self.instance.energy
         )
@@ -123,7 +134,7 @@ class _StateSearch:
         for key in layer:
             self._count()
             mask, state = key
-            options = self._group_options(mask, state, reserve_j, self.n - 2 - t)
+            options = self._group_options(mask, state, reserve_j, self.n - 2 - t, last - 1 - t)
             for combo, new_mask in self._combinations(mask, options, target):
                 self._count()
                 perm = tuple(sorted(range(self.robots), key=lambda i: combo[i]))
@@ -150,7 +161,7 @@ class _StateSearch:
             raise _OutOfWork
 
     def _group_options(
-        self, mask: int, state: Robots, reserve_j: float, remaining: int
+        self, mask: int, state: Robots, reserve_j: float, remaining: int, useful: int
     ) -> list[list[Option]]:
         """Per group of identical robots (same cell and battery), every multiset of moves that
         keeps each robot able to pay the fixed draw up to t_N."""
@@ -166,7 +177,7 @@ class _StateSearch:
                 gain = 1 << j if explores else 0
                 if battery - cost >= reserve_j:
                     left = battery - cost
-                    choices.append(((j, left), gain, self._capacity(left, reserve_j, remaining)))
+                    choices.append(((j, left), gain, self._capacity(left, reserve_j, useful)))
             options: list[Option] = []
             for ms in itertools.combinations_with_replacement(choices, size):
                 gain = 0
@@ -176,12 +187,13 @@ class _StateSearch:
             groups.append(options)
         return groups
 
-    def _capacity(self, battery_j: float, reserve_j: float, remaining: int) -> int:
-        """Most further cells a robot can explore: one per transition, and no more than the
-        battery left above the fixed draw of the remaining transitions pays for."""
+    def _capacity(self, battery_j: float, reserve_j: float, useful: int) -> int:
+        """Most further cells a robot can explore in time: one per transition up to the last
+        instant that counts (``useful`` transitions), and no more than the battery left above
+        the fixed draw of the remaining transitions pays for."""
         if self.cheapest_j <= 0:
-            return remaining
-        return min(remaining, int((battery_j - reserve_j) / self.cheapest_j + _TOL))
+            return max(0, useful)
+        return max(0, min(useful, int((battery_j - reserve_j) / self.cheapest_j + _TOL)))
 
     def _combinations(
         self, mask: int, groups: list[list[Option]], target: int
@@ -217,8 +229,13 @@ def search(
     max_states: int = 400_000,
     stop: Stopper | None = None,
     known_coverage: int = 1,
+    known_completion: int | None = None,
 ) -> ExactAnswer | None:
     """``goal`` "completion": reach K cells as early as possible; "coverage": most cells by t_N.
+
+    For "completion", ``known_completion`` is the completion of a plan at hand: only plans that
+    complete earlier are searched for (K by instant known_completion - 1, which prunes much
+    harder), and when there is none the answer has no paths (the plan at hand is optimal).
 
     For "coverage", ``known_coverage`` is what a plan at hand already explores (the constructive
     plan): only better states are searched for, and when there is none the answer has no paths
@@ -227,7 +244,9 @@ def search(
     deadline of ``stop`` ended the search first."""
     if instance.grid.free_count > 62:
         return None
-    return _StateSearch(instance, robots, goal, max_states, stop or Stopper(), known_coverage).run()
+    horizon = None if known_completion is None else known_completion - 1
+    stopper = stop or Stopper()
+    return _StateSearch(instance, robots, goal, max_states, stopper, known_coverage, horizon).run()
 
 
 def _covers(a: tuple[float, ...], b: tuple[float, ...]) -> bool:

@@ -322,7 +322,8 @@ def _exact_stages(
     stage: _Stage,
 ) -> tuple[Trial, Solution | None]:
     """Steps 2-4 of a default trial, after a constructive plan that is not proven optimal."""
-    exact = _exhaustive(instance, robots, "completion", limits, stop)
+    known = stage.best.completion_epochs if stage.best is not None else None
+    exact = _exhaustive(instance, robots, "completion", limits, stop, known_completion=known)
     if exact is not None:
         return _exhaustive_trial(instance, robots, exact, stage)
     stop.check()
@@ -381,6 +382,11 @@ def _robot_stage(
 def _exhaustive_trial(
     instance: Instance, robots: int, exact: ExactAnswer, stage: _Stage
 ) -> tuple[Trial, Solution | None]:
+    if exact.paths is None and stage.best is not None:
+        # Only plans completing before the constructive plan were searched for: there is none.
+        best, elapsed = stage.best, stage.clock.elapsed()
+        how = f"exhaustive search over joint states: none completes before {best.completion_epochs} epochs"
+        return feasible_trial(instance, robots, best, best.completion_epochs, elapsed, None, how), best
     if exact.paths is None:
         return Trial(
             fleet_size=robots,
@@ -405,6 +411,7 @@ def _exhaustive(
     limits: PlannerLimits,
     stop: Stopper,
     known_coverage: int = 1,
+    known_completion: int | None = None,
 ) -> ExactAnswer | None:
     """The exact state search, where the instance is small enough to try it."""
     if instance.grid.free_count > limits.exhaustive_max_cells or robots > limits.exhaustive_max_robots:
@@ -416,6 +423,7 @@ def _exhaustive(
         max_states=limits.exhaustive_max_states,
         stop=stop,
         known_coverage=known_coverage,
+        known_completion=known_completion,
     )
 
 

@@ -38,7 +38,8 @@ def _robot_plans(instance: Instance, solution: Solution) -> list[RobotPlan]:
                 robot_id=r + 1,
                 path=points,
                 battery_j=battery,
-                energy_used_j=round(solution.replay.battery_j[r][0] - solution.replay.battery_j[r][-1], 6),
+                # From the rounded series, so that it equals battery_j[0] - battery_j[-1] as shown.
+                energy_used_j=round(battery[0] - battery[-1], 6),
                 cells_explored=solution.replay.first_explorations[r],
             )
         )
