@@ -17,6 +17,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -117,6 +118,24 @@ def slow_scenario() -> dict[str, Any]:
         "target_response_time_s": 2400,
         "fleet": {"profile": "quadruped", "available": 16},
         "solver": {"time_limit_s": 2},
+    }
+
+
+def quadruped_block() -> dict[str, Any]:
+    """500 x 500 m at 10 m cells, 10% obstacles, quadrupeds at 1 m/s: the transit bound leaves
+    19 robots open, a first greedy plan needs more, and the search then takes seconds per size."""
+    rng = random.Random(0)
+    blocked = [[c, r] for r in range(50) for c in range(50) if (c, r) != (0, 0) and rng.random() < 0.1]
+    return {
+        "name": "quadruped-500m",
+        "area": {"width_m": 500, "height_m": 500},
+        "cell_size_m": 10,
+        "speed_mps": 1.0,
+        "start": {"x_m": 5, "y_m": 5},
+        "blocked_cells": blocked,
+        "exploration_rate": 0.7,
+        "target_response_time_s": 1800,
+        "fleet": {"profile": "quadruped", "available": 40},
     }
 
 

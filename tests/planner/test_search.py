@@ -7,6 +7,7 @@ import copy
 import pytest
 
 from app.planner import PlannerLimits, PlanningCanceled, SearchProgress, parse_scenario, plan_mission
+from tests.conftest import quadruped_block
 from tests.planner.conftest import load_example
 from tests.planner.invariants import check_plan
 from tests.planner.test_exactness import CASES
@@ -86,23 +87,9 @@ def test_the_deadline_answers_with_the_best_plan_so_far(monkeypatch: pytest.Monk
     when the time budget ends the search right after it, that plan is the answer, not proven
     minimal. The clock is a fake that jumps past the deadline once the first plan is reported,
     so no real time decides anything."""
-    import random as _random
-
     from app.planner.types import stopping
 
-    rng = _random.Random(0)
-    blocked = [[c, r] for r in range(50) for c in range(50) if (c, r) != (0, 0) and rng.random() < 0.1]
-    data = {
-        "name": "quadruped-500m",
-        "area": {"width_m": 500, "height_m": 500},
-        "cell_size_m": 10,
-        "speed_mps": 1.0,
-        "start": {"x_m": 5, "y_m": 5},
-        "blocked_cells": blocked,
-        "exploration_rate": 0.7,
-        "target_response_time_s": 1800,
-        "fleet": {"profile": "quadruped", "available": 40},
-    }
+    data = quadruped_block()
     now = [0.0]
     monkeypatch.setattr(stopping.time, "monotonic", lambda: now[0])
     seen: list[SearchProgress] = []
