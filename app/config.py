@@ -1,21 +1,42 @@
 """Service settings: one validated object, read from ``SARPLAN_*`` environment variables.
 
-The planner never reads settings; the service turns them into values (``PlannerLimits``, time
-limits) and passes those in. The README lists every setting and its default.
+The planner never reads settings; the service passes it values (``settings.planner_limits``, time
+limits). The planner's limits are declared once, in ``PlannerLimits``, and nested here as
+``planner``; each is still its own flat variable (SARPLAN_MAX_CELLS, ...). The README lists every
+setting and its default.
 """
 
 from __future__ import annotations
 
 from functools import cache
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import Field, model_validator
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic.fields import FieldInfo
+from pydantic_settings import BaseSettings, EnvSettingsSource, PydanticBaseSettingsSource, SettingsConfigDict
 
 from app.planner.types.limits import PlannerLimits
 
 DEFAULT_DATABASE_URL = "sqlite:///./sarplan.db"
+
+
+class PlannerLimitsEnv(EnvSettingsSource):
+    """SARPLAN_<FIELD> for each field of :class:`PlannerLimits`, into ``Settings.planner``.
+
+    The variables stay flat (SARPLAN_MAX_CELLS, not SARPLAN_PLANNER__MAX_CELLS): one per limit,
+    named as the README's settings table documents them. Matched like every other setting (the
+    prefix, case-insensitive); the values are validated by PlannerLimits itself.
+    """
+
+    def __call__(self) -> dict[str, Any]:
+        found = {}
+        for name in PlannerLimits.model_fields:
+            variable = self.env_prefix + name
+            value = self.env_vars.get(variable if self.case_sensitive else variable.lower())
+            if value is not None:
+                found[name] = value
+        return {"planner": found} if found else {}
 
 
 class Settings(BaseSettings):
@@ -107,73 +128,12 @@ class Settings(BaseSettings):
         description="HiGHS threads of every solve; a scenario asking another solver.threads is a 422.",
     )
 
-    max_cells: int = Field(
-        default=PlannerLimits.max_cells, ge=1, description="Most free grid cells of a scenario."
-    )
-    max_instants: int = Field(
-        default=PlannerLimits.max_instants, ge=1, description="Most instants N = floor(TRT/epoch)."
-    )
-    max_fleet_size: int = Field(
-        default=PlannerLimits.max_fleet_size, ge=1, description="Largest fleet.available (TFS)."
-    )
-    max_model_binaries: int = Field(
-        default=PlannerLimits.max_model_binaries,
-        ge=1,
+    planner: PlannerLimits = Field(
+        default_factory=PlannerLimits,
         description=(
-            "Largest MILP (binary variables of one trial) the 'paper' formulation builds "
-            "(about 20 kB and 1 ms each to build and hand to HiGHS)."
+            "The planner's size and work limits, each read from its own flat variable "
+            "SARPLAN_<FIELD> (SARPLAN_MAX_CELLS, ...; see PlannerLimits)."
         ),
-    )
-    max_exact_binaries: int = Field(
-        default=PlannerLimits.max_exact_binaries,
-        ge=0,
-        description="Largest exact model the 'default' formulation builds to close a gap.",
-    )
-    max_grid_cells: int = Field(
-        default=PlannerLimits.max_grid_cells,
-        ge=1,
-        description="Most cells of a scenario's bounding grid, free or not (checked before rasterising).",
-    )
-    max_obstacles: int = Field(
-        default=PlannerLimits.max_obstacles, ge=0, description="Most entries of a scenario's obstacles."
-    )
-    max_blocked_cells: int = Field(
-        default=PlannerLimits.max_blocked_cells,
-        ge=0,
-        description="Most entries of a scenario's blocked_cells.",
-    )
-    max_polygon_vertices: int = Field(
-        default=PlannerLimits.max_polygon_vertices,
-        ge=4,
-        description="Most GeoJSON positions of a scenario: area and obstacle rings together.",
-    )
-    max_raster_work: int = Field(
-        default=PlannerLimits.max_raster_work,
-        ge=1,
-        description=(
-            "Most point tests of rasterising a scenario: its grid cells plus, per obstacle, "
-            "the cells of its bounding box."
-        ),
-    )
-    max_model_terms: int = Field(
-        default=PlannerLimits.max_model_terms,
-        ge=1,
-        description="Largest model (constraint terms, counted before the build) either formulation builds.",
-    )
-    construct_restarts: int = Field(
-        default=PlannerLimits.construct_restarts,
-        ge=1,
-        description="Most greedy runs of the constructive plan for one fleet size (a work limit).",
-    )
-    construct_work: int = Field(
-        default=PlannerLimits.construct_work,
-        ge=1,
-        description="Work units (cells looked at) of the constructive plan for one fleet size.",
-    )
-    exhaustive_max_states: int = Field(
-        default=PlannerLimits.exhaustive_max_states,
-        ge=0,
-        description="States the exact state search may examine before giving way to the MILP.",
     )
 
     auth: Literal["auto", "off"] = Field(
@@ -213,6 +173,36 @@ class Settings(BaseSettings):
     )
     log_level: str = Field(default="INFO", description="Python logging level of the service.")
 
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        """The usual sources, with the planner's flat variables read after the environment's."""
+        limits = PlannerLimitsEnv(settings_cls)
+        return init_settings, env_settings, limits, dotenv_settings, file_secret_settings
+
+    @model_validator(mode="before")
+    @classmethod
+    def _nest_planner_limits(cls, data: Any) -> Any:
+        """``Settings(max_cells=30)`` means ``planner.max_cells = 30``, as SARPLAN_MAX_CELLS does."""
+        if not isinstance(data, dict):
+            return data
+        flat = {name: data[name] for name in PlannerLimits.model_fields if name in data}
+        if not flat:
+            return data
+        nested = data.get("planner", {})
+        if isinstance(nested, PlannerLimits):
+            nested = nested.model_dump()
+        if not isinstance(nested, dict):
+            return data  # let the validation of ``planner`` say what is wrong with it
+        rest = {key: value for key, value in data.items() if key not in flat}
+        return {**rest, "planner": {**nested, **flat}}
+
     @model_validator(mode="after")
     def _ordered_time_limits(self) -> Settings:
         problems = []
@@ -239,28 +229,20 @@ class Settings(BaseSettings):
 
     @property
     def planner_limits(self) -> PlannerLimits:
-        return PlannerLimits(
-            max_cells=self.max_cells,
-            max_instants=self.max_instants,
-            max_fleet_size=self.max_fleet_size,
-            max_model_binaries=self.max_model_binaries,
-            max_exact_binaries=self.max_exact_binaries,
-            max_grid_cells=self.max_grid_cells,
-            max_obstacles=self.max_obstacles,
-            max_blocked_cells=self.max_blocked_cells,
-            max_polygon_vertices=self.max_polygon_vertices,
-            max_raster_work=self.max_raster_work,
-            max_model_terms=self.max_model_terms,
-            construct_restarts=self.construct_restarts,
-            construct_work=self.construct_work,
-            exhaustive_max_states=self.exhaustive_max_states,
-        )
+        return self.planner
 
     @property
     def lease_grace_s(self) -> float:
         """How long a reconciler must have reached the database before it may expire leases: every
         live owner renews within this once the database is back (see app.services.reconciler)."""
         return 2 * self.heartbeat_interval_s
+
+
+def setting_fields() -> dict[str, FieldInfo]:
+    """Every setting by its flat name (the variable is SARPLAN_<NAME>): the fields of Settings
+    and, in place of ``planner``, those of PlannerLimits."""
+    own = {name: field for name, field in Settings.model_fields.items() if name != "planner"}
+    return {**own, **PlannerLimits.model_fields}
 
 
 @cache

@@ -11,6 +11,7 @@ from typing import Any
 
 import pyomo.environ as pyo
 import pytest
+from pydantic import ValidationError
 from pyomo.repn import generate_standard_repn
 
 from app.config import Settings
@@ -470,21 +471,37 @@ def test_paper_scenario_above_the_terms_limit_is_refused(base_scenario: dict[str
 
 # --- the service's settings ---------------------------------------------------------------------
 
-NEW_LIMITS = [
-    "max_grid_cells",
-    "max_obstacles",
-    "max_blocked_cells",
-    "max_polygon_vertices",
-    "max_raster_work",
-    "max_model_terms",
-]
 
-
-@pytest.mark.parametrize("name", NEW_LIMITS)
+@pytest.mark.parametrize("name", list(PlannerLimits.model_fields))
 def test_each_limit_is_a_setting(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each field of PlannerLimits is the flat variable SARPLAN_<FIELD>, its default the field's."""
     assert getattr(Settings().planner_limits, name) == getattr(PlannerLimits(), name)
     monkeypatch.setenv(f"SARPLAN_{name.upper()}", "1234")
     assert getattr(Settings().planner_limits, name) == 1234
+    monkeypatch.setenv(f"SARPLAN_{name.upper()}", "-1")
+    with pytest.raises(ValidationError) as info:
+        Settings()
+    assert [e["loc"] for e in info.value.errors()] == [("planner", name)]
+
+
+def test_limits_given_as_keywords_flat_or_nested(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("SARPLAN_MAX_CELLS", "40")
+    monkeypatch.setenv("SARPLAN_CONSTRUCT_WORK", "7")
+    assert Settings().planner_limits == PlannerLimits(max_cells=40, construct_work=7)
+    # A keyword beats the environment, limit by limit ...
+    assert Settings(max_cells=30).planner_limits == PlannerLimits(max_cells=30, construct_work=7)
+    # ... and a PlannerLimits given whole is taken whole.
+    given = PlannerLimits(max_cells=30)
+    assert Settings(planner=given).planner_limits == given
+    both = Settings(planner=given, max_instants=9)
+    assert both.planner_limits == PlannerLimits(max_cells=30, max_instants=9)
+
+
+def test_settings_survive_their_json_dump() -> None:
+    """The embedded mode hands its children Settings as JSON."""
+    settings = Settings(max_cells=30, exhaustive_max_states=0)
+    again = Settings.model_validate(settings.model_dump(mode="json"))
+    assert again.planner_limits == PlannerLimits(max_cells=30, exhaustive_max_states=0)
 
 
 # --- booleans and epochs that no float can hold (found by schemathesis) ---------------------------

@@ -11,7 +11,8 @@ import pytest
 import yaml
 
 from app.cli import main
-from app.config import Settings, get_settings
+from app.config import Settings, get_settings, setting_fields
+from app.planner.types.limits import PlannerLimits
 from app.services.worker_cmd import worker_argv
 from tests.conftest import REPO
 
@@ -28,7 +29,7 @@ def _settings_from(env: dict[str, str]) -> Settings:
     for key, value in env.items():
         assert key.startswith(ENV_PREFIX), key
         name = key.removeprefix(ENV_PREFIX).lower()
-        assert name in Settings.model_fields, f"{key} is not a setting"
+        assert name in setting_fields(), f"{key} is not a setting"
         fields[name] = value
     return Settings.model_validate(fields)
 
@@ -104,10 +105,18 @@ def test_dockerfile_installs_the_runtime_lock_then_the_project_alone() -> None:
 
 def test_docs_list_every_setting_with_its_default() -> None:
     text = (REPO / "README.md").read_text()
-    for name, field in Settings.model_fields.items():
+    for name, field in setting_fields().items():
         value = field.get_default(call_default_factory=True)
         default = "(unset)" if value is None else f"`{value}`"
         assert f"| `SARPLAN_{name.upper()}` | {default} |" in text, name
+
+
+def test_docs_describe_each_planner_limit_as_declared() -> None:
+    """The planner limits' rows are PlannerLimits' fields, word for word (one declaration)."""
+    text = (REPO / "README.md").read_text()
+    for name, field in PlannerLimits.model_fields.items():
+        row = f"| `SARPLAN_{name.upper()}` | `{field.get_default()}` | {field.description} |"
+        assert row in text, row
 
 
 def test_worker_concurrency_comes_from_the_settings_or_the_command_line(

@@ -12,8 +12,8 @@ Paper equations (Sec. IV), 0-based instants t = 0..N-1 (the paper's t_1..t_N).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping, Sequence
-from typing import Any, Literal, Protocol
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Literal, Protocol, TypeVar
 
 import pyomo.environ as pyo
 
@@ -21,6 +21,11 @@ from app.planner.compile.bounds import ExplorationBound
 from app.planner.types.stopping import Stopper, polled
 
 Objective = Literal["completion", "coverage"]
+
+T = TypeVar("T")
+
+TERM_POLL_EVERY = 5_000
+"""Terms of one long sum (a row or a cut over the whole model) between two polls of the stop."""
 
 Arrivals = Callable[[pyo.ConcreteModel, int, int], Any]
 """(m, t, c) -> sum_r l[r,t,c]: the robots at cell c at instant t, as a Pyomo expression."""
@@ -40,6 +45,15 @@ class Horizon(Protocol):
 
     @property
     def stop(self) -> Stopper: ...
+
+
+def polled_terms(stop: Stopper, terms: Iterable[T], every: int = TERM_POLL_EVERY) -> Iterator[T]:
+    """``terms`` as they are, checking ``stop`` every ``every`` of them: a single constraint of a
+    million terms is interrupted within a fraction of a second (the sum built is the same)."""
+    for i, term in enumerate(terms, 1):
+        if i % every == 0:
+            stop.check()
+        yield term
 
 
 def explored(m: pyo.ConcreteModel, t: int, c: int) -> Any:
@@ -102,7 +116,7 @@ def add_exploration_count_cut(
         return
 
     def rule(m: pyo.ConcreteModel, t: int) -> object:
-        entries = sum(m.s[k] for tt in range(1, t + 1) for k in sensed.get(tt, []))
+        entries = sum(polled_terms(ix.stop, (m.s[k] for tt in range(1, t + 1) for k in sensed.get(tt, []))))
         return sum(m.e[t, c] for c in ix.reach[t]) <= 1 + entries
 
     m.exploration_count = pyo.Constraint(range(1, ix.instants), rule=polled(ix.stop, rule, every=10))

@@ -4,6 +4,9 @@ Identical robots that start together need no names: z[t,c,c'] counts the robots 
 instant t to c' at t+1 (integer), e[t,c] and d[t] are as in the paper. Robot flow conservation
 replaces eqs. 2-3, eqs. 4-7 and 9 are kept with sum_r l[r,t,c] = inflow(t,c); the battery of
 eq. 8 is kept only in aggregate (total energy of the fleet, and each robot's exploring-move cap).
+The families shared with the per-robot model (e, eqs. 1, 4, 5, 7, 9, the exploration-count cut)
+are in :mod:`app.planner.exact.constraints`, written once for both; the aggregate ones are here,
+in the order :func:`build_flow_model` adds them.
 
 It is a relaxation: every plan of RP gives a flow with the same objective, so "infeasible" and
 its optimum are valid for RP. An integer flow of R units in a time-expanded network splits into
@@ -32,6 +35,7 @@ from app.planner.exact.constraints import (
     add_explored_upper,
     add_objective,
     explored,
+    polled_terms,
     sensed_by_instant,
 )
 from app.planner.types.errors import SolverFailure
@@ -176,8 +180,10 @@ def add_fleet_energy(m: pyo.ConcreteModel, fx: FlowIndex, instance: Instance) ->
         return
     energy, grid = instance.energy, instance.grid
     fx.stop.check()
-    motion = sum(energy.move_j(grid, c, j) * m.z[t, c, j] for (t, c, j) in fx.arcs if c != j)
-    sensing = sum(energy.explore_j[c] * m.s[t, c] for (t, c) in m.SENSE)
+    motion = sum(
+        polled_terms(fx.stop, (energy.move_j(grid, c, j) * m.z[t, c, j] for (t, c, j) in fx.arcs if c != j))
+    )
+    sensing = sum(polled_terms(fx.stop, (energy.explore_j[c] * m.s[t, c] for (t, c) in m.SENSE)))
     m.fleet_energy = pyo.Constraint(
         expr=motion + sensing <= fx.robots * (energy.battery_j - energy.fixed_j * (fx.instants - 1))
     )
