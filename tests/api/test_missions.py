@@ -75,12 +75,10 @@ def test_cancel_while_running_keeps_the_trials_found_so_far(broker_client: TestC
         mission_id,
         {"running"},
         timeout_s=60,
-        until=lambda m: m["progress"]["trials_finished"] >= 5,
+        until=lambda m: m["progress"]["trials_finished"] >= 6 and m["progress"]["trying_fleet_size"] == 7,
     )
-    assert [t["outcome"] for t in running["progress"]["trials"][:5]] == [
-        *["infeasible_by_bound"] * 4,
-        "infeasible",
-    ]
+    # Fleet sizes 1-6 fall to the counting bounds (the transit bound among them); 7 is solving.
+    assert [t["outcome"] for t in running["progress"]["trials"][:6]] == ["infeasible_by_bound"] * 6
 
     plan = broker_client.get(f"/missions/{mission_id}/plan")
     assert plan.status_code == 409
@@ -95,7 +93,7 @@ def test_cancel_while_running_keeps_the_trials_found_so_far(broker_client: TestC
     assert done["status"] == "canceled"
     trials = done["progress"]["trials"]
     # It stopped at the next trial: far from all sixteen fleet sizes.
-    assert 5 <= len(trials) < 16
+    assert 6 <= len(trials) < 16
     assert [t["fleet_size"] for t in trials] == list(range(1, len(trials) + 1))
     assert done["progress"]["trying_fleet_size"] is None
     after = broker_client.get(f"/missions/{mission_id}/plan")

@@ -1,8 +1,8 @@
 """The size of a model before it is built: its constraint terms (nonzeros), counted from the grid.
 
 Binary counts (``PlannerLimits.max_model_binaries`` and ``max_exact_binaries``) do not bound a
-model's size: the exploration-count cut (``model.add_exploration_count_cut``, and its aggregate in
-``flow_model.add_flow_cuts``) writes, for every instant t, every sensing variable of the instants
+model's size: the exploration-count cut (``constraints.add_exploration_count_cut``, shared by the
+per-robot and the flow model) writes, for every instant t, every sensing variable of the instants
 up to t, so its terms grow as N^2 per cell. A corridor of 3 cells over 5,000 instants is a flow
 model of 50,000 integer variables (below ``max_exact_binaries``) and 25 million terms. The counts
 here follow the families of both builders term by term (fixed variables included, so they are at
