@@ -16,7 +16,14 @@ from typing import Any
 
 import pytest
 
-from app.planner import PlannerLimits, PlanningCanceled, PlanningTimeLimit, parse_scenario, plan_mission
+from app.planner import (
+    PlannerLimits,
+    PlanningCanceled,
+    PlanningTimeLimit,
+    SearchProgress,
+    parse_scenario,
+    plan_mission,
+)
 from app.planner.compile.bounds import exploration_bound
 from app.planner.compile.instance import build_instance
 from app.planner.exact.flow_model import build_flow_model
@@ -58,12 +65,22 @@ def test_a_past_deadline_raises_time_limit_with_the_bound_trials() -> None:
     assert [t.outcome for t in info.value.trials] == ["infeasible_by_bound", "infeasible_by_bound"]
 
 
-def test_a_deadline_during_the_milp_returns_the_constructive_plan() -> None:
-    # t44-b365 with the state search disabled: the constructive plan (6 epochs) misses the bound
-    # of 5 and the exact models need tens of seconds; the deadline comes first.
+def test_a_deadline_during_a_trial_returns_the_best_plan_so_far(monkeypatch: pytest.MonkeyPatch) -> None:
+    # t44-b365 with the state search disabled: the quick greedy pass finds a plan for 3 robots,
+    # and the deadline passes once the trial for 3 robots starts. A fake clock decides when, so
+    # the answer does not depend on how fast this machine solves the exact models.
+    from app.planner.types import stopping
+
     data = _case("t44-b365")
     limits = PlannerLimits(exhaustive_max_states=0)
-    plan = plan_mission(parse_scenario(data), limits=limits, deadline=time.monotonic() + 1.0)
+    now = [0.0]
+    monkeypatch.setattr(stopping.time, "monotonic", lambda: now[0])
+
+    def progress(event: SearchProgress) -> None:
+        if event.trying_fleet_size is not None:
+            now[0] = 10.0  # past the deadline from here on
+
+    plan = plan_mission(parse_scenario(data), limits=limits, deadline=1.0, on_progress=progress)
     assert plan.time_limit_reached is True
     assert plan.feasible and plan.fleet_size == 3 and plan.status == "feasible"
     assert plan.trials[-1].outcome == "feasible"
