@@ -25,6 +25,7 @@ import random
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 
 from app.planner.compile.bounds import ExplorationBound, describe_infeasibility, exploration_bound
 from app.planner.compile.instance import Instance, build_instance
@@ -104,6 +105,7 @@ class _Search:
             completion_lower_bound_epochs=inc.completion_lb,
         )
 
+    @cached_property
     def first_unbounded(self) -> int | None:
         """The smallest fleet size the counting bounds do not rule out (None: they rule out all)."""
         instance, bound = self.instance, self.bound
@@ -119,7 +121,7 @@ class _Search:
             if trial.outcome not in ("infeasible", "infeasible_by_bound"):
                 break
             ruled_out += 1
-        return max(ruled_out + 1, self.first_unbounded() or 1)
+        return max(ruled_out + 1, self.first_unbounded or 1)
 
     def offer(self, robots: int, solution: Solution, completion_lb: int) -> None:
         """A plan found somewhere in the search: kept (and reported) if it is the best so far."""
@@ -134,7 +136,7 @@ class _Search:
         minimum, and to answer with if the time budget ends the search first."""
         instance, bound = self.instance, self.bound
         k = instance.required_cells
-        first = self.first_unbounded()
+        first = self.first_unbounded
         if first is None:
             return
         binds = not energy_cannot_bind(instance)  # then cheaper moves first: energy is the limit
