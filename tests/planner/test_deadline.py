@@ -218,3 +218,76 @@ def test_solves_with_1_then_2_then_1_threads_in_one_process() -> None:
         plan = plan_mission(parse_scenario(data))
         answers.append((plan.status, plan.fleet_size, plan.completion_epochs))
     assert answers == [("optimal", 2, 3)] * 3
+
+
+def _pocket_case() -> dict[str, Any]:
+    """bench/frontier_cases.py's t1-27: 19 free cells, 18 reachable, K = 19 (ERR 100%), so every
+    fleet size falls to the reach bound at once; 5 robots with 3 exploring moves each explore at
+    most 16 cells, which the coverage stage's exact models then work on."""
+    from bench.frontier_cases import _t1
+
+    return _t1(27).scenario
+
+
+def test_the_coverage_of_an_infeasible_mission_has_its_own_time_limit(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # Once every fleet size is ruled out, the best-effort plan of all TFS robots gets
+    # solver.coverage_time_limit_s after its constructive plan. A fake clock that moves 0.5 s a
+    # reading from then on passes that limit before any exact model: the answer stays a proven
+    # "infeasible" (not time_limit_reached), with the constructive plan and the counting bound.
+    from app.planner.fleet import strategies
+    from app.planner.types import stopping
+
+    data = _pocket_case()
+    data["solver"] = {"coverage_time_limit_s": 1.0}
+    now = [0.0]
+    ticking = [False]
+
+    def clock() -> float:
+        if ticking[0]:
+            now[0] += 0.5
+        return now[0]
+
+    monkeypatch.setattr(stopping.time, "monotonic", clock)
+    solved: list[str] = []
+    flow = strategies.solve_flow_model
+
+    def spy(*args: Any, **kwargs: Any) -> Any:
+        solved.append("flow")
+        return flow(*args, **kwargs)
+
+    monkeypatch.setattr(strategies, "solve_flow_model", spy)
+
+    def progress(event: SearchProgress) -> None:
+        if len(event.trials) == 5:
+            ticking[0] = True  # every fleet size decided: the coverage stage comes next
+
+    plan = plan_mission(parse_scenario(data), on_progress=progress)
+    assert plan.status == "infeasible" and not plan.time_limit_reached
+    assert [t.outcome for t in plan.trials] == ["infeasible_by_bound"] * 5
+    assert solved == []  # the coverage time limit passed before the flow relaxation
+    assert plan.max_explorable_fraction is not None and plan.max_explorable_fraction_upper_bound is not None
+    assert 1 / 19 < plan.max_explorable_fraction <= plan.max_explorable_fraction_upper_bound
+    assert plan.max_explorable_fraction_upper_bound <= 16 / 19 + 1e-9  # the energy bound
+    assert "time budget" not in plan.message
+    check_plan(plan, data)
+
+
+def test_the_search_deadline_still_bounds_the_coverage_stage(monkeypatch: pytest.MonkeyPatch) -> None:
+    # The search's deadline passing during the coverage stage is reported as such.
+    from app.planner.types import stopping
+
+    data = _pocket_case()
+    data["solver"] = {"coverage_time_limit_s": 1000.0}
+    now = [0.0]
+    monkeypatch.setattr(stopping.time, "monotonic", lambda: now[0])
+
+    def progress(event: SearchProgress) -> None:
+        if len(event.trials) == 5:
+            now[0] = 100.0
+
+    plan = plan_mission(parse_scenario(data), on_progress=progress, deadline=50.0)
+    assert plan.status == "infeasible" and plan.time_limit_reached
+    assert "time budget was reached" in plan.message
+    check_plan(plan, data)

@@ -186,6 +186,7 @@ SCENARIO_FLOATS = [
     ("obstacles", 0, "y_m"),
     ("solver", "time_limit_s"),
     ("solver", "mip_rel_gap"),
+    ("solver", "coverage_time_limit_s"),
     ("base_station", "path_loss_exponent"),
     ("base_station", "reference_distance_m"),
 ]
@@ -201,7 +202,7 @@ def _with_everything(base: dict[str, Any]) -> dict[str, Any]:
     data = copy.deepcopy(base)
     data["obstacles"] = [_box(20, 20)]
     data["base_station"] = {"x_m": 0, "y_m": 0}
-    data["solver"] = {"time_limit_s": 10, "mip_rel_gap": 0.0}
+    data["solver"] = {"time_limit_s": 10, "mip_rel_gap": 0.0, "coverage_time_limit_s": 5}
     return data
 
 

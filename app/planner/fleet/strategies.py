@@ -457,6 +457,8 @@ class _Coverage:
 
     best: Solution | None
     upper: int
+    stop: Stopper
+    """The coverage stage's stopper: the search's, with the coverage time limit once it applies."""
 
     def explored(self) -> int:
         return self.best.replay.explored_by_instant[-1] if self.best is not None else 0
@@ -467,19 +469,31 @@ def best_coverage(
 ) -> tuple[Solution | None, int]:
     """The most cells all TFS robots can explore by t_N, and a proven upper bound on it.
 
-    Past the deadline: the best plan and bound found so far."""
+    It runs after the fleet search has proven that no fleet size suffices, for at most
+    ``solver.coverage_time_limit_s`` (and never past the search's deadline): then the best plan
+    and the bound found so far, which the plan reports as such. Only the search's own deadline
+    sets ``stop.reached`` (the plan's ``time_limit_reached``)."""
     robots = instance.fleet_available
     if not bound.survives_horizon:
         return None, 0
-    found = _Coverage(None, bound.max_explored(robots, instance.instants - 1))
+    found = _Coverage(None, bound.max_explored(robots, instance.instants - 1), stop)
     try:
-        if instance.scenario.solver.formulation == "paper" or not _default_coverage(
-            instance, bound, limits, stop, found
-        ):
-            _robot_coverage(instance, bound, stop, found)
+        if instance.scenario.solver.formulation == "paper":
+            own = coverage_stopper(stop, instance.scenario.solver.coverage_time_limit_s)
+            _robot_coverage(instance, bound, own, found)
+        elif not _default_coverage(instance, bound, limits, stop, found):
+            _robot_coverage(instance, bound, found.stop, found)
     except DeadlineReached:
-        pass  # what was found so far is the answer; the plan says the budget was reached
+        pass  # what was found so far is the answer, with its proven bound
+    stop.deadline_passed()  # the search's deadline, if it passed meanwhile
     return found.best, found.upper
+
+
+def coverage_stopper(stop: Stopper, limit_s: float) -> Stopper:
+    """The search's stop request, with a deadline ``limit_s`` from now or the search's, if sooner."""
+    own = time.monotonic() + limit_s
+    deadline = own if stop.deadline is None else min(own, stop.deadline)
+    return Stopper(stop.should_stop, deadline)
 
 
 def _default_coverage(
@@ -487,9 +501,12 @@ def _default_coverage(
 ) -> bool:
     """Constructive plan, state search, flow relaxation; True when that settles the coverage."""
     robots = instance.fleet_available
+    # The constructive plan is bounded by work limits and the search's deadline only: however
+    # short the coverage time limit, the answer has a real best-effort plan.
     found.best = Solution.from_paths(instance, _construct(instance, robots, limits, stop).paths)
     if found.explored() >= found.upper:
         return True
+    stop = found.stop = coverage_stopper(stop, instance.scenario.solver.coverage_time_limit_s)
     stop.check()
     exact = _exhaustive(instance, robots, "coverage", limits, stop, known_coverage=found.explored())
     if exact is not None:

@@ -200,6 +200,17 @@ class SolverOptions(_Strict):
     time_limit_s: float = Field(
         strict=True, default=120.0, gt=0, allow_inf_nan=False, description="Per trial."
     )
+    coverage_time_limit_s: float = Field(
+        strict=True,
+        default=5.0,
+        gt=0,
+        allow_inf_nan=False,
+        description=(
+            "When every fleet size is ruled out: the time spent on the best-effort plan of all "
+            "TFS robots and the proven bound on what they can explore (max_explorable_fraction "
+            "and its upper bound). The answer 'infeasible' is proven before this starts."
+        ),
+    )
     mip_rel_gap: float = Field(strict=True, default=0.0, ge=0, lt=1)
     threads: Annotated[int, BeforeValidator(not_bool)] = Field(default=1, ge=1, le=64)
     max_nodes: Annotated[int, Field(ge=1), BeforeValidator(not_bool)] | None = Field(
