@@ -1,8 +1,9 @@
 """Run HiGHS on a Pyomo model and translate the outcome into our own terms.
 
-Pyomo translates the model into a HiGHS instance (its persistent interface); this module then
-drives that instance directly, which the Pyomo interface cannot do: hand HiGHS a MIP start, and
-interrupt a running solve when the caller asks. No Pyomo or HiGHS object leaves this module:
+The model is translated into a HiGHS instance here (:func:`_translate`, rows from Pyomo's
+standard representation); this module then drives that instance directly, which Pyomo's
+interface cannot do: hand HiGHS a MIP start, and interrupt a running solve (and the translation)
+when the caller asks. No Pyomo or HiGHS object leaves this module:
 callers get :class:`SolveOutcome`, and the best solution is loaded back into the model's
 variables. "Infeasible" and "stopped at a limit" (time, nodes, the search's deadline) are
 outcomes; a solver crash raises :class:`SolverFailure`.
@@ -29,6 +30,8 @@ from typing import Any
 import highspy
 import numpy as np
 import pyomo.environ as pyo
+from pyomo.common.numeric_types import native_numeric_types
+from pyomo.core.expr.visitor import identify_variables
 from pyomo.repn.standard_repn import generate_standard_repn
 
 from app.planner.types.errors import SolverFailure
@@ -165,61 +168,137 @@ def _translate(model: pyo.ConcreteModel, stop: Stopper) -> tuple[Any, list[tuple
 
     Our own translation rather than Pyomo's persistent interface, which cannot be interrupted:
     each constraint's linear form (Pyomo's standard representation) becomes a row, polled like a
-    model build, so a cancel or the deadline stops it within a fraction of a second."""
+    model build, so a cancel or the deadline stops it within a fraction of a second.
+
+    The instance is the one Pyomo's persistent HiGHS interface made (bench/results/column_order.md):
+    rows in the order of the model's constraints, columns in the order their variables are first
+    met walking the constraints' expressions, then the objective's. A fixed variable met there has
+    a column too, fixed at its value and with no coefficients (the rows' bounds take its terms);
+    unfixed variables that no row or the objective uses come last. HiGHS's branch and bound is
+    sensitive to the instance: with the columns in the model's declaration order and no fixed
+    columns, the paper formulation's 500x500 m quadruped proof took 1,824 nodes and 452 s instead
+    of 100 nodes and 60 s (and first-appearance order without the fixed columns 1,613 nodes).
+    """
     inf = highspy.kHighsInf
-    pairs: list[tuple[Any, int]] = []
-    columns: dict[int, int] = {}
-    lower: list[float] = []
-    upper: list[float] = []
-    integers: list[int] = []
-    for var in model.component_data_objects(pyo.Var, active=True):
-        if var.fixed:
-            continue
-        index = len(pairs)
-        columns[id(var)] = index
-        pairs.append((var, index))
-        lower.append(-inf if var.lb is None else float(var.lb))
-        upper.append(inf if var.ub is None else float(var.ub))
-        if var.is_integer():
-            integers.append(index)
     highs = highspy.Highs()  # type: ignore[no-untyped-call]
     highs.setOptionValue("output_flag", False)
-    n = len(pairs)
-    highs.addVars(n, np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64))
-    if integers:
-        kinds = np.full(len(integers), highspy.HighsVarType.kInteger.value, dtype=np.uint8)
-        highs.changeColsIntegrality(len(integers), np.asarray(integers, dtype=np.int32), kinds)
-    _objective(highs, model, columns, n)
+    columns = _Columns()
     rows = _Rows()
     for count, con in enumerate(model.component_data_objects(pyo.Constraint, active=True), start=1):
         if count % RULE_POLL_EVERY == 0:
             stop.check()
-        repn = generate_standard_repn(con.body, compute_values=True, quadratic=False)
-        if not repn.is_linear():
-            raise SolverFailure(f"constraint {con.name} is not linear")
-        shift = float(repn.constant)
+        shift, cols, coefs = _linear_form(con.body, con.expr, columns, con)
         lo = -inf if con.lower is None else float(pyo.value(con.lower)) - shift
         hi = inf if con.upper is None else float(pyo.value(con.upper)) - shift
-        rows.add(lo, hi, [columns[id(v)] for v in repn.linear_vars], repn.linear_coefs)
+        rows.add(lo, hi, cols, coefs)
         if len(rows.lower) >= _ROWS_PER_BATCH:
+            columns.flush(highs)  # a row's columns exist before the row
             rows.flush(highs)
+    columns.flush(highs)
     rows.flush(highs)
-    return highs, pairs
+    objective = _the_objective(model)
+    offset, cols, coefs = _linear_form(objective.expr, objective.expr, columns, objective)
+    for count, var in enumerate(model.component_data_objects(pyo.Var, active=True), start=1):
+        if count % RULE_POLL_EVERY == 0:
+            stop.check()
+        if not var.fixed:
+            columns.meet((var,))
+    columns.flush(highs)
+    columns.integrality(highs)
+    n = len(columns.pairs)
+    cost = np.zeros(n, dtype=np.float64)
+    for col, coef in zip(cols, coefs, strict=True):
+        cost[col] += float(coef)
+    highs.changeColsCost(n, np.arange(n, dtype=np.int32), cost)
+    highs.changeObjectiveOffset(offset)
+    if objective.sense == pyo.maximize:
+        highs.changeObjectiveSense(highspy.ObjSense.kMaximize)
+    return highs, columns.pairs
 
 
-def _objective(highs: Any, model: pyo.ConcreteModel, columns: dict[int, int], n: int) -> None:
+def _linear_form(body: Any, expr: Any, columns: _Columns, owner: Any) -> tuple[float, list[int], Any]:
+    """The constant, the columns and the coefficients of the linear ``body`` (of ``expr``, the
+    whole constraint or objective); the variables met for the first time get their columns.
+
+    They are numbered in the order a walk of ``expr`` meets them, fixed ones included. The
+    representation is made without computing values, so a fixed variable (or a mutable
+    parameter) stays an expression in its constant or coefficients: only such rows need that walk
+    (the others number their variables in the representation's order, which is the same)."""
+    repn = generate_standard_repn(body, compute_values=False, quadratic=False)
+    if not repn.is_linear():
+        kind = "objective" if owner.ctype is pyo.Objective else "constraint"
+        raise SolverFailure(f"{kind} {owner.name} is not linear")
+    constant, coefs, variables = repn.constant, repn.linear_coefs, repn.linear_vars
+    if type(constant) in native_numeric_types and all(type(c) in native_numeric_types for c in coefs):
+        return float(constant), columns.of(variables), coefs
+    columns.meet(identify_variables(expr, include_fixed=True))
+    terms = [(var, float(pyo.value(coef)), coef) for var, coef in zip(variables, coefs, strict=True)]
+    # A coefficient that is an expression and comes to 0 is left out (a constant 0 is kept).
+    kept = [(var, value) for var, value, coef in terms if value != 0 or type(coef) in native_numeric_types]
+    return float(pyo.value(constant)), columns.of(var for var, _ in kept), [value for _, value in kept]
+
+
+def _the_objective(model: pyo.ConcreteModel) -> Any:
     objectives = list(model.component_data_objects(pyo.Objective, active=True))
     if len(objectives) != 1:
         raise SolverFailure(f"the model has {len(objectives)} active objectives, not one")
-    objective = objectives[0]
-    repn = generate_standard_repn(objective.expr, compute_values=True, quadratic=False)
-    costs = np.zeros(n, dtype=np.float64)
-    for var, coef in zip(repn.linear_vars, repn.linear_coefs, strict=True):
-        costs[columns[id(var)]] += float(coef)
-    highs.changeColsCost(n, np.arange(n, dtype=np.int32), costs)
-    highs.changeObjectiveOffset(float(repn.constant))
-    if objective.sense == pyo.maximize:
-        highs.changeObjectiveSense(highspy.ObjSense.kMaximize)
+    return objectives[0]
+
+
+class _Columns:
+    """Columns numbered in the order their variables are first met, with their bounds (a fixed
+    variable's are its value) and integrality; those not yet handed to HiGHS wait here."""
+
+    def __init__(self) -> None:
+        self.index: dict[int, int] = {}
+        """id(var) -> column."""
+        self.pairs: list[tuple[Any, int]] = []
+        self.integers: list[int] = []
+        self._lower: list[float] = []
+        self._upper: list[float] = []
+
+    def meet(self, variables: Any) -> None:
+        """Number those of ``variables`` that have no column yet."""
+        index = self.index
+        for var in variables:
+            if id(var) not in index:
+                self._add(var)
+
+    def of(self, variables: Any) -> list[int]:
+        """The columns of ``variables`` (numbering any not met yet)."""
+        index = self.index
+        return [index[id(var)] if id(var) in index else self._add(var) for var in variables]
+
+    def _add(self, var: Any) -> int:
+        col = len(self.pairs)
+        self.index[id(var)] = col
+        self.pairs.append((var, col))
+        if var.fixed:
+            if var.value is None:
+                raise SolverFailure(f"variable {var.name} is fixed without a value")
+            lb = ub = float(var.value)
+        else:
+            lb = -highspy.kHighsInf if var.lb is None else float(var.lb)
+            ub = highspy.kHighsInf if var.ub is None else float(var.ub)
+        self._lower.append(lb)
+        self._upper.append(ub)
+        if var.is_integer():
+            self.integers.append(col)
+        return col
+
+    def flush(self, highs: Any) -> None:
+        """Hand HiGHS the columns numbered since the last flush."""
+        if not self._lower:
+            return
+        lower = np.asarray(self._lower, dtype=np.float64)
+        upper = np.asarray(self._upper, dtype=np.float64)
+        highs.addVars(len(lower), lower, upper)
+        self._lower, self._upper = [], []
+
+    def integrality(self, highs: Any) -> None:
+        if self.integers:
+            kinds = np.full(len(self.integers), highspy.HighsVarType.kInteger.value, dtype=np.uint8)
+            highs.changeColsIntegrality(len(self.integers), np.asarray(self.integers, dtype=np.int32), kinds)
 
 
 class _Rows:
