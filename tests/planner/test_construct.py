@@ -42,7 +42,7 @@ def test_every_greedy_run_is_a_legal_energy_feasible_plan(data: dict, cheapest_f
             assert len(path) == instance.instants and path[0] == instance.start
             for a, b in itertools.pairwise(path):
                 assert a == b or b in grid.neighbours[a]
-        rep = replay(grid, instance.energy, run.paths)
+        rep = replay(grid, [instance.energy], run.paths)
         assert rep.explored_by_instant == run.explored_by_instant
         assert min(min(series) for series in rep.battery_j) >= -1e-6
         if run.reached_target:

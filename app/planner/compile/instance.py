@@ -15,7 +15,8 @@ from fractions import Fraction
 
 from app.planner.compile.energy import EnergyModel, build_energy_model
 from app.planner.compile.grid import Grid, build_grid, locate_point, start_cell
-from app.planner.types.errors import FieldIssue, InvalidScenarioError, LimitExceededError
+from app.planner.compile.robots import Composition, LaunchPoint, Robot, RobotKind
+from app.planner.types.errors import FieldIssue, InvalidScenarioError, LimitExceededError, PlannerError
 from app.planner.types.limits import PlannerLimits
 from app.planner.types.profiles import EnergyProfile, builtin_profiles
 from app.planner.types.scenario import Scenario, StartPoint, check_input_sizes
@@ -25,9 +26,11 @@ from app.planner.types.timebase import instants, required_cells, seconds
 @dataclass(frozen=True)
 class Instance:
     scenario: Scenario
-    profile: EnergyProfile
     grid: Grid
-    energy: EnergyModel
+    kinds: tuple[RobotKind, ...]
+    """The fleet's entries (one for the paper's single-profile fleet)."""
+    launch: tuple[LaunchPoint, ...]
+    """Where robots may start (one, without a limit, for ``start``)."""
     epoch_s: float
     epoch: Fraction
     """epoch_s, exact."""
@@ -35,14 +38,49 @@ class Instance:
     """N"""
     required_cells: int
     """K"""
-    start: int
-    fleet_available: int
     distance: list[int]
-    """Moves from the start to each cell (-1 when unreachable)."""
+    """Moves from the nearest launch point to each cell (-1 when unreachable)."""
 
     def time_s(self, t: int) -> float:
         """Seconds from deployment of 0-based instant t."""
         return seconds(t, self.epoch)
+
+    @property
+    def fleet_available(self) -> int:
+        """TFS: robots of every kind that may be sent."""
+        return sum(kind.available for kind in self.kinds)
+
+    @property
+    def single_kind(self) -> RobotKind:
+        """The fleet's one kind (the stages that do not plan mixed fleets ask for it)."""
+        if len(self.kinds) != 1:
+            raise PlannerError(f"this stage plans one robot kind, not {len(self.kinds)}")
+        return self.kinds[0]
+
+    @property
+    def profile(self) -> EnergyProfile:
+        return self.single_kind.profile
+
+    @property
+    def energy(self) -> EnergyModel:
+        return self.single_kind.energy
+
+    @property
+    def start(self) -> int:
+        """The one launch cell (the stages that do not plan several launch points ask for it)."""
+        if len(self.launch) != 1:
+            raise PlannerError(f"this stage plans one start, not {len(self.launch)} launch points")
+        return self.launch[0].cell
+
+    def robots(self, counts: Composition) -> tuple[Robot, ...]:
+        """The robots of a trial sending ``counts[i]`` of kind i, kind by kind, each with a full
+        battery and every launch cell as a possible start."""
+        starts = tuple(point.cell for point in self.launch)
+        return tuple(
+            Robot(i, starts, kind.energy.battery_j)
+            for i, kind in enumerate(self.kinds)
+            for _ in range(counts[i])
+        )
 
 
 def resolve_profile(scenario: Scenario, profiles: Mapping[str, EnergyProfile] | None) -> EnergyProfile:
@@ -133,17 +171,22 @@ def build_instance(
         bs.reference_distance_m if bs else 50.0,
         bs.path_loss_exponent if bs else 2.0,
     )
+    kind = RobotKind(
+        profile=profile,
+        energy=energy,
+        available=scenario.fleet.available,
+        cost=Fraction(1),
+        loc=("fleet",),
+    )
     instance = Instance(
         scenario=scenario,
-        profile=profile,
         grid=grid,
-        energy=energy,
+        kinds=(kind,),
+        launch=(LaunchPoint(start, None, None),),
         epoch_s=epoch_s,
         epoch=epoch,
         instants=n,
         required_cells=required_cells(scenario.exploration_rate, grid.free_count),
-        start=start,
-        fleet_available=scenario.fleet.available,
         distance=grid.distances_from(start),
     )
     return instance

@@ -7,11 +7,13 @@ zero) are rejected as a solver failure.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from app.planner.compile.energy import EnergyModel, battery_tolerance_j
 from app.planner.compile.grid import Grid
 from app.planner.compile.instance import Instance
+from app.planner.compile.robots import Robot
 from app.planner.types.errors import SolverFailure
 
 _BATTERY_TOL_J = 1e-6
@@ -39,19 +41,28 @@ def explored_sets(paths: list[list[int]]) -> list[set[int]]:
     return sets
 
 
-def replay(grid: Grid, energy: EnergyModel, paths: list[list[int]]) -> Replay:
-    """Apply eqs. 4-6 and 8 to joint paths (paths[r][t] = cell index at instant t)."""
+def replay(
+    grid: Grid,
+    energies: Sequence[EnergyModel],
+    paths: list[list[int]],
+    batteries_j: Sequence[float] | None = None,
+) -> Replay:
+    """Apply eqs. 4-6 and 8 to joint paths (paths[r][t] = cell index at instant t); robot r
+    draws on ``energies[r]`` (one model for all robots when one is given) from
+    ``batteries_j[r]`` (default: each model's full battery)."""
     n = len(paths[0])
-    explored = {paths[0][0]}
+    models = list(energies) if len(energies) == len(paths) else [energies[0]] * len(paths)
+    start_j = list(batteries_j) if batteries_j is not None else [e.battery_j for e in models]
+    explored = {path[0] for path in paths}
     counts = [len(explored)]
-    battery = [[energy.battery_j] for _ in paths]
+    battery = [[b] for b in start_j]
     firsts = [0] * len(paths)
     for t in range(n - 1):
         entered: set[int] = set()
         for r, path in enumerate(paths):
             c, c2 = path[t], path[t + 1]
             explores = c2 not in explored
-            cost = energy.transition_j(grid, c, c2, explores)
+            cost = models[r].transition_j(grid, c, c2, explores)
             firsts[r] += explores
             entered.add(c2)
             battery[r].append(battery[r][-1] - cost)
@@ -63,6 +74,8 @@ def replay(grid: Grid, energy: EnergyModel, paths: list[list[int]]) -> Replay:
 @dataclass(frozen=True)
 class Solution:
     paths: list[list[int]]
+    robots: tuple[Robot, ...]
+    """paths[r] is robot r's (its kind, its possible starts, its first battery)."""
     replay: Replay
     completion_epochs: int
     """sum_t d_t: instants with fewer than K cells explored (N when never reached)."""
@@ -71,29 +84,53 @@ class Solution:
     """Every battery stays at or above zero (within the rounding and solver slack)."""
 
     @classmethod
-    def replayed(cls, instance: Instance, paths: list[list[int]]) -> Solution:
-        """Replay ``paths``; whether they respect the batteries is in ``battery_ok``.
+    def replayed(
+        cls, instance: Instance, paths: list[list[int]], robots: tuple[Robot, ...] | None = None
+    ) -> Solution:
+        """Replay ``paths`` of ``robots`` (default: as many robots of the fleet's one kind, from
+        its one start); whether they respect the batteries is in ``battery_ok``.
 
-        Paths that start elsewhere or jump are not paths of the model at all: SolverFailure."""
+        Paths that start where their robot may not, overfill a launch point or jump are not
+        paths of the model at all: SolverFailure."""
         grid = instance.grid
+        if robots is None:
+            robots = instance.robots((len(paths),))
+        if len(robots) != len(paths):
+            raise SolverFailure(f"{len(paths)} paths for {len(robots)} robots")
         for r, path in enumerate(paths):
-            if path[0] != instance.start:
-                raise SolverFailure(f"robot {r + 1} does not start at the start cell")
+            if path[0] not in robots[r].starts:
+                raise SolverFailure(f"robot {r + 1} does not start at one of its start cells")
             for t in range(len(path) - 1):
                 if path[t + 1] != path[t] and path[t + 1] not in grid.neighbours[path[t]]:
                     raise SolverFailure(f"robot {r + 1} jumps between instants {t + 1} and {t + 2}")
-        rep = replay(grid, instance.energy, paths)
-        tol = _BATTERY_TOL_J + battery_tolerance_j(instance.energy)
-        battery_ok = all(min(series) >= -tol for series in rep.battery_j)
+        _check_launch_limits(instance, paths)
+        energies = [instance.kinds[robot.kind].energy for robot in robots]
+        rep = replay(grid, energies, paths, [robot.battery_j for robot in robots])
+        battery_ok = all(
+            min(series) >= -(_BATTERY_TOL_J + battery_tolerance_j(energy))
+            for series, energy in zip(rep.battery_j, energies, strict=True)
+        )
         k = instance.required_cells
         completion = sum(1 for n in rep.explored_by_instant if n < k)
-        return cls(paths, rep, completion, battery_ok)
+        return cls(paths, robots, rep, completion, battery_ok)
 
     @classmethod
-    def from_paths(cls, instance: Instance, paths: list[list[int]]) -> Solution:
+    def from_paths(
+        cls, instance: Instance, paths: list[list[int]], robots: tuple[Robot, ...] | None = None
+    ) -> Solution:
         """Replay paths that must be a plan (from a method that keeps the batteries): a battery
         below zero is a failure of that method (SolverFailure)."""
-        solution = cls.replayed(instance, paths)
+        solution = cls.replayed(instance, paths, robots)
         if not solution.battery_ok:
             raise SolverFailure("a robot's battery drops below zero in the solver's plan")
         return solution
+
+
+def _check_launch_limits(instance: Instance, paths: list[list[int]]) -> None:
+    for point in instance.launch:
+        if point.max_robots is None:
+            continue
+        starting = sum(1 for path in paths if path[0] == point.cell)
+        if starting > point.max_robots:
+            where = point.name or f"cell {point.cell}"
+            raise SolverFailure(f"{starting} robots start at {where}, at most {point.max_robots} may")

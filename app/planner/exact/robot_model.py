@@ -286,7 +286,7 @@ def set_start_values(m: pyo.ConcreteModel, instance: Instance, paths: list[list[
             m.e[t, c].set_value(1 if c in explored_at[t] else 0)
     for r, t, c in m.S_INDEX:
         m.s[r, t, c].set_value(1 if paths[r][t] == c and c not in explored_at[t - 1] else 0)
-    battery = replay(instance.grid, instance.energy, paths).battery_j
+    battery = replay(instance.grid, [instance.energy], paths).battery_j
     for r in range(robots):
         for t in range(1, n):
             m.b[r, t].set_value(max(0.0, battery[r][t]))

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 from app.planner.compile.energy import battery_tolerance_j
 from app.planner.compile.instance import Instance
+from app.planner.compile.robots import Robot
+from app.planner.compile.starts import assign_starts
 from app.planner.types.stopping import Stopper
 
 _TOL = 1e-9
@@ -52,40 +54,46 @@ class Constructed:
 class _Run:
     """The state of one greedy run: explored cells, robots' cells, batteries, paths, routes."""
 
-    def __init__(self, instance: Instance, robots: int, rng: random.Random, cheapest_first: bool) -> None:
+    def __init__(
+        self, instance: Instance, team: tuple[Robot, ...], rng: random.Random, cheapest_first: bool
+    ) -> None:
         grid = instance.grid
         self.instance = instance
         self.rng = rng
         self.cheapest_first = cheapest_first
         self.neighbours = grid.neighbours
+        self.energies = [instance.kinds[robot.kind].energy for robot in team]
+        starts = assign_starts(instance, team)
         self.explored = [False] * grid.free_count
-        self.explored[instance.start] = True
-        self.count = 1
+        for c in starts:
+            self.explored[c] = True
+        self.count = len(set(starts))
         self.unexplored_nbrs = [
             sum(1 for j in self.neighbours[c] if not self.explored[j]) for c in range(grid.free_count)
         ]
-        self.positions = [instance.start] * robots
-        self.battery = [instance.energy.battery_j] * robots
-        self.paths = [[instance.start] for _ in range(robots)]
-        self.counts = [1]
+        self.positions = list(starts)
+        self.battery = [robot.battery_j for robot in team]
+        self.paths = [[c] for c in starts]
+        self.counts = [self.count]
         self.routes: dict[int, list[int]] = {}
-        self.order = list(range(robots))
+        self.order = list(range(len(team)))
         self.work = 0
 
     def transition(self, t: int, stay: bool) -> None:
         """Move every robot from instant t to t+1 (all stay when ``stay``)."""
-        fixed_j = self.instance.energy.fixed_j
         self.work += len(self.order)
         entered: list[int] = []
         if stay:
             for r in range(len(self.battery)):
-                self.battery[r] -= fixed_j
+                self.battery[r] -= self.energies[r].fixed_j
         else:
-            reserve_j = fixed_j * (self.instance.instants - 2 - t) - battery_tolerance_j(self.instance.energy)
+            later = self.instance.instants - 2 - t
             self.rng.shuffle(self.order)
             claimed: set[int] = set()
             targets = {route[-1] for route in self.routes.values()}
             for r in self.order:
+                energy = self.energies[r]
+                reserve_j = energy.fixed_j * later - battery_tolerance_j(energy)
                 budget_j = self.battery[r] - reserve_j
                 if not self._explore(r, budget_j, claimed, entered):
                     self._walk(r, budget_j, claimed, targets, entered)
@@ -101,7 +109,7 @@ class _Run:
 
     def _explore(self, r: int, budget_j: float, claimed: set[int], entered: list[int]) -> bool:
         """Enter the best affordable unexplored neighbour nobody claimed; False if there is none."""
-        energy, grid = self.instance.energy, self.instance.grid
+        energy, grid = self.energies[r], self.instance.grid
         explored, unexplored_nbrs = self.explored, self.unexplored_nbrs
         c = self.positions[r]
         candidates = self.neighbours[c]
@@ -132,7 +140,7 @@ class _Run:
         self, r: int, budget_j: float, claimed: set[int], targets: set[int], entered: list[int]
     ) -> None:
         """One step toward the nearest unexplored cell no other robot heads for, or stay."""
-        energy, grid = self.instance.energy, self.instance.grid
+        energy, grid = self.energies[r], self.instance.grid
         c = self.positions[r]
         route = self.routes.get(r)
         if route is not None and (self.explored[route[-1]] or route[-1] in claimed):
@@ -194,15 +202,17 @@ class _Run:
 
 def greedy_once(
     instance: Instance,
-    robots: int,
+    robots: int | tuple[Robot, ...],
     rng: random.Random,
     stop_at_target: bool,
     cheapest_first: bool = False,
     stop: Stopper | None = None,
 ) -> Constructed:
-    """One randomised greedy run; ``cheapest_first`` ranks moves by energy before Warnsdorff's
-    rule (for when batteries bind). Past the deadline of ``stop`` every robot stays."""
-    run = _Run(instance, robots, rng, cheapest_first)
+    """One randomised greedy run of ``robots`` (a number of the fleet's one kind, or the robots
+    of a trial); ``cheapest_first`` ranks moves by energy before Warnsdorff's rule (for when
+    batteries bind). Past the deadline of ``stop`` every robot stays."""
+    team = instance.robots((robots,)) if isinstance(robots, int) else robots
+    run = _Run(instance, team, rng, cheapest_first)
     k = instance.required_cells
     out_of_time = False
     for t in range(instance.instants - 1):
@@ -214,7 +224,7 @@ def greedy_once(
 
 def construct(
     instance: Instance,
-    robots: int,
+    robots: int | tuple[Robot, ...],
     *,
     seed: int = 0,
     max_restarts: int = 64,

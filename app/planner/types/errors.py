@@ -85,6 +85,12 @@ class SolverFailure(SarplanError):
     title = "Solver failure"
 
 
+class PlannerError(SarplanError):
+    """A planner stage was handed what it does not plan (a bug in the caller, not bad input)."""
+
+    title = "Planner error"
+
+
 class _SearchStopped(SarplanError):
     """The fleet search ended before its answer; ``trials`` holds what was found so far."""
 
