@@ -42,103 +42,218 @@
 
 The bounds are combined per instant: E(0) = 1, E(t) = min(E(t-1) + R, U(t)) (U(t) includes the
 reach bound, its f = 1 term).
+
+Several launch points, several kinds (the same proof, with these changes):
+
+- d(c) is the distance from the nearest launch point. A robot's first explored cell c is not its
+  own start, so it made at least max(1, d(c)) - 1 moves before it: launch cells not used as
+  starts count as cells at distance 1. With L launch points, L0 = min(L, R) of them at most
+  are explored at instant 0, and the bound is L0 + U'(t), U' counting L - L0 launch cells at
+  distance 1 (the sum L0 + U' cannot fall when L0 grows: each used launch point adds one cell
+  and takes at most one from the candidates). With one launch point this is the bound above.
+- Robots of different kinds have different caps e_r(f). Slot i of (b) may hold any robot, so
+  c_i(t) uses the largest e_r(g_i) of the trial's robots; and the sum over all robots is also
+  at most sum_r min(t, e_r(1)), each robot's own energy bound.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from app.planner.compile.energy import battery_tolerance_j
+from app.planner.compile.energy import EnergyModel, battery_tolerance_j
 from app.planner.compile.instance import Instance
+from app.planner.compile.robots import Robot
+
+RobotsArg = int | tuple[Robot, ...]
+"""A trial's robots, or a number of robots of the fleet's one kind from its one start."""
 
 
-@dataclass(frozen=True)
+@dataclass
 class ExplorationBound:
-    reach_by_instant: list[int]
-    exploring_moves_per_robot: int
-    """m of the energy bound (at most N - 1): e(1) of the transit bound."""
-    survives_horizon: bool
-    """False when the fixed draw alone empties the battery before t_N."""
+    instance: Instance
+    distance: list[int]
+    """Moves from the nearest launch point to each cell (-1 when unreachable)."""
     at_distance: list[int]
-    """Cells at each BFS distance d = 0..N-1 from the start (the start is the one at 0)."""
-    energy_caps: dict[int, int]
-    """e(f) of the transit bound for each f needed so far (filled by ``_energy_cap``)."""
-    _energy_cap: Callable[[int], int]
-    _cache: dict[int, list[int]] = field(default_factory=dict)
+    """Cells at each distance d = 0..N-1 from the nearest launch point (launch cells at 0)."""
+    _caps: dict[tuple[int, float], _ClassCaps] = field(default_factory=dict)
+    _cache: dict[tuple[tuple[int, float, tuple[int, ...]], ...], list[int]] = field(default_factory=dict)
 
-    def first_distances(self, robots: int) -> list[int | None]:
+    # --- the fleet's one kind from its one start (the paper's case) -----------------------------
+
+    @property
+    def reach_by_instant(self) -> list[int]:
+        """Cells within t moves of a launch point, by instant t (the reach bound)."""
+        return list(itertools.accumulate(self.at_distance))
+
+    @property
+    def exploring_moves_per_robot(self) -> int:
+        """m of the energy bound for the fleet's one kind with a full battery: e(1)."""
+        kind = self.instance.single_kind
+        return self._class_caps(0, kind.energy.battery_j)(1)
+
+    @property
+    def energy_caps(self) -> dict[int, int]:
+        """e(f) computed so far for the fleet's one kind with a full battery (for tests)."""
+        kind = self.instance.single_kind
+        return dict(self._class_caps(0, kind.energy.battery_j).known)
+
+    @property
+    def survives_horizon(self) -> bool:
+        """False when the fixed draw alone empties a full battery of every kind before t_N."""
+        return any(self._survives(i, k.energy.battery_j) for i, k in enumerate(self.instance.kinds))
+
+    # --- any trial -------------------------------------------------------------------------------
+
+    def team(self, robots: RobotsArg) -> tuple[Robot, ...]:
+        return self.instance.robots((robots,)) if isinstance(robots, int) else robots
+
+    def team_survives(self, robots: RobotsArg) -> bool:
+        """Every robot of the trial can pay the fixed draw up to t_N."""
+        return all(self._survives(r.kind, r.battery_j) for r in self.team(robots))
+
+    def _survives(self, kind: int, battery_j: float) -> bool:
+        energy = self.instance.kinds[kind].energy
+        n = self.instance.instants
+        return battery_j - energy.fixed_j * (n - 1) >= -battery_tolerance_j(energy)
+
+    def _launch_counts(self, team: tuple[Robot, ...]) -> tuple[int, int]:
+        """(L0, L - L0): launch cells explored at instant 0 at most, and the rest (candidates
+        at distance 1), for robots that all start at launch points."""
+        cells = len({c for r in team for c in r.starts})
+        used = min(cells, len(team))
+        return used, cells - used
+
+    def _cumulative(self, unused_launch: int) -> list[int]:
+        """cum[d]: candidate cells at distance 1..d (unused launch cells at distance 1)."""
+        counts = list(self.at_distance)
+        counts[0] = 0
+        if len(counts) > 1:
+            counts[1] += unused_launch
+        return list(itertools.accumulate(counts))
+
+    def first_distances(self, robots: RobotsArg) -> list[int | None]:
         """g_1 <= ... <= g_R: the least distance of a cell the i-th robot can be the explorer of
         (None: every cell within the horizon is some earlier robot's)."""
+        team = self.team(robots)
+        _, unused = self._launch_counts(team)
+        return self._first_distances(len(team), self._cumulative(unused))
+
+    @staticmethod
+    def _first_distances(robots: int, cum: list[int]) -> list[int | None]:
         gs: list[int | None] = []
-        d, within = 0, 0
+        d = 0
         for i in range(1, robots + 1):
-            while within < i and d + 1 < len(self.at_distance):
+            while cum[d] < i and d + 1 < len(cum):
                 d += 1
-                within += self.at_distance[d]
-            gs.append(d if within >= i else None)
+            gs.append(d if cum[d] >= i and d >= 1 else None)
         return gs
 
-    def _caps(self, gs: list[int | None], t: int) -> list[int]:
-        """c_i(t) = min(t - g_i + 1, e(g_i)), at least 0."""
-        return [0 if g is None or g > t else min(t - g + 1, self._energy_cap(g)) for g in gs]
+    def _class_caps(self, kind: int, battery_j: float) -> _ClassCaps:
+        """e(f) for robots of ``kind`` starting with ``battery_j``."""
+        key = (kind, battery_j)
+        if key not in self._caps:
+            energy = self.instance.kinds[kind].energy
+            self._caps[key] = _ClassCaps(self.instance, self.distance, energy, battery_j)
+        return self._caps[key]
 
-    def transit_bound(self, robots: int, t: int, gs: list[int | None] | None = None) -> int:
-        """U(t) of the module docstring: 1 + the most cells the robots can be explorers of by t
-        (``gs``: :meth:`first_distances`, when already known)."""
+    def transit_bound(self, robots: RobotsArg, t: int, gs: list[int | None] | None = None) -> int:
+        """U(t) of the module docstring: the cells explored at instant 0 plus the most cells the
+        robots can be explorers of by t (``gs``: :meth:`first_distances`, when already known)."""
+        team = self.team(robots)
+        used, unused = self._launch_counts(team)
         if t == 0:
-            return 1
+            return used
+        cum = self._cumulative(unused)
         if gs is None:
-            gs = self.first_distances(robots)
-        caps = self._caps(gs, t)
-        reach = self.reach_by_instant
-        best = sum(caps)
+            gs = self._first_distances(len(team), cum)
+        classes = {(r.kind, r.battery_j) for r in team}
+        caps_f = [self._class_caps(k, b) for k, b in sorted(classes)]
+        caps = [0 if g is None or g > t else min(t - g + 1, max(e(g) for e in caps_f)) for g in gs]
+        own = sum(min(t, self._class_caps(r.kind, r.battery_j)(1)) for r in team)
+        best = min(sum(caps), own)
         # C_t(f) + sum_{g_i < f} c_i(t): between two distinct g values the sum is constant and
         # C_t(f) falls with f, so only f = each g_i <= t, and f = t, need checking.
         below = 0
         candidates = sorted({g for g in gs if g is not None and g <= t} | {t})
         k = 0
+        horizon = min(t, len(cum) - 1)
         for f in candidates:
             while k < len(gs) and gs[k] is not None and gs[k] < f:  # type: ignore[operator]
                 below += caps[k]
                 k += 1
-            best = min(best, reach[t] - reach[f - 1] + below)
-        return 1 + best
+            best = min(best, cum[horizon] - cum[f - 1] + below)
+        return used + best
 
-    def explored_upper_bounds(self, robots: int) -> list[int]:
+    def explored_upper_bounds(self, robots: RobotsArg) -> list[int]:
         """E(t), an upper bound on cells explored by each 0-based instant t:
 
-        E(0) = 1,  E(t) = min(E(t-1) + R, U(t)),
+        E(0) = L0,  E(t) = min(E(t-1) + R, U(t)),
 
         U the transit bound of the module docstring (which includes the reach, time and energy
-        bounds)."""
-        if robots in self._cache:
-            return self._cache[robots]
-        if not self.survives_horizon:
-            bounds = [0] * len(self.reach_by_instant)
+        bounds). All zero when some robot cannot pay the fixed draw up to t_N."""
+        team = self.team(robots)
+        key = tuple(sorted((r.kind, r.battery_j, r.starts) for r in team))
+        if key in self._cache:
+            return self._cache[key]
+        n = self.instance.instants
+        if not team or not self.team_survives(team):
+            bounds = [0] * n
         else:
-            gs = self.first_distances(robots)
-            bounds = [1]
-            for t in range(1, len(self.reach_by_instant)):
-                bounds.append(min(bounds[-1] + robots, self.transit_bound(robots, t, gs)))
-        self._cache[robots] = bounds
+            _, unused = self._launch_counts(team)
+            gs = self._first_distances(len(team), self._cumulative(unused))
+            bounds = [self.transit_bound(team, 0)]
+            for t in range(1, n):
+                bounds.append(min(bounds[-1] + len(team), self.transit_bound(team, t, gs)))
+        self._cache[key] = bounds
         return bounds
 
-    def max_explored(self, robots: int, t: int) -> int:
-        """Upper bound on cells explored by 0-based instant t with ``robots`` robots."""
-        if not self.survives_horizon:
-            return 0
-        if robots in self._cache:
-            return self._cache[robots][t]
-        return min(1 + robots * t, self.transit_bound(robots, t))
+    def max_explored(self, robots: RobotsArg, t: int) -> int:
+        """Upper bound on cells explored by 0-based instant t with these robots."""
+        return self.explored_upper_bounds(robots)[t]
 
-    def completion_lower_bound(self, robots: int, required: int) -> int | None:
+    def completion_lower_bound(self, robots: RobotsArg, required: int) -> int | None:
         """Smallest t (epochs) at which ``required`` cells might be explored; None if never."""
         for t, bound in enumerate(self.explored_upper_bounds(robots)):
             if bound >= required:
                 return t
         return None
+
+
+class _ClassCaps:
+    """e(f) for one robot class (kind and first battery): the most cells at distance >= f a
+    robot can be the explorer of, after f - 1 transit moves, within the battery left above the
+    fixed draw (and at most one per transition). Computed once per f."""
+
+    def __init__(self, instance: Instance, dist: list[int], energy: EnergyModel, battery_j: float) -> None:
+        n = instance.instants
+        self.instants = n
+        self.energy = energy
+        self.budget_j = battery_j - energy.fixed_j * (n - 1) + battery_tolerance_j(energy)
+        several = len(instance.launch) > 1
+        launch = {p.cell for p in instance.launch}
+        # Candidate cells within the horizon by sensing cost; with several launch points, a
+        # launch cell is a candidate at distance 1.
+        self.by_cost = sorted(
+            (energy.explore_j[c], max(1, d))
+            for c, d in enumerate(dist)
+            if 0 < d <= n - 1 or (d == 0 and several and c in launch)
+        )
+        self.known: dict[int, int] = {}
+
+    def __call__(self, f: int) -> int:
+        if f not in self.known:
+            step = self.energy.move_straight_j
+            spent = step * (f - 1)
+            k = 0
+            for cost, d in self.by_cost:
+                if k >= self.instants - f or spent + step + cost > self.budget_j:
+                    break
+                if d >= f:
+                    spent += step + cost
+                    k += 1
+            self.known[f] = k
+        return self.known[f]
 
 
 def exploration_bound(instance: Instance) -> ExplorationBound:
@@ -148,31 +263,7 @@ def exploration_bound(instance: Instance) -> ExplorationBound:
     for d in dist:
         if 0 <= d < n:
             at_distance[d] += 1
-    reach = list(itertools.accumulate(at_distance))
-    energy = instance.energy
-    tol = battery_tolerance_j(energy)
-    budget = energy.battery_j - energy.fixed_j * (n - 1)
-    survives = budget >= -tol
-    # Cells within the horizon by sensing cost (the straight move is added per cell below).
-    by_cost = sorted((energy.explore_j[c], d) for c, d in enumerate(dist) if 0 < d <= n - 1)
-    caps: dict[int, int] = {}
-
-    def energy_cap(f: int) -> int:
-        """e(f): most cells at distance >= f a robot can be the explorer of, after f - 1 transit
-        moves, within the battery left above the fixed draw (and one per transition)."""
-        if f not in caps:
-            spent = energy.move_straight_j * (f - 1)
-            k = 0
-            for cost, d in by_cost:
-                if k >= n - f or spent + energy.move_straight_j + cost > budget + tol:
-                    break
-                if d >= f:
-                    spent += energy.move_straight_j + cost
-                    k += 1
-            caps[f] = k
-        return caps[f]
-
-    return ExplorationBound(reach, energy_cap(1), survives, at_distance, caps, energy_cap)
+    return ExplorationBound(instance, dist, at_distance)
 
 
 def describe_infeasibility(bound: ExplorationBound, instance: Instance, robots: int) -> str:

@@ -82,11 +82,13 @@ class Grid:
         (c0, r0), (c1, r1) = self.cells[i], self.cells[j]
         return c0 != c1 and r0 != r1
 
-    def distances_from(self, source: int) -> list[int]:
-        """Moves needed to reach each free cell from ``source`` (BFS; unreachable = -1)."""
+    def distances_from(self, *sources: int) -> list[int]:
+        """Moves needed to reach each free cell from the nearest of ``sources`` (BFS;
+        unreachable = -1)."""
         dist = [-1] * len(self.cells)
-        dist[source] = 0
-        queue = deque([source])
+        for source in sources:
+            dist[source] = 0
+        queue = deque(dict.fromkeys(sources))
         while queue:
             i = queue.popleft()
             for j in self.neighbours[i]:
