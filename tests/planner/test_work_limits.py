@@ -126,7 +126,7 @@ def test_state_search_limit_gives_way_to_the_milp_with_the_same_answer() -> None
 
 def test_state_search_stops_mid_layer_at_its_limit() -> None:
     instance = build_instance(parse_scenario(FUZZ350))  # the full search examines ~200,000
-    limited = _StateSearch(instance, 3, "coverage", 20_000, Stopper())
+    limited = _StateSearch(instance, instance.robots((3,)), "coverage", 20_000, Stopper())
     assert limited.run() is None
     assert limited.examined == 20_001  # counted state by state, not layer by layer
     assert search(instance, 3, goal="coverage", max_states=20_000) is None

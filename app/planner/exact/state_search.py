@@ -2,7 +2,8 @@
 
 Where the MILP's relaxation is weak (tiny grids whose batteries bind) branch and bound can take
 minutes to prove what an enumeration of states proves in a second. A state at instant t is the
-explored set and the robots' (cell, battery) pairs, sorted (robots are identical). A state is kept
+explored set and the robots' (kind, cell, battery) triples, sorted (robots of a kind are
+identical). The first layer holds every way the robots can stand at their starts. A state is kept
 only if every robot can still pay the fixed draw up to t_N (so it can always finish by staying),
 only if the counting bound still lets it reach the goal, and only if no kept state with the same
 cells and explored set has every battery at least as full (dominance). Layers are expanded in
@@ -28,22 +29,23 @@ from dataclasses import dataclass
 
 from app.planner.compile.energy import battery_tolerance_j
 from app.planner.compile.instance import Instance
+from app.planner.compile.robots import Robot
 from app.planner.types.stopping import Stopper
 
 _TOL = 1e-9
 _POLL_EVERY = 1024
 """States (work units) between two polls of the stop request and the deadline."""
 
-Move = tuple[int, float]
-"""(cell, battery after the move) of one robot."""
+Move = tuple[int, int, float]
+"""(kind, cell, battery after the move) of one robot."""
 Robots = tuple[Move, ...]
-"""Sorted (cell, battery) pairs."""
+"""Sorted (kind, cell, battery) triples."""
 Key = tuple[int, Robots]
 """(explored-cells bitmask, robots)."""
 Parent = tuple[Key, tuple[int, ...]] | None
 """The previous state and, for each robot of this state, its index in the previous one."""
-Front = dict[tuple[int, tuple[int, ...]], list[tuple[float, ...]]]
-"""Non-dominated battery vectors per (explored set, robot cells)."""
+Front = dict[tuple[int, tuple[tuple[int, int], ...]], list[tuple[float, ...]]]
+"""Non-dominated battery vectors per (explored set, robot kinds and cells)."""
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,8 @@ class ExactAnswer:
     completion_epochs: int | None
     max_explored: int
     """The most cells the robots can explore by t_N (when the target cannot be met)."""
+    robots: tuple[Robot, ...] = ()
+    """The robot of each path (paths are in the search's order, not the trial's)."""
 
 
 Option = tuple[tuple[Move, ...], int, int]
@@ -67,7 +71,7 @@ class _StateSearch:
     def __init__(
         self,
         instance: Instance,
-        robots: int,
+        team: tuple[Robot, ...],
         goal: str,
         max_states: int,
         stop: Stopper,
@@ -75,32 +79,39 @@ class _StateSearch:
         horizon: int | None = None,
     ) -> None:
         grid = instance.grid
-        energy = instance.energy
         self.instance = instance
-        self.robots = robots
+        self.team = team
+        self.robots = len(team)
+        self.energies = [kind.energy for kind in instance.kinds]
         self.goal = goal
         self.max_states = max_states
         self.stop = stop
         self.n = instance.instants
         self.k = instance.required_cells
         self.moves = [(c, *grid.neighbours[c]) for c in range(grid.free_count)]
-        # The cheapest exploring move (straight move + sensing), for the per-robot capacity bound.
-        self.cheapest_j = energy.move_straight_j + min(
-            (energy.explore_j[c] for c in range(grid.free_count) if c != instance.start), default=0.0
-        )
+        # The cheapest exploring move (straight move + sensing) of each kind, for the per-robot
+        # capacity bound (with one launch point its cell is never explored by a move).
+        sole = instance.launch[0].cell if len(instance.launch) == 1 else -1
+        self.cheapest_j = [
+            e.move_straight_j
+            + min((e.explore_j[c] for c in range(grid.free_count) if c != sole), default=0.0)
+            for e in self.energies
+        ]
         self.known = known
         self.horizon = self.n - 1 if horizon is None else min(horizon, self.n - 1)
         """The last instant by which K must be explored (goal "completion")."""
         self.examined = 0
 
     def run(self) -> ExactAnswer | None:
-        instance, n, k = self.instance, self.n, self.k
-        start = instance.start
-        start_key: Key = (1 << start, tuple((start, instance.energy.battery_j) for _ in range(self.robots)))
-        history: list[dict[Key, Parent]] = [{start_key: None}]
-        best_count, best_key, best_t = 1, start_key, 0
-        if self.goal == "completion" and k <= 1:
-            return ExactAnswer(_trace(history, 0, start_key, n), 0, 1)
+        n, k = self.n, self.k
+        first = self._first_layer()
+        if not first:
+            return ExactAnswer(None, None, 0, self.team)
+        history: list[dict[Key, Parent]] = [first]
+        best_key = max(first, key=lambda key: key[0].bit_count())
+        best_count, best_t = best_key[0].bit_count(), 0
+        if self.goal == "completion" and best_count >= k:
+            return self._answer(_trace(history, 0, best_key, n), 0, best_count)
         last = self.horizon if self.goal == "completion" else n - 1
         for t in range(last):
             target = k if self.goal == "completion" else max(best_count, self.known) + 1
@@ -114,21 +125,65 @@ class _StateSearch:
                 if count > best_count:
                     best_count, best_key, best_t = count, key, t + 1
             if self.goal == "completion" and best_count >= k:
-                return ExactAnswer(_trace(history, best_t, best_key, n), best_t, best_count)
+                return self._answer(_trace(history, best_t, best_key, n), best_t, best_count)
             if not layer:
                 break
         if self.goal == "completion":
-            return ExactAnswer(None, None, best_count)
+            return ExactAnswer(None, None, best_count, self.team)
         if best_count <= self.known:
-            return ExactAnswer(None, None, self.known)  # nothing beats the known plan: it is optimal
-        return ExactAnswer(_trace(history, best_t, best_key, n), None, best_count)
+            # nothing beats the known plan: it is optimal
+            return ExactAnswer(None, None, self.known, self.team)
+        return self._answer(_trace(history, best_t, best_key, n), None, best_count)
+
+    def _answer(
+        self, traced: tuple[list[list[int]], list[Move]], completion: int | None, count: int
+    ) -> ExactAnswer:
+        """Traced paths, each with its robot of the trial (same kind and first battery, and a
+        start it may take)."""
+        paths, firsts = traced
+        spare = list(self.team)
+        robots: list[Robot] = []
+        for kind, cell, battery in firsts:
+            robot = next(r for r in spare if r.kind == kind and r.battery_j == battery and cell in r.starts)
+            spare.remove(robot)
+            robots.append(robot)
+        return ExactAnswer(paths, completion, count, tuple(robots))
+
+    def _first_layer(self) -> dict[Key, Parent]:
+        """Every way the trial's robots can stand at instant 0 (one start each, within the
+        launch points' limits), as states."""
+        limits = {p.cell: p.max_robots for p in self.instance.launch if p.max_robots is not None}
+        groups: list[list[tuple[int, ...]]] = []
+        members: list[tuple[int, float]] = []
+        for (kind, starts, battery), same in itertools.groupby(
+            sorted(self.team, key=lambda r: (r.kind, r.starts, r.battery_j)),
+            key=lambda r: (r.kind, r.starts, r.battery_j),
+        ):
+            size = len(list(same))
+            groups.append(list(itertools.combinations_with_replacement(starts, size)))
+            members.append((kind, battery))
+        layer: dict[Key, Parent] = {}
+        for choice in itertools.product(*groups):
+            cells = [c for cs in choice for c in cs]
+            if any(cells.count(c) > cap for c, cap in limits.items()):
+                continue
+            state = tuple(
+                sorted(
+                    (kind, c, battery)
+                    for (kind, battery), cs in zip(members, choice, strict=True)
+                    for c in cs
+                )
+            )
+            mask = 0
+            for c in cells:
+                mask |= 1 << c
+            layer[(mask, state)] = None
+        return layer
 
     def _expand(self, layer: dict[Key, Parent], t: int, target: int, last: int) -> dict[Key, Parent]:
         """The next layer: successors that can still reach ``target`` cells by instant ``last``,
         non-dominated. Batteries keep the fixed draw of every transition up to t_N."""
-        reserve_j = self.instance.energy.fixed_j * (self.n - 2 - t) - battery_tolerance_j(
-            self.instance.energy
-        )
+        reserve_j = [e.fixed_j * (self.n - 2 - t) - battery_tolerance_j(e) for e in self.energies]
         nxt: dict[Key, Parent] = {}
         fronts: Front = {}
         for key in layer:
@@ -139,8 +194,8 @@ class _StateSearch:
                 self._count()
                 perm = tuple(sorted(range(self.robots), key=lambda i: combo[i]))
                 new_state = tuple(combo[i] for i in perm)
-                batteries = tuple(b for _, b in new_state)
-                front = fronts.setdefault((new_mask, tuple(c for c, _ in new_state)), [])
+                batteries = tuple(b for _, _, b in new_state)
+                front = fronts.setdefault((new_mask, tuple((q, c) for q, c, _ in new_state)), [])
                 if any(_covers(other, batteries) for other in front):
                     continue
                 front[:] = [o for o in front if not _covers(batteries, o)]
@@ -150,7 +205,7 @@ class _StateSearch:
         return {
             key: parent
             for key, parent in nxt.items()
-            if tuple(b for _, b in key[1]) in fronts[(key[0], tuple(c for c, _ in key[1]))]
+            if tuple(b for _, _, b in key[1]) in fronts[(key[0], tuple((q, c) for q, c, _ in key[1]))]
         }
 
     def _count(self) -> None:
@@ -161,14 +216,15 @@ class _StateSearch:
             raise _OutOfWork
 
     def _group_options(
-        self, mask: int, state: Robots, reserve_j: float, remaining: int, useful: int
+        self, mask: int, state: Robots, reserves_j: list[float], remaining: int, useful: int
     ) -> list[list[Option]]:
-        """Per group of identical robots (same cell and battery), every multiset of moves that
-        keeps each robot able to pay the fixed draw up to t_N."""
-        energy, grid = self.instance.energy, self.instance.grid
+        """Per group of identical robots (same kind, cell and battery), every multiset of moves
+        that keeps each robot able to pay the fixed draw up to t_N."""
+        grid = self.instance.grid
         groups: list[list[Option]] = []
-        for (cell, battery), same in itertools.groupby(state):
+        for (kind, cell, battery), same in itertools.groupby(state):
             size = len(list(same))
+            energy, reserve_j, cheapest_j = self.energies[kind], reserves_j[kind], self.cheapest_j[kind]
             # (move, its new-cell bit, its capacity) for each affordable move of one robot.
             choices: list[tuple[Move, int, int]] = []
             for j in self.moves[cell]:
@@ -177,7 +233,8 @@ class _StateSearch:
                 gain = 1 << j if explores else 0
                 if battery - cost >= reserve_j:
                     left = battery - cost
-                    choices.append(((j, left), gain, self._capacity(left, reserve_j, useful)))
+                    cap = self._capacity(left, reserve_j, useful, cheapest_j)
+                    choices.append(((kind, j, left), gain, cap))
             options: list[Option] = []
             for ms in itertools.combinations_with_replacement(choices, size):
                 gain = 0
@@ -187,13 +244,14 @@ class _StateSearch:
             groups.append(options)
         return groups
 
-    def _capacity(self, battery_j: float, reserve_j: float, useful: int) -> int:
+    @staticmethod
+    def _capacity(battery_j: float, reserve_j: float, useful: int, cheapest_j: float) -> int:
         """Most further cells a robot can explore in time: one per transition up to the last
         instant that counts (``useful`` transitions), and no more than the battery left above
-        the fixed draw of the remaining transitions pays for."""
-        if self.cheapest_j <= 0:
+        the fixed draw of the remaining transitions pays for (``cheapest_j`` an exploring move)."""
+        if cheapest_j <= 0:
             return max(0, useful)
-        return max(0, min(useful, int((battery_j - reserve_j) / self.cheapest_j + _TOL)))
+        return max(0, min(useful, int((battery_j - reserve_j) / cheapest_j + _TOL)))
 
     def _combinations(
         self, mask: int, groups: list[list[Option]], target: int
@@ -223,7 +281,7 @@ class _StateSearch:
 
 def search(
     instance: Instance,
-    robots: int,
+    robots: int | tuple[Robot, ...],
     *,
     goal: str,
     max_states: int = 400_000,
@@ -246,7 +304,8 @@ def search(
         return None
     horizon = None if known_completion is None else known_completion - 1
     stopper = stop or Stopper()
-    return _StateSearch(instance, robots, goal, max_states, stopper, known_coverage, horizon).run()
+    team = instance.robots((robots,)) if isinstance(robots, int) else robots
+    return _StateSearch(instance, team, goal, max_states, stopper, known_coverage, horizon).run()
 
 
 def _covers(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
@@ -257,10 +316,11 @@ def _covers(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
     return True
 
 
-def _trace(history: list[dict[Key, Parent]], t: int, key: Key, n: int) -> list[list[int]]:
-    """Robot paths from the start to state ``key`` at instant t, then staying until t_N."""
+def _trace(history: list[dict[Key, Parent]], t: int, key: Key, n: int) -> tuple[list[list[int]], list[Move]]:
+    """Robot paths from instant 0 to state ``key`` at instant t, then staying until t_N; and
+    each path's robot as it stood at instant 0 (kind, cell, battery)."""
     robots = len(key[1])
-    paths = [[cell] for cell, _ in key[1]]
+    paths = [[cell] for _, cell, _ in key[1]]
     index = list(range(robots))  # robot of the final state -> its index in the current state
     current = key
     for layer_t in range(t, 0, -1):
@@ -269,6 +329,7 @@ def _trace(history: list[dict[Key, Parent]], t: int, key: Key, n: int) -> list[l
         previous, perm = parent
         index = [perm[i] for i in index]
         for r in range(robots):
-            paths[r].append(previous[1][index[r]][0])
+            paths[r].append(previous[1][index[r]][1])
         current = previous
-    return [list(reversed(p)) + [p[0]] * (n - 1 - t) for p in paths]
+    firsts = [current[1][index[r]] for r in range(robots)]
+    return [list(reversed(p)) + [p[0]] * (n - 1 - t) for p in paths], firsts

@@ -398,7 +398,7 @@ def _exhaustive_trial(
             completion_lower_bound_epochs=stage.lb,
             solve_time_s=round(stage.clock.elapsed(), 4),
         ), None
-    plan = Solution.from_paths(instance, exact.paths)
+    plan = Solution.from_paths(instance, exact.paths, exact.robots)
     how = "exhaustive search over joint states"
     elapsed = stage.clock.elapsed()
     return feasible_trial(instance, robots, plan, plan.completion_epochs, elapsed, None, how), plan
@@ -511,7 +511,7 @@ def _default_coverage(
     exact = _exhaustive(instance, robots, "coverage", limits, stop, known_coverage=found.explored())
     if exact is not None:
         if exact.paths is not None:
-            found.best = _more(found.best, Solution.from_paths(instance, exact.paths))
+            found.best = _more(found.best, Solution.from_paths(instance, exact.paths, exact.robots))
         found.upper = exact.max_explored
         return True
     stop.check()
