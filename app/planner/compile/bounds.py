@@ -149,6 +149,10 @@ class ExplorationBound:
             gs.append(d if cum[d] >= i and d >= 1 else None)
         return gs
 
+    def exploring_moves(self, robot: Robot) -> int:
+        """m of the energy bound for one robot (its kind, its first battery): e(1)."""
+        return self._class_caps(robot.kind, robot.battery_j)(1)
+
     def _class_caps(self, kind: int, battery_j: float) -> _ClassCaps:
         """e(f) for robots of ``kind`` starting with ``battery_j``."""
         key = (kind, battery_j)

@@ -18,6 +18,7 @@ from typing import Any, Literal, Protocol, TypeVar
 import pyomo.environ as pyo
 
 from app.planner.compile.bounds import ExplorationBound
+from app.planner.compile.robots import Robot
 from app.planner.types.stopping import Stopper, polled
 
 Objective = Literal["completion", "coverage"]
@@ -36,6 +37,16 @@ class Horizon(Protocol):
 
     @property
     def robots(self) -> int: ...
+    @property
+    def team(self) -> tuple[Robot, ...]:
+        """The trial's robots (their kinds, starts and first batteries)."""
+        ...
+
+    @property
+    def fixed_start(self) -> int | None:
+        """The one cell every robot starts at (None: robots choose among launch points)."""
+        ...
+
     @property
     def instants(self) -> int: ...
     @property
@@ -57,19 +68,34 @@ def polled_terms(stop: Stopper, terms: Iterable[T], every: int = TERM_POLL_EVERY
 
 
 def explored(m: pyo.ConcreteModel, t: int, c: int) -> Any:
-    """e[t,c], or 0 where c is not reachable by t (so not explored)."""
+    """e[t,c], or 0 where c is not reachable by t (so not explored) and before t_1."""
     return m.e[t, c] if (t, c) in m.E_INDEX else 0
 
 
-def add_exploration_variables(m: pyo.ConcreteModel, ix: Horizon, start: int) -> None:
-    """e[t,c] = 1 when cell c is explored by instant t (eqs. 4-6); the start is explored at t_1.
+def add_exploration_variables(m: pyo.ConcreteModel, ix: Horizon) -> None:
+    """e[t,c] = 1 when cell c is explored by instant t (eqs. 4-6); the start is explored at t_1
+    (with several launch points, the launch cells robots start at: eq. 4 at t_1 and eq. 6).
 
     Only where c is reachable by t: elsewhere e is 0 by construction."""
     m.E_INDEX = pyo.Set(dimen=2, initialize=[(t, c) for t in range(ix.instants) for c in ix.reach[t]])
     # Sparse (dense=False): each variable is made when a constraint first uses it, inside the
     # polled rules, so that a stop is seen during a large build; HiGHS gets the same model.
     m.e = pyo.Var(m.E_INDEX, domain=pyo.Binary, dense=False)
-    m.e[0, start].fix(1)
+    if ix.fixed_start is not None:
+        m.e[0, ix.fixed_start].fix(1)
+
+
+def explored_at_start(m: pyo.ConcreteModel, ix: Horizon) -> Any:
+    """Cells explored at t_1: 1 (the start), or sum_c e[0,c] over the launch cells."""
+    if ix.fixed_start is not None:
+        return 1
+    return sum(m.e[0, c] for c in ix.reach[0])
+
+
+def _explored_rows(m: pyo.ConcreteModel, ix: Horizon) -> list[tuple[int, int]]:
+    """Where eqs. 4 and 6 apply: t >= 1, and t = 0 when robots choose their launch point."""
+    first = 1 if ix.fixed_start is not None else 0
+    return [(t, c) for (t, c) in m.E_INDEX if t >= first]
 
 
 def _after_start(m: pyo.ConcreteModel) -> list[tuple[int, int]]:
@@ -78,9 +104,9 @@ def _after_start(m: pyo.ConcreteModel) -> list[tuple[int, int]]:
 
 def add_explored_upper(m: pyo.ConcreteModel, ix: Horizon, arrivals: Arrivals) -> None:
     """Eq. 4: e[t,c] <= e[t-1,c] + sum_r l[r,t,c], for t >= 1 (a cell becomes explored only
-    when a robot is there)."""
+    when a robot is there); at t = 0 too (e[-1,c] = 0) when robots choose their launch point."""
     m.explored_upper = pyo.Constraint(
-        _after_start(m),
+        _explored_rows(m, ix),
         rule=polled(ix.stop, lambda m, t, c: m.e[t, c] <= explored(m, t - 1, c) + arrivals(m, t, c)),
     )
 
@@ -108,7 +134,9 @@ def add_exploration_count_cut(
     """Valid cut: every cell explored after t_1 (all but the start) was entered unexplored by some
     robot, which paid its sensing there (eq. 8's s term), so
 
-        sum_c e[t,c] <= 1 + sum_{t' <= t} sum_{k in sensed[t']} s[k]      for t >= 1.
+        sum_c e[t,c] <= E_1 + sum_{t' <= t} sum_{k in sensed[t']} s[k]      for t >= 1,
+
+    E_1 the cells explored at t_1 (:func:`explored_at_start`).
 
     No plan is cut off: each cell counted on the left has at least one sensing entry on the right.
     Nothing to write when no cell besides the start is reachable (no s)."""
@@ -117,7 +145,7 @@ def add_exploration_count_cut(
 
     def rule(m: pyo.ConcreteModel, t: int) -> object:
         entries = sum(polled_terms(ix.stop, (m.s[k] for tt in range(1, t + 1) for k in sensed.get(tt, []))))
-        return sum(m.e[t, c] for c in ix.reach[t]) <= 1 + entries
+        return sum(m.e[t, c] for c in ix.reach[t]) <= explored_at_start(m, ix) + entries
 
     m.exploration_count = pyo.Constraint(range(1, ix.instants), rule=polled(ix.stop, rule, every=10))
 
@@ -154,7 +182,7 @@ def add_objective(
     if objective == "coverage":
         m.objective = pyo.Objective(expr=sum(m.e[last, c] for c in ix.reach[last]), sense=pyo.maximize)
         return
-    earliest = bound.completion_lower_bound(ix.robots, required) or 0
+    earliest = bound.completion_lower_bound(ix.team, required) or 0
     add_target(m, ix, required)
     add_completion_indicator(m, ix, required, earliest)
     m.objective = pyo.Objective(expr=sum(m.d[t] for t in range(ix.instants)), sense=pyo.minimize)

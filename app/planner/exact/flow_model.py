@@ -25,6 +25,7 @@ import pyomo.environ as pyo
 
 from app.planner.compile.bounds import ExplorationBound
 from app.planner.compile.instance import Instance
+from app.planner.compile.robots import Robot
 from app.planner.compile.solution import explored_sets
 from app.planner.exact.constraints import (
     Arrivals,
@@ -55,6 +56,8 @@ class FlowIndex:
     robots: int
     instants: int
     start: int
+    team: tuple[Robot, ...]
+    """R robots of the fleet's one kind from its one start (the only trials this model plans)."""
     reach: list[list[int]]
     """reach[t]: cells reachable by instant t."""
     arcs: list[tuple[int, int, int]]
@@ -63,6 +66,10 @@ class FlowIndex:
     in_arcs: dict[tuple[int, int], list[tuple[int, int, int]]]
     stop: Stopper
     """Polled between families and every thousand constraints."""
+
+    @property
+    def fixed_start(self) -> int:
+        return self.start
 
 
 def _flow_index(instance: Instance, robots: int, stop: Stopper) -> FlowIndex:
@@ -76,7 +83,8 @@ def _flow_index(instance: Instance, robots: int, stop: Stopper) -> FlowIndex:
         t, c, j = a
         out_arcs.setdefault((t, c), []).append(a)
         in_arcs.setdefault((t + 1, j), []).append(a)
-    return FlowIndex(robots, n, instance.start, reach, arcs, out_arcs, in_arcs, stop)
+    team = instance.robots((robots,))
+    return FlowIndex(robots, n, instance.start, team, reach, arcs, out_arcs, in_arcs, stop)
 
 
 def inflow(fx: FlowIndex) -> Arrivals:
@@ -214,7 +222,7 @@ def build_flow_model(
     families: list[Callable[[], None]] = [
         lambda: add_arc_flow(m, fx),
         lambda: add_flow_conservation(m, fx),
-        lambda: add_exploration_variables(m, fx, instance.start),
+        lambda: add_exploration_variables(m, fx),
         lambda: add_explored_upper(m, fx, inflow(fx)),
         lambda: add_explored_monotone(m, fx),
         lambda: add_explored_by_arrivals(m, fx),

@@ -20,6 +20,7 @@ import pyomo.environ as pyo
 
 from app.planner.compile.bounds import ExplorationBound
 from app.planner.compile.instance import Instance
+from app.planner.compile.robots import Robot
 from app.planner.compile.solution import explored_sets, replay
 from app.planner.exact.constraints import (
     Arrivals,
@@ -46,7 +47,10 @@ __all__ = [
 
 @dataclass(frozen=True)
 class ModelIndex:
-    robots: int
+    team: tuple[Robot, ...]
+    """The trial's robots: robot r of the model is team[r]."""
+    fixed_start: int | None
+    """The one cell every robot starts at (None: robots choose among launch points)."""
     instants: int
     reach: list[list[int]]
     """reach[t]: cells reachable by instant t."""
@@ -55,8 +59,12 @@ class ModelIndex:
     stop: Stopper
     """Polled between families and every thousand constraints (the build can take minutes)."""
 
+    @property
+    def robots(self) -> int:
+        return len(self.team)
 
-def _index(instance: Instance, robots: int, stop: Stopper) -> ModelIndex:
+
+def _index(instance: Instance, team: tuple[Robot, ...], stop: Stopper) -> ModelIndex:
     n = instance.instants
     dist = instance.distance
     reach = [[c for c, d in enumerate(dist) if 0 <= d <= t] for t in range(n)]
@@ -64,11 +72,14 @@ def _index(instance: Instance, robots: int, stop: Stopper) -> ModelIndex:
     arcs = [(c, c) for c in range(grid.free_count)] + [
         (c, j) for c in range(grid.free_count) for j in grid.neighbours[c]
     ]
-    return ModelIndex(robots, n, reach, arcs, stop)
+    starts = {c for robot in team for c in robot.starts}
+    fixed = next(iter(starts)) if len(starts) == 1 else None
+    return ModelIndex(team, fixed, n, reach, arcs, stop)
 
 
-def add_position_variables(m: pyo.ConcreteModel, ix: ModelIndex, start: int) -> None:
-    """l[r,t,c] = 1 when robot r is at cell c at instant t; every robot starts at the start cell."""
+def add_position_variables(m: pyo.ConcreteModel, ix: ModelIndex, instance: Instance) -> None:
+    """l[r,t,c] = 1 when robot r is at cell c at instant t; every robot starts at the start cell,
+    or at one of its starts within each launch point's max_robots: sum_r l[r,0,c] <= max."""
     m.L_INDEX = pyo.Set(
         dimen=3,
         initialize=[(r, t, c) for r in range(ix.robots) for t in range(ix.instants) for c in ix.reach[t]],
@@ -76,8 +87,19 @@ def add_position_variables(m: pyo.ConcreteModel, ix: ModelIndex, start: int) -> 
     # Sparse (dense=False): each variable is made when a constraint first uses it, inside the
     # polled rules, so that a deadline is seen during a large build; HiGHS gets the same model.
     m.l = pyo.Var(m.L_INDEX, domain=pyo.Binary, dense=False)
-    for r in range(ix.robots):
-        m.l[r, 0, start].fix(1)
+    if ix.fixed_start is not None:
+        for r in range(ix.robots):
+            m.l[r, 0, ix.fixed_start].fix(1)
+        return
+    for r, robot in enumerate(ix.team):
+        for c in ix.reach[0]:
+            if c not in robot.starts:
+                m.l[r, 0, c].fix(0)
+    limited = [p for p in instance.launch if p.max_robots is not None]
+    m.launch_limit = pyo.Constraint(
+        range(len(limited)),
+        rule=lambda m, i: sum(m.l[r, 0, limited[i].cell] for r in range(ix.robots)) <= limited[i].max_robots,
+    )
 
 
 def add_one_place_per_robot(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
@@ -132,19 +154,21 @@ def robots_at(ix: ModelIndex) -> Arrivals:
 
 def add_explored_by_each_robot(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
     """Eq. 6, |R| e[t,c] >= sum_r l[r,t,c] (a cell where a robot is is explored), written per
-    robot, e[t,c] >= l[r,t,c]: the same integer points (l and e are binary), a tighter relaxation."""
+    robot, e[t,c] >= l[r,t,c]: the same integer points (l and e are binary), a tighter relaxation.
+    From t_1 on when robots choose their launch point (else t_1 is fixed)."""
+    first = 1 if ix.fixed_start is not None else 0
     m.explored_visit = pyo.Constraint(
-        [(r, t, c) for r in range(ix.robots) for (t, c) in m.E_INDEX if t > 0],
+        [(r, t, c) for r in range(ix.robots) for (t, c) in m.E_INDEX if t >= first],
         rule=polled(ix.stop, lambda m, r, t, c: m.e[t, c] >= m.l[r, t, c]),
     )
 
 
-def add_sensing_indicator(m: pyo.ConcreteModel, ix: ModelIndex, start: int) -> None:
+def add_sensing_indicator(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
     """s[r,t,c] = (1 - e[t-1,c]) * l[r,t,c] (eq. 8's sensing and transmission product).
 
     McCormick envelope, exact for binary l and e: s >= l - e, s <= l, s <= 1 - e, s >= 0.
     """
-    keys = [(r, t, c) for (r, t, c) in m.L_INDEX if t > 0 and c != start]
+    keys = [(r, t, c) for (r, t, c) in m.L_INDEX if t > 0 and c != ix.fixed_start]
     m.S_INDEX = pyo.Set(dimen=3, initialize=keys)
     m.s = pyo.Var(m.S_INDEX, bounds=(0, 1), dense=False)
     m.sensing_lower = pyo.Constraint(
@@ -160,27 +184,30 @@ def add_sensing_indicator(m: pyo.ConcreteModel, ix: ModelIndex, start: int) -> N
 
 
 def add_battery(m: pyo.ConcreteModel, ix: ModelIndex, instance: Instance) -> None:
-    """Eq. 8, in joules (powers times epoch_s):
+    """Eq. 8, in joules (powers times epoch_s), with robot r's kind's powers:
 
     b[r,t+1] = b[r,t] - (P_RX + P_idle) dt - sum_{c != c'} P_move(c,c') dt x[r,t,c,c']
-               - sum_c (P_SEN + P_TX(c)) dt s[r,t+1,c],     0 <= b[r,t] <= B_max, b[r,0] = B_max.
+               - sum_c (P_SEN + P_TX(c)) dt s[r,t+1,c],     0 <= b[r,t] <= b[r,0],
+
+    b[r,0] = B_max (or the battery a robot in the field reported).
     """
-    energy = instance.energy
+    energies = [instance.kinds[robot.kind].energy for robot in ix.team]
     grid = instance.grid
-    m.b = pyo.Var(range(ix.robots), range(ix.instants), bounds=(0, energy.battery_j))
+    m.b = pyo.Var(range(ix.robots), range(ix.instants), bounds=lambda m, r, t: (0, ix.team[r].battery_j))
     for r in range(ix.robots):
-        m.b[r, 0].fix(energy.battery_j)
+        m.b[r, 0].fix(ix.team[r].battery_j)
     moves: dict[tuple[int, int], list[tuple[tuple[int, int, int, int], float]]] = {}
     for key in m.X_INDEX:
         r, t, c, j = key
         if c != j:
-            moves.setdefault((r, t), []).append((key, energy.move_j(grid, c, j)))
+            moves.setdefault((r, t), []).append((key, energies[r].move_j(grid, c, j)))
     senses: dict[tuple[int, int], list[int]] = {}
     for r, t, c in m.S_INDEX:
         senses.setdefault((r, t), []).append(c)
     ix.stop.check()
 
     def rule(m: pyo.ConcreteModel, r: int, t: int) -> object:
+        energy = energies[r]
         motion = sum(cost * m.x[key] for key, cost in moves.get((r, t), []))
         sensing = sum(energy.explore_j[c] * m.s[r, t + 1, c] for c in senses.get((r, t + 1), []))
         return m.b[r, t + 1] == m.b[r, t] - energy.fixed_j - motion - sensing
@@ -198,55 +225,58 @@ def _sensed_by_robot(m: pyo.ConcreteModel, ix: ModelIndex) -> dict[int, list[tup
 def add_energy_cut(m: pyo.ConcreteModel, ix: ModelIndex, bound: ExplorationBound) -> None:
     """Valid cut from the energy counting bound (bounds.py): after the fixed draw of eq. 8 on all
     N - 1 transitions, each exploring move costs at least a straight move plus the sensing and
-    transmission of a distinct cell, so robot r enters at most m unexplored cells:
-    sum_{t,c} s[r,t,c] <= m (``bound.exploring_moves_per_robot``)."""
+    transmission of a distinct cell, so robot r enters at most m_r unexplored cells:
+    sum_{t,c} s[r,t,c] <= m_r (``bound.exploring_moves(robot)``, e(1) of its kind and battery)."""
     if not m.S_INDEX:
         return  # no cell besides the start is reachable
     per_robot = _sensed_by_robot(m, ix)
-    cap = bound.exploring_moves_per_robot
+    caps = [bound.exploring_moves(robot) for robot in ix.team]
     m.energy_cap = pyo.Constraint(
-        range(ix.robots), rule=lambda m, r: sum(m.s[k] for k in per_robot[r]) <= cap
+        range(ix.robots), rule=lambda m, r: sum(m.s[k] for k in per_robot[r]) <= caps[r]
     )
 
 
 def add_symmetry_breaking(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
-    """Valid symmetry breaking (robots are identical): order them by the cells they explore first,
-    sum_{t,c} s[r,t,c] >= sum_{t,c} s[r+1,t,c]. Any plan can be relabelled to satisfy this, so no
-    optimum is cut off."""
+    """Valid symmetry breaking (robots of a kind, with the same starts and battery, are
+    identical; the team lists them one after another): order them by the cells they explore
+    first, sum_{t,c} s[r,t,c] >= sum_{t,c} s[r+1,t,c]. Any plan can be relabelled to satisfy
+    this, so no optimum is cut off."""
     if not m.S_INDEX:
         return  # no cell besides the start is reachable: nothing to order
     per_robot = _sensed_by_robot(m, ix)
     m.symmetry = pyo.Constraint(
-        range(ix.robots - 1),
+        [r for r in range(ix.robots - 1) if ix.team[r] == ix.team[r + 1]],
         rule=lambda m, r: sum(m.s[k] for k in per_robot[r]) >= sum(m.s[k] for k in per_robot[r + 1]),
     )
 
 
 def build_model(
     instance: Instance,
-    robots: int,
+    robots: int | tuple[Robot, ...],
     bound: ExplorationBound,
     objective: Objective = "completion",
     stop: Stopper | None = None,
 ) -> pyo.ConcreteModel:
-    """RP(T, R, kappa) for ``robots`` robots.
+    """RP(T, R, kappa) for ``robots`` robots (a number of the fleet's one kind from its one
+    start, or a trial's robots).
 
     objective "completion": eq. 9, min sum_t d_t subject to eqs. 1-8.
     objective "coverage": max sum_c e[t_N, c] subject to eqs. 2-6 and 8 (the best a fleet can do
     when eq. 1 cannot be met).
     ``stop`` is checked between families and inside them (StopRequested, DeadlineReached).
     """
-    ix = _index(instance, robots, stop or Stopper())
-    m = pyo.ConcreteModel(name=f"RP_R{robots}")
+    team = instance.robots((robots,)) if isinstance(robots, int) else robots
+    ix = _index(instance, team, stop or Stopper())
+    m = pyo.ConcreteModel(name=f"RP_R{ix.robots}")
     families: list[Callable[[], None]] = [
-        lambda: add_position_variables(m, ix, instance.start),
+        lambda: add_position_variables(m, ix, instance),
         lambda: add_one_place_per_robot(m, ix),
         lambda: add_moves(m, ix, instance),
-        lambda: add_exploration_variables(m, ix, instance.start),
+        lambda: add_exploration_variables(m, ix),
         lambda: add_explored_upper(m, ix, robots_at(ix)),
         lambda: add_explored_monotone(m, ix),
         lambda: add_explored_by_each_robot(m, ix),
-        lambda: add_sensing_indicator(m, ix, instance.start),
+        lambda: add_sensing_indicator(m, ix),
         lambda: add_battery(m, ix, instance),
         lambda: add_exploration_count_cut(m, ix, sensed_by_instant(m.S_INDEX, instant_at=1)),
         lambda: add_energy_cut(m, ix, bound),
@@ -270,11 +300,16 @@ def robot_paths(m: pyo.ConcreteModel, robots: int, instants: int) -> list[list[i
     return paths
 
 
-def set_start_values(m: pyo.ConcreteModel, instance: Instance, paths: list[list[int]]) -> None:
-    """Give every variable its value in the plan ``paths`` (a MIP start for HiGHS).
+def set_start_values(
+    m: pyo.ConcreteModel, instance: Instance, paths: list[list[int]], team: tuple[Robot, ...] | None = None
+) -> None:
+    """Give every variable its value in the plan ``paths`` of the model's robots ``team`` (a MIP
+    start for HiGHS; ``paths[r]`` is the model's robot r).
 
-    ``paths`` must respect the symmetry order (robots by cells explored first, non-increasing)."""
+    ``paths`` must respect the symmetry order (identical robots by cells explored first,
+    non-increasing)."""
     robots, n = len(paths), instance.instants
+    team = team if team is not None else instance.robots((robots,))
     explored_at = explored_sets(paths)
     for r, t, c in m.L_INDEX:
         if not m.l[r, t, c].fixed:
@@ -286,7 +321,8 @@ def set_start_values(m: pyo.ConcreteModel, instance: Instance, paths: list[list[
             m.e[t, c].set_value(1 if c in explored_at[t] else 0)
     for r, t, c in m.S_INDEX:
         m.s[r, t, c].set_value(1 if paths[r][t] == c and c not in explored_at[t - 1] else 0)
-    battery = replay(instance.grid, [instance.energy], paths).battery_j
+    energies = [instance.kinds[robot.kind].energy for robot in team]
+    battery = replay(instance.grid, energies, paths, [robot.battery_j for robot in team]).battery_j
     for r in range(robots):
         for t in range(1, n):
             m.b[r, t].set_value(max(0.0, battery[r][t]))
