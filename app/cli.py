@@ -39,7 +39,8 @@ def _progress(event: SearchProgress) -> None:
         return
     if event.trials:
         t = event.trials[-1]
-        print(f"  R={t.fleet_size}: {t.outcome} ({t.solve_time_s:.2f} s)", file=sys.stderr, flush=True)
+        what = f"R={t.fleet_size}" if t.composition is None else f"mix {t.composition}"
+        print(f"  {what}: {t.outcome} ({t.solve_time_s:.2f} s)", file=sys.stderr, flush=True)
 
 
 def _summary(plan: Plan) -> str:
@@ -47,7 +48,7 @@ def _summary(plan: Plan) -> str:
     lines = [
         f"Scenario {plan.scenario_name}: {g.cols} x {g.rows} cells of {g.cell_size_m:g} m, "
         f"{g.free_cells} free, {g.required_cells} required (ERR {plan.exploration_rate:.0%}), "
-        f"{g.instants} instants of {g.epoch_s:g} s, profile {plan.profile.name}",
+        f"{g.instants} instants of {g.epoch_s:g} s, profile {', '.join(p.name for p in plan.profiles)}",
         f"Status: {plan.status}",
         plan.message,
     ]

@@ -60,15 +60,19 @@ def test_constructive_plans_pass_the_invariants(data: dict[str, Any], expected: 
         instance = build_instance(parse_scenario(data_r))
         built = construct(instance, robots, seed=robots)
         solution = Solution.from_paths(instance, built.paths)
+        team = instance.robots((robots,))
         trial = (
-            feasible_trial(instance, robots, solution, 0, 0.0, None, "constructive plan")
+            feasible_trial(instance, team, solution, 0, 0.0, None, "constructive plan")
             if built.reached_target
             else Trial(fleet_size=robots, outcome="unknown", reason="constructive plan only")
         )
         plan = assemble_plan(
             instance,
             [trial],
+            trial if built.reached_target else None,
             solution if built.reached_target else None,
+            minimal=robots == 1,
+            fleet_lower_bound=1,
             best_effort=None if built.reached_target else solution,
             coverage_upper_bound=None,
             wall_time_s=0.0,

@@ -85,8 +85,8 @@ def greedy_runs(monkeypatch: pytest.MonkeyPatch) -> list[int]:
     runs: list[int] = []
     original = construct_module.greedy_once
 
-    def counting(instance: Any, robots: int, *args: Any, **kwargs: Any) -> Any:
-        runs.append(robots)
+    def counting(instance: Any, robots: Any, *args: Any, **kwargs: Any) -> Any:
+        runs.append(robots if isinstance(robots, int) else len(robots))
         return original(instance, robots, *args, **kwargs)
 
     monkeypatch.setattr(construct_module, "greedy_once", counting)

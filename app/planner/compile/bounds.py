@@ -270,30 +270,43 @@ def exploration_bound(instance: Instance) -> ExplorationBound:
     return ExplorationBound(instance, dist, at_distance)
 
 
-def describe_infeasibility(bound: ExplorationBound, instance: Instance, robots: int) -> str:
-    """Why ``robots`` robots cannot explore K cells by t_N, in words with the numbers."""
+def describe_infeasibility(bound: ExplorationBound, instance: Instance, robots: RobotsArg) -> str:
+    """Why these robots cannot explore K cells by t_N, in words with the numbers."""
+    team = bound.team(robots)
     n, k = instance.instants, instance.required_cells
-    if not bound.survives_horizon:
-        e = instance.energy
-        return (
-            f"energy: the fixed draw {e.fixed_j:g} J x {n - 1} transitions exceeds the battery "
-            f"{e.battery_j:g} J"
-        )
+    count = len(team)
+    for robot in team:
+        if not bound.team_survives((robot,)):
+            e = instance.kinds[robot.kind].energy
+            whose = f" of profile {instance.kinds[robot.kind].name!r}" if len(instance.kinds) > 1 else ""
+            return (
+                f"energy: the fixed draw {e.fixed_j:g} J x {n - 1} transitions exceeds the battery "
+                f"{robot.battery_j:g} J{whose}"
+            )
+    at_start = bound.transit_bound(team, 0)
     if bound.reach_by_instant[n - 1] < k:
+        where = "the start" if len(instance.launch) == 1 else "a launch point"
         return (
-            f"reach: only {bound.reach_by_instant[n - 1]} cells are within {n - 1} moves of the "
-            f"start, {k} required"
+            f"reach: only {bound.reach_by_instant[n - 1]} cells are within {n - 1} moves of "
+            f"{where}, {k} required"
         )
-    if 1 + robots * (n - 1) < k:
-        return f"time: at most 1 + {robots} x {n - 1} = {1 + robots * (n - 1)} cells by t_N, {k} required"
-    m = bound.exploring_moves_per_robot
-    if 1 + robots * m < k:
+    if at_start + count * (n - 1) < k:
+        most = at_start + count * (n - 1)
+        return f"time: at most {at_start} + {count} x {n - 1} = {most} cells by t_N, {k} required"
+    caps = [bound.exploring_moves(robot) for robot in team]
+    if at_start + sum(caps) < k:
+        if len(set(caps)) == 1:
+            m = caps[0]
+            return (
+                f"energy: each robot can afford at most {m} exploring moves, so at most "
+                f"{at_start} + {count} x {m} = {at_start + count * m} cells, {k} required"
+            )
         return (
-            f"energy: each robot can afford at most {m} exploring moves, so at most "
-            f"1 + {robots} x {m} = {1 + robots * m} cells, {k} required"
+            f"energy: the robots can afford at most {sum(caps)} exploring moves together, so at "
+            f"most {at_start + sum(caps)} cells, {k} required"
         )
     return (
-        f"reach, time, energy and transit: cells within t moves of the start, at most {robots} new "
+        f"reach, time, energy and transit: cells within t moves of the start, at most {count} new "
         "cells per epoch, and robots that must first cross explored cells (paying motion and "
-        f"time) allow at most {bound.max_explored(robots, n - 1)} cells by t_N, {k} required"
+        f"time) allow at most {bound.max_explored(team, n - 1)} cells by t_N, {k} required"
     )

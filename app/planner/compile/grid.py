@@ -287,7 +287,13 @@ def start_cell(grid: Grid, scenario: Scenario) -> int:
     """Index of the start cell: (floor(x/s), floor(y/s)), or the free cell with lowest (row, col)."""
     if scenario.start is None:
         return 0
-    x, y = locate_point(grid, scenario.start, ("start",))
+    return point_cell(grid, scenario, scenario.start, ("start",))
+
+
+def point_cell(grid: Grid, scenario: Scenario, point: StartPoint, loc: tuple[str | int, ...]) -> int:
+    """Index of the free cell (floor(x/s), floor(y/s)) holding ``point`` (the start's rule);
+    InvalidScenarioError at ``loc`` when that cell is not free."""
+    x, y = locate_point(grid, point, loc)
     step = exact(grid.cell_size_m)
     cell = (math.floor(exact(x) / step), math.floor(exact(y) / step))
     if cell in grid.index:
@@ -299,4 +305,4 @@ def start_cell(grid: Grid, scenario: Scenario) -> int:
         reason = f"({x:g}, {y:g}) m is in blocked cell [{c}, {r}]"
     else:
         reason = f"({x:g}, {y:g}) m lies in cell [{c}, {r}], which is in an obstacle or outside the area"
-    raise InvalidScenarioError([FieldIssue(("start",), reason)])
+    raise InvalidScenarioError([FieldIssue(loc, reason)])

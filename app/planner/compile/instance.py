@@ -14,13 +14,13 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from app.planner.compile.energy import EnergyModel, build_energy_model
-from app.planner.compile.grid import Grid, build_grid, locate_point, start_cell
+from app.planner.compile.grid import Grid, build_grid, locate_point, point_cell, start_cell
 from app.planner.compile.robots import Composition, LaunchPoint, Robot, RobotKind
 from app.planner.types.errors import FieldIssue, InvalidScenarioError, LimitExceededError, PlannerError
 from app.planner.types.limits import PlannerLimits
 from app.planner.types.profiles import EnergyProfile, builtin_profiles
-from app.planner.types.scenario import Scenario, StartPoint, check_input_sizes
-from app.planner.types.timebase import instants, required_cells, seconds
+from app.planner.types.scenario import FleetObjective, MixedFleet, Scenario, StartPoint, check_input_sizes
+from app.planner.types.timebase import exact, instants, required_cells, seconds
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,19 @@ class Instance:
     def time_s(self, t: int) -> float:
         """Seconds from deployment of 0-based instant t."""
         return seconds(t, self.epoch)
+
+    @property
+    def objective(self) -> FleetObjective:
+        """The order of the composition search (always "robots" for a single-profile fleet)."""
+        fleet = self.scenario.fleet
+        return fleet.objective if isinstance(fleet, MixedFleet) else "robots"
+
+    @property
+    def launch_capacity(self) -> int | None:
+        """Most robots the launch points take together (None: no limit)."""
+        if any(p.max_robots is None for p in self.launch):
+            return None
+        return sum(p.max_robots or 0 for p in self.launch)
 
     @property
     def fleet_available(self) -> int:
@@ -83,19 +96,83 @@ class Instance:
         )
 
 
-def resolve_profile(scenario: Scenario, profiles: Mapping[str, EnergyProfile] | None) -> EnergyProfile:
-    ref = scenario.fleet.profile
-    if isinstance(ref, EnergyProfile):
-        return ref
+def _known_profiles(profiles: Mapping[str, EnergyProfile] | None) -> dict[str, EnergyProfile]:
     known = dict(builtin_profiles())
     if profiles is not None:
         known.update(profiles)
+    return known
+
+
+def _resolve(
+    ref: str | EnergyProfile, known: dict[str, EnergyProfile], loc: tuple[str | int, ...]
+) -> EnergyProfile:
+    if isinstance(ref, EnergyProfile):
+        return ref
     if ref not in known:
         raise InvalidScenarioError.single(
-            ("fleet", "profile"),
+            (*loc, "profile"),
             f"unknown energy profile {ref!r}; known profiles: {', '.join(sorted(known))}",
         )
     return known[ref]
+
+
+@dataclass(frozen=True)
+class _Entry:
+    profile: EnergyProfile
+    available: int
+    cost: Fraction
+    loc: tuple[str | int, ...]
+
+
+def fleet_entries(scenario: Scenario, profiles: Mapping[str, EnergyProfile] | None) -> list[_Entry]:
+    """The fleet's entries with their profiles resolved (one for the single-profile form)."""
+    known = _known_profiles(profiles)
+    fleet = scenario.fleet
+    if isinstance(fleet, MixedFleet):
+        return [
+            _Entry(
+                _resolve(e.profile, known, ("fleet", "mix", i)),
+                e.available,
+                exact(e.cost),
+                ("fleet", "mix", i),
+            )
+            for i, e in enumerate(fleet.mix)
+        ]
+    return [_Entry(_resolve(fleet.profile, known, ("fleet",)), fleet.available, Fraction(1), ("fleet",))]
+
+
+def resolve_profile(scenario: Scenario, profiles: Mapping[str, EnergyProfile] | None) -> EnergyProfile:
+    """The profile of a single-profile fleet (the first entry's of a mix)."""
+    return fleet_entries(scenario, profiles)[0].profile
+
+
+def _launch_points(grid: Grid, scenario: Scenario) -> tuple[LaunchPoint, ...]:
+    """``launch_points`` (or ``start``) as cells; two in one cell is an error."""
+    if scenario.launch_points is None:
+        return (LaunchPoint(start_cell(grid, scenario), None, None),)
+    points: list[LaunchPoint] = []
+    seen: dict[int, int] = {}
+    issues: list[FieldIssue] = []
+    for i, point in enumerate(scenario.launch_points):
+        try:
+            cell = point_cell(grid, scenario, point, ("launch_points", i))
+        except InvalidScenarioError as exc:
+            issues.extend(exc.issues)
+            continue
+        if cell in seen:
+            col, row = grid.cells[cell]
+            issues.append(
+                FieldIssue(
+                    ("launch_points", i),
+                    f"in cell [{col}, {row}], as launch point {seen[cell]}: give each cell once",
+                )
+            )
+            continue
+        seen[cell] = i
+        points.append(LaunchPoint(cell, point.name or f"launch point {i + 1}", point.max_robots))
+    if issues:
+        raise InvalidScenarioError(issues)
+    return tuple(points)
 
 
 def build_instance(
@@ -106,16 +183,18 @@ def build_instance(
 ) -> Instance:
     """Check everything that needs more than one field, and compile the planning data."""
     limits = limits or PlannerLimits()
-    profile = resolve_profile(scenario, profiles)
+    entries = fleet_entries(scenario, profiles)
     issues: list[FieldIssue] = []
-    if scenario.speed_mps > profile.max_speed_mps:
-        issues.append(
-            FieldIssue(
-                ("speed_mps",),
-                f"{scenario.speed_mps:g} m/s is above the maximum speed of profile "
-                f"{profile.name!r} ({profile.max_speed_mps:g} m/s)",
+    for entry in entries:
+        profile = entry.profile
+        if scenario.speed_mps > profile.max_speed_mps:
+            issues.append(
+                FieldIssue(
+                    ("speed_mps",),
+                    f"{scenario.speed_mps:g} m/s is above the maximum speed of profile "
+                    f"{profile.name!r} ({profile.max_speed_mps:g} m/s)",
+                )
             )
-        )
     epoch = scenario.epoch
     epoch_s = float(epoch)
     if not 0 < epoch_s < math.inf:
@@ -144,52 +223,54 @@ def build_instance(
                 f"{n} instants (TRT / epoch_s) exceed the configured limit of {limits.max_instants}",
             )
         )
-    if scenario.fleet.available > limits.max_fleet_size:
+    total = sum(entry.available for entry in entries)
+    if total > limits.max_fleet_size:
+        fleet_loc: tuple[str | int, ...] = (
+            ("fleet", "available") if len(entries) == 1 and entries[0].loc == ("fleet",) else ("fleet", "mix")
+        )
         limit_issues.append(
-            FieldIssue(
-                ("fleet", "available"),
-                f"{scenario.fleet.available} robots exceed the configured limit of {limits.max_fleet_size}",
-            )
+            FieldIssue(fleet_loc, f"{total} robots exceed the configured limit of {limits.max_fleet_size}")
         )
     if limit_issues:
         raise LimitExceededError(limit_issues)
     check_input_sizes(scenario, limits)
     grid = build_grid(scenario, limits)
-    start = start_cell(grid, scenario)
+    launch = _launch_points(grid, scenario)
     bs = scenario.base_station
     base_m = None
     if bs is not None:
         base_m = locate_point(
             grid, StartPoint(x_m=bs.x_m, y_m=bs.y_m, lon=bs.lon, lat=bs.lat), ("base_station",)
         )
-    energy = build_energy_model(
-        profile,
-        grid,
-        scenario.speed_mps,
-        epoch,
-        base_m,
-        bs.reference_distance_m if bs else 50.0,
-        bs.path_loss_exponent if bs else 2.0,
+    kinds = tuple(
+        RobotKind(
+            profile=entry.profile,
+            energy=build_energy_model(
+                entry.profile,
+                grid,
+                scenario.speed_mps,
+                epoch,
+                base_m,
+                bs.reference_distance_m if bs else 50.0,
+                bs.path_loss_exponent if bs else 2.0,
+            ),
+            available=entry.available,
+            cost=entry.cost,
+            loc=entry.loc,
+        )
+        for entry in entries
     )
-    kind = RobotKind(
-        profile=profile,
-        energy=energy,
-        available=scenario.fleet.available,
-        cost=Fraction(1),
-        loc=("fleet",),
-    )
-    instance = Instance(
+    return Instance(
         scenario=scenario,
         grid=grid,
-        kinds=(kind,),
-        launch=(LaunchPoint(start, None, None),),
+        kinds=kinds,
+        launch=launch,
         epoch_s=epoch_s,
         epoch=epoch,
         instants=n,
         required_cells=required_cells(scenario.exploration_rate, grid.free_count),
-        distance=grid.distances_from(start),
+        distance=grid.distances_from(*(p.cell for p in launch)),
     )
-    return instance
 
 
 def paper_model_binaries(instance: Instance, robots: int) -> int:

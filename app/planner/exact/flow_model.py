@@ -24,6 +24,7 @@ from typing import Any
 import pyomo.environ as pyo
 
 from app.planner.compile.bounds import ExplorationBound
+from app.planner.compile.energy import EnergyModel
 from app.planner.compile.instance import Instance
 from app.planner.compile.robots import Robot
 from app.planner.compile.solution import explored_sets
@@ -43,12 +44,16 @@ from app.planner.types.errors import SolverFailure
 from app.planner.types.stopping import Stopper, polled
 
 
-def energy_cannot_bind(instance: Instance) -> bool:
-    """True when even the dearest transition on every epoch keeps the battery >= 0 at t_N."""
-    e = instance.energy
+def energy_cannot_bind(
+    instance: Instance, energy: EnergyModel | None = None, battery_j: float | None = None
+) -> bool:
+    """True when even the dearest transition on every epoch keeps the battery >= 0 at t_N
+    (default: the fleet's one kind, with a full battery)."""
+    e = energy or instance.energy
+    battery = e.battery_j if battery_j is None else battery_j
     n = instance.instants
     dearest = e.fixed_j + e.move_diagonal_j + max(e.explore_j)
-    return dearest * (n - 1) <= e.battery_j * (1 - 1e-12)
+    return dearest * (n - 1) <= battery * (1 - 1e-12)
 
 
 @dataclass(frozen=True)

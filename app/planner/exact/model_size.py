@@ -143,7 +143,15 @@ def flow_model_too_large(instance: Instance, limits: PlannerLimits) -> str | Non
 
 def robot_model_too_large(instance: Instance, robots: int, limits: PlannerLimits) -> bool:
     """True when the 'default' formulation does not build the per-robot model for ``robots``."""
-    return (
-        paper_model_binaries(instance, robots) > limits.max_exact_binaries
-        or robot_model_terms(instance, robots) > limits.max_model_terms
-    )
+    return robot_model_size_limit(instance, robots, limits) is not None
+
+
+def robot_model_size_limit(instance: Instance, robots: int, limits: PlannerLimits) -> str | None:
+    """Why the 'default' formulation does not build the per-robot model (None when it may)."""
+    size = paper_model_binaries(instance, robots)
+    if size > limits.max_exact_binaries:
+        return f"the exact model ({size} binaries) is above the limit {limits.max_exact_binaries}"
+    terms = robot_model_terms(instance, robots)
+    if terms > limits.max_model_terms:
+        return f"the exact model ({terms} constraint terms) is above the limit {limits.max_model_terms}"
+    return None

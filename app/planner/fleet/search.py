@@ -28,16 +28,25 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 from app.planner.compile.bounds import ExplorationBound, describe_infeasibility, exploration_bound
+from app.planner.compile.compositions import (
+    check_compositions,
+    composition_key,
+    dominated_by,
+    ordered_compositions,
+)
 from app.planner.compile.instance import Instance, build_instance
+from app.planner.compile.robots import Composition, Robot
 from app.planner.compile.solution import Solution
-from app.planner.exact.flow_model import energy_cannot_bind
 from app.planner.exact.model_size import check_model_size
 from app.planner.fleet.strategies import (
     BUDGET_REACHED,
+    all_robots,
     best_coverage,
+    cannot_bind,
     default_trial,
     feasible_trial,
     paper_trial,
+    who,
 )
 from app.planner.heuristics.greedy import greedy_once
 from app.planner.output.assemble import assemble_plan
@@ -77,7 +86,11 @@ def validate_scenario(
 
 @dataclass
 class _Search:
-    """One run of Algorithm 1: the instance, its limits, and the trials so far."""
+    """One run of Algorithm 1: the instance, its limits, and the trials so far.
+
+    It tries compositions in the order of :mod:`app.planner.fleet.order` (for a single-profile
+    fleet: 1, 2, ... TFS robots) until one is feasible, then the rest of that composition's key
+    (fewest robots and least cost, or the other way round), for the earliest completion."""
 
     instance: Instance
     limits: PlannerLimits
@@ -87,6 +100,10 @@ class _Search:
     trials: list[Trial] = field(default_factory=list)
     incumbent: _Incumbent | None = None
     trying: int | None = None
+    answer: _Answer | None = None
+    undecided: bool = False
+    """Some composition before the answer (in the search's order) is neither ruled out nor feasible."""
+    _infeasible: list[Composition] = field(default_factory=list)
 
     def report(self, trying: int | None) -> None:
         self.trying = trying
@@ -97,8 +114,10 @@ class _Search:
         inc = self.incumbent
         if inc is None:
             return None
+        mixed = len(self.instance.kinds) > 1
         return BestSoFar(
-            fleet_size=inc.robots,
+            fleet_size=sum(inc.counts),
+            composition=list(inc.counts) if mixed else None,
             fleet_size_lower_bound=self.fleet_lower_bound(),
             completion_epochs=inc.solution.completion_epochs,
             completion_s=self.instance.time_s(inc.solution.completion_epochs),
@@ -106,104 +125,189 @@ class _Search:
         )
 
     @cached_property
-    def first_unbounded(self) -> int | None:
-        """The smallest fleet size the counting bounds do not rule out (None: they rule out all)."""
-        instance, bound = self.instance, self.bound
-        k, last = instance.required_cells, instance.instants - 1
-        return next(
-            (r for r in range(1, instance.fleet_available + 1) if bound.max_explored(r, last) >= k), None
-        )
+    def order(self) -> list[Composition]:
+        return ordered_compositions(self.instance)
+
+    def robots_of(self, counts: Composition) -> tuple[Robot, ...]:
+        return self.instance.robots(counts)
+
+    def ruled_out_by_bound(self, counts: Composition) -> str | None:
+        """Why the counting bounds (or the launch limits) rule ``counts`` out (None: they do not)."""
+        instance = self.instance
+        capacity = instance.launch_capacity
+        if capacity is not None and sum(counts) > capacity:
+            return f"launch points: at most {capacity} robots may start at them, {sum(counts)} sent"
+        team = self.robots_of(counts)
+        if self.bound.max_explored(team, instance.instants - 1) < instance.required_cells:
+            return describe_infeasibility(self.bound, instance, team)
+        return None
+
+    @cached_property
+    def first_unbounded(self) -> Composition | None:
+        """The first composition (in the search's order) the counting bounds do not rule out."""
+        return next((c for c in self.order if self.ruled_out_by_bound(c) is None), None)
 
     def fleet_lower_bound(self) -> int:
-        """The smallest fleet size not ruled out by the bounds and the trials so far."""
-        ruled_out = 0
-        for trial in self.trials:
-            if trial.outcome not in ("infeasible", "infeasible_by_bound"):
-                break
-            ruled_out += 1
-        return max(ruled_out + 1, self.first_unbounded or 1)
+        """The fewest robots of a composition not ruled out by the bounds and the trials so far."""
+        decided = {
+            tuple(t.composition) if t.composition is not None else (t.fleet_size,): t for t in self.trials
+        }
+        best: int | None = None
+        for counts in self.order:
+            trial = decided.get(counts)
+            if trial is not None and trial.outcome in ("infeasible", "infeasible_by_bound"):
+                continue
+            if trial is None and self.ruled_out_by_bound(counts) is not None:
+                continue
+            size = sum(counts)
+            best = size if best is None else min(best, size)
+        return best if best is not None else self.instance.fleet_available + 1
 
-    def offer(self, robots: int, solution: Solution, completion_lb: int) -> None:
-        """A plan found somewhere in the search: kept (and reported) if it is the best so far."""
+    def offer(self, robots: tuple[Robot, ...], solution: Solution, completion_lb: int) -> None:
+        """A plan found somewhere in the search: kept (and reported) if it is the best so far
+        (first in the search's order, then earliest completion)."""
+        counts = self._counts(robots)
+        key = (composition_key(self.instance, counts), solution.completion_epochs)
         inc = self.incumbent
-        if inc is None or (robots, solution.completion_epochs) < (inc.robots, inc.solution.completion_epochs):
-            self.incumbent = _Incumbent(robots, solution, completion_lb)
+        if inc is None or key < (composition_key(self.instance, inc.counts), inc.solution.completion_epochs):
+            self.incumbent = _Incumbent(counts, solution, completion_lb)
             self.report(self.trying)
 
+    def _counts(self, robots: tuple[Robot, ...]) -> Composition:
+        return tuple(sum(1 for r in robots if r.kind == i) for i in range(len(self.instance.kinds)))
+
     def quick_upper_bound(self) -> None:
-        """One greedy run at fleet sizes R0, R0 + 1, R0 + 3, R0 + 7, ... (R0 the first size the
-        bounds leave), until one meets the target: a plan to show while the search proves the
-        minimum, and to answer with if the time budget ends the search first."""
-        instance, bound = self.instance, self.bound
-        k = instance.required_cells
+        """A greedy run at the first composition the bounds leave and then (one kind) at fleet
+        sizes R0 + 1, R0 + 3, R0 + 7, ... or (a mix) at every robot of the fleet, until one meets
+        the target: a plan to show while the search proves the minimum, and to answer with if
+        the time budget ends the search first."""
+        instance = self.instance
         first = self.first_unbounded
         if first is None:
             return
-        binds = not energy_cannot_bind(instance)  # then cheaper moves first: energy is the limit
-        step, robots, work = 1, first, 0
-        while robots <= instance.fleet_available and work < self.limits.construct_work:
+        tries: list[Composition]
+        if len(instance.kinds) == 1:
+            tries, step, robots = [], 1, first[0]
+            while robots <= instance.fleet_available:
+                tries.append((robots,))
+                if robots == instance.fleet_available:
+                    break
+                robots = min(instance.fleet_available, first[0] + step)
+                step *= 2
+        else:
+            everyone = self._counts(all_robots(instance, self.bound))
+            tries = [first] if everyone == first else [first, everyone]
+        work = 0
+        for counts in tries:
+            if work >= self.limits.construct_work:
+                return
             self.stop.check_cancel()
+            team = self.robots_of(counts)
+            if not team:
+                continue
+            binds = not cannot_bind(instance, team)  # then cheaper moves first: energy is the limit
             rng = random.Random(instance.scenario.solver.seed)
-            built = greedy_once(instance, robots, rng, True, cheapest_first=binds, stop=self.stop)
+            built = greedy_once(instance, team, rng, True, cheapest_first=binds, stop=self.stop)
             work += built.work
             if built.reached_target:
-                lb = bound.completion_lower_bound(robots, k) or 0
-                self.offer(robots, Solution.from_paths(instance, built.paths), lb)
+                lb = self.bound.completion_lower_bound(team, instance.required_cells) or 0
+                self.offer(team, Solution.from_paths(instance, built.paths, team), lb)
                 return
-            if self.stop.expired() or robots == instance.fleet_available:
+            if self.stop.expired():
                 return
-            robots = min(instance.fleet_available, first + step)
-            step *= 2
 
     def time_limit_answer(self) -> Solution | None:
         """The deadline ended the search with no answer: the best plan found so far, as a trial
-        whose fleet size is not proven minimal (the sizes below it are left undecided)."""
+        whose composition is not proven first (those before it are left undecided)."""
         inc = self.incumbent
         if inc is None:
             return None
-        self.trials = [t for t in self.trials if t.fleet_size < inc.robots]
+        key = composition_key(self.instance, inc.counts)
+        self.trials = [t for t in self.trials if composition_key(self.instance, self._trial_counts(t)) < key]
         how = "the best plan found before the time budget ran out"
-        self.trials.append(
-            feasible_trial(
-                self.instance, inc.robots, inc.solution, inc.completion_lb, 0.0, None, how, BUDGET_REACHED
-            )
+        trial = feasible_trial(
+            self.instance,
+            self.robots_of(inc.counts),
+            inc.solution,
+            inc.completion_lb,
+            0.0,
+            None,
+            how,
+            BUDGET_REACHED,
         )
+        self.trials.append(trial)
+        self.answer = _Answer(inc.counts, inc.solution, trial)
+        self.undecided = True
         return inc.solution
 
+    def _trial_counts(self, trial: Trial) -> Composition:
+        return tuple(trial.composition) if trial.composition is not None else (trial.fleet_size,)
+
     def fleet_sizes(self) -> Solution | None:
-        """R = 1, 2, ...: the plan of the first feasible fleet size (None when there is none,
-        or when the deadline passed first: then ``stop.reached``)."""
-        instance, bound = self.instance, self.bound
-        k, last = instance.required_cells, instance.instants - 1
-        for robots in range(1, instance.fleet_available + 1):
+        """Compositions in order: the plan of the first feasible one (and, among those with its
+        key, the earliest completion); None when there is none, or when the deadline passed
+        first (then ``stop.reached``)."""
+        instance = self.instance
+        for counts in self.order:
+            if self.answer is not None and composition_key(instance, counts) != composition_key(
+                instance, self.answer.counts
+            ):
+                break
             self.stop.check_cancel()
-            if bound.max_explored(robots, last) < k:
-                reason = describe_infeasibility(bound, instance, robots)
-                self.trials.append(Trial(fleet_size=robots, outcome="infeasible_by_bound", reason=reason))
+            team = self.robots_of(counts)
+            reason = self.ruled_out_by_bound(counts) or self._dominated(counts)
+            if reason is not None:
+                self.trials.append(Trial(**who(instance, team), outcome="infeasible_by_bound", reason=reason))
                 self.report(None)
                 continue
             if self.stop.deadline_passed():
                 return None
-            self.report(robots)
+            self.report(sum(counts))
             if instance.scenario.solver.formulation == "paper":
-                trial, solution = paper_trial(instance, robots, bound, self.stop)
+                trial, solution = paper_trial(instance, team, self.bound, self.stop)
             else:
-                trial, solution = default_trial(instance, robots, bound, self.limits, self.stop, self.offer)
+                trial, solution = default_trial(
+                    instance, team, self.bound, self.limits, self.stop, self.offer
+                )
             self.stop.check_cancel()
             self.trials.append(trial)
             if solution is not None:
-                self.offer(robots, solution, trial.completion_lower_bound_epochs or 0)
+                self.offer(team, solution, trial.completion_lower_bound_epochs or 0)
+                better = (
+                    self.answer is None or solution.completion_epochs < self.answer.solution.completion_epochs
+                )
+                if better:
+                    self.answer = _Answer(counts, solution, trial)
+            elif trial.outcome == "infeasible":
+                self._infeasible.append(counts)
+            elif self.answer is None:
+                self.undecided = True
             self.report(None)
-            if solution is not None or self.stop.reached:
-                return solution
-        return None
+            if self.stop.reached:
+                break
+        return self.answer.solution if self.answer is not None else None
+
+    def _dominated(self, counts: Composition) -> str | None:
+        """A reason when a composition proven infeasible has at least as many of every kind
+        (feasibility is monotone: see :mod:`app.planner.fleet.order`)."""
+        other = dominated_by(counts, self._infeasible)
+        if other is None or other == counts:
+            return None
+        return f"composition {list(other)} was proven infeasible, and this one has no more robots of any kind"
 
 
 @dataclass(frozen=True)
 class _Incumbent:
-    robots: int
+    counts: Composition
     solution: Solution
     completion_lb: int
+
+
+@dataclass(frozen=True)
+class _Answer:
+    counts: Composition
+    solution: Solution
+    trial: Trial
 
 
 def plan_mission(
@@ -228,6 +332,7 @@ def plan_mission(
     instance = build_instance(scenario, profiles=profiles, limits=limits)
     if scenario.solver.formulation == "paper":
         check_model_size(instance, limits)
+    check_compositions(instance, limits.max_compositions)
     run = _Search(instance, limits, stop, on_progress, exploration_bound(instance))
     try:
         if scenario.solver.formulation != "paper":
@@ -249,7 +354,10 @@ def plan_mission(
     return assemble_plan(
         instance,
         run.trials,
+        run.answer.trial if run.answer is not None else None,
         answer,
+        minimal=run.answer is not None and not run.undecided,
+        fleet_lower_bound=run.fleet_lower_bound(),
         best_effort=best_effort,
         coverage_upper_bound=coverage_bound,
         wall_time_s=time.perf_counter() - started,

@@ -27,12 +27,14 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from app.planner.compile.bounds import ExplorationBound
 from app.planner.compile.instance import Instance
+from app.planner.compile.robots import Robot, composition_cost
 from app.planner.compile.solution import Solution
 from app.planner.exact.flow_model import build_flow_model, decompose, energy_cannot_bind, set_flow_start
-from app.planner.exact.model_size import flow_model_too_large, robot_model_too_large
+from app.planner.exact.model_size import flow_model_too_large, robot_model_size_limit, robot_model_too_large
 from app.planner.exact.robot_model import Objective, build_model, robot_paths, set_start_values
 from app.planner.exact.solver import SolveOptions, SolveOutcome, solve
 from app.planner.exact.state_search import ExactAnswer, search
@@ -63,15 +65,47 @@ def _options(instance: Instance, remaining_s: float | None = None) -> SolveOptio
     return SolveOptions(limit, opts.mip_rel_gap, opts.threads, opts.max_nodes)
 
 
-def symmetry_order(solution: Solution) -> list[list[int]]:
-    """Robots sorted by cells explored first (non-increasing): the RP model's symmetry order."""
-    order = sorted(range(len(solution.paths)), key=lambda r: -solution.replay.first_explorations[r])
-    return [solution.paths[r] for r in order]
+def model_order(solution: Solution, team: tuple[Robot, ...]) -> list[list[int]]:
+    """The plan's paths in the order of the model's robots ``team``: each path to a robot
+    identical to its own (kind, starts, first battery), identical robots by cells explored
+    first (non-increasing), the RP model's symmetry order."""
+    spare = sorted(range(len(solution.paths)), key=lambda r: -solution.replay.first_explorations[r])
+    paths: list[list[int]] = []
+    for robot in team:
+        r = next(i for i in spare if solution.robots[i] == robot)
+        spare.remove(r)
+        paths.append(solution.paths[r])
+    return paths
+
+
+def _uniform(team: tuple[Robot, ...]) -> bool:
+    """All robots identical (one kind, one set of starts, one first battery)."""
+    return all(robot == team[0] for robot in team)
+
+
+def flow_model_applies(instance: Instance, team: tuple[Robot, ...]) -> bool:
+    """The aggregated flow model plans identical robots from one start (its robots are unnamed)."""
+    return _uniform(team) and len(team[0].starts) == 1
+
+
+def cannot_bind(instance: Instance, team: tuple[Robot, ...]) -> bool:
+    """No robot's battery can bind within the horizon (see ``energy_cannot_bind``)."""
+    return all(energy_cannot_bind(instance, instance.kinds[r.kind].energy, r.battery_j) for r in team)
+
+
+def who(instance: Instance, team: tuple[Robot, ...]) -> dict[str, Any]:
+    """The Trial fields that name the robots: fleet size, and for a mixed fleet the composition
+    and its cost."""
+    if len(instance.kinds) == 1:
+        return {"fleet_size": len(team)}
+    counts = [sum(1 for r in team if r.kind == i) for i in range(len(instance.kinds))]
+    cost = composition_cost(instance.kinds, tuple(counts))
+    return {"fleet_size": len(team), "composition": counts, "cost": float(cost)}
 
 
 def solve_robot_model(
     instance: Instance,
-    robots: int,
+    team: tuple[Robot, ...],
     bound: ExplorationBound,
     objective: Objective,
     start: Solution | None,
@@ -82,23 +116,23 @@ def solve_robot_model(
 
     Raises DeadlineReached when the deadline passes before HiGHS starts."""
     clock = _Clock.start()
-    model = build_model(instance, robots, bound, objective, stop)
+    model = build_model(instance, team, bound, objective, stop)
     if start is not None:
-        set_start_values(model, instance, symmetry_order(start))
+        set_start_values(model, instance, model_order(start, team), team)
     outcome = solve(
         model, _options(instance, remaining_s), clock.elapsed(), warm_start=start is not None, stop=stop
     )
     if not outcome.has_solution:
         return outcome, None
-    paths = robot_paths(model, robots, instance.instants)
+    paths = robot_paths(model, len(team), instance.instants)
     if any(c < 0 for path in paths for c in path):
         raise SolverFailure("the solver's solution leaves a robot without a position")
-    return outcome, Solution.from_paths(instance, paths)
+    return outcome, Solution.from_paths(instance, paths, team)
 
 
 def solve_flow_model(
     instance: Instance,
-    robots: int,
+    team: tuple[Robot, ...],
     bound: ExplorationBound,
     objective: Objective,
     start: Solution | None,
@@ -108,13 +142,13 @@ def solve_flow_model(
 
     Raises DeadlineReached when the deadline passes before HiGHS starts."""
     clock = _Clock.start()
-    model = build_flow_model(instance, robots, bound, objective, stop)
+    model = build_flow_model(instance, len(team), bound, objective, stop)
     if start is not None:
         set_flow_start(model, instance, start.paths)
     outcome = solve(model, _options(instance), clock.elapsed(), warm_start=start is not None, stop=stop)
     if not outcome.has_solution:
         return outcome, None
-    relaxed = Solution.replayed(instance, decompose(model, instance, robots))
+    relaxed = Solution.replayed(instance, decompose(model, instance, len(team)), team)
     # The relaxation pools the batteries: where one of its robots runs dry it is not a plan.
     return outcome, relaxed if relaxed.battery_ok else None
 
@@ -145,7 +179,7 @@ def stop_phrase(instance: Instance, outcome: SolveOutcome) -> str | None:
 
 def feasible_trial(
     instance: Instance,
-    robots: int,
+    team: tuple[Robot, ...],
     solution: Solution,
     lower_bound: int,
     elapsed_s: float,
@@ -165,7 +199,7 @@ def feasible_trial(
         if stopped is not None:
             reason += f" ({stopped})"
     return Trial(
-        fleet_size=robots,
+        **who(instance, team),
         outcome="optimal" if proven else "feasible",
         reason=reason,
         completion_epochs=solution.completion_epochs,
@@ -178,23 +212,29 @@ def feasible_trial(
 
 
 def _no_plan_trial(
-    instance: Instance, robots: int, outcome: SolveOutcome, lower_bound: int, elapsed_s: float, model: str
+    instance: Instance,
+    team: tuple[Robot, ...],
+    outcome: SolveOutcome,
+    lower_bound: int,
+    elapsed_s: float,
+    model: str,
 ) -> Trial:
     if outcome.status == "infeasible":
         return Trial(
-            fleet_size=robots,
+            **who(instance, team),
             outcome="infeasible",
-            reason=f"HiGHS proved the {model} infeasible with {robots} robot(s)",
+            reason=f"HiGHS proved the {model} infeasible with {len(team)} robot(s)",
             completion_lower_bound_epochs=lower_bound,
             solve_time_s=round(elapsed_s, 4),
             solver=outcome.stats,
         )
     why = stop_phrase(instance, outcome) or "stopped"
-    return _unknown_trial(robots, why, lower_bound, elapsed_s, f" ({model})", outcome.stats)
+    return _unknown_trial(instance, team, why, lower_bound, elapsed_s, f" ({model})", outcome.stats)
 
 
 def _unknown_trial(
-    robots: int,
+    instance: Instance,
+    team: tuple[Robot, ...],
     why: str,
     lower_bound: int,
     elapsed_s: float,
@@ -203,7 +243,7 @@ def _unknown_trial(
 ) -> Trial:
     """A trial that ended with neither a plan nor a proof; ``why`` names the limit that stopped it."""
     return Trial(
-        fleet_size=robots,
+        **who(instance, team),
         outcome="unknown",
         reason=f"{why} with neither a plan nor a proof of infeasibility{where}",
         completion_lower_bound_epochs=lower_bound,
@@ -213,13 +253,18 @@ def _unknown_trial(
 
 
 def out_of_time_trial(
-    instance: Instance, robots: int, best: Solution | None, lower_bound: int, elapsed_s: float, how: str
+    instance: Instance,
+    team: tuple[Robot, ...],
+    best: Solution | None,
+    lower_bound: int,
+    elapsed_s: float,
+    how: str,
 ) -> tuple[Trial, Solution | None]:
     """The deadline passed during this trial: its best plan so far, or "unknown"."""
     if best is not None:
-        trial = feasible_trial(instance, robots, best, lower_bound, elapsed_s, None, how, BUDGET_REACHED)
+        trial = feasible_trial(instance, team, best, lower_bound, elapsed_s, None, how, BUDGET_REACHED)
         return trial, best
-    return _unknown_trial(robots, BUDGET_REACHED, lower_bound, elapsed_s), None
+    return _unknown_trial(instance, team, BUDGET_REACHED, lower_bound, elapsed_s), None
 
 
 def _best(a: Solution | None, b: Solution | None) -> Solution | None:
@@ -231,16 +276,16 @@ def _best(a: Solution | None, b: Solution | None) -> Solution | None:
 
 
 def paper_trial(
-    instance: Instance, robots: int, bound: ExplorationBound, stop: Stopper
+    instance: Instance, team: tuple[Robot, ...], bound: ExplorationBound, stop: Stopper
 ) -> tuple[Trial, Solution | None]:
-    lb = bound.completion_lower_bound(robots, instance.required_cells) or 0
+    lb = bound.completion_lower_bound(team, instance.required_cells) or 0
     clock = _Clock.start()
     try:
-        outcome, solution = solve_robot_model(instance, robots, bound, "completion", None, stop)
+        outcome, solution = solve_robot_model(instance, team, bound, "completion", None, stop)
     except DeadlineReached:
-        return out_of_time_trial(instance, robots, None, lb, clock.elapsed(), "RP MILP")
+        return out_of_time_trial(instance, team, None, lb, clock.elapsed(), "RP MILP")
     if solution is None:
-        return _no_plan_trial(instance, robots, outcome, lb, clock.elapsed(), "RP model"), None
+        return _no_plan_trial(instance, team, outcome, lb, clock.elapsed(), "RP model"), None
     best_lb = (
         solution.completion_epochs
         if outcome.status == "optimal"
@@ -248,7 +293,7 @@ def paper_trial(
     )
     trial = feasible_trial(
         instance,
-        robots,
+        team,
         solution,
         best_lb,
         clock.elapsed(),
@@ -260,11 +305,15 @@ def paper_trial(
 
 
 def _construct(
-    instance: Instance, robots: int, limits: PlannerLimits, stop: Stopper, target: int | None = None
+    instance: Instance,
+    team: tuple[Robot, ...],
+    limits: PlannerLimits,
+    stop: Stopper,
+    target: int | None = None,
 ) -> Constructed:
     return construct(
         instance,
-        robots,
+        team,
         seed=instance.scenario.solver.seed,
         max_restarts=limits.construct_restarts,
         max_work=limits.construct_work,
@@ -273,34 +322,34 @@ def _construct(
     )
 
 
-PlanFound = Callable[[int, Solution, int], None]
-"""Told of each plan a trial finds before it ends: (robots, plan, completion lower bound)."""
+PlanFound = Callable[[tuple[Robot, ...], Solution, int], None]
+"""Told of each plan a trial finds before it ends: (its robots, plan, completion lower bound)."""
 
 
 def default_trial(
     instance: Instance,
-    robots: int,
+    team: tuple[Robot, ...],
     bound: ExplorationBound,
     limits: PlannerLimits,
     stop: Stopper,
     on_plan: PlanFound | None = None,
 ) -> tuple[Trial, Solution | None]:
-    lb = bound.completion_lower_bound(robots, instance.required_cells) or 0
+    lb = bound.completion_lower_bound(team, instance.required_cells) or 0
     clock = _Clock.start()
-    built = _construct(instance, robots, limits, stop, target=lb)
-    best = Solution.from_paths(instance, built.paths) if built.reached_target else None
+    built = _construct(instance, team, limits, stop, target=lb)
+    best = Solution.from_paths(instance, built.paths, team) if built.reached_target else None
     if best is not None and on_plan is not None:
-        on_plan(robots, best, lb)
+        on_plan(team, best, lb)
     if best is not None and best.completion_epochs <= lb:
         how = f"constructive plan meets the counting lower bound of {lb} epochs"
-        return feasible_trial(instance, robots, best, lb, clock.elapsed(), None, how), best
+        return feasible_trial(instance, team, best, lb, clock.elapsed(), None, how), best
     stage = _Stage(best, lb, clock, built)
     try:
         stop.check()
-        return _exact_stages(instance, robots, bound, limits, stop, stage)
+        return _exact_stages(instance, team, bound, limits, stop, stage)
     except DeadlineReached:
         how = "best plan so far" if stage.best is not best else "constructive plan"
-        return out_of_time_trial(instance, robots, stage.best, stage.lb, clock.elapsed(), how)
+        return out_of_time_trial(instance, team, stage.best, stage.lb, clock.elapsed(), how)
 
 
 @dataclass
@@ -315,7 +364,7 @@ class _Stage:
 
 def _exact_stages(
     instance: Instance,
-    robots: int,
+    team: tuple[Robot, ...],
     bound: ExplorationBound,
     limits: PlannerLimits,
     stop: Stopper,
@@ -323,20 +372,29 @@ def _exact_stages(
 ) -> tuple[Trial, Solution | None]:
     """Steps 2-4 of a default trial, after a constructive plan that is not proven optimal."""
     known = stage.best.completion_epochs if stage.best is not None else None
-    exact = _exhaustive(instance, robots, "completion", limits, stop, known_completion=known)
+    exact = _exhaustive(instance, team, "completion", limits, stop, known_completion=known)
     if exact is not None:
-        return _exhaustive_trial(instance, robots, exact, stage)
+        return _exhaustive_trial(instance, team, exact, stage)
     stop.check()
+    if not flow_model_applies(instance, team):
+        # Robots of several kinds or starts: the per-robot model is the exact one.
+        too_large = robot_model_size_limit(instance, len(team), limits)
+        if too_large is not None:
+            explored = stage.built.explored_by_instant[-1]
+            return _beyond_limits(
+                instance, team, stage.best, stage.lb, stage.clock.elapsed(), explored, too_large
+            )
+        return _robot_stage(instance, team, bound, stop, stage, instance.scenario.solver.time_limit_s)
     too_large = flow_model_too_large(instance, limits)
     if too_large is not None:
         explored = stage.built.explored_by_instant[-1]
         return _beyond_limits(
-            instance, robots, stage.best, stage.lb, stage.clock.elapsed(), explored, too_large
+            instance, team, stage.best, stage.lb, stage.clock.elapsed(), explored, too_large
         )
-    outcome, relaxed = solve_flow_model(instance, robots, bound, "completion", stage.best, stop)
+    outcome, relaxed = solve_flow_model(instance, team, bound, "completion", stage.best, stop)
     elapsed = stage.clock.elapsed()
     if outcome.status == "infeasible":
-        return _no_plan_trial(instance, robots, outcome, stage.lb, elapsed, "flow relaxation"), None
+        return _no_plan_trial(instance, team, outcome, stage.lb, elapsed, "flow relaxation"), None
     if outcome.status == "optimal" and outcome.stats.objective is not None:
         stage.lb = max(stage.lb, round(outcome.stats.objective))
     else:
@@ -344,56 +402,56 @@ def _exact_stages(
     best = stage.best = _best(stage.best, relaxed)
     if best is not None and best.completion_epochs <= stage.lb:
         how = "flow relaxation, exact here"
-        return feasible_trial(instance, robots, best, stage.lb, elapsed, outcome.stats, how), best
-    if energy_cannot_bind(instance) or robot_model_too_large(instance, robots, limits):
+        return feasible_trial(instance, team, best, stage.lb, elapsed, outcome.stats, how), best
+    if cannot_bind(instance, team) or robot_model_too_large(instance, len(team), limits):
         # Batteries cannot bind: the relaxation's bound is the best proof there is.
         if best is None:
-            return _no_plan_trial(instance, robots, outcome, stage.lb, elapsed, "flow relaxation"), None
+            return _no_plan_trial(instance, team, outcome, stage.lb, elapsed, "flow relaxation"), None
         stopped = stop_phrase(instance, outcome)
         return feasible_trial(
-            instance, robots, best, stage.lb, elapsed, outcome.stats, "flow relaxation", stopped
+            instance, team, best, stage.lb, elapsed, outcome.stats, "flow relaxation", stopped
         ), best
     remaining = instance.scenario.solver.time_limit_s - outcome.stats.wall_time_s
-    return _robot_stage(instance, robots, bound, stop, stage, remaining)
+    return _robot_stage(instance, team, bound, stop, stage, remaining)
 
 
 def _robot_stage(
     instance: Instance,
-    robots: int,
+    team: tuple[Robot, ...],
     bound: ExplorationBound,
     stop: Stopper,
     stage: _Stage,
     remaining_s: float,
 ) -> tuple[Trial, Solution | None]:
     """Step 4: the per-robot RP MILP from the best plan so far, within the trial's time left."""
-    full, solution = solve_robot_model(instance, robots, bound, "completion", stage.best, stop, remaining_s)
+    full, solution = solve_robot_model(instance, team, bound, "completion", stage.best, stop, remaining_s)
     final = _best(stage.best, solution)
     if final is None:
-        return _no_plan_trial(instance, robots, full, stage.lb, stage.clock.elapsed(), "RP model"), None
+        return _no_plan_trial(instance, team, full, stage.lb, stage.clock.elapsed(), "RP model"), None
     if full.status == "optimal" and solution is not None:
         lb = max(stage.lb, solution.completion_epochs)
     else:
         lb = _ceil_bound(full.stats.best_bound, stage.lb)
     how = "RP MILP from the best plan"
     stopped = stop_phrase(instance, full)
-    return feasible_trial(instance, robots, final, lb, stage.clock.elapsed(), full.stats, how, stopped), final
+    return feasible_trial(instance, team, final, lb, stage.clock.elapsed(), full.stats, how, stopped), final
 
 
 def _exhaustive_trial(
-    instance: Instance, robots: int, exact: ExactAnswer, stage: _Stage
+    instance: Instance, team: tuple[Robot, ...], exact: ExactAnswer, stage: _Stage
 ) -> tuple[Trial, Solution | None]:
     if exact.paths is None and stage.best is not None:
         # Only plans completing before the constructive plan were searched for: there is none.
         best, elapsed = stage.best, stage.clock.elapsed()
         how = f"exhaustive search over joint states: none completes before {best.completion_epochs} epochs"
-        return feasible_trial(instance, robots, best, best.completion_epochs, elapsed, None, how), best
+        return feasible_trial(instance, team, best, best.completion_epochs, elapsed, None, how), best
     if exact.paths is None:
         return Trial(
-            fleet_size=robots,
+            **who(instance, team),
             outcome="infeasible",
             reason=(
                 f"exhaustive search over joint states: at most {exact.max_explored} of "
-                f"{instance.required_cells} cells with {robots} robot(s)"
+                f"{instance.required_cells} cells with {len(team)} robot(s)"
             ),
             completion_lower_bound_epochs=stage.lb,
             solve_time_s=round(stage.clock.elapsed(), 4),
@@ -401,12 +459,12 @@ def _exhaustive_trial(
     plan = Solution.from_paths(instance, exact.paths, exact.robots)
     how = "exhaustive search over joint states"
     elapsed = stage.clock.elapsed()
-    return feasible_trial(instance, robots, plan, plan.completion_epochs, elapsed, None, how), plan
+    return feasible_trial(instance, team, plan, plan.completion_epochs, elapsed, None, how), plan
 
 
 def _exhaustive(
     instance: Instance,
-    robots: int,
+    team: tuple[Robot, ...],
     goal: str,
     limits: PlannerLimits,
     stop: Stopper,
@@ -414,11 +472,11 @@ def _exhaustive(
     known_completion: int | None = None,
 ) -> ExactAnswer | None:
     """The exact state search, where the instance is small enough to try it."""
-    if instance.grid.free_count > limits.exhaustive_max_cells or robots > limits.exhaustive_max_robots:
+    if instance.grid.free_count > limits.exhaustive_max_cells or len(team) > limits.exhaustive_max_robots:
         return None
     return search(
         instance,
-        robots,
+        team,
         goal=goal,
         max_states=limits.exhaustive_max_states,
         stop=stop,
@@ -429,7 +487,7 @@ def _exhaustive(
 
 def _beyond_limits(
     instance: Instance,
-    robots: int,
+    team: tuple[Robot, ...],
     best: Solution | None,
     lb: int,
     elapsed_s: float,
@@ -439,9 +497,9 @@ def _beyond_limits(
     """The exact model is not built (``too_large`` says why): the constructive plan, or "unknown"."""
     if best is not None:
         how = f"constructive plan; {too_large}"
-        return feasible_trial(instance, robots, best, lb, elapsed_s, None, how), best
+        return feasible_trial(instance, team, best, lb, elapsed_s, None, how), best
     return Trial(
-        fleet_size=robots,
+        **who(instance, team),
         outcome="unknown",
         reason=(
             f"the constructive plan explores {explored} of {instance.required_cells} cells and {too_large}"
@@ -473,10 +531,10 @@ def best_coverage(
     ``solver.coverage_time_limit_s`` (and never past the search's deadline): then the best plan
     and the bound found so far, which the plan reports as such. Only the search's own deadline
     sets ``stop.reached`` (the plan's ``time_limit_reached``)."""
-    robots = instance.fleet_available
-    if not bound.survives_horizon:
+    team = all_robots(instance, bound)
+    if not team:
         return None, 0
-    found = _Coverage(None, bound.max_explored(robots, instance.instants - 1), stop)
+    found = _Coverage(None, bound.max_explored(team, instance.instants - 1), stop)
     try:
         if instance.scenario.solver.formulation == "paper":
             own = coverage_stopper(stop, instance.scenario.solver.coverage_time_limit_s)
@@ -487,6 +545,26 @@ def best_coverage(
         pass  # what was found so far is the answer, with its proven bound
     stop.deadline_passed()  # the search's deadline, if it passed meanwhile
     return found.best, found.upper
+
+
+def all_robots(instance: Instance, bound: ExplorationBound) -> tuple[Robot, ...]:
+    """Every robot that may be sent: all available of each kind whose battery lasts the horizon
+    (a robot that cannot pay the fixed draw to t_N is in no plan), within the launch limits
+    (the first kinds first)."""
+    counts = [
+        k.available if bound.team_survives(instance.robots(_one(instance, i))) else 0
+        for i, k in enumerate(instance.kinds)
+    ]
+    capacity = instance.launch_capacity
+    if capacity is not None:
+        for i in range(len(counts)):
+            counts[i] = min(counts[i], capacity)
+            capacity -= counts[i]
+    return instance.robots(tuple(counts))
+
+
+def _one(instance: Instance, kind: int) -> tuple[int, ...]:
+    return tuple(1 if i == kind else 0 for i in range(len(instance.kinds)))
 
 
 def coverage_stopper(stop: Stopper, limit_s: float) -> Stopper:
@@ -500,34 +578,36 @@ def _default_coverage(
     instance: Instance, bound: ExplorationBound, limits: PlannerLimits, stop: Stopper, found: _Coverage
 ) -> bool:
     """Constructive plan, state search, flow relaxation; True when that settles the coverage."""
-    robots = instance.fleet_available
+    team = all_robots(instance, bound)
     # The constructive plan is bounded by work limits and the search's deadline only: however
     # short the coverage time limit, the answer has a real best-effort plan.
-    found.best = Solution.from_paths(instance, _construct(instance, robots, limits, stop).paths)
+    found.best = Solution.from_paths(instance, _construct(instance, team, limits, stop).paths, team)
     if found.explored() >= found.upper:
         return True
     stop = found.stop = coverage_stopper(stop, instance.scenario.solver.coverage_time_limit_s)
     stop.check()
-    exact = _exhaustive(instance, robots, "coverage", limits, stop, known_coverage=found.explored())
+    exact = _exhaustive(instance, team, "coverage", limits, stop, known_coverage=found.explored())
     if exact is not None:
         if exact.paths is not None:
             found.best = _more(found.best, Solution.from_paths(instance, exact.paths, exact.robots))
         found.upper = exact.max_explored
         return True
     stop.check()
+    if not flow_model_applies(instance, team):
+        return robot_model_too_large(instance, len(team), limits)
     if flow_model_too_large(instance, limits) is not None:
         return True
-    outcome, relaxed = solve_flow_model(instance, robots, bound, "coverage", found.best, stop)
+    outcome, relaxed = solve_flow_model(instance, team, bound, "coverage", found.best, stop)
     found.upper = _floor_bound(outcome, found.upper)
     found.best = _more(found.best, relaxed)
-    if found.explored() >= found.upper or energy_cannot_bind(instance):
+    if found.explored() >= found.upper or cannot_bind(instance, team):
         return True
-    return robot_model_too_large(instance, robots, limits)
+    return robot_model_too_large(instance, len(team), limits)
 
 
 def _robot_coverage(instance: Instance, bound: ExplorationBound, stop: Stopper, found: _Coverage) -> None:
-    robots = instance.fleet_available
-    outcome, solution = solve_robot_model(instance, robots, bound, "coverage", found.best, stop)
+    team = all_robots(instance, bound)
+    outcome, solution = solve_robot_model(instance, team, bound, "coverage", found.best, stop)
     found.upper = _floor_bound(outcome, found.upper)
     found.best = _more(found.best, solution)
     if found.best is not None and outcome.status == "optimal":

@@ -3,11 +3,15 @@ of the fleet search into a :class:`Plan`."""
 
 from __future__ import annotations
 
+from app.planner.compile.compositions import count_compositions
 from app.planner.compile.instance import Instance
+from app.planner.compile.robots import composition_cost
 from app.planner.compile.solution import Solution
 from app.planner.types.plan import (
     CellPoint,
+    CompositionEntry,
     GridSummary,
+    LaunchPointPlan,
     PathPoint,
     Plan,
     PlanStatus,
@@ -33,9 +37,12 @@ def _robot_plans(instance: Instance, solution: Solution) -> list[RobotPlan]:
             x, y = grid.centre_m(c)
             points.append(PathPoint(instant=t + 1, time_s=instance.time_s(t), col=col, row=row, x_m=x, y_m=y))
         battery = [round(b, 6) for b in solution.replay.battery_j[r]]
+        kind = instance.kinds[solution.robots[r].kind]
         robots.append(
             RobotPlan(
                 robot_id=r + 1,
+                profile=kind.name,
+                launch_point=_launch_name(instance, path[0]),
                 path=points,
                 battery_j=battery,
                 # From the rounded series, so that it equals battery_j[0] - battery_j[-1] as shown.
@@ -65,47 +72,52 @@ def _timeline(instance: Instance, solution: Solution | None) -> list[TimelinePoi
 def assemble_plan(
     instance: Instance,
     trials: list[Trial],
+    answer_trial: Trial | None,
     answer: Solution | None,
     *,
+    minimal: bool,
+    fleet_lower_bound: int,
     best_effort: Solution | None,
     coverage_upper_bound: int | None,
     wall_time_s: float,
     time_limit_reached: bool = False,
 ) -> Plan:
+    """``answer_trial`` decided the answer (its plan ``answer``); ``minimal``: every composition
+    before it in the search's order is ruled out; ``fleet_lower_bound``: the fewest robots of a
+    composition not ruled out."""
     grid = instance.grid
     free = grid.free_count
     k = instance.required_cells
-    ruled_out = 0
-    for trial in trials:
-        if trial.outcome not in ("infeasible", "infeasible_by_bound"):
-            break
-        ruled_out += 1
-    lower_bound = ruled_out + 1
     shown = answer or best_effort
     status: PlanStatus
-    answer_trial = trials[-1] if answer is not None else None
+    what = "fleet sizes" if len(instance.kinds) == 1 else "compositions"
     if answer is not None and answer_trial is not None:
-        minimal = lower_bound == answer_trial.fleet_size
-        status = "optimal" if minimal and answer_trial.outcome == "optimal" else "feasible"
+        optimal_completion = answer_trial.outcome == "optimal" and not _tie_open(trials, answer_trial)
+        status = "optimal" if minimal and optimal_completion else "feasible"
         completion = answer.completion_epochs
         completion_lb = answer_trial.completion_lower_bound_epochs
         message = (
-            f"{answer_trial.fleet_size} robot(s) explore {k} of {free} cells "
+            f"{_robots_phrase(instance, answer_trial)} explore {k} of {free} cells "
             f"({instance.scenario.exploration_rate:.0%}) in {completion} epochs "
             f"({instance.time_s(completion):g} s)."
         )
         if not minimal:
-            message += (
-                f" Not proven minimal: fleet sizes {lower_bound}..{answer_trial.fleet_size - 1} "
-                "are undecided within the time limit."
-            )
-        elif answer_trial.outcome != "optimal":
+            if len(instance.kinds) == 1:
+                message += (
+                    f" Not proven minimal: fleet sizes {fleet_lower_bound}..{answer_trial.fleet_size - 1} "
+                    "are undecided within the time limit."
+                )
+            else:
+                message += (
+                    f" Not proven first in {instance.objective} order: some {what} before it are undecided."
+                )
+        elif not optimal_completion:
             message += f" Completion not proven optimal (lower bound {completion_lb} epochs)."
     else:
-        minimal = False
         completion = None
         completion_lb = None
-        proven_all = ruled_out == len(trials) == instance.fleet_available
+        decided = ("infeasible", "infeasible_by_bound")
+        proven_all = len(trials) == count_compositions(instance) and all(t.outcome in decided for t in trials)
         status = "infeasible" if proven_all else "unknown"
         if proven_all:
             message = (
@@ -113,7 +125,9 @@ def assemble_plan(
                 f"cells within {instance.scenario.target_response_time_s:g} s."
             )
         else:
-            message = "No plan found, and not every fleet size could be ruled out within the time limit."
+            message = (
+                f"No plan found, and not every one of the {what} could be ruled out within the time limit."
+            )
     explored = shown.replay.explored_by_instant[-1] if shown else 0
     max_fraction = None
     max_fraction_ub = None
@@ -142,11 +156,16 @@ def assemble_plan(
         status=status,
         feasible=answer is not None,
         fleet_size=answer_trial.fleet_size if answer_trial else None,
-        fleet_size_proven_minimal=minimal,
-        fleet_size_lower_bound=lower_bound,
+        fleet_size_proven_minimal=minimal and answer is not None,
+        fleet_size_lower_bound=fleet_lower_bound,
         optimal=status == "optimal",
         total_fleet_size=instance.fleet_available,
-        profile=instance.profile,
+        profile=instance.kinds[0].profile if len(instance.kinds) == 1 else None,
+        profiles=[kind.profile for kind in instance.kinds],
+        objective=instance.objective,
+        composition=_composition(instance, shown),
+        total_cost=_total_cost(instance, shown),
+        launch_points=_launch_points(instance, shown),
         grid=GridSummary(
             cols=grid.cols,
             rows=grid.rows,
@@ -157,7 +176,9 @@ def assemble_plan(
             epoch_s=instance.epoch_s,
             horizon_s=instance.time_s(instance.instants - 1),
         ),
-        start=_cell_point(instance, instance.start),
+        start=_cell_point(instance, instance.launch[0].cell)
+        if instance.scenario.launch_points is None
+        else None,
         exploration_rate=instance.scenario.exploration_rate,
         target_response_time_s=instance.scenario.target_response_time_s,
         completion_epochs=completion,
@@ -174,4 +195,72 @@ def assemble_plan(
         message=message,
         time_limit_reached=time_limit_reached,
         wall_time_s=round(wall_time_s, 4),
+    )
+
+
+def _launch_name(instance: Instance, cell: int) -> str | None:
+    if instance.scenario.launch_points is None:
+        return None
+    return next((p.name for p in instance.launch if p.cell == cell), None)
+
+
+def _counts(instance: Instance, solution: Solution) -> tuple[int, ...]:
+    return tuple(sum(1 for r in solution.robots if r.kind == i) for i in range(len(instance.kinds)))
+
+
+def _composition(instance: Instance, solution: Solution | None) -> list[CompositionEntry] | None:
+    if len(instance.kinds) == 1 or solution is None:
+        return None
+    counts = _counts(instance, solution)
+    return [
+        CompositionEntry(profile=kind.name, count=n, available=kind.available, cost_each=float(kind.cost))
+        for kind, n in zip(instance.kinds, counts, strict=True)
+    ]
+
+
+def _total_cost(instance: Instance, solution: Solution | None) -> float | None:
+    if len(instance.kinds) == 1 or solution is None:
+        return None
+    return float(composition_cost(instance.kinds, _counts(instance, solution)))
+
+
+def _launch_points(instance: Instance, solution: Solution | None) -> list[LaunchPointPlan] | None:
+    if instance.scenario.launch_points is None:
+        return None
+    points = []
+    for point in instance.launch:
+        col, row = instance.grid.cells[point.cell]
+        x, y = instance.grid.centre_m(point.cell)
+        starting = 0 if solution is None else sum(1 for path in solution.paths if path[0] == point.cell)
+        points.append(
+            LaunchPointPlan(
+                name=point.name or "",
+                col=col,
+                row=row,
+                x_m=x,
+                y_m=y,
+                max_robots=point.max_robots,
+                robots=starting,
+            )
+        )
+    return points
+
+
+def _robots_phrase(instance: Instance, trial: Trial) -> str:
+    if trial.composition is None:
+        return f"{trial.fleet_size} robot(s)"
+    parts = [f"{n} {kind.name}" for kind, n in zip(instance.kinds, trial.composition, strict=True) if n]
+    return f"{trial.fleet_size} robot(s) ({', '.join(parts)}; cost {trial.cost:g})"
+
+
+def _tie_open(trials: list[Trial], answer: Trial) -> bool:
+    """A composition with the answer's key (tried after it) that might complete earlier."""
+    after = trials[trials.index(answer) + 1 :]
+    best = answer.completion_epochs
+    return any(
+        t.outcome in ("unknown", "feasible")
+        and (
+            t.completion_lower_bound_epochs is None or best is None or t.completion_lower_bound_epochs < best
+        )
+        for t in after
     )

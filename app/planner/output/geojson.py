@@ -137,13 +137,27 @@ def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
             }
         )
     start_xy = _start_m(plan, scenario)
-    features.append(
-        {
-            "type": "Feature",
-            "geometry": {"type": "Point", "coordinates": _position(frame, *start_xy)},
-            "properties": {"kind": "start"},
-        }
-    )
+    if plan.launch_points is None:
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": _position(frame, *start_xy)},
+                "properties": {"kind": "start"},
+            }
+        )
+    for point in plan.launch_points or []:
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": _position(frame, point.x_m, point.y_m)},
+                "properties": {
+                    "kind": "launch_point",
+                    "name": point.name,
+                    "max_robots": point.max_robots,
+                    "robots": point.robots,
+                },
+            }
+        )
     for robot in plan.robots:
         coords = [_position(frame, p.x_m, p.y_m) for p in robot.path]
         if len(coords) == 1:
@@ -155,7 +169,8 @@ def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
                 "properties": {
                     "kind": "robot_path",
                     "robot_id": robot.robot_id,
-                    "profile": plan.profile.name,
+                    "profile": robot.profile or _profile_name(plan),
+                    "launch_point": robot.launch_point,
                     "datetimes": [p.time_s for p in robot.path],
                     "instants": [p.instant for p in robot.path],
                     "battery_j": robot.battery_j,
@@ -174,7 +189,9 @@ def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
             "fleet_size": plan.fleet_size,
             "fleet_size_proven_minimal": plan.fleet_size_proven_minimal,
             "optimal": plan.optimal,
-            "profile": plan.profile.name,
+            "profile": _profile_name(plan),
+            "composition": [c.model_dump() for c in plan.composition] if plan.composition else None,
+            "total_cost": plan.total_cost,
             "completion_epochs": plan.completion_epochs,
             "completion_s": plan.completion_s,
             "explored_fraction": plan.explored_fraction,
@@ -185,3 +202,10 @@ def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
             "message": plan.message,
         },
     }
+
+
+def _profile_name(plan: Plan) -> str:
+    """The fleet's profile, or the entries' profiles of a mixed fleet joined by ", "."""
+    if plan.profile is not None:
+        return plan.profile.name
+    return ", ".join(p.name for p in plan.profiles)

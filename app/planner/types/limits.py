@@ -22,6 +22,13 @@ class PlannerLimits(BaseModel):
     max_cells: int = Field(default=10_000, ge=1, description="Most free grid cells of a scenario.")
     max_instants: int = Field(default=5_000, ge=1, description="Most instants N = floor(TRT/epoch).")
     max_fleet_size: int = Field(default=100, ge=1, description="Largest fleet.available (TFS).")
+    max_compositions: int = Field(
+        default=5_000,
+        ge=1,
+        description="Most compositions of a mixed fleet (the product of each entry's available + 1).",
+    )
+    """Most compositions of a mixed fleet: the search may try each, and orders them all first.
+    Two types of 20 robots each are 440; three of 16 are 4,912."""
     max_grid_cells: int = Field(
         default=250_000,
         ge=1,

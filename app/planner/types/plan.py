@@ -70,9 +70,14 @@ class SolverStats(_Value):
 
 
 class Trial(_Value):
-    """One fleet size tried by Algorithm 1 (the curves of the paper's Figs. 3 and 4)."""
+    """One fleet size (or, for a mixed fleet, one composition) tried by Algorithm 1 (the curves of
+    the paper's Figs. 3 and 4)."""
 
     fleet_size: int
+    composition: list[int] | None = Field(
+        default=None, description="Mixed fleets: robots of each fleet.mix entry, in its order."
+    )
+    cost: float | None = Field(default=None, description="Mixed fleets: the composition's total cost.")
     outcome: TrialOutcome
     reason: str = Field(description="Why this outcome, in words (the bound, the proof, the limit).")
     completion_epochs: int | None = None
@@ -87,6 +92,9 @@ class BestSoFar(_Value):
     """The best plan the search has found so far, while it goes on (an anytime answer)."""
 
     fleet_size: int = Field(description="Robots of the best plan so far.")
+    composition: list[int] | None = Field(
+        default=None, description="Mixed fleets: robots of each fleet.mix entry in that plan."
+    )
     fleet_size_lower_bound: int = Field(description="Smallest fleet size not yet ruled out.")
     completion_epochs: int
     completion_s: float
@@ -126,10 +134,37 @@ class PathPoint(_Value):
 
 class RobotPlan(_Value):
     robot_id: int = Field(description="1-based robot number.")
+    profile: str | None = Field(
+        default=None, description="The robot's energy profile (absent only from plans stored before mixes)."
+    )
+    launch_point: str | None = Field(
+        default=None, description="The launch point the robot starts at (with launch_points)."
+    )
     path: list[PathPoint]
     battery_j: list[float] = Field(description="Battery at each instant (eq. 8, in joules).")
     energy_used_j: float
     cells_explored: int = Field(description="Cells this robot explored first (sensing paid).")
+
+
+class CompositionEntry(_Value):
+    """How many robots of one fleet.mix entry the plan sends."""
+
+    profile: str
+    count: int
+    available: int
+    cost_each: float
+
+
+class LaunchPointPlan(_Value):
+    """A launch point and the robots the plan starts there."""
+
+    name: str
+    col: int
+    row: int
+    x_m: float = Field(description="Cell centre, local frame.")
+    y_m: float
+    max_robots: int | None
+    robots: int = Field(description="Robots of the plan shown that start here.")
 
 
 class TimelinePoint(_Value):
@@ -150,12 +185,29 @@ class Plan(_Value):
     fleet_size_lower_bound: int = Field(description="Smallest fleet size not proven infeasible.")
     optimal: bool = Field(description="Fleet size minimal and completion time proven optimal.")
     total_fleet_size: int
-    profile: EnergyProfile
+    profile: EnergyProfile | None = Field(
+        description="The fleet's energy profile (None for a mixed fleet: see profiles and composition)."
+    )
+    profiles: list[EnergyProfile] = Field(
+        default_factory=list,
+        description="Each fleet entry's profile, in the fleet's order (one for a single-profile fleet).",
+    )
+    objective: Literal["robots", "cost"] = Field(
+        default="robots", description="The order in which compositions were searched (mixed fleets)."
+    )
+    composition: list[CompositionEntry] | None = Field(
+        default=None,
+        description="Mixed fleets: robots of each entry in the answer (or in the best-effort plan).",
+    )
+    total_cost: float | None = Field(default=None, description="Mixed fleets: the composition's cost.")
     grid: GridSummary
     start: CellPoint | None = Field(
         default=None,
-        description="The start cell (every robot's first position). Absent only from plans stored "
-        "before this field existed.",
+        description="The start cell (every robot's first position), when the scenario gives one "
+        "start. Absent with launch points and from plans stored before this field existed.",
+    )
+    launch_points: list[LaunchPointPlan] | None = Field(
+        default=None, description="With launch_points: each point and the robots starting there."
     )
     exploration_rate: float
     target_response_time_s: float

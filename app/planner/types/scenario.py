@@ -191,6 +191,72 @@ class Fleet(_Strict):
     )
 
 
+class FleetEntry(_Strict):
+    """One robot type of a mixed fleet: its profile, how many may be sent, what each costs."""
+
+    profile: ProfileSpec = Field(description="A profile name or an inline profile.")
+    available: Annotated[int, BeforeValidator(not_bool)] = Field(
+        ge=1, description="Robots of this type that may be sent."
+    )
+    cost: float = Field(strict=True, default=1.0, gt=0, description="Cost of sending one robot of this type.")
+
+
+FleetObjective = Literal["robots", "cost"]
+
+MAX_FLEET_ENTRIES = 8
+
+
+class MixedFleet(_Strict):
+    """Several robot types. The answer is a composition (how many of each entry), the first in
+    ``objective`` order that meets the target: "robots", fewest robots, then least total cost,
+    then earliest completion; "cost", least total cost, then fewest robots, then earliest
+    completion."""
+
+    mix: list[FleetEntry] = Field(min_length=1, max_length=MAX_FLEET_ENTRIES)
+    objective: FleetObjective = "robots"
+
+    @field_validator("mix")
+    @classmethod
+    def _distinct_profiles(cls, mix: list[FleetEntry]) -> list[FleetEntry]:
+        seen: dict[str, int] = {}
+        for i, entry in enumerate(mix):
+            name = entry.profile if isinstance(entry.profile, str) else entry.profile.name
+            if name in seen:
+                raise _ScenarioIssues(
+                    [
+                        FieldIssue(
+                            ("fleet", "mix", i, "profile"),
+                            f"profile {name!r} is already entry {seen[name]}: give each type once",
+                        )
+                    ]
+                )
+            seen[name] = i
+        return mix
+
+    @property
+    def available(self) -> int:
+        """TFS: robots of every type together."""
+        return sum(entry.available for entry in self.mix)
+
+
+FleetSpec = Annotated[
+    Annotated[Fleet, Tag("Single")] | Annotated[MixedFleet, Tag("Mixed")],
+    _tag_by_key("mix", "Mixed", "Single"),
+]
+
+
+class LaunchPoint(StartPoint):
+    """A place where robots are unloaded: each deployed robot starts at one launch point."""
+
+    name: str | None = Field(default=None, min_length=1, max_length=100)
+    max_robots: Annotated[int, Field(ge=1), BeforeValidator(not_bool)] | None = Field(
+        default=None, description="Most robots that may start here (no limit when absent)."
+    )
+
+
+MAX_LAUNCH_POINTS = 20
+
+
 Formulation = Literal["default", "paper"]
 
 
@@ -246,7 +312,19 @@ def _rectangle_rules_schema(schema: dict[str, Any]) -> None:
         },
         {
             "if": {"required": ["area"], "properties": {"area": {"allOf": [rectangle, no_origin]}}},
-            "then": {"properties": {"start": lonlat, "base_station": lonlat}},
+            "then": {
+                "properties": {
+                    "start": lonlat,
+                    "base_station": lonlat,
+                    "launch_points": {"items": lonlat},
+                }
+            },
+        },
+        {
+            "not": {
+                "required": ["start", "launch_points"],
+                "properties": {"start": {"type": "object"}, "launch_points": {"type": "array"}},
+            }
         },
     ]
 
@@ -268,6 +346,15 @@ class Scenario(_Strict):
         default=None,
         description="Start point; default the centre of the free cell with lowest (row, col).",
     )
+    launch_points: list[LaunchPoint] | None = Field(
+        default=None,
+        min_length=1,
+        max_length=MAX_LAUNCH_POINTS,
+        description=(
+            "Several start points: each robot starts at one of them (the planner chooses, within "
+            "max_robots). Not with start."
+        ),
+    )
     obstacles: list[ObstacleSpec] = Field(default_factory=list)
     blocked_cells: list[tuple[CellIndex, CellIndex]] = Field(
         default_factory=list, description="Cells removed from the grid, as [col, row]."
@@ -277,7 +364,7 @@ class Scenario(_Strict):
         strict=True, gt=0, le=1, description="ERR, the fraction of free cells to explore."
     )
     target_response_time_s: PositiveM = Field(description="TRT [s].")
-    fleet: Fleet
+    fleet: FleetSpec
     connectivity: Literal[4, 8] = 8
     solver: SolverOptions = Field(default_factory=SolverOptions)
 
@@ -301,6 +388,20 @@ class Scenario(_Strict):
                     f"({self.epoch_length_s:g} s)",
                 )
             )
+        if self.start is not None and self.launch_points is not None:
+            issues.append(FieldIssue(("launch_points",), "give either start or launch_points, not both"))
+        names: dict[str, int] = {}
+        for i, launch in enumerate(self.launch_points or []):
+            if launch.name is None:
+                continue
+            if launch.name in names:
+                issues.append(
+                    FieldIssue(
+                        ("launch_points", i, "name"),
+                        f"{launch.name!r} is already the name of launch point {names[launch.name]}",
+                    )
+                )
+            names.setdefault(launch.name, i)
         if isinstance(self.area, RectangleArea):
             for i, obstacle in enumerate(self.obstacles):
                 if not isinstance(obstacle, RectangleObstacle):
@@ -310,11 +411,16 @@ class Scenario(_Strict):
                             "a GeoJSON obstacle needs a polygon area; use a local rectangle here",
                         )
                     )
-            for name, point in (("start", self.start), ("base_station", self.base_station)):
+            points: list[tuple[tuple[str | int, ...], StartPoint | None]] = [
+                (("start",), self.start),
+                (("base_station",), self.base_station),
+            ]
+            points += [(("launch_points", i), p) for i, p in enumerate(self.launch_points or [])]
+            for loc, point in points:
                 if point is not None and point.lon is not None and self.area.origin is None:
                     issues.append(
                         FieldIssue(
-                            (name,),
+                            loc,
                             "lon/lat needs a georeferenced area (area.origin); give x_m and y_m",
                         )
                     )
