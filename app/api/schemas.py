@@ -91,7 +91,7 @@ class MissionPublic(BaseModel):
             id=mission.id,
             name=mission.name,
             status=record.status,
-            profile=str(mission.profile["name"]),
+            profile=", ".join(str(p["name"]) for p in mission.profiles or [mission.profile]),
             progress=Progress(
                 trying_fleet_size=mission.trying_fleet_size,
                 trials_finished=len(record.trials),

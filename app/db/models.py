@@ -160,7 +160,16 @@ class Mission(SQLModel, table=True):
         default=None, max_length=64, index=True, description="Stored profile the mission names."
     )
     profile: dict[str, Any] = Field(
-        sa_type=JSONDocument, description="The profile as resolved when the mission was accepted."
+        sa_type=JSONDocument,
+        description="The profile as resolved when the mission was accepted (a mix's first entry's).",
+    )
+    profiles: list[dict[str, Any]] | None = Field(
+        default=None,
+        sa_type=JSONDocument,
+        description="Mixed fleets: every entry's profile as resolved when the mission was accepted.",
+    )
+    profile_names: list[str] | None = Field(
+        default=None, sa_type=JSONDocument, description="Mixed fleets: the stored profiles the entries name."
     )
     trying_fleet_size: int | None = Field(default=None)
     best_so_far: dict[str, Any] | None = Field(default=None, sa_type=JSONDocument)
@@ -230,10 +239,11 @@ class PlanRow(SQLModel, table=True):
 
 
 class TrialRow(SQLModel, table=True):
-    """One fleet size tried by the search (written after each trial, so progress is visible)."""
+    """One fleet size (or composition) tried by the search (written after each trial, so
+    progress is visible); ``seq`` is its place in the search's order."""
 
     __tablename__ = "trials"
-    __table_args__ = (sa.UniqueConstraint("mission_id", "fleet_size"),)
+    __table_args__ = (sa.UniqueConstraint("mission_id", "seq"),)
 
     id: int | None = Field(default=None, primary_key=True)
     mission_id: str = Field(
@@ -242,6 +252,7 @@ class TrialRow(SQLModel, table=True):
         foreign_key="missions.id",
         ondelete="CASCADE",
     )
+    seq: int = Field(description="0-based place of the trial in the search's order.")
     fleet_size: int
     outcome: str = Field(max_length=32)
     completion_s: float | None = None

@@ -117,14 +117,18 @@ def delete_profile(session: Session, profile: Profile) -> None:
 
 
 def profile_in_use(session: Session, tenant: str, name: str) -> bool:
-    """Whether a queued, running or canceling mission of the tenant names its profile ``name``."""
-    query = (
-        select(Mission.id)
-        .where(Mission.tenant == tenant, Mission.profile_name == name)
-        .where(col(Mission.status).in_([s.value for s in ACTIVE]))
-        .limit(1)
+    """Whether a queued, running or canceling mission of the tenant names its profile ``name``
+    (as its one profile, or as an entry of its mixed fleet)."""
+    active = col(Mission.status).in_([s.value for s in ACTIVE])
+    query = select(Mission.id).where(Mission.tenant == tenant, Mission.profile_name == name).where(active)
+    if session.exec(query.limit(1)).first() is not None:
+        return True
+    # Mixed fleets list their stored profiles in a JSON column; the tenant's active missions are
+    # few (tenant_max_active_missions), so they are read and looked through.
+    mixed = select(Mission.profile_names).where(
+        Mission.tenant == tenant, col(Mission.profile_names).is_not(None), active
     )
-    return session.exec(query).first() is not None
+    return any(name in (names or []) for names in session.exec(mixed))
 
 
 # --- missions ---------------------------------------------------------------------------------
@@ -316,10 +320,11 @@ def mission_status(session: Session, mission_id: str) -> MissionStatus | None:
 
 def replace_trials(session: Session, mission_id: str, trials: Sequence[Trial]) -> None:
     session.execute(sa.delete(TrialRow).where(col(TrialRow.mission_id) == mission_id))
-    for trial in trials:
+    for seq, trial in enumerate(trials):
         session.add(
             TrialRow(
                 mission_id=mission_id,
+                seq=seq,
                 fleet_size=trial.fleet_size,
                 outcome=trial.outcome,
                 completion_s=trial.completion_s,
@@ -595,19 +600,19 @@ def get_plan_summary(session: Session, mission_id: str) -> PlanRow | None:
 
 
 def list_trials(session: Session, mission_id: str) -> Sequence[TrialRow]:
-    query = select(TrialRow).where(TrialRow.mission_id == mission_id).order_by(col(TrialRow.fleet_size))
+    query = select(TrialRow).where(TrialRow.mission_id == mission_id).order_by(col(TrialRow.seq))
     return session.exec(query).all()
 
 
 def list_trials_of(session: Session, mission_ids: Sequence[str]) -> dict[str, list[TrialRow]]:
-    """Trials of several missions in one query, keyed by mission id, by fleet size."""
+    """Trials of several missions in one query, keyed by mission id, in the search's order."""
     out: dict[str, list[TrialRow]] = {mission_id: [] for mission_id in mission_ids}
     if not mission_ids:
         return out
     query = (
         select(TrialRow)
         .where(col(TrialRow.mission_id).in_(list(mission_ids)))
-        .order_by(col(TrialRow.mission_id), col(TrialRow.fleet_size))
+        .order_by(col(TrialRow.mission_id), col(TrialRow.seq))
     )
     for row in session.exec(query).all():
         out[row.mission_id].append(row)

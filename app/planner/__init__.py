@@ -19,7 +19,7 @@ from app.planner.types.errors import (
 from app.planner.types.limits import PlannerLimits
 from app.planner.types.plan import BestSoFar, Plan, Trial
 from app.planner.types.profiles import EnergyProfile, builtin_profiles, parse_profile
-from app.planner.types.scenario import Scenario, parse_scenario
+from app.planner.types.scenario import MixedFleet, Scenario, parse_scenario
 
 __all__ = [
     "BestSoFar",
@@ -29,6 +29,7 @@ __all__ = [
     "InvalidProfileError",
     "InvalidScenarioError",
     "LimitExceededError",
+    "MixedFleet",
     "Plan",
     "PlannerLimits",
     "PlanningCanceled",

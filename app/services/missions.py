@@ -24,6 +24,7 @@ from app.planner import (
     EnergyProfile,
     InvalidScenarioError,
     LimitExceededError,
+    MixedFleet,
     Plan,
     Scenario,
     Trial,
@@ -119,18 +120,14 @@ def accept_mission(
         if earlier is not None:
             return Accepted(earlier, replayed=True)
     _require_dispatcher(dispatcher, settings)
-    profile, stored_name = _resolve_profile(engine, tenant, scenario, settings)
+    resolved = _resolve_profiles(engine, tenant, scenario, settings)
     try:
         with session_scope(engine) as session:
             repo.lock_tenant(session, tenant)
-            locked = (
-                None
-                if stored_name is None
-                else repo.get_profile(session, tenant, stored_name, for_update=True)
-            )
-            if stored_name is not None and locked is None:
-                # Deleted since it was validated: the same answer as if it never existed.
-                raise InvalidScenarioError.single(("fleet", "profile"), f"unknown profile {stored_name!r}")
+            for loc, stored_name in resolved.stored:
+                if repo.get_profile(session, tenant, stored_name, for_update=True) is None:
+                    # Deleted since it was validated: the same answer as if it never existed.
+                    raise InvalidScenarioError.single((*loc, "profile"), f"unknown profile {stored_name!r}")
             _check_active_quota(session, tenant, settings)
             now = utcnow()
             mission = Mission(
@@ -141,8 +138,10 @@ def accept_mission(
                 scenario=body,  # type: ignore[arg-type]  # parse_scenario accepted it: a dict
                 request_hash=digest,
                 idempotency_key=idempotency_key,
-                profile_name=stored_name,
-                profile=profile.model_dump(mode="json"),
+                profile_name=resolved.stored[0][1] if resolved.stored and not resolved.mixed else None,
+                profile=resolved.profiles[0].model_dump(mode="json"),
+                profiles=[p.model_dump(mode="json") for p in resolved.profiles] if resolved.mixed else None,
+                profile_names=[name for _, name in resolved.stored] if resolved.mixed else None,
                 created_at=now,
             )
             repo.add_mission(session, mission)
@@ -216,19 +215,37 @@ def _replay(engine: Engine, tenant: str, key: str, digest: str) -> MissionRecord
         return _record(session, mission)
 
 
-def _resolve_profile(
-    engine: Engine, tenant: str, scenario: Scenario, settings: Settings
-) -> tuple[EnergyProfile, str | None]:
+@dataclass(frozen=True)
+class _Profiles:
+    profiles: list[EnergyProfile]
+    """Each fleet entry's profile as it is now, in the fleet's order."""
+    stored: list[tuple[tuple[str | int, ...], str]]
+    """(where in the scenario, name) of each entry that names a stored profile."""
+    mixed: bool
+
+
+def _resolve_profiles(engine: Engine, tenant: str, scenario: Scenario, settings: Settings) -> _Profiles:
     """Validate the scenario against the profiles the tenant sees, outside any transaction; the
-    mission's profile as it is now (it is stored with the mission, so a later change of the
-    profile does not change a queued mission), and the stored profile's name if it names one."""
+    mission's profiles as they are now (they are stored with the mission, so a later change of a
+    profile does not change a queued mission), and the stored profiles it names."""
     with read_scope(engine) as session:
         stored = {row.name: parse_profile(row.document) for row in repo.list_profiles(session, tenant)}
     validate_scenario(scenario, profiles=stored, limits=settings.planner_limits)
-    named = scenario.fleet.profile
-    if isinstance(named, EnergyProfile):
-        return named, None
-    return stored[named], named
+    fleet = scenario.fleet
+    entries: list[tuple[tuple[str | int, ...], str | EnergyProfile]]
+    if isinstance(fleet, MixedFleet):
+        entries = [(("fleet", "mix", i), e.profile) for i, e in enumerate(fleet.mix)]
+    else:
+        entries = [(("fleet",), fleet.profile)]
+    profiles: list[EnergyProfile] = []
+    names: list[tuple[tuple[str | int, ...], str]] = []
+    for loc, named in entries:
+        if isinstance(named, EnergyProfile):
+            profiles.append(named)
+        else:
+            profiles.append(stored[named])
+            names.append((loc, named))
+    return _Profiles(profiles, names, isinstance(fleet, MixedFleet))
 
 
 def _record(session: Session, mission: Mission) -> MissionRecord:

@@ -146,10 +146,10 @@ def _plan(
     deadline = time.monotonic() + settings.mission_time_limit_s
     try:
         scenario = capped(parse_scenario(mission.scenario, settings.planner_limits), settings)
-        profile = parse_profile(mission.profile)
+        stored = [parse_profile(doc) for doc in mission.profiles or [mission.profile]]
         return plan_mission(
             scenario,
-            profiles={profile.name: profile},
+            profiles={profile.name: profile for profile in stored},
             limits=settings.planner_limits,
             on_progress=heart.record_progress,
             should_stop=should_stop,
