@@ -30,6 +30,7 @@ from typing import Any
 import pytest
 
 from app.planner import Plan, parse_scenario, plan_mission
+from tests.planner.budgets import proving
 from tests.planner.invariants import check_plan, check_trials_monotone
 from tests.planner.oracle import Cell, OracleAnswer, build_spec, solve_exhaustively
 
@@ -342,7 +343,7 @@ def test_planner_matches_oracle_on_random_tiny_scenarios(seed: int, formulation:
     ), where
     assert spec.epoch_exact == built["epoch"], where
     oracle = _oracle(seed)
-    plan = plan_mission(parse_scenario(data))
+    plan = plan_mission(parse_scenario(proving(data)))
     check_plan(plan, data)
     check_trials_monotone(plan)
     _assert_same_answer(plan, oracle, where)

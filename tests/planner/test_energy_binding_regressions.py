@@ -10,6 +10,7 @@ from typing import Any
 import pytest
 
 from app.planner import parse_scenario, plan_mission
+from tests.planner.budgets import proving
 from tests.planner.invariants import check_plan, check_trials_monotone
 from tests.planner.oracle import solve_exhaustively
 
@@ -64,7 +65,7 @@ FUZZ350: dict[str, Any] = {
 def test_infeasible_with_exact_best_effort(data: dict[str, Any], free: int, most: int) -> None:
     oracle = solve_exhaustively(data)
     assert (oracle.fleet_size, oracle.free_cells, oracle.max_explored_cells_with_all) == (None, free, most)
-    plan = plan_mission(parse_scenario(data))
+    plan = plan_mission(parse_scenario(proving(data)))
     assert plan.status == "infeasible"
     assert plan.trials[-1].outcome == "infeasible"
     assert plan.explored_cells == most

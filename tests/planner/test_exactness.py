@@ -24,6 +24,7 @@ import pytest
 from app.planner import plan_mission
 from app.planner.types.plan import Plan
 from app.planner.types.scenario import parse_scenario
+from tests.planner.budgets import proving
 from tests.planner.invariants import check_plan, check_trials_monotone
 from tests.planner.oracle import OracleAnswer, solve_exhaustively
 
@@ -296,7 +297,7 @@ def test_planner_matches_exhaustive_search(
 ) -> None:
     scenario_data = _with_formulation(data, formulation)
     oracle = solve_exhaustively(scenario_data)
-    plan = plan_mission(parse_scenario(scenario_data))
+    plan = plan_mission(parse_scenario(proving(scenario_data)))
     check_plan(plan, scenario_data)
     check_trials_monotone(plan)
     _assert_matches(plan, oracle)

@@ -21,6 +21,7 @@ from typing import Any
 import pytest
 
 from app.planner import InvalidScenarioError, Plan, parse_scenario, plan_mission
+from tests.planner.budgets import proving
 from tests.planner.invariants import check_plan, check_trials_monotone
 
 SPEEDS = (0.7, 1.1, 1.3, 2.9)
@@ -97,7 +98,7 @@ def scenario(
 
 
 def plan_of(data: dict[str, Any]) -> Plan:
-    plan = plan_mission(parse_scenario(data))
+    plan = plan_mission(parse_scenario(proving(data)))
     check_plan(plan, data)
     check_trials_monotone(plan)
     return plan

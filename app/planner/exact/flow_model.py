@@ -40,7 +40,7 @@ from app.planner.exact.constraints import (
     polled_terms,
     sensed_by_instant,
 )
-from app.planner.types.errors import SolverFailure
+from app.planner.types.errors import PlannerError, SolverFailure
 from app.planner.types.stopping import Stopper, polled
 
 
@@ -62,7 +62,7 @@ class FlowIndex:
     instants: int
     start: int
     team: tuple[Robot, ...]
-    """R robots of the fleet's one kind from its one start (the only trials this model plans)."""
+    """R identical robots from one start (the only trials this model plans)."""
     reach: list[list[int]]
     """reach[t]: cells reachable by instant t."""
     arcs: list[tuple[int, int, int]]
@@ -77,7 +77,7 @@ class FlowIndex:
         return self.start
 
 
-def _flow_index(instance: Instance, robots: int, stop: Stopper) -> FlowIndex:
+def _flow_index(instance: Instance, team: tuple[Robot, ...], stop: Stopper) -> FlowIndex:
     n = instance.instants
     grid = instance.grid
     reach = [[c for c, d in enumerate(instance.distance) if 0 <= d <= t] for t in range(n)]
@@ -88,8 +88,7 @@ def _flow_index(instance: Instance, robots: int, stop: Stopper) -> FlowIndex:
         t, c, j = a
         out_arcs.setdefault((t, c), []).append(a)
         in_arcs.setdefault((t + 1, j), []).append(a)
-    team = instance.robots((robots,))
-    return FlowIndex(robots, n, instance.start, team, reach, arcs, out_arcs, in_arcs, stop)
+    return FlowIndex(len(team), n, team[0].starts[0], team, reach, arcs, out_arcs, in_arcs, stop)
 
 
 def inflow(fx: FlowIndex) -> Arrivals:
@@ -177,7 +176,7 @@ def add_exploring_cap(m: pyo.ConcreteModel, fx: FlowIndex, bound: ExplorationBou
     if not m.SENSE:
         return
     m.exploring_cap = pyo.Constraint(
-        expr=sum(m.s[k] for k in m.SENSE) <= fx.robots * bound.exploring_moves_per_robot
+        expr=sum(m.s[k] for k in m.SENSE) <= fx.robots * bound.exploring_moves(fx.team[0])
     )
 
 
@@ -191,21 +190,22 @@ def add_fleet_energy(m: pyo.ConcreteModel, fx: FlowIndex, instance: Instance) ->
     are replayed; :func:`energy_cannot_bind` says when that cannot happen)."""
     if not m.SENSE:
         return
-    energy, grid = instance.energy, instance.grid
+    energy, grid = instance.kinds[fx.team[0].kind].energy, instance.grid
+    battery_j = fx.team[0].battery_j
     fx.stop.check()
     motion = sum(
         polled_terms(fx.stop, (energy.move_j(grid, c, j) * m.z[t, c, j] for (t, c, j) in fx.arcs if c != j))
     )
     sensing = sum(polled_terms(fx.stop, (energy.explore_j[c] * m.s[t, c] for (t, c) in m.SENSE)))
     m.fleet_energy = pyo.Constraint(
-        expr=motion + sensing <= fx.robots * (energy.battery_j - energy.fixed_j * (fx.instants - 1))
+        expr=motion + sensing <= fx.robots * (battery_j - energy.fixed_j * (fx.instants - 1))
     )
 
 
 def add_frontier(m: pyo.ConcreteModel, fx: FlowIndex, bound: ExplorationBound) -> None:
     """Valid cut, the counting bound E(t) of bounds.py (reach, time, energy and transit, proved
     there): sum_c e[t,c] <= E(t) for every instant t."""
-    upper = bound.explored_upper_bounds(fx.robots)
+    upper = bound.explored_upper_bounds(fx.team)
     m.frontier = pyo.Constraint(
         range(fx.instants), rule=lambda m, t: sum(m.e[t, c] for c in fx.reach[t]) <= upper[t]
     )
@@ -213,17 +213,21 @@ def add_frontier(m: pyo.ConcreteModel, fx: FlowIndex, bound: ExplorationBound) -
 
 def build_flow_model(
     instance: Instance,
-    robots: int,
+    robots: int | tuple[Robot, ...],
     bound: ExplorationBound,
     objective: Objective = "completion",
     stop: Stopper | None = None,
 ) -> pyo.ConcreteModel:
-    """The aggregated relaxation for ``robots`` robots, family by family; ``stop`` is checked
-    between families and inside them (StopRequested, DeadlineReached)."""
+    """The aggregated relaxation for ``robots`` robots (a number of the fleet's one kind, or a
+    trial's identical robots from one start), family by family; ``stop`` is checked between
+    families and inside them (StopRequested, DeadlineReached)."""
+    team = instance.robots((robots,)) if isinstance(robots, int) else robots
+    if any(r != team[0] for r in team) or len(team[0].starts) != 1:
+        raise PlannerError("the flow model plans identical robots from one start")
     stop = stop or Stopper()
     stop.check()
-    fx = _flow_index(instance, robots, stop)
-    m = pyo.ConcreteModel(name=f"RP_flow_R{robots}")
+    fx = _flow_index(instance, team, stop)
+    m = pyo.ConcreteModel(name=f"RP_flow_R{len(team)}")
     families: list[Callable[[], None]] = [
         lambda: add_arc_flow(m, fx),
         lambda: add_flow_conservation(m, fx),
@@ -247,7 +251,9 @@ def build_flow_model(
     return m
 
 
-def decompose(m: pyo.ConcreteModel, instance: Instance, robots: int) -> list[list[int]]:
+def decompose(
+    m: pyo.ConcreteModel, instance: Instance, robots: int, start: int | None = None
+) -> list[list[int]]:
     """Split a solved integer flow into ``robots`` paths (one cell per instant each)."""
     n = instance.instants
     remaining: dict[tuple[int, int], list[tuple[int, int]]] = {}
@@ -256,7 +262,8 @@ def decompose(m: pyo.ConcreteModel, instance: Instance, robots: int) -> list[lis
         units = round(value) if value is not None else 0
         if units > 0:
             remaining.setdefault((t, c), []).append((j, units))
-    paths = [[instance.start] for _ in range(robots)]
+    first = instance.start if start is None else start
+    paths = [[first] for _ in range(robots)]
     for t in range(n - 1):
         for path in paths:
             c = path[-1]

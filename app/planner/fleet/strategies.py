@@ -142,13 +142,13 @@ def solve_flow_model(
 
     Raises DeadlineReached when the deadline passes before HiGHS starts."""
     clock = _Clock.start()
-    model = build_flow_model(instance, len(team), bound, objective, stop)
+    model = build_flow_model(instance, team, bound, objective, stop)
     if start is not None:
         set_flow_start(model, instance, start.paths)
     outcome = solve(model, _options(instance), clock.elapsed(), warm_start=start is not None, stop=stop)
     if not outcome.has_solution:
         return outcome, None
-    relaxed = Solution.replayed(instance, decompose(model, instance, len(team)), team)
+    relaxed = Solution.replayed(instance, decompose(model, instance, len(team), team[0].starts[0]), team)
     # The relaxation pools the batteries: where one of its robots runs dry it is not a plan.
     return outcome, relaxed if relaxed.battery_ok else None
 

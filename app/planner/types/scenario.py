@@ -375,7 +375,11 @@ class Scenario(_Strict):
 
     @property
     def epoch_length_s(self) -> float:
-        return float(self.epoch)
+        """The epoch as a float (inf when it is beyond a float's range)."""
+        try:
+            return float(self.epoch)
+        except OverflowError:
+            return math.inf
 
     @model_validator(mode="after")
     def _consistency(self) -> Scenario:
@@ -385,7 +389,10 @@ class Scenario(_Strict):
                 FieldIssue(
                     ("target_response_time_s",),
                     f"{self.target_response_time_s:g} s is shorter than one epoch "
-                    f"({self.epoch_length_s:g} s)",
+                    f"({self.epoch_length_s:g} s)"
+                    if math.isfinite(self.epoch_length_s)
+                    else f"{self.target_response_time_s:g} s is shorter than one epoch "
+                    "(cell_size_m / speed_mps is beyond any number of seconds a float holds)",
                 )
             )
         if self.start is not None and self.launch_points is not None:
