@@ -53,6 +53,11 @@ def _reach(instance: Instance) -> _Reach:
     return _Reach(n, cells, t_count, p_count, in_terms, in_cons, closed)
 
 
+def _fixed_start(instance: Instance) -> int:
+    """The one start cell, never sensed; -1 with several launch points (each may be sensed)."""
+    return instance.launch[0].cell if len(instance.launch) == 1 else -1
+
+
 def _shared_terms(rc: _Reach, start: int, copies: int) -> int:
     """Terms of the families both models share: the exploration-count cut (``copies`` sensing
     variables per cell and instant) and the completion objective's rows (eqs. 1, 7, 9)."""
@@ -86,7 +91,7 @@ def flow_model_terms(instance: Instance) -> int:
 def robot_model_terms(instance: Instance, robots: int) -> int:
     """Constraint terms of :func:`app.planner.exact.robot_model.build_model` for ``robots`` robots."""
     rc = _reach(instance)
-    start, grid, n = instance.start, instance.grid, rc.n
+    start, grid, n = _fixed_start(instance), instance.grid, rc.n
     t, p, i, k = rc.t_count, rc.p_count, rc.in_terms, rc.closed
     others = [c for c in rc.cells if c != start]
     sense = sum(t[c] for c in others)

@@ -90,12 +90,14 @@ def add_position_variables(m: pyo.ConcreteModel, ix: ModelIndex, instance: Insta
     if ix.fixed_start is not None:
         for r in range(ix.robots):
             m.l[r, 0, ix.fixed_start].fix(1)
+    else:
+        for r, robot in enumerate(ix.team):
+            for c in ix.reach[0]:
+                if c not in robot.starts:
+                    m.l[r, 0, c].fix(0)
+    limited = [p for p in instance.launch if p.max_robots is not None and p.max_robots < ix.robots]
+    if not limited:
         return
-    for r, robot in enumerate(ix.team):
-        for c in ix.reach[0]:
-            if c not in robot.starts:
-                m.l[r, 0, c].fix(0)
-    limited = [p for p in instance.launch if p.max_robots is not None]
     m.launch_limit = pyo.Constraint(
         range(len(limited)),
         rule=lambda m, i: sum(m.l[r, 0, limited[i].cell] for r in range(ix.robots)) <= limited[i].max_robots,

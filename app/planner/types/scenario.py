@@ -388,8 +388,7 @@ class Scenario(_Strict):
             issues.append(
                 FieldIssue(
                     ("target_response_time_s",),
-                    f"{self.target_response_time_s:g} s is shorter than one epoch "
-                    f"({self.epoch_length_s:g} s)"
+                    f"{self.target_response_time_s:g} s is shorter than one epoch ({self.epoch_length_s:g} s)"
                     if math.isfinite(self.epoch_length_s)
                     else f"{self.target_response_time_s:g} s is shorter than one epoch "
                     "(cell_size_m / speed_mps is beyond any number of seconds a float holds)",
