@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from fractions import Fraction
 from itertools import pairwise
 from typing import Any
 
 from app.planner.types.plan import Plan, RobotPlan
-from app.planner.types.scenario import Scenario, parse_scenario
-from tests.planner.oracle import Cell, Spec, build_spec
+from app.planner.types.scenario import MixedFleet, Scenario, parse_scenario
+from tests.planner.oracle import Cell, Spec, SpecEnergy, build_spec
+from tests.planner.oracle_fleet import FleetSetup, read_fleet_scenario
 
 _REL_TOL = 1e-6
 _NEG_TOL = 1e-6
@@ -33,6 +35,19 @@ def _close(a: float, b: float, scale: float = 1.0) -> bool:
 
 def _as_scenario(scenario: Scenario | Mapping[str, Any]) -> Scenario:
     return scenario if isinstance(scenario, Scenario) else parse_scenario(dict(scenario))
+
+
+def _single_form(sc: Scenario) -> dict[str, Any]:
+    """The scenario with its first fleet entry as the one profile and its first launch point as
+    the start: the grid and the time base the oracle computes do not depend on either."""
+    doc = sc.model_dump(mode="json", exclude_none=True)
+    if isinstance(sc.fleet, MixedFleet):
+        first = doc["fleet"]["mix"][0]
+        doc["fleet"] = {"profile": first["profile"], "available": first["available"]}
+    points = doc.pop("launch_points", None)
+    if points:
+        doc["start"] = {k: v for k, v in points[0].items() if k not in ("name", "max_robots")}
+    return doc
 
 
 def completion_from_counts(counts: list[int], required: int) -> int | None:
@@ -61,7 +76,7 @@ def _check_grid(plan: Plan, spec: Spec) -> None:
     assert _close(g.horizon_s, horizon), f"grid.horizon_s {g.horizon_s} != {horizon}"
 
 
-def _check_path(robot: RobotPlan, spec: Spec) -> list[Cell]:
+def _check_path(robot: RobotPlan, spec: Spec, starts: set[Cell]) -> list[Cell]:
     rid = robot.robot_id
     n = spec.instants
     grid = spec.grid
@@ -87,22 +102,22 @@ def _check_path(robot: RobotPlan, spec: Spec) -> list[Cell]:
                 f"{where}: move {prev} -> {cell} is not a stay or a {grid.connectivity}-connected neighbour"
             )
         cells.append(cell)
-    assert cells[0] == grid.start, f"robot {rid}: starts at {cells[0]}, not at {grid.start}"
+    assert cells[0] in starts, f"robot {rid}: starts at {cells[0]}, not at a start {sorted(starts)}"
     return cells
 
 
-def _check_batteries(plan: Plan, spec: Spec, paths: list[list[Cell]]) -> None:
-    energy = spec.energy
-    scale = energy.battery_j
-    explored: set[Cell] = {spec.grid.start}
-    series = [[energy.battery_j] for _ in paths]
+def _check_batteries(plan: Plan, spec: Spec, paths: list[list[Cell]], setup: FleetSetup) -> None:
+    energies = [_energy_of(robot, setup) for robot in plan.robots]
+    scale = max(e.battery_j for e in energies)
+    explored: set[Cell] = {path[0] for path in paths}
+    series = [[energy.battery_j] for energy in energies]
     paid = [0 for _ in paths]
     for t in range(1, spec.instants):
         entering = [path[t] for path in paths]
         for r, path in enumerate(paths):
             dst = path[t]
             fresh = dst not in explored
-            series[r].append(series[r][-1] - energy.transition_j(path[t - 1], dst, not fresh))
+            series[r].append(series[r][-1] - energies[r].transition_j(path[t - 1], dst, not fresh))
             paid[r] += int(fresh)
         explored.update(entering)
     for robot, want, want_paid in zip(plan.robots, series, paid, strict=True):
@@ -123,6 +138,53 @@ def _check_batteries(plan: Plan, spec: Spec, paths: list[list[Cell]]) -> None:
         )
 
 
+def _energy_of(robot: RobotPlan, setup: FleetSetup) -> SpecEnergy:
+    """The energy model of the robot's profile (the fleet's one profile for plans that name none)."""
+    if robot.profile is None:
+        return setup.entries[0].kind.energy
+    return setup.entries[setup.entry_index(robot.profile)].kind.energy
+
+
+def _check_fleet(plan: Plan, sc: Scenario, setup: FleetSetup, paths: list[list[Cell]]) -> None:
+    """Profiles, composition and launch points against the scenario's fleet and launch points."""
+    names = [e.name for e in setup.entries]
+    if isinstance(sc.fleet, MixedFleet):
+        assert plan.profile is None, "a mixed fleet's plan names no single profile"
+        assert [p.name for p in plan.profiles] == names, f"profiles {plan.profiles} != the mix's {names}"
+        if plan.robots:
+            assert plan.composition is not None, "a mixed fleet's plan without its composition"
+            counts = [c.count for c in plan.composition]
+            assert counts == [sum(1 for r in plan.robots if r.profile == n) for n in names], (
+                f"composition {counts} does not count the robots' profiles"
+            )
+            cost = sum((n * e.cost for n, e in zip(counts, setup.entries, strict=True)), Fraction(0))
+            assert plan.total_cost is not None and _close(plan.total_cost, float(cost)), (
+                f"total_cost {plan.total_cost} != {float(cost)}"
+            )
+            for entry, n in zip(setup.entries, counts, strict=True):
+                assert n <= entry.available, f"{n} robots of {entry.name}, {entry.available} available"
+    else:
+        spec_profile = build_spec(sc).profile
+        assert plan.profile == spec_profile, f"profile {plan.profile} is not the scenario's"
+    for robot in plan.robots:
+        assert robot.profile is None or robot.profile in names, (
+            f"robot {robot.robot_id}: profile {robot.profile}"
+        )
+    for launch in setup.launches:
+        starting = sum(1 for path in paths if path[0] == launch.cell)
+        if launch.max_robots is not None:
+            assert starting <= launch.max_robots, (
+                f"{starting} robots start at {launch.cell}, max {launch.max_robots}"
+            )
+    if sc.launch_points is not None:
+        assert plan.launch_points is not None and len(plan.launch_points) == len(setup.launches)
+        for point, launch in zip(plan.launch_points, setup.launches, strict=True):
+            assert (point.col, point.row) == launch.cell, (
+                f"launch point {point.name} at {(point.col, point.row)}"
+            )
+            assert point.robots == sum(1 for path in paths if path[0] == launch.cell)
+
+
 def _explored_counts(spec: Spec, paths: list[list[Cell]]) -> list[int]:
     seen: set[Cell] = set()
     counts = []
@@ -135,24 +197,25 @@ def _explored_counts(spec: Spec, paths: list[list[Cell]]) -> list[int]:
 def check_plan(plan: Plan, scenario: Scenario | Mapping[str, Any]) -> None:
     """Assert every invariant of ``plan`` against its scenario; AssertionError says which."""
     sc = _as_scenario(scenario)
-    spec = build_spec(sc)
+    setup = read_fleet_scenario(sc.model_dump(mode="json", exclude_none=True))
+    spec = build_spec(_single_form(sc))
     free = len(spec.grid.free)
     n = spec.instants
     s = spec.grid.cell_size_m
     _check_grid(plan, spec)
     assert plan.scenario_name == sc.name, f"scenario_name {plan.scenario_name!r} != {sc.name!r}"
-    assert plan.total_fleet_size == spec.total_fleet_size, (
-        f"total_fleet_size {plan.total_fleet_size} != fleet.available {spec.total_fleet_size}"
-    )
-    assert plan.profile == spec.profile, f"profile {plan.profile.name!r} is not the scenario's"
+    tfs = sum(e.available for e in setup.entries)
+    assert plan.total_fleet_size == tfs, f"total_fleet_size {plan.total_fleet_size} != the fleet's {tfs}"
     assert _close(plan.exploration_rate, sc.exploration_rate), "exploration_rate differs"
     assert _close(plan.target_response_time_s, sc.target_response_time_s), "TRT differs"
 
     ids = [r.robot_id for r in plan.robots]
     assert ids == list(range(1, len(ids) + 1)), f"robot ids {ids} are not 1..{len(ids)}"
-    paths = [_check_path(robot, spec) for robot in plan.robots]
+    starts = {launch.cell for launch in setup.launches}
+    paths = [_check_path(robot, spec, starts) for robot in plan.robots]
+    _check_fleet(plan, sc, setup, paths)
     if paths:
-        _check_batteries(plan, spec, paths)
+        _check_batteries(plan, spec, paths, setup)
         counts = _explored_counts(spec, paths)
         assert len(plan.timeline) == n, f"timeline has {len(plan.timeline)} points, N={n}"
         for i, (point, want) in enumerate(zip(plan.timeline, counts, strict=True), start=1):
@@ -182,7 +245,7 @@ def check_plan(plan: Plan, scenario: Scenario | Mapping[str, Any]) -> None:
         assert plan.fleet_size == len(plan.robots), (
             f"fleet_size {plan.fleet_size} but {len(plan.robots)} robot plans"
         )
-        assert plan.fleet_size is not None and 1 <= plan.fleet_size <= spec.total_fleet_size
+        assert plan.fleet_size is not None and 1 <= plan.fleet_size <= tfs
         counts = [p.explored_cells for p in plan.timeline]
         assert counts and counts[-1] >= spec.required_cells, (
             f"feasible plan explores {counts[-1] if counts else None} cells by t_N, K={spec.required_cells}"
@@ -202,10 +265,8 @@ def check_plan(plan: Plan, scenario: Scenario | Mapping[str, Any]) -> None:
         assert plan.fleet_size is None, f"infeasible plan with fleet_size {plan.fleet_size}"
         assert plan.completion_epochs is None, "infeasible plan with a completion time"
         assert not plan.optimal, "infeasible plan marked optimal"
-        if plan.max_explorable_fraction is not None and paths:
-            assert len(paths) == spec.total_fleet_size, (
-                f"max-exploration plan uses {len(paths)} robots, TFS={spec.total_fleet_size}"
-            )
+        if plan.max_explorable_fraction is not None and paths and not isinstance(sc.fleet, MixedFleet):
+            assert len(paths) == tfs, f"max-exploration plan uses {len(paths)} robots, TFS={tfs}"
             assert _close(plan.max_explorable_fraction, plan.explored_cells / free), (
                 f"max_explorable_fraction {plan.max_explorable_fraction} but the paths explore "
                 f"{plan.explored_cells}/{free}"
