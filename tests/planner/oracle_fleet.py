@@ -19,8 +19,12 @@ turned into the single-profile form) and the energy profiles. The three features
    explored cells are the launch cells someone starts at (an unused launch cell is unexplored).
    A ``start`` (or the default start) is one launch point without a limit.
 3. **Replanning** from ``{"elapsed_s": E, "robots": [...], "explored_cells": [...],
-   "reinforcements": bool}`` and ``deployed`` (profile name -> robots the parent sent): instants
-   ``E + j epoch_s <= TRT``, ``N' = floor((TRT - E) / epoch_s) + 1`` (exact); at ``j = 0`` the active
+   "reinforcements": bool}`` and ``deployed`` (profile name -> robots the parent sent). The
+   parent's instants are ``t_i = (i - 1) epoch_s``, ``i = 1..N``, ``N = floor(TRT / epoch_s)``: its
+   last instant, the horizon ``H = (N - 1) epoch_s``, may be before ``TRT``. A replan does not
+   extend the horizon: its instants are ``E + j epoch_s <= H``, ``j = 0, 1, ...``,
+   ``N' = floor((H - E) / epoch_s) + 1`` (exact), for ``0 <= E <= H`` (a replan at ``E = 0`` has
+   the parent's N instants, at ``E = k epoch_s`` it has ``N - k``); at ``j = 0`` the active
    robots stand at their reported cells with their reported batteries, explored = ``explored_cells``
    + the active robots' cells + the launch cells where added robots start; an active robot that
    cannot pay ``(P_RX + P_idle) epoch_s (N' - 1)`` is treated as lost (its reported cell still counts
@@ -543,7 +547,7 @@ class ReplanAnswer:
     """When the target is out of reach: most cells by the last instant with every active robot and
     (with reinforcements) every unused robot."""
     instants: int
-    """N' = floor((TRT - E) / epoch_s) + 1."""
+    """N' = floor((H - E) / epoch_s) + 1, H = (N - 1) epoch_s the parent's last instant."""
     treated_as_lost: frozenset[int]
     """robot_id of the active robots whose battery cannot pay the fixed draw to the last instant."""
     unused: Composition
@@ -566,13 +570,17 @@ def read_replan(
 ) -> ReplanSetup:
     setup = read_fleet_scenario(scenario_doc)
     grid = setup.grid
-    elapsed = dec(_number(state_doc["elapsed_s"], "elapsed_s"))
+    raw_elapsed = _number(state_doc["elapsed_s"], "elapsed_s")
+    elapsed = dec(raw_elapsed)
     if elapsed < 0:
         raise ValueError("elapsed_s: must be >= 0")
-    remaining = setup.target_response_time_s - elapsed
-    if remaining < 0:
-        raise ValueError("elapsed_s is beyond the target response time")
-    instants = math.floor(remaining / setup.epoch_exact) + 1
+    # The replan keeps the parent's horizon H = (N - 1) epoch_s, its last instant (not TRT).
+    horizon = (setup.instants - 1) * setup.epoch_exact
+    if elapsed > horizon:
+        raise ValueError(
+            f"elapsed_s {raw_elapsed!r} is after the last instant of the plan ({float(horizon)!r} s)"
+        )
+    instants = math.floor((horizon - elapsed) / setup.epoch_exact) + 1
     s = dec(grid.cell_size_m)
     active: list[Robot] = []
     lost: set[int] = set()

@@ -4,7 +4,8 @@
 1. On seeded random tiny scenarios a one-entry mix, the single-profile form and a mix of two entries
    of the same robot under two names agree with the existing oracle (:func:`solve_exhaustively`).
 2. One launch point (or several in the start's cell) agrees with the existing oracle's start there.
-3. A replan at E = 0 of the parent's optimal fleet at the start, full battery, agrees with the parent.
+3. A replan at E = 0 of the parent's optimal fleet at the start, full battery, agrees with the parent
+   whatever the batteries (it keeps the parent's N instants: a replan never extends the horizon).
 4. Hand-derived answers.
 
 Energy of the inline profile ``tiny`` (rx 1 W, tx 1 W, sensing 3 W, idle 1 W, motion 2 W at 1 m/s)
@@ -26,8 +27,6 @@ import pytest
 from tests.planner.oracle import (
     Cell,
     build_spec,
-    max_explored_cells,
-    min_completion_epochs,
     solve_exhaustively,
 )
 from tests.planner.oracle_fleet import (
@@ -231,50 +230,41 @@ def start_state(data: dict[str, Any], robots: int, profile: str, reinforcements:
     }
 
 
-@pytest.mark.parametrize("seed", range(20))
-def test_replan_at_zero_with_the_parents_fleet_gives_the_parents_completion(seed: int) -> None:
-    # Batteries never bind here (1e4 J, far above any 7 transitions), so the replan's extra instant
-    # (N' = N + 1 at E = 0: t = N epoch_s <= TRT) cannot change the earliest instant reaching K.
-    data, _ = random_scenario(300 + seed, ample=True)
+def check_replan_at_zero_is_the_parent(data: dict[str, Any]) -> None:
+    """A replan at E = 0 with the parent's optimal robots (all of them when it is infeasible) at the
+    start, full batteries, explored_cells = [start]: the parent's N instants (the replan keeps the
+    parent's horizon), so exactly the parent's answer, whatever the batteries; with reinforcements
+    it adds nobody."""
     parent = solve_exhaustively(data)
     spec = build_spec(data)
     name = spec.profile.name
     robots = parent.fleet_size or spec.total_fleet_size
     deployed = {name: robots}
-    alone = solve_replan(data, start_state(data, robots, name, False), deployed)
-    assert alone.instants == spec.instants + 1
-    helped = solve_replan(data, start_state(data, robots, name, True), deployed)
-    if parent.fleet_size is None:
-        # Infeasible parent: the extra instant may help; the existing oracle on TRT + one epoch.
-        longer = {**data, "target_response_time_s": data["target_response_time_s"] + 10}
-        want = min_completion_epochs(longer, robots)
-        assert alone.completion_epochs == want
-        if want is None:
-            assert alone.max_explored_cells == max_explored_cells(build_spec(longer), robots)
-        return
-    assert alone.key == (0, 0, parent.completion_epochs)
-    assert alone.added == {(0,)}
-    assert helped.key == (0, 0, parent.completion_epochs)
-    assert helped.added == {(0,)}
+    for reinforcements in (False, True):
+        got = solve_replan(data, start_state(data, robots, name, reinforcements), deployed)
+        assert got.instants == spec.instants
+        assert got.treated_as_lost == frozenset()
+        if parent.fleet_size is None:
+            assert (got.key, got.added, got.completion_epochs) == (None, frozenset(), None)
+            assert got.max_explored_cells == parent.max_explored_cells_with_all
+        else:
+            assert got.key == (0, 0, parent.completion_epochs)
+            assert got.added == {(0,)}
+            assert (got.completion_epochs, got.max_explored_cells) == (parent.completion_epochs, None)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_replan_at_zero_with_the_parents_fleet_gives_the_parents_completion(seed: int) -> None:
+    # Batteries that never bind (1e4 J).
+    check_replan_at_zero_is_the_parent(random_scenario(300 + seed, ample=True)[0])
 
 
 @pytest.mark.parametrize("seed", range(25))
-def test_replan_at_zero_is_the_parent_with_one_more_instant(seed: int) -> None:
-    # Any battery: the replan at E = 0 from the start, full batteries, is the existing oracle's
-    # search with R robots and TRT + one epoch (one more instant, batteries to last it too).
-    data, _ = random_scenario(600 + seed)
-    parent = solve_exhaustively(data)
-    spec = build_spec(data)
-    robots = parent.fleet_size or spec.total_fleet_size
-    got = solve_replan(data, start_state(data, robots, spec.profile.name, False), {spec.profile.name: robots})
-    longer = {**data, "target_response_time_s": data["target_response_time_s"] + 10}
-    want = min_completion_epochs(longer, robots)
-    assert got.completion_epochs == want
-    if want is None:
-        assert got.key is None
-        assert got.max_explored_cells == max_explored_cells(build_spec(longer), robots)
-    else:
-        assert got.key == (0, 0, want)
+def test_replan_at_zero_is_the_parent_for_any_battery(seed: int) -> None:
+    # Any battery (100 J to 1000 J, or the wheeled profile): the same N instants, so the same
+    # batteries suffice and the same earliest instant reaches K (under the old rule, one more
+    # instant, a tight battery could not last it or a longer horizon could reach K).
+    check_replan_at_zero_is_the_parent(random_scenario(600 + seed)[0])
 
 
 # --- 4. hand-derived answers ---------------------------------------------------------------------
@@ -371,9 +361,10 @@ def test_max_robots_at_one_launch_point(
     assert (got.fleet_size, got.completion_epochs, got.max_explored_cells_with_all) == expected
 
 
-def corridor_parent(available: int, battery: float = 200.0) -> dict[str, Any]:
-    # 1 x 5 corridor (cells 0..4), start at cell 2, TRT 30 s: parent N = 3 (t = 0, 10, 20 s), K = 5.
-    return scenario(50, 10, 30, 1.0, {"profile": tiny(battery), "available": available}, start=at(2))
+def corridor_parent(available: int, battery: float = 200.0, trt: float = 30) -> dict[str, Any]:
+    # 1 x 5 corridor (cells 0..4), start at cell 2, K = 5. TRT 30 s: parent N = 3 (t = 0, 10, 20 s),
+    # horizon H = 20 s. TRT 40 s: N = 4, H = 30 s.
+    return scenario(50, 10, trt, 1.0, {"profile": tiny(battery), "available": available}, start=at(2))
 
 
 def test_corridor_parent() -> None:
@@ -402,33 +393,66 @@ def lost(robot_id: int) -> dict[str, Any]:
 
 def test_replan_a_robot_lost_half_way_needs_one_reinforcement() -> None:
     # The parent's two robots after one epoch (E = 10 s): robot 1 at cell 1 (120 J left after its
-    # 80 J exploring move), robot 2 (which was at cell 3) lost. Explored {1, 2, 3}. N' = floor((30 -
-    # 10) / 10) + 1 = 3 instants (10, 20, 30 s). Robot 1 explores cell 0 at j = 1 (80 + 20 = 100 J
-    # <= 120) but cannot reach cell 4. A reinforcement from the start (cell 2, full 200 J): 2 -> 3
-    # (explored, 40 J) at j = 1, 3 -> 4 (80 J) at j = 2. Explored 3, 4, 5 at j = 0, 1, 2:
-    # completion 2. One added robot of cost 1: key (1, 1, 2).
+    # 80 J exploring move), robot 2 (which was at cell 3) lost. Explored {1, 2, 3}.
+    # TRT 30 s: the replan keeps the parent's horizon H = 20 s, so N' = floor((20 - 10) / 10) + 1 =
+    # 2 instants (10, 20 s), one transition. Robot 1 explores cell 0 at j = 1 (80 J <= 120), but
+    # cell 4 is two moves from the start (cell 2) and from robot 1: no reinforcement reaches it by
+    # j = 1. The target is out of reach; robot 1 and the unused robot explore 4 cells ({0..3}).
+    # (Under the old rule, to TRT, N' was 3 and one reinforcement sufficed: key (1, 1, 2).)
     robots = [active(1, 1, 120.0), lost(2)]
     got = solve_replan(corridor_parent(3), state(robots, True), {"tiny": 2})
+    assert (got.key, got.added, got.instants, got.max_explored_cells) == (None, frozenset(), 2, 4)
+    assert got.unused == (1,)
+    # Without reinforcements, or with none left (TFS 2, all deployed): 4 cells at most, likewise.
+    without = solve_replan(corridor_parent(3), state(robots, False), {"tiny": 2})
+    assert (without.key, without.max_explored_cells) == (None, 4)
+    none_left = solve_replan(corridor_parent(2), state(robots, True), {"tiny": 2})
+    assert (none_left.key, none_left.max_explored_cells) == (None, 4)
+    # Robot 1 with 90 J: one transition leaves a reserve of 0, so it can pay cell 0 (80 J), active;
+    # cell 4 is still out of reach with 2 unused robots: 4 cells.
+    weak = [active(1, 1, 90.0), lost(2)]
+    got = solve_replan(corridor_parent(4), state(weak, True), {"tiny": 2})
+    assert (got.key, got.max_explored_cells, got.treated_as_lost) == (None, 4, frozenset())
+    # Launch points instead of the start: cells 0 and 4, one robot each at most. One reinforcement
+    # at cell 4 (explored at j = 0: 4 cells) and robot 1 (90 J) explores cell 0 at j = 1: key
+    # (1, 1, 1). (Old rule, N' = 3: robot 1 could not pay 80 + 20 J, two were added: (2, 2, 0).)
+    ends = {k: v for k, v in corridor_parent(4).items() if k != "start"}
+    ends["launch_points"] = [{**at(0), "max_robots": 1}, {**at(4), "max_robots": 1}]
+    got = solve_replan(ends, state(weak, True), {"tiny": 2})
+    assert (got.key, got.added) == ((1, Fraction(1), 1), {(1,)})
+    # The same with robot 1 at 120 J: the same plan, completion 1.
+    got = solve_replan(ends, state(robots, True), {"tiny": 2})
+    assert (got.key, got.added) == ((1, Fraction(1), 1), {(1,)})
+
+
+def test_replan_a_robot_lost_half_way_with_two_transitions_left() -> None:
+    # The same state under a parent of TRT 40 s (N = 4, H = 30 s): N' = floor((30 - 10) / 10) + 1 =
+    # 3 instants (10, 20, 30 s). Robot 1 explores cell 0 at j = 1 (80 + 20 = 100 J <= 120) but
+    # cannot reach cell 4. A reinforcement from the start (cell 2, full 200 J): 2 -> 3 (explored,
+    # 40 J) at j = 1, 3 -> 4 (80 J) at j = 2. Explored 3, 4, 5 at j = 0, 1, 2: completion 2. One
+    # added robot of cost 1: key (1, 1, 2).
+    robots = [active(1, 1, 120.0), lost(2)]
+    got = solve_replan(corridor_parent(3, trt=40), state(robots, True), {"tiny": 2})
     assert (got.key, got.added, got.instants) == ((1, Fraction(1), 2), {(1,)}, 3)
     assert got.unused == (1,)
     # The active robot's own cell counts as explored at j = 0 even when explored_cells omits it
     # (were cell 1 unexplored, robot 1 could not both explore it and reach cell 0).
     sparse = {**state(robots, True), "explored_cells": [[2, 0], [3, 0]]}
-    assert solve_replan(corridor_parent(3), sparse, {"tiny": 2}).key == (1, Fraction(1), 2)
+    assert solve_replan(corridor_parent(3, trt=40), sparse, {"tiny": 2}).key == (1, Fraction(1), 2)
     # Without reinforcements, or with none left (TFS 2, all deployed): 4 cells at most.
-    without = solve_replan(corridor_parent(3), state(robots, False), {"tiny": 2})
+    without = solve_replan(corridor_parent(3, trt=40), state(robots, False), {"tiny": 2})
     assert (without.key, without.max_explored_cells) == (None, 4)
-    none_left = solve_replan(corridor_parent(2), state(robots, True), {"tiny": 2})
+    none_left = solve_replan(corridor_parent(2, trt=40), state(robots, True), {"tiny": 2})
     assert (none_left.key, none_left.max_explored_cells) == (None, 4)
     # Robot 1 with 90 J can pay its stays (40 J) but not cell 0 (100 J): a second reinforcement
     # goes 2 -> 1 (40 J) -> 0 (80 J) by j = 2. With 2 unused robots: (2, 2, 2).
     weak = [active(1, 1, 90.0), lost(2)]
-    got = solve_replan(corridor_parent(4), state(weak, True), {"tiny": 2})
+    got = solve_replan(corridor_parent(4, trt=40), state(weak, True), {"tiny": 2})
     assert (got.key, got.added, got.treated_as_lost) == ((2, Fraction(2), 2), {(2,)}, frozenset())
-    # Launch points instead of the start: cells 0 and 4, one robot each at most. Robot 1 (90 J)
-    # explores nothing; one reinforcement covers one end only (from 0 or 4 the other end is 4
-    # moves away), two explore both launch cells at j = 0: 5 cells at once, completion 0.
-    ends = {k: v for k, v in corridor_parent(4).items() if k != "start"}
+    # Launch points cells 0 and 4, one robot each at most. Robot 1 (90 J) explores nothing; one
+    # reinforcement covers one end only (from 0 or 4 the other end is 4 moves away), two explore
+    # both launch cells at j = 0: 5 cells at once, completion 0.
+    ends = {k: v for k, v in corridor_parent(4, trt=40).items() if k != "start"}
     ends["launch_points"] = [{**at(0), "max_robots": 1}, {**at(4), "max_robots": 1}]
     got = solve_replan(ends, state(weak, True), {"tiny": 2})
     assert (got.key, got.added) == ((2, Fraction(2), 0), {(2,)})
@@ -439,50 +463,106 @@ def test_replan_a_robot_lost_half_way_needs_one_reinforcement() -> None:
 
 
 def test_replan_a_robot_that_cannot_last_is_lost() -> None:
-    # E = 10 s, N' = 3: the 2 remaining transitions cost an active robot at least 2 x 20 = 40 J.
-    # Robot 1 at cell 1 has 39 J: treated as lost (its cell 1 is in explored_cells anyway). Robot 2
-    # at cell 3 (120 J) explores cell 4 at j = 1 (100 J). Cell 0 needs a reinforcement from the start:
-    # 2 -> 1 (explored, 40 J) at j = 1, 1 -> 0 (80 J) at j = 2: key (1, 1, 2).
+    # TRT 30 s, E = 10 s: N' = floor((20 - 10) / 10) + 1 = 2, one transition left, whose fixed draw
+    # is 20 J. Robot 1 at cell 1 with 39 J stays active (under the old rule, N' = 3 and 40 J, it was
+    # lost), but can only stay (an explored move is 40 J): cell 0 is out of reach, as it is for a
+    # reinforcement from the start (two moves). Robot 2 at cell 3 (120 J) explores cell 4 at j = 1
+    # (80 J). The target is out of reach: 4 cells (was key (1, 1, 2) with robot 1 lost).
     robots = [active(1, 1, 39.0), active(2, 3, 120.0)]
     got = solve_replan(corridor_parent(3), state(robots, True), {"tiny": 2})
-    assert (got.key, got.added, got.treated_as_lost) == ((1, Fraction(1), 2), {(1,)}, frozenset({1}))
-    # Without reinforcements the plan still exists without robot 1: 4 cells (had robot 1 been kept,
-    # no plan would keep its battery >= 0 and the most would be 0).
+    assert (got.key, got.max_explored_cells, got.treated_as_lost) == (None, 4, frozenset())
+    # At 19 J robot 1 cannot pay the 20 J: treated as lost (its cell 1 is in explored_cells anyway).
+    # Without reinforcements the plan still exists without it: 4 cells (had robot 1 been kept, no
+    # plan would keep its battery >= 0 and the most would be 0).
+    robots[0]["battery_j"] = 19.0
     without = solve_replan(corridor_parent(3), state(robots, False), {"tiny": 2})
     assert (without.key, without.max_explored_cells, without.treated_as_lost) == (None, 4, frozenset({1}))
-    # At 40 J robot 1 stays active (it can only stay): the same answers, nobody lost.
-    robots[0]["battery_j"] = 40.0
-    got = solve_replan(corridor_parent(3), state(robots, True), {"tiny": 2})
-    assert (got.key, got.treated_as_lost) == ((1, Fraction(1), 2), frozenset())
-    # At 100 J robot 1 explores cell 0 at j = 1 itself: nothing added, completion 1.
+    # At 100 J robot 1 explores cell 0 at j = 1 itself (80 J), robot 2 cell 4: nothing added,
+    # completion 1.
     robots[0]["battery_j"] = 100.0
     got = solve_replan(corridor_parent(3), state(robots, True), {"tiny": 2})
     assert (got.key, got.added) == ((0, 0, 1), {(0,)})
-    # Later (E = 20 s, N' = 2: one transition, 20 J) the 39 J robot is active again.
+    # At E = 20 s = H: N' = 1 (20 s only, no transition: was 2 under the old rule) and the 39 J robot
+    # is active; the explored cells {1, 2, 3}: 3.
     late = solve_replan(corridor_parent(3), state([active(1, 1, 39.0), lost(2)], False, 20), {"tiny": 2})
+    assert (late.instants, late.treated_as_lost) == (1, frozenset())
+    assert (late.key, late.max_explored_cells) == (None, 3)
+
+
+def test_replan_a_robot_that_cannot_last_two_transitions_is_lost() -> None:
+    # TRT 40 s (H = 30 s), E = 10 s, N' = 3: the 2 remaining transitions cost an active robot at
+    # least 2 x 20 = 40 J. Robot 1 at cell 1 has 39 J: treated as lost (its cell 1 is in
+    # explored_cells anyway). Robot 2 at cell 3 (120 J) explores cell 4 at j = 1 (100 J). Cell 0
+    # needs a reinforcement from the start: 2 -> 1 (explored, 40 J) at j = 1, 1 -> 0 (80 J) at j = 2:
+    # key (1, 1, 2).
+    parent = corridor_parent(3, trt=40)
+    robots = [active(1, 1, 39.0), active(2, 3, 120.0)]
+    got = solve_replan(parent, state(robots, True), {"tiny": 2})
+    assert (got.key, got.added, got.treated_as_lost) == ((1, Fraction(1), 2), {(1,)}, frozenset({1}))
+    # Without reinforcements the plan still exists without robot 1: 4 cells.
+    without = solve_replan(parent, state(robots, False), {"tiny": 2})
+    assert (without.key, without.max_explored_cells, without.treated_as_lost) == (None, 4, frozenset({1}))
+    # At 40 J robot 1 stays active (it can only stay): the same answers, nobody lost.
+    robots[0]["battery_j"] = 40.0
+    got = solve_replan(parent, state(robots, True), {"tiny": 2})
+    assert (got.key, got.treated_as_lost) == ((1, Fraction(1), 2), frozenset())
+    # Later (E = 20 s, N' = 2: one transition, 20 J) the 39 J robot is active again.
+    late = solve_replan(parent, state([active(1, 1, 39.0), lost(2)], False, 20), {"tiny": 2})
     assert (late.instants, late.treated_as_lost) == (2, frozenset())
     assert (late.key, late.max_explored_cells) == (None, 3)
 
 
+@pytest.mark.parametrize("trt", [30, 45, 60])
+def test_replan_instants_stay_within_the_parents_horizon(trt: float) -> None:
+    # N = floor(TRT / 10) instants, H = (N - 1) 10 s (at TRT 45 s: N = 4, H = 30 s < TRT). A replan
+    # at E = k epoch_s has N - k instants; at E = H one; just past H (even before TRT) none: an error.
+    data = corridor_parent(2, trt=trt)
+    n = build_spec(data).instants
+    assert n == math.floor(trt / 10)
+    for k in range(n):
+        got = solve_replan(data, state([], False, 10 * k), {"tiny": 0})
+        assert got.instants == n - k
+    horizon = 10 * (n - 1)
+    assert solve_replan(data, state([], False, horizon), {"tiny": 0}).instants == 1
+    assert solve_replan(data, state([], False, horizon - 0.5), {"tiny": 0}).instants == 1
+    assert solve_replan(data, state([], False, horizon - 10.5), {"tiny": 0}).instants == 2
+    for past in (math.nextafter(horizon, math.inf), horizon + 5, trt):
+        with pytest.raises(ValueError, match="after the last instant"):
+            solve_replan(data, state([], False, past), {"tiny": 0})
+    with pytest.raises(ValueError, match=">= 0"):
+        solve_replan(data, state([], False, -0.5), {"tiny": 0})
+
+
 def test_replan_instants_are_exact() -> None:
-    # Cells of 0.1 m at 1 m/s: epoch 0.1 s exactly; TRT 0.3 s, E = 0.1 s: (0.3 - 0.1) / 0.1 = 2
-    # exactly, so N' = 3 (the float quotient is 1.9999999999999998, which would give 2).
+    # Cells of 0.1 m at 1 m/s: epoch 0.1 s exactly; TRT 0.4 s: N = 4, H = 0.3 s; E = 0.1 s:
+    # (0.3 - 0.1) / 0.1 = 2 exactly, so N' = 3 (the float quotient is 1.9999999999999998, which
+    # would give 2).
     data = scenario(
-        0.3, 0.1, 0.3, 0.5, {"profile": "wheeled", "available": 1}, start={"x_m": 0.05, "y_m": 0.05}
+        0.4, 0.1, 0.4, 0.5, {"profile": "wheeled", "available": 1}, start={"x_m": 0.05, "y_m": 0.05}
     )
     data["cell_size_m"] = 0.1
     del data["epoch_s"]
+    assert build_spec(data).instants == 4
     assert math.floor((0.3 - 0.1) / 0.1) + 1 == 2
     st = {"elapsed_s": 0.1, "robots": [], "explored_cells": [[0, 0]], "reinforcements": False}
     got = solve_replan(data, st, {"wheeled": 0})
     assert got.instants == 3
-    # K = ceil(0.5 * 3) = 2 with nobody in the field: the one explored cell, 1.
+    # K = ceil(0.5 * 4) = 2 with nobody in the field: the one explored cell, 1.
     assert (got.key, got.max_explored_cells) == (None, 1)
     # E = 0.15 s: floor(1.5) + 1 = 2 instants; with reinforcements the wheeled robot added at the
     # start explores cell 1 at j = 1: key (1, 1, 1).
     st = {**st, "elapsed_s": 0.15, "reinforcements": True}
     got = solve_replan(data, st, {"wheeled": 0})
     assert (got.instants, got.key) == (2, (1, Fraction(1), 1))
+    # E = 0.3 s = H: 1 instant; E = 3 x 0.1 in floats (0.30000000000000004) is after H.
+    assert solve_replan(data, {**st, "elapsed_s": 0.3}, {"wheeled": 0}).instants == 1
+    with pytest.raises(ValueError, match="after the last instant"):
+        solve_replan(data, {**st, "elapsed_s": 3 * 0.1}, {"wheeled": 0})
+    # TRT 0.3 s: N = 3 exactly (the float quotient 2.9999999999999996 would give 2), H = 0.2 s, so
+    # E = 0.2 s is the last instant (1 instant), not an error.
+    data["target_response_time_s"] = 0.3
+    data["area"]["width_m"] = 0.3
+    assert solve_replan(data, {**st, "elapsed_s": 0.2}, {"wheeled": 0}).instants == 1
 
 
 def test_infeasible_readings_and_validation() -> None:
