@@ -69,6 +69,20 @@ RobotsArg = int | tuple[Robot, ...]
 """A trial's robots, or a number of robots of the fleet's one kind from its one start."""
 
 
+_TeamKey = tuple[tuple[int, float, tuple[int, ...], bool], ...]
+"""(kind, first battery, starts, sent) of each robot of a trial, sorted."""
+
+
+@dataclass(frozen=True)
+class _Starts:
+    base: int
+    """Cells explored at instant 0 at most (those for sure, plus L0 launch cells)."""
+    cum: list[int]
+    """cum[d]: candidate cells at distance 1..d (cum[0] = 0)."""
+    fixed: frozenset[int]
+    """Cells explored at instant 0 for sure."""
+
+
 @dataclass
 class ExplorationBound:
     instance: Instance
@@ -76,8 +90,9 @@ class ExplorationBound:
     """Moves from the nearest launch point to each cell (-1 when unreachable)."""
     at_distance: list[int]
     """Cells at each distance d = 0..N-1 from the nearest launch point (launch cells at 0)."""
-    _caps: dict[tuple[int, float], _ClassCaps] = field(default_factory=dict)
-    _cache: dict[tuple[tuple[int, float, tuple[int, ...]], ...], list[int]] = field(default_factory=dict)
+    _caps: dict[tuple[int, float, frozenset[int]], _ClassCaps] = field(default_factory=dict)
+    _cache: dict[_TeamKey, list[int]] = field(default_factory=dict)
+    _starts_cache: dict[_TeamKey, _Starts] = field(default_factory=dict)
 
     # --- the fleet's one kind from its one start (the paper's case) -----------------------------
 
@@ -117,27 +132,44 @@ class ExplorationBound:
         n = self.instance.instants
         return battery_j - energy.fixed_j * (n - 1) >= -battery_tolerance_j(energy)
 
-    def _launch_counts(self, team: tuple[Robot, ...]) -> tuple[int, int]:
-        """(L0, L - L0): launch cells explored at instant 0 at most, and the rest (candidates
-        at distance 1), for robots that all start at launch points."""
-        cells = len({c for r in team for c in r.starts})
-        used = min(cells, len(team))
-        return used, cells - used
+    def _starts(self, team: tuple[Robot, ...]) -> _Starts:
+        """What is explored at instant 0 and what is left to explore, for this trial's robots.
 
-    def _cumulative(self, unused_launch: int) -> list[int]:
-        """cum[d]: candidate cells at distance 1..d (unused launch cells at distance 1)."""
-        counts = list(self.at_distance)
-        counts[0] = 0
-        if len(counts) > 1:
-            counts[1] += unused_launch
-        return list(itertools.accumulate(counts))
+        Certainly explored: ``explored_at_start``, the cells of robots in the field and, when
+        robots are sent from one launch point, that point. With several launch points, L0 =
+        min(robots sent, launch cells not yet explored) of them at most, and the rest count as
+        candidates at distance 1 (module docstring)."""
+        key = tuple(sorted((r.kind, r.battery_j, r.starts, r.robot_id is None) for r in team))
+        cached = self._starts_cache.get(key)
+        if cached is not None:
+            return cached
+        instance = self.instance
+        fixed = set(instance.explored_at_start)
+        fixed.update(c for r in team if r.robot_id is not None for c in r.starts)
+        sent = sum(1 for r in team if r.robot_id is None)
+        launch = {p.cell for p in instance.launch}
+        spare: set[int] = set()
+        if sent and len(launch) == 1:
+            fixed |= launch
+        elif sent:
+            spare = launch - fixed
+        used = min(sent, len(spare))
+        n = instance.instants
+        counts = [0] * n
+        for c, d in enumerate(self.distance):
+            if 0 <= d < n and c not in fixed and c not in spare:
+                counts[max(1, d) if n > 1 else 0] += 1
+        if n > 1:
+            counts[1] += len(spare) - used
+        out = _Starts(len(fixed) + used, list(itertools.accumulate(counts)), frozenset(fixed))
+        self._starts_cache[key] = out
+        return out
 
     def first_distances(self, robots: RobotsArg) -> list[int | None]:
         """g_1 <= ... <= g_R: the least distance of a cell the i-th robot can be the explorer of
         (None: every cell within the horizon is some earlier robot's)."""
         team = self.team(robots)
-        _, unused = self._launch_counts(team)
-        return self._first_distances(len(team), self._cumulative(unused))
+        return self._first_distances(len(team), self._starts(team).cum)
 
     @staticmethod
     def _first_distances(robots: int, cum: list[int]) -> list[int | None]:
@@ -149,32 +181,38 @@ class ExplorationBound:
             gs.append(d if cum[d] >= i and d >= 1 else None)
         return gs
 
-    def exploring_moves(self, robot: Robot) -> int:
-        """m of the energy bound for one robot (its kind, its first battery): e(1)."""
-        return self._class_caps(robot.kind, robot.battery_j)(1)
+    def exploring_moves(self, robot: Robot, team: tuple[Robot, ...] | None = None) -> int:
+        """m of the energy bound for one robot (its kind, its first battery) of ``team``
+        (default: itself alone): e(1)."""
+        fixed = self._starts(team if team is not None else (robot,)).fixed
+        return self._class_caps(robot.kind, robot.battery_j, fixed)(1)
 
-    def _class_caps(self, kind: int, battery_j: float) -> _ClassCaps:
-        """e(f) for robots of ``kind`` starting with ``battery_j``."""
-        key = (kind, battery_j)
+    def _class_caps(self, kind: int, battery_j: float, fixed: frozenset[int] | None = None) -> _ClassCaps:
+        """e(f) for robots of ``kind`` starting with ``battery_j``, the cells ``fixed`` explored
+        at instant 0 for sure (default: the fleet's one launch cell, or none with several)."""
+        if fixed is None:
+            launch = self.instance.launch
+            fixed = frozenset({launch[0].cell}) if len(launch) == 1 else frozenset()
+        key = (kind, battery_j, fixed)
         if key not in self._caps:
             energy = self.instance.kinds[kind].energy
-            self._caps[key] = _ClassCaps(self.instance, self.distance, energy, battery_j)
+            self._caps[key] = _ClassCaps(self.instance, self.distance, energy, battery_j, fixed)
         return self._caps[key]
 
     def transit_bound(self, robots: RobotsArg, t: int, gs: list[int | None] | None = None) -> int:
         """U(t) of the module docstring: the cells explored at instant 0 plus the most cells the
         robots can be explorers of by t (``gs``: :meth:`first_distances`, when already known)."""
         team = self.team(robots)
-        used, unused = self._launch_counts(team)
+        starts = self._starts(team)
+        used, cum = starts.base, starts.cum
         if t == 0:
             return used
-        cum = self._cumulative(unused)
         if gs is None:
             gs = self._first_distances(len(team), cum)
         classes = {(r.kind, r.battery_j) for r in team}
-        caps_f = [self._class_caps(k, b) for k, b in sorted(classes)]
+        caps_f = [self._class_caps(k, b, starts.fixed) for k, b in sorted(classes)]
         caps = [0 if g is None or g > t else min(t - g + 1, max(e(g) for e in caps_f)) for g in gs]
-        own = sum(min(t, self._class_caps(r.kind, r.battery_j)(1)) for r in team)
+        own = sum(min(t, self._class_caps(r.kind, r.battery_j, starts.fixed)(1)) for r in team)
         best = min(sum(caps), own)
         # C_t(f) + sum_{g_i < f} c_i(t): between two distinct g values the sum is constant and
         # C_t(f) falls with f, so only f = each g_i <= t, and f = t, need checking.
@@ -197,15 +235,14 @@ class ExplorationBound:
         U the transit bound of the module docstring (which includes the reach, time and energy
         bounds). All zero when some robot cannot pay the fixed draw up to t_N."""
         team = self.team(robots)
-        key = tuple(sorted((r.kind, r.battery_j, r.starts) for r in team))
+        key = tuple(sorted((r.kind, r.battery_j, r.starts, r.robot_id is None) for r in team))
         if key in self._cache:
             return self._cache[key]
         n = self.instance.instants
         if not team or not self.team_survives(team):
             bounds = [0] * n
         else:
-            _, unused = self._launch_counts(team)
-            gs = self._first_distances(len(team), self._cumulative(unused))
+            gs = self._first_distances(len(team), self._starts(team).cum)
             bounds = [self.transit_bound(team, 0)]
             for t in range(1, n):
                 bounds.append(min(bounds[-1] + len(team), self.transit_bound(team, t, gs)))
@@ -227,21 +264,23 @@ class ExplorationBound:
 class _ClassCaps:
     """e(f) for one robot class (kind and first battery): the most cells at distance >= f a
     robot can be the explorer of, after f - 1 transit moves, within the battery left above the
-    fixed draw (and at most one per transition). Computed once per f."""
+    fixed draw (and at most one per transition). Computed once per f. The candidates are the
+    cells not explored at instant 0 for sure (``fixed``), each at distance max(1, d)."""
 
-    def __init__(self, instance: Instance, dist: list[int], energy: EnergyModel, battery_j: float) -> None:
+    def __init__(
+        self,
+        instance: Instance,
+        dist: list[int],
+        energy: EnergyModel,
+        battery_j: float,
+        fixed: frozenset[int],
+    ) -> None:
         n = instance.instants
         self.instants = n
         self.energy = energy
         self.budget_j = battery_j - energy.fixed_j * (n - 1) + battery_tolerance_j(energy)
-        several = len(instance.launch) > 1
-        launch = {p.cell for p in instance.launch}
-        # Candidate cells within the horizon by sensing cost; with several launch points, a
-        # launch cell is a candidate at distance 1.
         self.by_cost = sorted(
-            (energy.explore_j[c], max(1, d))
-            for c, d in enumerate(dist)
-            if 0 < d <= n - 1 or (d == 0 and several and c in launch)
+            (energy.explore_j[c], max(1, d)) for c, d in enumerate(dist) if 0 <= d <= n - 1 and c not in fixed
         )
         self.known: dict[int, int] = {}
 

@@ -39,11 +39,18 @@ class Instance:
     required_cells: int
     """K"""
     distance: list[int]
-    """Moves from the nearest launch point to each cell (-1 when unreachable)."""
+    """Moves from the nearest start (launch point or robot in the field) to each cell (-1 when
+    unreachable)."""
+    field: tuple[Robot, ...] = ()
+    """Robots already in the field (replanning): in every trial, before the robots sent."""
+    explored_at_start: frozenset[int] = frozenset()
+    """Cells explored at the first instant besides the cells robots start at (replanning)."""
+    time_offset: Fraction = Fraction(0)
+    """Time of the first instant since deployment (the replan's elapsed_s; 0 for a mission)."""
 
     def time_s(self, t: int) -> float:
         """Seconds from deployment of 0-based instant t."""
-        return seconds(t, self.epoch)
+        return float(self.time_offset + t * self.epoch) if self.time_offset else seconds(t, self.epoch)
 
     @property
     def objective(self) -> FleetObjective:
@@ -86,10 +93,11 @@ class Instance:
         return self.launch[0].cell
 
     def robots(self, counts: Composition) -> tuple[Robot, ...]:
-        """The robots of a trial sending ``counts[i]`` of kind i, kind by kind, each with a full
-        battery and every launch cell as a possible start."""
+        """The robots of a trial sending ``counts[i]`` of kind i: the robots in the field, then
+        kind by kind the ones sent, each with a full battery and every launch cell as a possible
+        start."""
         starts = tuple(point.cell for point in self.launch)
-        return tuple(
+        return self.field + tuple(
             Robot(i, starts, kind.energy.battery_j)
             for i, kind in enumerate(self.kinds)
             for _ in range(counts[i])

@@ -7,8 +7,8 @@ kind and one launch point without a limit.
 
 A trial decides a *composition*: how many robots of each kind are sent. Its robots are
 :class:`Robot` values, kind by kind in the order of the fleet's entries; each starts at one of its
-kind's launch cells with a full battery. (A robot already in the field, when replanning, has
-one start cell and its reported battery.)
+kind's launch cells with a full battery. A robot already in the field (replanning) has one
+start cell, its reported battery and its id, and is in every trial.
 """
 
 from __future__ import annotations
@@ -58,6 +58,8 @@ class Robot:
     """Cells it may start at (a launch point's cell each)."""
     battery_j: float
     """Its battery at the first instant."""
+    robot_id: int | None = None
+    """A robot already in the field (replanning): its id in the mission it continues."""
 
 
 def composition_cost(kinds: tuple[RobotKind, ...], counts: Composition) -> Fraction:

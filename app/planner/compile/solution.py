@@ -46,14 +46,16 @@ def replay(
     energies: Sequence[EnergyModel],
     paths: list[list[int]],
     batteries_j: Sequence[float] | None = None,
+    explored_at_start: frozenset[int] = frozenset(),
 ) -> Replay:
     """Apply eqs. 4-6 and 8 to joint paths (paths[r][t] = cell index at instant t); robot r
     draws on ``energies[r]`` (one model for all robots when one is given) from
-    ``batteries_j[r]`` (default: each model's full battery)."""
+    ``batteries_j[r]`` (default: each model's full battery); ``explored_at_start`` is explored
+    at the first instant besides the robots' cells (replanning)."""
     n = len(paths[0])
     models = list(energies) if len(energies) == len(paths) else [energies[0]] * len(paths)
     start_j = list(batteries_j) if batteries_j is not None else [e.battery_j for e in models]
-    explored = {path[0] for path in paths}
+    explored = {path[0] for path in paths} | explored_at_start
     counts = [len(explored)]
     battery = [[b] for b in start_j]
     firsts = [0] * len(paths)
@@ -103,9 +105,9 @@ class Solution:
             for t in range(len(path) - 1):
                 if path[t + 1] != path[t] and path[t + 1] not in grid.neighbours[path[t]]:
                     raise SolverFailure(f"robot {r + 1} jumps between instants {t + 1} and {t + 2}")
-        _check_launch_limits(instance, paths)
+        _check_launch_limits(instance, paths, robots)
         energies = [instance.kinds[robot.kind].energy for robot in robots]
-        rep = replay(grid, energies, paths, [robot.battery_j for robot in robots])
+        rep = replay(grid, energies, paths, [robot.battery_j for robot in robots], instance.explored_at_start)
         battery_ok = all(
             min(series) >= -(_BATTERY_TOL_J + battery_tolerance_j(energy))
             for series, energy in zip(rep.battery_j, energies, strict=True)
@@ -126,11 +128,14 @@ class Solution:
         return solution
 
 
-def _check_launch_limits(instance: Instance, paths: list[list[int]]) -> None:
+def _check_launch_limits(instance: Instance, paths: list[list[int]], robots: tuple[Robot, ...]) -> None:
+    """At most max_robots of the robots sent start at each launch point (robots in the field
+    are not sent from one)."""
+    sent = [path for path, robot in zip(paths, robots, strict=True) if robot.robot_id is None]
     for point in instance.launch:
         if point.max_robots is None:
             continue
-        starting = sum(1 for path in paths if path[0] == point.cell)
+        starting = sum(1 for path in sent if path[0] == point.cell)
         if starting > point.max_robots:
             where = point.name or f"cell {point.cell}"
             raise SolverFailure(f"{starting} robots start at {where}, at most {point.max_robots} may")

@@ -153,6 +153,8 @@ class _StateSearch:
         """Every way the trial's robots can stand at instant 0 (one start each, within the
         launch points' limits), as states."""
         limits = {p.cell: p.max_robots for p in self.instance.launch if p.max_robots is not None}
+        # Robots in the field (one start each, their own cell) do not count against a launch limit.
+        fixed = [c for r in self.team if r.robot_id is not None for c in r.starts]
         groups: list[list[tuple[int, ...]]] = []
         members: list[tuple[int, float]] = []
         for (kind, starts, battery), same in itertools.groupby(
@@ -165,7 +167,7 @@ class _StateSearch:
         layer: dict[Key, Parent] = {}
         for choice in itertools.product(*groups):
             cells = [c for cs in choice for c in cs]
-            if any(cells.count(c) > cap for c, cap in limits.items()):
+            if any(cells.count(c) - fixed.count(c) > cap for c, cap in limits.items()):
                 continue
             state = tuple(
                 sorted(
@@ -175,7 +177,7 @@ class _StateSearch:
                 )
             )
             mask = 0
-            for c in cells:
+            for c in (*cells, *self.instance.explored_at_start):
                 mask |= 1 << c
             layer[(mask, state)] = None
         return layer

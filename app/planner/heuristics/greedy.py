@@ -65,9 +65,9 @@ class _Run:
         self.energies = [instance.kinds[robot.kind].energy for robot in team]
         starts = assign_starts(instance, team)
         self.explored = [False] * grid.free_count
-        for c in starts:
+        for c in (*starts, *instance.explored_at_start):
             self.explored[c] = True
-        self.count = len(set(starts))
+        self.count = sum(self.explored)
         self.unexplored_nbrs = [
             sum(1 for j in self.neighbours[c] if not self.explored[j]) for c in range(grid.free_count)
         ]
