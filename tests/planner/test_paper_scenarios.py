@@ -27,8 +27,8 @@ COMPLETION = {
 def test_paper_fleet_sizes(name: str, formulation: str) -> None:
     data = load_example(name)
     # A generous time limit: the answer comes from proofs, never from the clock. The paper
-    # formulation needs 2-11 minutes of HiGHS on the 500x500 m quadruped (R = 2), more on a
-    # loaded machine: the limit is far above that so that a proof decides, never the clock.
+    # formulation needs about a minute of HiGHS (100 nodes) on the 500x500 m quadruped (R = 2),
+    # more on a loaded machine: the limit is far above that so that a proof decides.
     data["solver"] = {"formulation": formulation, "time_limit_s": 3600}
     plan = plan_mission(parse_scenario(data))
     assert plan.fleet_size == EXPECTED[name]["fleet_size"]
