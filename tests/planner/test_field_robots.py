@@ -22,6 +22,8 @@ from app.planner.compile.bounds import exploration_bound
 from app.planner.compile.instance import Instance, build_instance
 from app.planner.compile.robots import Robot as PlannerRobot
 from app.planner.compile.solution import Solution
+from app.planner.exact.robot_model import build_model, robot_paths
+from app.planner.exact.solver import SolveOptions, solve
 from app.planner.exact.state_search import search
 from app.planner.heuristics.greedy import greedy_once
 from tests.planner.oracle_fleet import JointProblem, JointSearch, read_fleet_scenario
@@ -106,6 +108,23 @@ def test_field_robots_against_the_oracle(seed: int) -> None:
     built = greedy_once(instance, team, random.Random(seed), stop_at_target=False)
     greedy = Solution.from_paths(instance, built.paths, team)
     assert greedy.replay.explored_by_instant[-1] <= most
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_field_robots_in_the_rp_model(seed: int) -> None:
+    """The per-robot RP model with robots in the field and cells explored before t_1: its most
+    cells by t_N is the oracle's, and its plan replays."""
+    case = _planner_case(seed)
+    if case is None:
+        pytest.skip("a shared launch cell, a robot that cannot last or too many to launch (never planned)")
+    instance, team, problem = case
+    most = JointSearch(problem).max_explored()
+    model = build_model(instance, team, exploration_bound(instance), "coverage")
+    outcome = solve(model, SolveOptions(time_limit_s=600), 0.0)
+    assert outcome.status == "optimal" and outcome.stats.objective is not None
+    assert round(outcome.stats.objective) == most
+    plan = Solution.from_paths(instance, robot_paths(model, len(team), instance.instants), team)
+    assert plan.replay.explored_by_instant[-1] == most
 
 
 def test_the_cases_hold_field_robots_and_explored_cells() -> None:

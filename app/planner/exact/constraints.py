@@ -48,6 +48,11 @@ class Horizon(Protocol):
         ...
 
     @property
+    def explored_before(self) -> frozenset[int]:
+        """Cells explored at t_1 besides the robots' cells (replanning; empty for a mission)."""
+        ...
+
+    @property
     def instants(self) -> int: ...
     @property
     def reach(self) -> list[list[int]]:
@@ -83,19 +88,22 @@ def add_exploration_variables(m: pyo.ConcreteModel, ix: Horizon) -> None:
     m.e = pyo.Var(m.E_INDEX, domain=pyo.Binary, dense=False)
     if ix.fixed_start is not None:
         m.e[0, ix.fixed_start].fix(1)
+    for c in ix.explored_before:
+        m.e[0, c].fix(1)
 
 
 def explored_at_start(m: pyo.ConcreteModel, ix: Horizon) -> Any:
-    """Cells explored at t_1: 1 (the start), or sum_c e[0,c] over the launch cells."""
+    """Cells explored at t_1: 1 (the start) and the cells explored before, or sum_c e[0,c]."""
     if ix.fixed_start is not None:
-        return 1
-    return sum(m.e[0, c] for c in ix.reach[0])
+        return 1 + len(ix.explored_before - {ix.fixed_start})
+    return sum(m.e[0, c] for c in ix.reach[0])  # reach[0] holds the cells explored before t_1
 
 
 def _explored_rows(m: pyo.ConcreteModel, ix: Horizon) -> list[tuple[int, int]]:
-    """Where eqs. 4 and 6 apply: t >= 1, and t = 0 when robots choose their launch point."""
+    """Where eqs. 4 and 6 apply: t >= 1, and t = 0 when robots choose their launch point
+    (not at the cells explored before t_1)."""
     first = 1 if ix.fixed_start is not None else 0
-    return [(t, c) for (t, c) in m.E_INDEX if t >= first]
+    return [(t, c) for (t, c) in m.E_INDEX if t >= first and not (t == 0 and c in ix.explored_before)]
 
 
 def _after_start(m: pyo.ConcreteModel) -> list[tuple[int, int]]:

@@ -76,6 +76,10 @@ class FlowIndex:
     def fixed_start(self) -> int:
         return self.start
 
+    @property
+    def explored_before(self) -> frozenset[int]:
+        return frozenset()
+
 
 def _flow_index(instance: Instance, team: tuple[Robot, ...], stop: Stopper) -> FlowIndex:
     n = instance.instants

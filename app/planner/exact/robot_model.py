@@ -51,6 +51,8 @@ class ModelIndex:
     """The trial's robots: robot r of the model is team[r]."""
     fixed_start: int | None
     """The one cell every robot starts at (None: robots choose among launch points)."""
+    explored_before: frozenset[int]
+    """Cells explored at t_1 besides the robots' cells (replanning)."""
     instants: int
     reach: list[list[int]]
     """reach[t]: cells reachable by instant t."""
@@ -67,14 +69,16 @@ class ModelIndex:
 def _index(instance: Instance, team: tuple[Robot, ...], stop: Stopper) -> ModelIndex:
     n = instance.instants
     dist = instance.distance
-    reach = [[c for c, d in enumerate(dist) if 0 <= d <= t] for t in range(n)]
+    before = instance.explored_at_start
+    # Cells explored before t_1 count at every instant, reachable or not (their e is fixed to 1).
+    reach = [[c for c, d in enumerate(dist) if 0 <= d <= t or c in before] for t in range(n)]
     grid = instance.grid
     arcs = [(c, c) for c in range(grid.free_count)] + [
         (c, j) for c in range(grid.free_count) for j in grid.neighbours[c]
     ]
     starts = {c for robot in team for c in robot.starts}
     fixed = next(iter(starts)) if len(starts) == 1 else None
-    return ModelIndex(team, fixed, n, reach, arcs, stop)
+    return ModelIndex(team, fixed, before, n, reach, arcs, stop)
 
 
 def add_position_variables(m: pyo.ConcreteModel, ix: ModelIndex, instance: Instance) -> None:
@@ -95,12 +99,13 @@ def add_position_variables(m: pyo.ConcreteModel, ix: ModelIndex, instance: Insta
             for c in ix.reach[0]:
                 if c not in robot.starts:
                     m.l[r, 0, c].fix(0)
-    limited = [p for p in instance.launch if p.max_robots is not None and p.max_robots < ix.robots]
+    sent = [r for r, robot in enumerate(ix.team) if robot.robot_id is None]
+    limited = [p for p in instance.launch if p.max_robots is not None and p.max_robots < len(sent)]
     if not limited:
         return
     m.launch_limit = pyo.Constraint(
         range(len(limited)),
-        rule=lambda m, i: sum(m.l[r, 0, limited[i].cell] for r in range(ix.robots)) <= limited[i].max_robots,
+        rule=lambda m, i: sum(m.l[r, 0, limited[i].cell] for r in sent) <= limited[i].max_robots,
     )
 
 
@@ -141,11 +146,15 @@ def add_moves(m: pyo.ConcreteModel, ix: ModelIndex, instance: Instance) -> None:
     ix.stop.check()
     m.flow_out = pyo.Constraint(
         out_keys,
-        rule=polled(ix.stop, lambda m, r, t, c: sum(m.x[a] for a in out_arcs[r, t, c]) == m.l[r, t, c]),
+        rule=polled(
+            ix.stop, lambda m, r, t, c: sum(m.x[a] for a in out_arcs.get((r, t, c), [])) == m.l[r, t, c]
+        ),
     )
     m.flow_in = pyo.Constraint(
         in_keys,
-        rule=polled(ix.stop, lambda m, r, t, c: sum(m.x[a] for a in in_arcs[r, t, c]) == m.l[r, t, c]),
+        rule=polled(
+            ix.stop, lambda m, r, t, c: sum(m.x[a] for a in in_arcs.get((r, t, c), [])) == m.l[r, t, c]
+        ),
     )
 
 

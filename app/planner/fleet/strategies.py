@@ -84,8 +84,9 @@ def _uniform(team: tuple[Robot, ...]) -> bool:
 
 
 def flow_model_applies(instance: Instance, team: tuple[Robot, ...]) -> bool:
-    """The aggregated flow model plans identical robots from one start (its robots are unnamed)."""
-    return _uniform(team) and len(team[0].starts) == 1
+    """The aggregated flow model plans identical robots from one start (its robots are unnamed),
+    with nothing explored before t_1."""
+    return _uniform(team) and len(team[0].starts) == 1 and not instance.explored_at_start
 
 
 def cannot_bind(instance: Instance, team: tuple[Robot, ...]) -> bool:
