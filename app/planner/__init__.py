@@ -3,7 +3,7 @@
 No web, queue or database code lives here (enforced by import-linter contracts).
 """
 
-from app.planner.fleet.search import SearchProgress, plan_mission, validate_scenario
+from app.planner.fleet.search import SearchProgress, plan_mission, replan_mission, validate_scenario
 from app.planner.output.geojson import plan_to_geojson
 from app.planner.types.errors import (
     FieldIssue,
@@ -19,6 +19,7 @@ from app.planner.types.errors import (
 from app.planner.types.limits import PlannerLimits
 from app.planner.types.plan import BestSoFar, Plan, Trial
 from app.planner.types.profiles import EnergyProfile, builtin_profiles, parse_profile
+from app.planner.types.replan import ReplanRequest
 from app.planner.types.scenario import MixedFleet, Scenario, parse_scenario
 
 __all__ = [
@@ -34,6 +35,7 @@ __all__ = [
     "PlannerLimits",
     "PlanningCanceled",
     "PlanningTimeLimit",
+    "ReplanRequest",
     "SarplanError",
     "Scenario",
     "SearchProgress",
@@ -44,5 +46,6 @@ __all__ = [
     "parse_scenario",
     "plan_mission",
     "plan_to_geojson",
+    "replan_mission",
     "validate_scenario",
 ]

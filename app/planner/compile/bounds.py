@@ -239,7 +239,10 @@ class ExplorationBound:
         if key in self._cache:
             return self._cache[key]
         n = self.instance.instants
-        if not team or not self.team_survives(team):
+        if not team:
+            # Nobody in the field and nobody sent (a replan): what was explored before stays.
+            bounds = [len(self.instance.explored_at_start)] * n
+        elif not self.team_survives(team):
             bounds = [0] * n
         else:
             gs = self._first_distances(len(team), self._starts(team).cum)

@@ -36,10 +36,12 @@ def composition_key(instance: Instance, counts: Composition) -> Key:
 
 
 def count_compositions(instance: Instance) -> int:
+    """Compositions the search may try: all but sending nobody, which counts too when
+    replanning."""
     total = 1
     for kind in instance.kinds:
         total *= kind.available + 1
-    return total - 1
+    return total if instance.replanning else total - 1
 
 
 def check_compositions(instance: Instance, max_compositions: int) -> None:
@@ -58,10 +60,11 @@ def check_compositions(instance: Instance, max_compositions: int) -> None:
 
 def ordered_compositions(instance: Instance) -> list[Composition]:
     """Every composition, in the search's order."""
+    least = 0 if instance.replanning else 1
     if len(instance.kinds) == 1:
-        return [(r,) for r in range(1, instance.kinds[0].available + 1)]
+        return [(r,) for r in range(least, instance.kinds[0].available + 1)]
     ranges = [range(kind.available + 1) for kind in instance.kinds]
-    every = [c for c in itertools.product(*ranges) if any(c)]
+    every = [c for c in itertools.product(*ranges) if any(c) or instance.replanning]
     every.sort(key=lambda c: tuple(-n for n in c))
     every.sort(key=lambda c: composition_key(instance, c))
     return every

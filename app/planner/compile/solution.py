@@ -31,10 +31,11 @@ class Replay:
     """Per robot: cells it entered while unexplored (sensing paid)."""
 
 
-def explored_sets(paths: list[list[int]]) -> list[set[int]]:
-    """Cells explored by each instant (eqs. 4-6): the union of all visits up to it."""
+def explored_sets(paths: list[list[int]], before: frozenset[int] = frozenset()) -> list[set[int]]:
+    """Cells explored by each instant (eqs. 4-6): the union of all visits up to it, and the
+    cells explored ``before`` the first instant."""
     sets: list[set[int]] = []
-    seen: set[int] = set()
+    seen: set[int] = set(before)
     for t in range(len(paths[0])):
         seen |= {path[t] for path in paths}
         sets.append(set(seen))
@@ -47,12 +48,13 @@ def replay(
     paths: list[list[int]],
     batteries_j: Sequence[float] | None = None,
     explored_at_start: frozenset[int] = frozenset(),
+    instants: int | None = None,
 ) -> Replay:
     """Apply eqs. 4-6 and 8 to joint paths (paths[r][t] = cell index at instant t); robot r
     draws on ``energies[r]`` (one model for all robots when one is given) from
     ``batteries_j[r]`` (default: each model's full battery); ``explored_at_start`` is explored
     at the first instant besides the robots' cells (replanning)."""
-    n = len(paths[0])
+    n = len(paths[0]) if paths else (instants or 1)
     models = list(energies) if len(energies) == len(paths) else [energies[0]] * len(paths)
     start_j = list(batteries_j) if batteries_j is not None else [e.battery_j for e in models]
     explored = {path[0] for path in paths} | explored_at_start
@@ -107,7 +109,8 @@ class Solution:
                     raise SolverFailure(f"robot {r + 1} jumps between instants {t + 1} and {t + 2}")
         _check_launch_limits(instance, paths, robots)
         energies = [instance.kinds[robot.kind].energy for robot in robots]
-        rep = replay(grid, energies, paths, [robot.battery_j for robot in robots], instance.explored_at_start)
+        starts_j = [robot.battery_j for robot in robots]
+        rep = replay(grid, energies, paths, starts_j, instance.explored_at_start, instance.instants)
         battery_ok = all(
             min(series) >= -(_BATTERY_TOL_J + battery_tolerance_j(energy))
             for series, energy in zip(rep.battery_j, energies, strict=True)

@@ -35,6 +35,7 @@ from app.planner.compile.compositions import (
     ordered_compositions,
 )
 from app.planner.compile.instance import Instance, build_instance
+from app.planner.compile.replan import build_replan
 from app.planner.compile.robots import Composition, Robot
 from app.planner.compile.solution import Solution
 from app.planner.exact.model_size import check_model_size
@@ -52,8 +53,9 @@ from app.planner.heuristics.greedy import greedy_once
 from app.planner.output.assemble import assemble_plan
 from app.planner.types.errors import PlanningCanceled, PlanningTimeLimit
 from app.planner.types.limits import PlannerLimits
-from app.planner.types.plan import BestSoFar, Plan, Trial
+from app.planner.types.plan import BestSoFar, Plan, ReplanSummary, Trial
 from app.planner.types.profiles import EnergyProfile
+from app.planner.types.replan import ReplanRequest
 from app.planner.types.scenario import Scenario
 from app.planner.types.stopping import StopCallback, Stopper, StopRequested
 
@@ -174,7 +176,9 @@ class _Search:
             self.report(self.trying)
 
     def _counts(self, robots: tuple[Robot, ...]) -> Composition:
-        return tuple(sum(1 for r in robots if r.kind == i) for i in range(len(self.instance.kinds)))
+        """The composition of a trial's robots: those sent of each kind (not those in the field)."""
+        sent = [r for r in robots if r.robot_id is None]
+        return tuple(sum(1 for r in sent if r.kind == i) for i in range(len(self.instance.kinds)))
 
     def quick_upper_bound(self) -> None:
         """A greedy run at the first composition the bounds leave and then (one kind) at fleet
@@ -328,14 +332,58 @@ def plan_mission(
     never "infeasible"."""
     started = time.perf_counter()
     limits = limits or PlannerLimits()
-    stop = Stopper(should_stop, deadline)
     instance = build_instance(scenario, profiles=profiles, limits=limits)
-    if scenario.solver.formulation == "paper":
+    return _plan(instance, limits, Stopper(should_stop, deadline), on_progress, started)
+
+
+def replan_mission(
+    scenario: Scenario,
+    parent: Plan,
+    request: ReplanRequest,
+    *,
+    profiles: Mapping[str, EnergyProfile] | None = None,
+    limits: PlannerLimits | None = None,
+    on_progress: ProgressCallback | None = None,
+    should_stop: StopCallback | None = None,
+    deadline: float | None = None,
+) -> Plan:
+    """Plan the rest of ``parent``'s horizon from the state the field reports
+    (:mod:`app.planner.compile.replan`): the fewest robots added (in the fleet's objective
+    order), then the earliest completion; the robots in the field continue."""
+    started = time.perf_counter()
+    limits = limits or PlannerLimits()
+    replan = build_replan(scenario, parent, request, profiles=profiles, limits=limits)
+    plan = _plan(replan.instance, limits, Stopper(should_stop, deadline), on_progress, started)
+    added = [r.robot_id for r in plan.robots if r.robot_id not in replan.continuing]
+    summary = ReplanSummary(
+        elapsed_s=replan.elapsed_s,
+        continuing=list(replan.continuing),
+        added=added,
+        lost=list(replan.lost),
+        cannot_last=list(replan.cannot_last),
+        explored_before=replan.explored_before,
+        reinforcements=request.reinforcements,
+    )
+    message = plan.message
+    if replan.cannot_last:
+        ids = ", ".join(str(i) for i in replan.cannot_last)
+        message += f" Robot(s) {ids} cannot last the remaining horizon on their battery: planned as lost."
+    return plan.model_copy(update={"replan": summary, "message": message})
+
+
+def _plan(
+    instance: Instance,
+    limits: PlannerLimits,
+    stop: Stopper,
+    on_progress: ProgressCallback | None,
+    started: float,
+) -> Plan:
+    if instance.scenario.solver.formulation == "paper":
         check_model_size(instance, limits)
     check_compositions(instance, limits.max_compositions)
     run = _Search(instance, limits, stop, on_progress, exploration_bound(instance))
     try:
-        if scenario.solver.formulation != "paper":
+        if instance.scenario.solver.formulation != "paper":
             run.quick_upper_bound()
         answer = run.fleet_sizes()
         if answer is None and stop.reached:

@@ -84,9 +84,15 @@ def _uniform(team: tuple[Robot, ...]) -> bool:
 
 
 def flow_model_applies(instance: Instance, team: tuple[Robot, ...]) -> bool:
-    """The aggregated flow model plans identical robots from one start (its robots are unnamed),
-    with nothing explored before t_1."""
-    return _uniform(team) and len(team[0].starts) == 1 and not instance.explored_at_start
+    """The aggregated flow model plans identical robots sent from the one launch point (its
+    robots are unnamed), with nothing explored before t_1 and nobody in the field."""
+    return (
+        bool(team)
+        and _uniform(team)
+        and team[0].robot_id is None
+        and len(instance.launch) == 1
+        and not instance.explored_at_start
+    )
 
 
 def cannot_bind(instance: Instance, team: tuple[Robot, ...]) -> bool:
@@ -97,9 +103,10 @@ def cannot_bind(instance: Instance, team: tuple[Robot, ...]) -> bool:
 def who(instance: Instance, team: tuple[Robot, ...]) -> dict[str, Any]:
     """The Trial fields that name the robots: fleet size, and for a mixed fleet the composition
     and its cost."""
-    if len(instance.kinds) == 1:
+    if len(instance.kinds) == 1 and not instance.replanning:
         return {"fleet_size": len(team)}
-    counts = [sum(1 for r in team if r.kind == i) for i in range(len(instance.kinds))]
+    sent = [r for r in team if r.robot_id is None]
+    counts = [sum(1 for r in sent if r.kind == i) for i in range(len(instance.kinds))]
     cost = composition_cost(instance.kinds, tuple(counts))
     return {"fleet_size": len(team), "composition": counts, "cost": float(cost)}
 
@@ -276,9 +283,23 @@ def _best(a: Solution | None, b: Solution | None) -> Solution | None:
     return b if b.completion_epochs < a.completion_epochs else a
 
 
+def nobody_trial(instance: Instance) -> tuple[Trial, Solution | None]:
+    """A replan that sends nobody and has nobody in the field: the cells explored so far are
+    all there will be."""
+    plan = Solution.from_paths(instance, [], ())
+    if plan.replay.explored_by_instant[-1] >= instance.required_cells:
+        how = "the cells explored so far meet the target"
+        return feasible_trial(instance, (), plan, 0, 0.0, None, how), plan
+    explored, k = len(instance.explored_at_start), instance.required_cells
+    reason = f"no robot is left and {explored} cells are explored, {k} required"
+    return Trial(**who(instance, ()), outcome="infeasible", reason=reason), None
+
+
 def paper_trial(
     instance: Instance, team: tuple[Robot, ...], bound: ExplorationBound, stop: Stopper
 ) -> tuple[Trial, Solution | None]:
+    if not team:
+        return nobody_trial(instance)
     lb = bound.completion_lower_bound(team, instance.required_cells) or 0
     clock = _Clock.start()
     try:
@@ -335,6 +356,8 @@ def default_trial(
     stop: Stopper,
     on_plan: PlanFound | None = None,
 ) -> tuple[Trial, Solution | None]:
+    if not team:
+        return nobody_trial(instance)
     lb = bound.completion_lower_bound(team, instance.required_cells) or 0
     clock = _Clock.start()
     built = _construct(instance, team, limits, stop, target=lb)

@@ -27,9 +27,24 @@ def _cell_point(instance: Instance, cell: int) -> CellPoint:
     return CellPoint(col=col, row=row, x_m=x, y_m=y)
 
 
+def _robot_ids(instance: Instance, solution: Solution) -> list[int]:
+    """Robots in the field keep their id; robots sent are numbered on from ``first_robot_id``
+    (1, 2, ... for a mission), in the plan's order."""
+    ids: list[int] = []
+    fresh = instance.first_robot_id
+    for robot in solution.robots:
+        if robot.robot_id is not None:
+            ids.append(robot.robot_id)
+        else:
+            ids.append(fresh)
+            fresh += 1
+    return ids
+
+
 def _robot_plans(instance: Instance, solution: Solution) -> list[RobotPlan]:
     grid = instance.grid
     robots = []
+    ids = _robot_ids(instance, solution)
     for r, path in enumerate(solution.paths):
         points = []
         for t, c in enumerate(path):
@@ -40,7 +55,7 @@ def _robot_plans(instance: Instance, solution: Solution) -> list[RobotPlan]:
         kind = instance.kinds[solution.robots[r].kind]
         robots.append(
             RobotPlan(
-                robot_id=r + 1,
+                robot_id=ids[r],
                 profile=kind.name,
                 launch_point=_launch_name(instance, path[0]),
                 path=points,
@@ -205,11 +220,14 @@ def _launch_name(instance: Instance, cell: int) -> str | None:
 
 
 def _counts(instance: Instance, solution: Solution) -> tuple[int, ...]:
-    return tuple(sum(1 for r in solution.robots if r.kind == i) for i in range(len(instance.kinds)))
+    """Robots sent of each kind (robots in the field are not sent)."""
+    sent = [r for r in solution.robots if r.robot_id is None]
+    return tuple(sum(1 for r in sent if r.kind == i) for i in range(len(instance.kinds)))
 
 
 def _composition(instance: Instance, solution: Solution | None) -> list[CompositionEntry] | None:
-    if len(instance.kinds) == 1 or solution is None:
+    """Mixed fleets and replans: the robots sent of each entry."""
+    if (len(instance.kinds) == 1 and not instance.replanning) or solution is None:
         return None
     counts = _counts(instance, solution)
     return [
@@ -219,7 +237,7 @@ def _composition(instance: Instance, solution: Solution | None) -> list[Composit
 
 
 def _total_cost(instance: Instance, solution: Solution | None) -> float | None:
-    if len(instance.kinds) == 1 or solution is None:
+    if (len(instance.kinds) == 1 and not instance.replanning) or solution is None:
         return None
     return float(composition_cost(instance.kinds, _counts(instance, solution)))
 

@@ -167,6 +167,20 @@ class LaunchPointPlan(_Value):
     robots: int = Field(description="Robots of the plan shown that start here.")
 
 
+class ReplanSummary(_Value):
+    """What a replan continued from: the field's report and what became of each robot."""
+
+    elapsed_s: float = Field(description="Time of the replan's first instant since deployment [s].")
+    continuing: list[int] = Field(description="Ids of the robots that continue from where they are.")
+    added: list[int] = Field(description="Ids of the robots sent from the launch points.")
+    lost: list[int] = Field(description="Ids reported lost.")
+    cannot_last: list[int] = Field(
+        description="Ids reported active whose battery cannot last the remaining horizon (planned as lost)."
+    )
+    explored_before: int = Field(description="Cells explored at the replan's first instant.")
+    reinforcements: bool
+
+
 class TimelinePoint(_Value):
     instant: int
     time_s: float
@@ -229,6 +243,9 @@ class Plan(_Value):
     )
     robots: list[RobotPlan]
     trials: list[Trial]
+    replan: ReplanSummary | None = Field(
+        default=None, description="A replan's report: which robots continue, are added, were lost."
+    )
     message: str = Field(description="The answer in one or two sentences.")
     time_limit_reached: bool = Field(
         default=False,
