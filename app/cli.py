@@ -11,6 +11,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from pydantic import ValidationError
+
 from app.planner import (
     InvalidScenarioError,
     Plan,
@@ -21,7 +23,9 @@ from app.planner import (
     parse_scenario,
     plan_mission,
     plan_to_geojson,
+    replan_mission,
 )
+from app.planner.types.replan import parse_replan
 
 
 def _load_json(path: str) -> Any:
@@ -110,6 +114,48 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if geojson is not None:
         Path(args.geojson).write_text(json.dumps(geojson, indent=2))
         print(f"GeoJSON written to {args.geojson}")
+    return 0 if plan.feasible else 3
+
+
+def _cmd_replan(args: argparse.Namespace) -> int:
+    """Plan the rest of a plan's horizon from a field report (the plan carries its scenario)."""
+    try:
+        parent = Plan.model_validate(_load_json(args.plan))
+    except ValidationError as exc:
+        print(f"sarplan: {args.plan} is not a plan: {exc.errors()[0]['msg']}", file=sys.stderr)
+        return 2
+    if parent.scenario is None:
+        print(
+            f"sarplan: {args.plan} does not carry its scenario (plan it again with this version)",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        scenario = parse_scenario(parent.scenario)
+        request = parse_replan(_load_json(args.state))
+        print(f"Replanning {scenario.name} from {request.elapsed_s:g} s...", file=sys.stderr, flush=True)
+        deadline = None if args.time_budget_s is None else time.monotonic() + args.time_budget_s
+        plan = replan_mission(scenario, parent, request, on_progress=_progress, deadline=deadline)
+    except InvalidScenarioError as exc:
+        print(f"sarplan: invalid replan {args.state}:", file=sys.stderr)
+        for issue in exc.issues:
+            print(f"  {issue.field}: {issue.message}", file=sys.stderr)
+        return 2
+    except PlanningTimeLimit as exc:
+        print(f"sarplan: {exc.title}: {exc.detail}", file=sys.stderr)
+        return 3
+    except SarplanError as exc:
+        print(f"sarplan: {exc.title}: {exc.detail}", file=sys.stderr)
+        return 1
+    print(_summary(plan))
+    if plan.replan is not None:
+        r = plan.replan
+        print(
+            f"Continuing: {r.continuing or '-'}; added: {r.added or '-'}; lost: {r.lost or '-'}", flush=True
+        )
+    if args.out:
+        Path(args.out).write_text(plan.model_dump_json(indent=2))
+        print(f"Plan written to {args.out}")
     return 0 if plan.feasible else 3
 
 
@@ -266,6 +312,19 @@ def main(argv: list[str] | None = None) -> int:
         help="wall-clock budget of the whole search (default: none; work limits bound it)",
     )
     p_plan.set_defaults(func=_cmd_plan)
+    p_replan = sub.add_parser("replan", help="plan the rest of a plan's horizon from a field report")
+    p_replan.add_argument("plan", help="plan JSON file (from sarplan plan --out or the service)")
+    p_replan.add_argument(
+        "state", help="field report JSON: elapsed_s, robots, explored_cells, reinforcements"
+    )
+    p_replan.add_argument("--out", help="write the new plan JSON here")
+    p_replan.add_argument(
+        "--time-budget-s",
+        type=_positive_float,
+        default=None,
+        help="wall-clock budget of the whole search (default: none; work limits bound it)",
+    )
+    p_replan.set_defaults(func=_cmd_replan)
     p_prof = sub.add_parser("profiles", help="list the built-in energy profiles")
     p_prof.add_argument("--json", action="store_true", help="print them as JSON")
     p_prof.set_defaults(func=_cmd_profiles)

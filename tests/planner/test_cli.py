@@ -158,3 +158,69 @@ def test_a_time_budget_already_spent_exits_3_with_the_trials_so_far(run: Any) ->
     assert result.returncode == 3
     assert "sarplan: Planning time limit reached:" in result.stderr
     assert "  R=2: infeasible_by_bound" in result.stderr
+
+
+def _corridor(tmp_path: Path) -> Path:
+    """A 6 x 1 corridor, 6 instants, everything to explore from its west end: one wheeled robot
+    does it in 5 moves (3 available)."""
+    doc = {
+        "name": "corridor",
+        "area": {"width_m": 60, "height_m": 10},
+        "cell_size_m": 10,
+        "speed_mps": 1.0,
+        "epoch_s": 10,
+        "start": {"x_m": 5, "y_m": 5},
+        "exploration_rate": 1.0,
+        "target_response_time_s": 60,
+        "fleet": {"profile": "wheeled", "available": 3},
+    }
+    path = tmp_path / "corridor.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_replan_from_a_plan_and_a_field_report(run: Any, tmp_path: Path) -> None:
+    parent_path = tmp_path / "plan.json"
+    assert run("plan", str(_corridor(tmp_path)), "--out", str(parent_path)).returncode == 0
+    parent = json.loads(parent_path.read_text())
+    assert parent["scenario"]["name"] == "corridor" and parent["fleet_size"] == 1
+    robot = parent["robots"][0]
+    at_2 = robot["path"][2]
+    # Robot 1 is lost at 20 s; the cells it explored count; one robot is sent from the start.
+    state = {
+        "elapsed_s": 20,
+        "robots": [{"robot_id": 1, "status": "lost"}],
+        "explored_cells": "as_planned",
+        "reinforcements": True,
+    }
+    state_path, out = tmp_path / "state.json", tmp_path / "replan.json"
+    state_path.write_text(json.dumps(state))
+    result = run("replan", str(parent_path), str(state_path), "--out", str(out))
+    assert result.returncode == 3, result.stderr  # one robot from the start cannot make it in time
+    replan = json.loads(out.read_text())
+    assert replan["replan"]["lost"] == [1] and replan["replan"]["explored_before"] == 3
+    assert [r["robot_id"] for r in replan["robots"]] == [2, 3]  # the rest of the fleet, new ids
+    # The same robot active where the plan had it: it continues, nothing is added.
+    state["robots"] = [
+        {
+            "robot_id": 1,
+            "status": "active",
+            "x_m": at_2["x_m"],
+            "y_m": at_2["y_m"],
+            "battery_j": robot["battery_j"][2],
+        }
+    ]
+    state_path.write_text(json.dumps(state))
+    result = run("replan", str(parent_path), str(state_path), "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    replan = json.loads(out.read_text())
+    assert replan["replan"]["continuing"] == [1] and replan["replan"]["added"] == []
+    assert replan["completion_s"] == parent["completion_s"]
+    assert replan["robots"][0]["path"][0]["time_s"] == 20
+    # A replan of the replan: the report is checked against it (robot 7 is in no plan).
+    state["robots"] = [{"robot_id": 7, "status": "lost"}]
+    state_path.write_text(json.dumps(state))
+    result = run("replan", str(out), str(state_path))
+    assert result.returncode == 2
+    assert "robots.0.robot_id: no robot 7 in the plan (robots 1)" in result.stderr
+    assert "robots: robot 1 of the plan is not reported" in result.stderr

@@ -50,6 +50,19 @@ class Replan:
     """Ids reported active whose battery cannot last the remaining horizon (planned as lost)."""
     explored_before: int
     """Cells explored at the replan's first instant, before any robot moves."""
+    deployed: dict[str, int]
+    """Robots of each profile deployed before this replan (lost ones included)."""
+
+
+def deployed_so_far(instance: Instance, parent: Plan) -> list[int]:
+    """Robots of each kind deployed up to the parent plan: the parent's, or for a replan its
+    record of all deployed so far (robots lost earlier are in no later plan)."""
+    if parent.replan is not None and parent.replan.deployed:
+        return [parent.replan.deployed.get(kind.name, 0) for kind in instance.kinds]
+    return [
+        sum(1 for r in parent.robots if _kind_of(instance, parent, r.robot_id) == i)
+        for i in range(len(instance.kinds))
+    ]
 
 
 def replan_instants(instance: Instance, elapsed_s: float) -> int:
@@ -72,9 +85,14 @@ def _kind_of(instance: Instance, parent: Plan, robot_id: int) -> int:
     return next(i for i, kind in enumerate(instance.kinds) if kind.name == robot.profile)
 
 
+def _origin(parent: Plan) -> float:
+    """When the parent plan's first instant is (a replan's elapsed_s, else 0)."""
+    return parent.replan.elapsed_s if parent.replan is not None else 0.0
+
+
 def _explored_as_planned(instance: Instance, parent: Plan, elapsed_s: float) -> set[int]:
     """Cells the parent plan explored by its last instant at or before ``elapsed_s``."""
-    last = math.floor(exact(elapsed_s) / instance.epoch)
+    last = math.floor((exact(elapsed_s) - exact(_origin(parent))) / instance.epoch)
     index = instance.grid.index
     cells: set[int] = set()
     for robot in parent.robots:
@@ -97,6 +115,11 @@ def build_replan(
         raise InvalidScenarioError.single(("robots",), "the parent mission has no plan with robots to replan")
     base = build_instance(scenario, profiles=profiles, limits=limits)
     n = replan_instants(base, request.elapsed_s)
+    if exact(request.elapsed_s) < exact(_origin(parent)):
+        raise InvalidScenarioError.single(
+            ("elapsed_s",),
+            f"{request.elapsed_s:g} s is before the first instant of the plan ({_origin(parent):g} s)",
+        )
     grid = base.grid
     planned = {r.robot_id for r in parent.robots}
     issues: list[FieldIssue] = []
@@ -159,10 +182,7 @@ def build_replan(
     if issues:
         raise InvalidScenarioError(issues)
     explored |= seen_by_lost
-    deployed = [
-        sum(1 for r in parent.robots if _kind_of(base, parent, r.robot_id) == i)
-        for i in range(len(base.kinds))
-    ]
+    deployed = deployed_so_far(base, parent)
     kinds = tuple(
         dataclasses.replace(
             kind, available=max(0, kind.available - deployed[i]) if request.reinforcements else 0
@@ -186,6 +206,7 @@ def build_replan(
     )
     return Replan(
         instance=instance,
+        deployed={kind.name: deployed[i] for i, kind in enumerate(base.kinds)},
         elapsed_s=request.elapsed_s,
         continuing=tuple(r.robot_id for r in field if r.robot_id is not None),
         lost=tuple(lost),

@@ -355,7 +355,12 @@ def replan_mission(
     replan = build_replan(scenario, parent, request, profiles=profiles, limits=limits)
     plan = _plan(replan.instance, limits, Stopper(should_stop, deadline), on_progress, started)
     added = [r.robot_id for r in plan.robots if r.robot_id not in replan.continuing]
+    deployed = dict(replan.deployed)
+    for robot in plan.robots:
+        if robot.robot_id in added and robot.profile is not None:
+            deployed[robot.profile] = deployed.get(robot.profile, 0) + 1
     summary = ReplanSummary(
+        deployed=deployed,
         elapsed_s=replan.elapsed_s,
         continuing=list(replan.continuing),
         added=added,

@@ -208,6 +208,7 @@ def assemble_plan(
         robots=_robot_plans(instance, shown) if shown else [],
         trials=trials,
         message=message,
+        scenario=instance.scenario.model_dump(mode="json", exclude_none=True),
         time_limit_reached=time_limit_reached,
         wall_time_s=round(wall_time_s, 4),
     )

@@ -7,7 +7,7 @@ the K-th cell is explored, i.e. sum_t d_t of eqs. 7 and 9.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
@@ -179,6 +179,11 @@ class ReplanSummary(_Value):
     )
     explored_before: int = Field(description="Cells explored at the replan's first instant.")
     reinforcements: bool
+    deployed: dict[str, int] = Field(
+        default_factory=dict,
+        description="Robots of each profile deployed so far (parent and earlier plans, lost ones "
+        "included, and those this replan adds): a replan of this plan sends only the rest.",
+    )
 
 
 class TimelinePoint(_Value):
@@ -245,6 +250,11 @@ class Plan(_Value):
     trials: list[Trial]
     replan: ReplanSummary | None = Field(
         default=None, description="A replan's report: which robots continue, are added, were lost."
+    )
+    scenario: dict[str, Any] | None = Field(
+        default=None,
+        description="The scenario this plan answers, as validated (absent from plans stored before it was "
+        "kept): what a replan of the plan starts from.",
     )
     message: str = Field(description="The answer in one or two sentences.")
     time_limit_reached: bool = Field(

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BeforeValidator, Field, model_validator
+from pydantic import BeforeValidator, Field, ValidationError, model_validator
 
+from app.planner.types.errors import FieldIssue, InvalidScenarioError
 from app.planner.types.scenario import CellIndex, StartPoint, _Strict, not_bool
 
 MAX_REPORTED_ROBOTS = 200
@@ -65,3 +66,22 @@ class ReplanRequest(_Strict):
                 raise ValueError(f"robot_id {robot.robot_id} is reported twice")
             seen.add(robot.robot_id)
         return self
+
+
+def parse_replan(data: object) -> ReplanRequest:
+    """Validate a replanning request; InvalidScenarioError names each bad field."""
+    try:
+        return ReplanRequest.model_validate(data)
+    except ValidationError as exc:
+        issues = []
+        for err in exc.errors():
+            message = err["msg"]
+            if err["type"] == "extra_forbidden":
+                message = "unknown field"
+            elif err["type"] == "missing":
+                message = "field required"
+            elif err["type"] == "value_error":
+                message = message.removeprefix("Value error, ")
+            loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and (p[:1].isupper() or "[" in p)))
+            issues.append(FieldIssue(loc, message))
+        raise InvalidScenarioError(issues) from None
