@@ -197,6 +197,8 @@ def test_replan_from_a_plan_and_a_field_report(run: Any, tmp_path: Path) -> None
     state_path.write_text(json.dumps(state))
     result = run("replan", str(parent_path), str(state_path), "--out", str(out))
     assert result.returncode == 3, result.stderr  # one robot from the start cannot make it in time
+    assert "The 0 robot(s) that continue and at most 2 more cannot explore 6 of 6 cells" in result.stdout
+    assert "All 2 robots can explore" in result.stdout
     replan = json.loads(out.read_text())
     assert replan["replan"]["lost"] == [1] and replan["replan"]["explored_before"] == 3
     assert [r["robot_id"] for r in replan["robots"]] == [2, 3]  # the rest of the fleet, new ids

@@ -134,7 +134,13 @@ def assemble_plan(
         decided = ("infeasible", "infeasible_by_bound")
         proven_all = len(trials) == count_compositions(instance) and all(t.outcome in decided for t in trials)
         status = "infeasible" if proven_all else "unknown"
-        if proven_all:
+        if proven_all and instance.replanning:
+            left = len(instance.field)
+            message = (
+                f"The {left} robot(s) that continue and at most {instance.fleet_available} more "
+                f"cannot explore {k} of {free} cells within {instance.scenario.target_response_time_s:g} s."
+            )
+        elif proven_all:
             message = (
                 f"No fleet of at most {instance.fleet_available} robots explores {k} of {free} "
                 f"cells within {instance.scenario.target_response_time_s:g} s."
@@ -151,14 +157,11 @@ def assemble_plan(
         if coverage_upper_bound is not None:
             max_fraction_ub = round(coverage_upper_bound / free, 6)
         if best_effort is not None:
-            message += (
-                f" All {instance.fleet_available} robots can explore {explored} cells "
-                f"({explored / free:.1%})"
-                + (
-                    "."
-                    if coverage_upper_bound == explored
-                    else f"; at most {coverage_upper_bound} cells is proven."
-                )
+            everyone = len(best_effort.paths)
+            message += f" All {everyone} robots can explore {explored} cells ({explored / free:.1%})" + (
+                "."
+                if coverage_upper_bound == explored
+                else f"; at most {coverage_upper_bound} cells is proven."
             )
         elif coverage_upper_bound == 0:
             max_fraction = 0.0
