@@ -20,12 +20,12 @@ from app.planner import (
     SarplanError,
     SearchProgress,
     builtin_profiles,
+    parse_replan,
     parse_scenario,
     plan_mission,
     plan_to_geojson,
     replan_mission,
 )
-from app.planner.types.replan import parse_replan
 
 
 def _load_json(path: str) -> Any:

@@ -31,7 +31,7 @@ from pydantic.json_schema import models_json_schema
 
 from app.api.errors import PROBLEM_JSON, Problem
 from app.api.schemas import KeyRequest
-from app.planner import EnergyProfile, Plan, Scenario
+from app.planner import EnergyProfile, Plan, ReplanRequest, Scenario
 
 REF = "#/components/schemas/{model}"
 PUBLIC_PATHS = frozenset({"/healthz", "/readyz"})
@@ -316,6 +316,7 @@ def build_openapi(app: FastAPI) -> dict[str, Any]:
             (Scenario, "validation"),
             (EnergyProfile, "validation"),
             (KeyRequest, "validation"),
+            (ReplanRequest, "validation"),
             (Plan, "serialization"),
             (Problem, "serialization"),
         ],

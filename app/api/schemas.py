@@ -44,6 +44,7 @@ class MissionLinks(BaseModel):
     plan: str
     plan_geojson: str
     cancel: str
+    replans: str = Field(description="The replans of this mission (POST one there, GET the list).")
 
 
 class MissionPublic(BaseModel):
@@ -51,6 +52,7 @@ class MissionPublic(BaseModel):
     name: str
     status: MissionStatus
     profile: str = Field(description="Name of the energy profile the mission uses.")
+    parent_id: str | None = Field(default=None, description="A replan: the mission it continues.")
     progress: Progress
     attempt: int = Field(description="How many times a worker has started this mission.")
     worker: str | None = Field(
@@ -91,6 +93,7 @@ class MissionPublic(BaseModel):
             id=mission.id,
             name=mission.name,
             status=record.status,
+            parent_id=mission.parent_id,
             profile=", ".join(str(p["name"]) for p in mission.profiles or [mission.profile]),
             progress=Progress(
                 trying_fleet_size=mission.trying_fleet_size,
@@ -126,6 +129,7 @@ class MissionPublic(BaseModel):
                 plan=f"{base}/plan",
                 plan_geojson=f"{base}/plan.geojson",
                 cancel=f"{base}/cancel",
+                replans=f"{base}/replans",
             ),
         )
 

@@ -171,6 +171,16 @@ class Mission(SQLModel, table=True):
     profile_names: list[str] | None = Field(
         default=None, sa_type=JSONDocument, description="Mixed fleets: the stored profiles the entries name."
     )
+    parent_id: str | None = Field(
+        default=None,
+        max_length=36,
+        index=True,
+        foreign_key="missions.id",
+        description="A replan: the mission it continues.",
+    )
+    replan: dict[str, Any] | None = Field(
+        default=None, sa_type=JSONDocument, description="A replan: the field report it plans from."
+    )
     trying_fleet_size: int | None = Field(default=None)
     best_so_far: dict[str, Any] | None = Field(default=None, sa_type=JSONDocument)
     """The search's best plan so far while an attempt runs (BestSoFar as JSON)."""

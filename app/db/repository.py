@@ -590,6 +590,17 @@ def fail_exhausted(session: Session, *, now: datetime, max_attempts: int, error:
     return ended
 
 
+def list_replans(session: Session, tenant: str, parent_id: str) -> Sequence[Mission]:
+    """The tenant's replans of ``parent_id``, oldest first, without their scenario documents."""
+    query = (
+        select(Mission)
+        .where(Mission.tenant == tenant, Mission.parent_id == parent_id)
+        .options(defer(Mission.scenario))  # type: ignore[arg-type]
+        .order_by(col(Mission.created_at), col(Mission.id))
+    )
+    return session.exec(query).all()
+
+
 def get_plan(session: Session, mission_id: str) -> PlanRow | None:
     return session.get(PlanRow, mission_id)
 

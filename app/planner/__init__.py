@@ -3,7 +3,13 @@
 No web, queue or database code lives here (enforced by import-linter contracts).
 """
 
-from app.planner.fleet.search import SearchProgress, plan_mission, replan_mission, validate_scenario
+from app.planner.fleet.search import (
+    SearchProgress,
+    plan_mission,
+    replan_mission,
+    validate_replan,
+    validate_scenario,
+)
 from app.planner.output.geojson import plan_to_geojson
 from app.planner.types.errors import (
     FieldIssue,
@@ -19,7 +25,7 @@ from app.planner.types.errors import (
 from app.planner.types.limits import PlannerLimits
 from app.planner.types.plan import BestSoFar, Plan, Trial
 from app.planner.types.profiles import EnergyProfile, builtin_profiles, parse_profile
-from app.planner.types.replan import ReplanRequest
+from app.planner.types.replan import ReplanRequest, parse_replan
 from app.planner.types.scenario import MixedFleet, Scenario, parse_scenario
 
 __all__ = [
@@ -43,9 +49,11 @@ __all__ = [
     "Trial",
     "builtin_profiles",
     "parse_profile",
+    "parse_replan",
     "parse_scenario",
     "plan_mission",
     "plan_to_geojson",
     "replan_mission",
+    "validate_replan",
     "validate_scenario",
 ]

@@ -29,8 +29,10 @@ from app.planner import (
     Scenario,
     Trial,
     parse_profile,
+    parse_replan,
     parse_scenario,
     plan_to_geojson,
+    validate_replan,
     validate_scenario,
 )
 from app.services.errors import (
@@ -155,6 +157,71 @@ def accept_mission(
         return Accepted(earlier, replayed=True)
     send_committed(engine, dispatcher, [mission.id])
     return Accepted(MissionRecord(mission, trials=[]), replayed=False)
+
+
+def accept_replan(
+    engine: Engine,
+    dispatcher: Dispatcher,
+    settings: Settings,
+    tenant: str,
+    parent_id: str,
+    body: object,
+) -> Accepted:
+    """A replan of the tenant's mission ``parent_id`` from the field report ``body``: validated
+    against the parent's plan (every error names the report's field), stored as a new mission
+    linked to its parent, committed, then sent. The parent must have succeeded with robots."""
+    request = parse_replan(body)
+    with read_scope(engine) as session:
+        parent = _load(session, tenant, parent_id)
+        row = repo.get_plan(session, parent_id) if parent.status == MissionStatus.succeeded.value else None
+        if row is None:
+            raise InvalidScenarioError.single(
+                ("robots",), f"mission {parent_id} is {parent.status}: it has no plan to replan"
+            )
+        plan = Plan.model_validate(row.document)
+        scenario_doc = parent.scenario
+        profiles = [parse_profile(doc) for doc in parent.profiles or [parent.profile]]
+    scenario = parse_scenario(scenario_doc, settings.planner_limits)
+    check_service_limits(scenario, settings)
+    validate_replan(
+        scenario, plan, request, profiles={p.name: p for p in profiles}, limits=settings.planner_limits
+    )
+    _require_dispatcher(dispatcher, settings)
+    with session_scope(engine) as session:
+        repo.lock_tenant(session, tenant)
+        _check_active_quota(session, tenant, settings)
+        now = utcnow()
+        mission = Mission(
+            id=str(uuid.uuid4()),
+            tenant=tenant,
+            name=f"{parent.name} (replan at {request.elapsed_s:g} s)"[:200],
+            status=MissionStatus.queued.value,
+            scenario=scenario_doc,
+            request_hash=request_hash({"parent": parent_id, "replan": body}),
+            profile_name=parent.profile_name,
+            profile=parent.profile,
+            profiles=parent.profiles,
+            profile_names=parent.profile_names,
+            parent_id=parent_id,
+            replan=request.model_dump(mode="json"),
+            created_at=now,
+        )
+        repo.add_mission(session, mission)
+    send_committed(engine, dispatcher, [mission.id])
+    return Accepted(MissionRecord(mission, trials=[]), replayed=False)
+
+
+def list_replans(engine: Engine, tenant: str, parent_id: str) -> list[MissionRecord]:
+    """The replans of the tenant's mission ``parent_id``, oldest first."""
+    with read_scope(engine) as session:
+        _load(session, tenant, parent_id)
+        missions = repo.list_replans(session, tenant, parent_id)
+        trials = repo.list_trials_of(session, [m.id for m in missions])
+        plans = repo.plan_summaries_of(session, [m.id for m in missions])
+        return [
+            MissionRecord(m, [Trial.model_validate(t.document) for t in trials[m.id]], plans.get(m.id))
+            for m in missions
+        ]
 
 
 def _check_active_quota(session: Session, tenant: str, settings: Settings) -> None:

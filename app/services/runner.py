@@ -28,8 +28,10 @@ from app.planner import (
     Scenario,
     Trial,
     parse_profile,
+    parse_replan,
     parse_scenario,
     plan_mission,
+    replan_mission,
 )
 from app.services.db_retry import with_db_retry
 from app.services.errors import (
@@ -88,7 +90,8 @@ def run_mission(
     heart = Heartbeat(engine, mission_id, attempt, settings)
     heart.start()
     try:
-        result = _plan(mission, settings, heart, shutdown, time_limit_errors)
+        parent = _parent_plan(engine, mission.parent_id) if mission.parent_id is not None else None
+        result = _plan(mission, settings, heart, shutdown, time_limit_errors, parent)
         if heart.lost:
             return RunOutcome.lost
         # The heartbeat keeps renewing the lease while the outcome waits out an outage, so that
@@ -130,12 +133,20 @@ def capped(scenario: Scenario, settings: Settings) -> Scenario:
 _Result = Plan | SarplanError
 
 
+def _parent_plan(engine: Engine, parent_id: str) -> Plan | None:
+    """A replan's parent plan (stored when the parent succeeded; plans never change)."""
+    with session_scope(engine) as session:
+        row = repo.get_plan(session, parent_id)
+        return Plan.model_validate(row.document) if row is not None else None
+
+
 def _plan(
     mission: Mission,
     settings: Settings,
     heart: Heartbeat,
     shutdown: ShutdownFlag | None,
     time_limit_errors: tuple[type[BaseException], ...],
+    parent: Plan | None = None,
 ) -> _Result:
     """The plan, or the error that ended the search (never raised: the caller records it)."""
 
@@ -147,6 +158,19 @@ def _plan(
     try:
         scenario = capped(parse_scenario(mission.scenario, settings.planner_limits), settings)
         stored = [parse_profile(doc) for doc in mission.profiles or [mission.profile]]
+        if mission.replan is not None:
+            if parent is None:
+                return InternalError(f"the plan of mission {mission.parent_id} this replan continues is gone")
+            return replan_mission(
+                scenario,
+                parent,
+                parse_replan(mission.replan),
+                profiles={profile.name: profile for profile in stored},
+                limits=settings.planner_limits,
+                on_progress=heart.record_progress,
+                should_stop=should_stop,
+                deadline=deadline,
+            )
         return plan_mission(
             scenario,
             profiles={profile.name: profile for profile in stored},

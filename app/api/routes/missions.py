@@ -83,6 +83,41 @@ async def create_mission(
     return mission
 
 
+@router.post(
+    "/{mission_id}/replans",
+    status_code=202,
+    summary="Replan a mission from the field: robots' positions, batteries, losses",
+    response_description="The replan was stored as a new mission linked to its parent, and queued.",
+    openapi_extra={
+        "requestBody": {
+            "required": True,
+            "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ReplanRequest"}}},
+        }
+    },
+)
+async def create_replan(
+    mission_id: str,
+    request: Request,
+    response: Response,
+    engine: EngineDep,
+    dispatcher: DispatcherDep,
+    settings: SettingsDep,
+    principal: Operator,
+) -> MissionPublic:
+    body = await read_json_body(request, settings)
+    accepted = await run_in_threadpool(
+        service.accept_replan, engine, dispatcher, settings, principal.tenant, mission_id, body
+    )
+    mission = MissionPublic.of(accepted.record)
+    response.headers.update(_mission_headers(mission, settings))
+    return mission
+
+
+@router.get("/{mission_id}/replans", summary="A mission's replans, oldest first")
+def list_replans(mission_id: str, engine: EngineDep, principal: Viewer) -> list[MissionPublic]:
+    return [MissionPublic.of(r) for r in service.list_replans(engine, principal.tenant, mission_id)]
+
+
 @router.get("", summary="Missions, newest first")
 def list_missions(
     engine: EngineDep,

@@ -336,6 +336,19 @@ def plan_mission(
     return _plan(instance, limits, Stopper(should_stop, deadline), on_progress, started)
 
 
+def validate_replan(
+    scenario: Scenario,
+    parent: Plan,
+    request: ReplanRequest,
+    *,
+    profiles: Mapping[str, EnergyProfile] | None = None,
+    limits: PlannerLimits | None = None,
+) -> None:
+    """Every check of a replan against its parent plan (raises InvalidScenarioError naming the
+    request's field), without planning."""
+    build_replan(scenario, parent, request, profiles=profiles, limits=limits or PlannerLimits())
+
+
 def replan_mission(
     scenario: Scenario,
     parent: Plan,
