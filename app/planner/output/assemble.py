@@ -114,7 +114,11 @@ def assemble_plan(
         message = (
             f"{_robots_phrase(instance, answer_trial)} explore {k} of {free} cells "
             f"({instance.scenario.exploration_rate:.0%}) in {completion} epochs "
-            f"({instance.time_s(completion):g} s)."
+            + (
+                f"after the replan (at {instance.time_s(completion):g} s since deployment)."
+                if instance.replanning
+                else f"({instance.time_s(completion):g} s)."
+            )
         )
         if not minimal:
             if len(instance.kinds) == 1:
@@ -269,6 +273,15 @@ def _launch_points(instance: Instance, solution: Solution | None) -> list[Launch
 
 
 def _robots_phrase(instance: Instance, trial: Trial) -> str:
+    if instance.replanning and trial.composition is not None:
+        added = [f"{n} {kind.name}" for kind, n in zip(instance.kinds, trial.composition, strict=True) if n]
+        sent = sum(trial.composition)
+        kept = trial.fleet_size - sent
+        if not added:
+            return f"{trial.fleet_size} robot(s) (all continuing, none added)"
+        return (
+            f"{trial.fleet_size} robot(s) ({kept} continuing, {', '.join(added)} added; cost {trial.cost:g})"
+        )
     if trial.composition is None:
         return f"{trial.fleet_size} robot(s)"
     parts = [f"{n} {kind.name}" for kind, n in zip(instance.kinds, trial.composition, strict=True) if n]
