@@ -62,5 +62,14 @@ class Robot:
     """A robot already in the field (replanning): its id in the mission it continues."""
 
 
+def sent_composition(kinds: int, robots: tuple[Robot, ...]) -> Composition:
+    """How many robots of each of ``kinds`` kinds a trial sends (robots in the field are not sent)."""
+    counts = [0] * kinds
+    for robot in robots:
+        if robot.robot_id is None:
+            counts[robot.kind] += 1
+    return tuple(counts)
+
+
 def composition_cost(kinds: tuple[RobotKind, ...], counts: Composition) -> Fraction:
     return sum((k.cost * n for k, n in zip(kinds, counts, strict=True)), Fraction(0))

@@ -36,7 +36,7 @@ from app.planner.compile.compositions import (
 )
 from app.planner.compile.instance import Instance, build_instance
 from app.planner.compile.replan import build_replan
-from app.planner.compile.robots import Composition, Robot
+from app.planner.compile.robots import Composition, Robot, sent_composition
 from app.planner.compile.solution import Solution
 from app.planner.exact.model_size import check_model_size
 from app.planner.fleet.strategies import (
@@ -90,7 +90,7 @@ def validate_scenario(
 class _Search:
     """One run of Algorithm 1: the instance, its limits, and the trials so far.
 
-    It tries compositions in the order of :mod:`app.planner.fleet.order` (for a single-profile
+    It tries compositions in the order of :mod:`app.planner.compile.compositions` (for a single-profile
     fleet: 1, 2, ... TFS robots) until one is feasible, then the rest of that composition's key
     (fewest robots and least cost, or the other way round), for the earliest completion."""
 
@@ -106,6 +106,7 @@ class _Search:
     undecided: bool = False
     """Some composition before the answer (in the search's order) is neither ruled out nor feasible."""
     _infeasible: list[Composition] = field(default_factory=list)
+    _bound_reasons: dict[Composition, str | None] = field(default_factory=dict)
 
     def report(self, trying: int | None) -> None:
         self.trying = trying
@@ -134,7 +135,13 @@ class _Search:
         return self.instance.robots(counts)
 
     def ruled_out_by_bound(self, counts: Composition) -> str | None:
-        """Why the counting bounds (or the launch limits) rule ``counts`` out (None: they do not)."""
+        """Why the counting bounds (or the launch limits) rule ``counts`` out (None: they do
+        not); computed once per composition (progress reports ask again and again)."""
+        if counts not in self._bound_reasons:
+            self._bound_reasons[counts] = self._bound_reason(counts)
+        return self._bound_reasons[counts]
+
+    def _bound_reason(self, counts: Composition) -> str | None:
         instance = self.instance
         capacity = instance.launch_capacity
         if capacity is not None and sum(counts) > capacity:
@@ -151,9 +158,7 @@ class _Search:
 
     def fleet_lower_bound(self) -> int:
         """The fewest robots of a composition not ruled out by the bounds and the trials so far."""
-        decided = {
-            tuple(t.composition) if t.composition is not None else (t.fleet_size,): t for t in self.trials
-        }
+        decided = {self._trial_counts(t): t for t in self.trials}
         best: int | None = None
         for counts in self.order:
             trial = decided.get(counts)
@@ -176,9 +181,7 @@ class _Search:
             self.report(self.trying)
 
     def _counts(self, robots: tuple[Robot, ...]) -> Composition:
-        """The composition of a trial's robots: those sent of each kind (not those in the field)."""
-        sent = [r for r in robots if r.robot_id is None]
-        return tuple(sum(1 for r in sent if r.kind == i) for i in range(len(self.instance.kinds)))
+        return sent_composition(len(self.instance.kinds), robots)
 
     def quick_upper_bound(self) -> None:
         """A greedy run at the first composition the bounds leave and then (one kind) at fleet
@@ -293,7 +296,7 @@ class _Search:
 
     def _dominated(self, counts: Composition) -> str | None:
         """A reason when a composition proven infeasible has at least as many of every kind
-        (feasibility is monotone: see :mod:`app.planner.fleet.order`)."""
+        (feasibility is monotone: see :mod:`app.planner.compile.compositions`)."""
         other = dominated_by(counts, self._infeasible)
         if other is None or other == counts:
             return None

@@ -31,7 +31,7 @@ from typing import Any
 
 from app.planner.compile.bounds import ExplorationBound
 from app.planner.compile.instance import Instance
-from app.planner.compile.robots import Robot, composition_cost
+from app.planner.compile.robots import Robot, composition_cost, sent_composition
 from app.planner.compile.solution import Solution
 from app.planner.exact.flow_model import build_flow_model, decompose, energy_cannot_bind, set_flow_start
 from app.planner.exact.model_size import flow_model_too_large, robot_model_size_limit, robot_model_too_large
@@ -105,10 +105,9 @@ def who(instance: Instance, team: tuple[Robot, ...]) -> dict[str, Any]:
     and its cost."""
     if len(instance.kinds) == 1 and not instance.replanning:
         return {"fleet_size": len(team)}
-    sent = [r for r in team if r.robot_id is None]
-    counts = [sum(1 for r in sent if r.kind == i) for i in range(len(instance.kinds))]
-    cost = composition_cost(instance.kinds, tuple(counts))
-    return {"fleet_size": len(team), "composition": counts, "cost": float(cost)}
+    counts = sent_composition(len(instance.kinds), team)
+    cost = composition_cost(instance.kinds, counts)
+    return {"fleet_size": len(team), "composition": list(counts), "cost": float(cost)}
 
 
 def solve_robot_model(

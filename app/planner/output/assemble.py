@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from app.planner.compile.compositions import count_compositions
 from app.planner.compile.instance import Instance
-from app.planner.compile.robots import composition_cost
+from app.planner.compile.robots import composition_cost, sent_composition
 from app.planner.compile.solution import Solution
 from app.planner.types.plan import (
     CellPoint,
@@ -228,9 +228,7 @@ def _launch_name(instance: Instance, cell: int) -> str | None:
 
 
 def _counts(instance: Instance, solution: Solution) -> tuple[int, ...]:
-    """Robots sent of each kind (robots in the field are not sent)."""
-    sent = [r for r in solution.robots if r.robot_id is None]
-    return tuple(sum(1 for r in sent if r.kind == i) for i in range(len(instance.kinds)))
+    return sent_composition(len(instance.kinds), solution.robots)
 
 
 def _composition(instance: Instance, solution: Solution | None) -> list[CompositionEntry] | None:
