@@ -83,16 +83,33 @@ class _Starts:
     """Cells explored at instant 0 for sure."""
 
 
+@dataclass(frozen=True)
+class _TeamParts:
+    starts: _Starts
+    gs: list[int | None]
+    """g_1 <= ... <= g_R (:meth:`ExplorationBound.first_distances`)."""
+    classes: list[_ClassCaps]
+    """e(f) of each robot class of the team."""
+    own_caps: list[int]
+    """e_r(1) of each robot."""
+
+
+def _team_key(team: tuple[Robot, ...]) -> _TeamKey:
+    return tuple(sorted((r.kind, r.battery_j, r.starts, r.robot_id is None) for r in team))
+
+
 @dataclass
 class ExplorationBound:
     instance: Instance
     distance: list[int]
-    """Moves from the nearest launch point to each cell (-1 when unreachable)."""
+    """Moves from the nearest start (launch point or robot in the field) to each cell (-1 when
+    unreachable)."""
     at_distance: list[int]
-    """Cells at each distance d = 0..N-1 from the nearest launch point (launch cells at 0)."""
+    """Cells at each distance d = 0..N-1 from the nearest start (starts at 0)."""
     _caps: dict[tuple[int, float, frozenset[int]], _ClassCaps] = field(default_factory=dict)
     _cache: dict[_TeamKey, list[int]] = field(default_factory=dict)
     _starts_cache: dict[_TeamKey, _Starts] = field(default_factory=dict)
+    _parts_cache: dict[_TeamKey, _TeamParts] = field(default_factory=dict)
 
     # --- the fleet's one kind from its one start (the paper's case) -----------------------------
 
@@ -139,7 +156,7 @@ class ExplorationBound:
         robots are sent from one launch point, that point. With several launch points, L0 =
         min(robots sent, launch cells not yet explored) of them at most, and the rest count as
         candidates at distance 1 (module docstring)."""
-        key = tuple(sorted((r.kind, r.battery_j, r.starts, r.robot_id is None) for r in team))
+        key = _team_key(team)
         cached = self._starts_cache.get(key)
         if cached is not None:
             return cached
@@ -203,16 +220,14 @@ class ExplorationBound:
         """U(t) of the module docstring: the cells explored at instant 0 plus the most cells the
         robots can be explorers of by t (``gs``: :meth:`first_distances`, when already known)."""
         team = self.team(robots)
-        starts = self._starts(team)
-        used, cum = starts.base, starts.cum
+        parts = self._parts(team)
+        used, cum = parts.starts.base, parts.starts.cum
         if t == 0:
             return used
         if gs is None:
-            gs = self._first_distances(len(team), cum)
-        classes = {(r.kind, r.battery_j) for r in team}
-        caps_f = [self._class_caps(k, b, starts.fixed) for k, b in sorted(classes)]
-        caps = [0 if g is None or g > t else min(t - g + 1, max(e(g) for e in caps_f)) for g in gs]
-        own = sum(min(t, self._class_caps(r.kind, r.battery_j, starts.fixed)(1)) for r in team)
+            gs = parts.gs
+        caps = [0 if g is None or g > t else min(t - g + 1, max(e(g) for e in parts.classes)) for g in gs]
+        own = sum(min(t, cap) for cap in parts.own_caps)
         best = min(sum(caps), own)
         # C_t(f) + sum_{g_i < f} c_i(t): between two distinct g values the sum is constant and
         # C_t(f) falls with f, so only f = each g_i <= t, and f = t, need checking.
@@ -227,6 +242,28 @@ class ExplorationBound:
             best = min(best, cum[horizon] - cum[f - 1] + below)
         return used + best
 
+    def _parts(self, team: tuple[Robot, ...]) -> _TeamParts:
+        """What the transit bound of ``team`` needs at every instant, computed once per team."""
+        key = _team_key(team)
+        parts = self._parts_cache.get(key)
+        if parts is None:
+            starts = self._starts(team)
+            classes = sorted({(r.kind, r.battery_j) for r in team})
+            parts = _TeamParts(
+                starts=starts,
+                gs=self._first_distances(len(team), starts.cum),
+                classes=[self._class_caps(k, b, starts.fixed) for k, b in classes],
+                own_caps=[self._class_caps(r.kind, r.battery_j, starts.fixed)(1) for r in team],
+            )
+            self._parts_cache[key] = parts
+        return parts
+
+    def reach(self, robots: RobotsArg, t: int) -> int:
+        """The reach bound: cells explored at instant 0 at most plus the cells within t moves of a
+        start that are left to explore."""
+        starts = self._starts(self.team(robots))
+        return starts.base + starts.cum[min(t, len(starts.cum) - 1)]
+
     def explored_upper_bounds(self, robots: RobotsArg) -> list[int]:
         """E(t), an upper bound on cells explored by each 0-based instant t:
 
@@ -235,20 +272,19 @@ class ExplorationBound:
         U the transit bound of the module docstring (which includes the reach, time and energy
         bounds). All zero when some robot cannot pay the fixed draw up to t_N."""
         team = self.team(robots)
-        key = tuple(sorted((r.kind, r.battery_j, r.starts, r.robot_id is None) for r in team))
+        key = _team_key(team)
         if key in self._cache:
             return self._cache[key]
         n = self.instance.instants
         if not team:
             # Nobody in the field and nobody sent (a replan): what was explored before stays.
-            bounds = [len(self.instance.explored_at_start)] * n
+            bounds = [self._starts(team).base] * n
         elif not self.team_survives(team):
             bounds = [0] * n
         else:
-            gs = self._first_distances(len(team), self._starts(team).cum)
             bounds = [self.transit_bound(team, 0)]
             for t in range(1, n):
-                bounds.append(min(bounds[-1] + len(team), self.transit_bound(team, t, gs)))
+                bounds.append(min(bounds[-1] + len(team), self.transit_bound(team, t)))
         self._cache[key] = bounds
         return bounds
 
@@ -326,12 +362,12 @@ def describe_infeasibility(bound: ExplorationBound, instance: Instance, robots: 
                 f"{robot.battery_j:g} J{whose}"
             )
     at_start = bound.transit_bound(team, 0)
-    if bound.reach_by_instant[n - 1] < k:
+    reach = bound.reach(team, n - 1)
+    if reach < k:
         where = "the start" if len(instance.launch) == 1 else "a launch point"
-        return (
-            f"reach: only {bound.reach_by_instant[n - 1]} cells are within {n - 1} moves of "
-            f"{where}, {k} required"
-        )
+        if instance.replanning:
+            where = "a robot in the field or a launch point"
+        return f"reach: only {reach} cells are within {n - 1} moves of {where}, {k} required"
     if at_start + count * (n - 1) < k:
         most = at_start + count * (n - 1)
         return f"time: at most {at_start} + {count} x {n - 1} = {most} cells by t_N, {k} required"
