@@ -128,3 +128,54 @@ def check_plan_continues(plan: Plan, request: dict[str, Any]) -> None:
     assert set(ids) == set(plan.replan.continuing) | set(plan.replan.added) or not plan.robots
     for point in plan.timeline[:1]:
         assert point.time_s == pytest.approx(request["elapsed_s"])
+
+
+def test_a_replan_of_a_replan_never_reuses_a_lost_robots_id() -> None:
+    """A 9 x 1 corridor from its middle: two robots (ids 1 and 2). Robot 2 is lost at 10 s and the
+    replan continues robot 1 alone; a replan of that replan at 20 s may send the one robot left
+    of the 3, which must be robot 3 (robot 2, lost, was deployed)."""
+    data: dict[str, Any] = {
+        "name": "middle",
+        "area": {"width_m": 90, "height_m": 10},
+        "cell_size_m": 10,
+        "speed_mps": 1.0,
+        "epoch_s": 10,
+        "start": {"x_m": 45, "y_m": 5},
+        "exploration_rate": 1.0,
+        "target_response_time_s": 50,
+        "fleet": {"profile": "wheeled", "available": 3},
+    }
+    scenario = parse_scenario(data)
+    parent = plan_mission(scenario)
+    assert [r.robot_id for r in parent.robots] == [1, 2]
+
+    def active(plan: Plan, robot_id: int, index: int) -> dict[str, Any]:
+        robot = next(r for r in plan.robots if r.robot_id == robot_id)
+        p = robot.path[index]
+        return {
+            "robot_id": robot_id,
+            "status": "active",
+            "x_m": p.x_m,
+            "y_m": p.y_m,
+            "battery_j": robot.battery_j[index],
+        }
+
+    first = replan_mission(
+        scenario,
+        parent,
+        ReplanRequest.model_validate(
+            {"elapsed_s": 10, "robots": [active(parent, 1, 1), {"robot_id": 2, "status": "lost"}]}
+        ),
+    )
+    assert [r.robot_id for r in first.robots] == [1]
+    assert first.replan is not None and first.replan.deployed == {"wheeled": 2}
+    second = replan_mission(
+        scenario,
+        first,
+        ReplanRequest.model_validate(
+            {"elapsed_s": 20, "robots": [active(first, 1, 1)], "reinforcements": True}
+        ),
+    )
+    assert second.replan is not None
+    assert sorted(r.robot_id for r in second.robots) == [1, 3]
+    assert second.replan.added == [3]

@@ -48,7 +48,7 @@ class Instance:
     time_offset: Fraction = Fraction(0)
     """Time of the first instant since deployment (the replan's elapsed_s; 0 for a mission)."""
     first_robot_id: int = 1
-    """The id of the first robot sent (after the parent's largest id, when replanning)."""
+    """The id of the first robot sent (after every robot deployed so far, when replanning)."""
     replanning: bool = False
     """A replan: sending nobody is a composition too (the robots in the field, or the cells
     explored so far, may already meet the target)."""

@@ -14,7 +14,8 @@ Conventions (README "Replanning"):
   lost (the plan says so); its reported cell counts as explored.
 - With ``reinforcements``, robots of the unused fleet (each entry's ``available`` less the robots
   of that profile in the parent plan, lost ones included) may be sent from the launch points (or
-  the start), full battery, within ``max_robots``; they get new ids after the parent's largest.
+  the start), full battery, within ``max_robots``; they get new ids after every robot deployed
+  so far (ids run 1, 2, ... in the order robots were deployed).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from app.planner.compile.energy import battery_tolerance_j
 from app.planner.compile.grid import point_cell
 from app.planner.compile.instance import Instance, build_instance
 from app.planner.compile.robots import Robot
@@ -162,7 +164,7 @@ def build_replan(
         except InvalidScenarioError as exc:
             issues.extend(exc.issues)
             continue
-        if battery < energy.fixed_j * (n - 1) - 1e-9 * energy.battery_j:
+        if battery < energy.fixed_j * (n - 1) - battery_tolerance_j(energy):
             cannot_last.append(report.robot_id)
             seen_by_lost.add(cell)  # it was there: its cell is explored
             continue
@@ -201,7 +203,9 @@ def build_replan(
         explored_at_start=frozenset(explored - robot_cells),
         time_offset=exact(request.elapsed_s),
         distance=grid.distances_from(*sorted(sources)) if sources else [-1] * grid.free_count,
-        first_robot_id=max(planned) + 1,
+        # Ids run 1, 2, ... in the order robots were deployed (the mission's, then each replan's
+        # added ones): the next is after every robot deployed so far, lost ones included.
+        first_robot_id=sum(deployed) + 1,
         replanning=True,
     )
     return Replan(
