@@ -8,8 +8,9 @@ import json
 import os
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from pydantic import ValidationError
 
@@ -87,15 +88,17 @@ def _summary(plan: Plan) -> str:
     return "\n".join(lines)
 
 
-def _cmd_plan(args: argparse.Namespace) -> int:
+T = TypeVar("T")
+
+
+def _guarded(what: str, source: str, call: Callable[[], T]) -> T | int:
+    """What ``call`` returns, or the exit status after saying why it failed: 2 for bad input
+    (each field with its reason), 3 when the time budget ended the search without a plan, 1 for
+    any other error."""
     try:
-        scenario = parse_scenario(_load_json(args.scenario))
-        print(f"Planning {scenario.name}...", file=sys.stderr, flush=True)
-        deadline = None if args.time_budget_s is None else time.monotonic() + args.time_budget_s
-        plan = plan_mission(scenario, on_progress=_progress, deadline=deadline)
-        geojson = plan_to_geojson(plan, scenario) if args.geojson else None
+        return call()
     except InvalidScenarioError as exc:
-        print(f"sarplan: invalid scenario {args.scenario}:", file=sys.stderr)
+        print(f"sarplan: invalid {what} {source}:", file=sys.stderr)
         for issue in exc.issues:
             print(f"  {issue.field}: {issue.message}", file=sys.stderr)
         return 2
@@ -107,10 +110,31 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     except SarplanError as exc:
         print(f"sarplan: {exc.title}: {exc.detail}", file=sys.stderr)
         return 1
+
+
+def _deadline(args: argparse.Namespace) -> float | None:
+    return None if args.time_budget_s is None else time.monotonic() + args.time_budget_s
+
+
+def _write_plan(plan: Plan, out: str | None) -> None:
+    if out:
+        Path(out).write_text(plan.model_dump_json(indent=2))
+        print(f"Plan written to {out}")
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    def run() -> tuple[Plan, dict[str, Any] | None]:
+        scenario = parse_scenario(_load_json(args.scenario))
+        print(f"Planning {scenario.name}...", file=sys.stderr, flush=True)
+        plan = plan_mission(scenario, on_progress=_progress, deadline=_deadline(args))
+        return plan, plan_to_geojson(plan, scenario) if args.geojson else None
+
+    result = _guarded("scenario", args.scenario, run)
+    if isinstance(result, int):
+        return result
+    plan, geojson = result
     print(_summary(plan))
-    if args.out:
-        Path(args.out).write_text(plan.model_dump_json(indent=2))
-        print(f"Plan written to {args.out}")
+    _write_plan(plan, args.out)
     if geojson is not None:
         Path(args.geojson).write_text(json.dumps(geojson, indent=2))
         print(f"GeoJSON written to {args.geojson}")
@@ -130,32 +154,24 @@ def _cmd_replan(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    try:
-        scenario = parse_scenario(parent.scenario)
+    scenario_doc = parent.scenario
+
+    def run() -> Plan:
+        scenario = parse_scenario(scenario_doc)
         request = parse_replan(_load_json(args.state))
         print(f"Replanning {scenario.name} from {request.elapsed_s:g} s...", file=sys.stderr, flush=True)
-        deadline = None if args.time_budget_s is None else time.monotonic() + args.time_budget_s
-        plan = replan_mission(scenario, parent, request, on_progress=_progress, deadline=deadline)
-    except InvalidScenarioError as exc:
-        print(f"sarplan: invalid replan {args.state}:", file=sys.stderr)
-        for issue in exc.issues:
-            print(f"  {issue.field}: {issue.message}", file=sys.stderr)
-        return 2
-    except PlanningTimeLimit as exc:
-        print(f"sarplan: {exc.title}: {exc.detail}", file=sys.stderr)
-        return 3
-    except SarplanError as exc:
-        print(f"sarplan: {exc.title}: {exc.detail}", file=sys.stderr)
-        return 1
+        return replan_mission(scenario, parent, request, on_progress=_progress, deadline=_deadline(args))
+
+    plan = _guarded("replan", args.state, run)
+    if isinstance(plan, int):
+        return plan
     print(_summary(plan))
     if plan.replan is not None:
         r = plan.replan
         print(
             f"Continuing: {r.continuing or '-'}; added: {r.added or '-'}; lost: {r.lost or '-'}", flush=True
         )
-    if args.out:
-        Path(args.out).write_text(plan.model_dump_json(indent=2))
-        print(f"Plan written to {args.out}")
+    _write_plan(plan, args.out)
     return 0 if plan.feasible else 3
 
 
