@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import random
-from typing import Any
 
 import pytest
 
@@ -26,33 +25,14 @@ from app.planner.exact.robot_model import build_model, robot_paths
 from app.planner.exact.solver import SolveOptions, solve
 from app.planner.exact.state_search import search
 from app.planner.heuristics.greedy import greedy_once
-from tests.planner.oracle_fleet import JointProblem, JointSearch, read_fleet_scenario
-from tests.planner.test_oracle_fleet import at, random_problem
+from tests.planner.oracle_fleet import JointProblem, JointSearch
+from tests.planner.test_oracle_fleet import at, random_problem_with_doc
 
 SEEDS = range(200)
 
 
-def _scenario(seed: int) -> dict[str, Any]:
-    """The document ``random_problem(seed)`` read its grid and kinds from (the same draws)."""
-    from tests.planner.test_oracle_fleet import scenario, tiny
-
-    rng = random.Random(seed)
-    cols, rows, n, _ = rng.choice([(3, 2, 3, 3), (3, 2, 4, 2), (4, 1, 4, 3), (2, 2, 3, 3), (5, 1, 5, 2)])
-    cells = [(c, r) for r in range(rows) for c in range(cols)]
-    blocked = [list(c) for c in cells[1:] if rng.random() < 0.15]
-    a = tiny(float(rng.choice([60, 100, 140, 180, 260, 1000])), "a")
-    b = tiny(float(rng.choice([90, 150, 200, 260, 400, 1000])), "b")
-    b |= {"sensing_w": 1.0, "idle_w": 2.0, "motion_w_at_mps": [[1.0, 6.0]]}
-    mix = {"mix": [{"profile": a, "available": 1}, {"profile": b, "available": 1}]}
-    return scenario(
-        cols * 10, rows * 10, n * 10, 1.0, mix, blocked_cells=blocked, connectivity=rng.choice([4, 8])
-    )
-
-
 def _planner_case(seed: int) -> tuple[Instance, tuple[PlannerRobot, ...], JointProblem] | None:
-    problem, _ = random_problem(seed)
-    data = _scenario(seed)
-    assert read_fleet_scenario(data).grid == problem.grid, "the document is not the problem's"
+    problem, _, data = random_problem_with_doc(seed)
     launch_cells = [lp.cell for lp in problem.launches]
     if len(set(launch_cells)) != len(launch_cells):
         return None  # the planner takes one launch point per cell

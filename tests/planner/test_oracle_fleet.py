@@ -649,6 +649,12 @@ def naive(problem: JointProblem, target: int) -> tuple[int | None, int]:
 
 
 def random_problem(seed: int) -> tuple[JointProblem, int]:
+    problem, target, _ = random_problem_with_doc(seed)
+    return problem, target
+
+
+def random_problem_with_doc(seed: int) -> tuple[JointProblem, int, dict[str, Any]]:
+    """A random joint problem, a target, and the scenario document its grid and kinds are read from."""
     rng = random.Random(seed)
     cols, rows, n, robots = rng.choice([(3, 2, 3, 3), (3, 2, 4, 2), (4, 1, 4, 3), (2, 2, 3, 3), (5, 1, 5, 2)])
     cells = [(c, r) for r in range(rows) for c in range(cols)]
@@ -680,7 +686,7 @@ def random_problem(seed: int) -> tuple[JointProblem, int]:
     else:
         explored = frozenset()
     problem = JointProblem(setup.grid, setup.kinds, tuple(members), launches, explored, n)
-    return problem, rng.randint(2, len(free))
+    return problem, rng.randint(2, len(free)), data
 
 
 @pytest.mark.parametrize("seed", range(200))
