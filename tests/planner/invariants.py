@@ -336,3 +336,15 @@ def check_trials_monotone(plan: Plan) -> None:
                 f"trial R={trial.fleet_size}: completion {trial.completion_epochs}, "
                 f"its explored fractions give {want}"
             )
+
+
+def assert_most_cells(plan: Plan, oracle_most: int, where: str) -> None:
+    """An infeasible plan's best effort against the oracle's most cells over every sub-fleet:
+    the plan shown explores at most that, the proven bound is at least that, and when the plan
+    says its coverage is proven (bound == explored) it is that."""
+    assert plan.explored_cells <= oracle_most, where
+    assert plan.max_explorable_fraction_upper_bound is not None, where
+    bound_cells = round(plan.max_explorable_fraction_upper_bound * plan.grid.free_cells)
+    assert bound_cells >= oracle_most, where
+    if bound_cells == plan.explored_cells:
+        assert plan.explored_cells == oracle_most, where

@@ -20,7 +20,7 @@ import pytest
 from app.planner import PlannerLimits, parse_scenario, plan_mission
 from app.planner.types.plan import Plan
 from tests.planner.budgets import proving
-from tests.planner.invariants import check_plan
+from tests.planner.invariants import assert_most_cells, check_plan
 from tests.planner.oracle_fleet import most_cells_any_subfleet, solve_fleet
 from tests.planner.test_oracle_fleet import at, scenario, tiny
 
@@ -127,7 +127,7 @@ def test_mixed_fleets_and_launch_points_match_the_oracle(seed: int, stage: str) 
     check_plan(plan, data)
     if oracle.key is None:
         assert plan.status == "infeasible", where
-        assert plan.explored_cells <= most_cells_any_subfleet(data), where
+        assert_most_cells(plan, most_cells_any_subfleet(data), where)
         return
     assert plan.status == "optimal", where
     assert _key(plan, data["fleet"]["objective"]) == oracle.key, where

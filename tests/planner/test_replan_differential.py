@@ -18,6 +18,7 @@ import pytest
 from app.planner import PlannerLimits, ReplanRequest, parse_scenario, plan_mission, replan_mission
 from app.planner.types.plan import Plan
 from tests.planner.budgets import proving
+from tests.planner.invariants import assert_most_cells
 from tests.planner.oracle_fleet import replan_most_cells_any_subfleet, solve_replan
 from tests.planner.test_fleet_differential import random_mixed
 
@@ -106,7 +107,7 @@ def test_replans_match_the_oracle(seed: int, stage: str) -> None:
     check_plan_continues(plan, request)
     if oracle.key is None:
         assert plan.status == "infeasible", where
-        assert plan.explored_cells <= replan_most_cells_any_subfleet(data, state, deployed), where
+        assert_most_cells(plan, replan_most_cells_any_subfleet(data, state, deployed), where)
         return
     assert plan.status == "optimal", where
     assert _key(plan, data["fleet"]["objective"]) == oracle.key, where

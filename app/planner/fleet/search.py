@@ -41,9 +41,9 @@ from app.planner.compile.solution import Solution
 from app.planner.exact.model_size import check_model_size
 from app.planner.fleet.strategies import (
     BUDGET_REACHED,
-    all_robots,
     best_coverage,
     cannot_bind,
+    coverage_teams,
     default_trial,
     feasible_trial,
     paper_trial,
@@ -202,7 +202,8 @@ class _Search:
                 robots = min(instance.fleet_available, first[0] + step)
                 step *= 2
         else:
-            everyone = self._counts(all_robots(instance, self.bound))
+            teams = coverage_teams(instance, self.bound)
+            everyone = self._counts(teams[0]) if teams else first
             tries = [first] if everyone == first else [first, everyone]
         work = 0
         for counts in tries:

@@ -23,6 +23,7 @@ deadline passes, the trial ends with what it has: its best plan ("feasible" unle
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Callable
@@ -534,56 +535,103 @@ def _beyond_limits(
 
 @dataclass
 class _Coverage:
-    """The best-effort plan of all TFS robots so far and the proven bound on its coverage."""
+    """The best-effort plan of one team so far and the proven bound on its coverage."""
 
     best: Solution | None
     upper: int
-    stop: Stopper
-    """The coverage stage's stopper: the search's, with the coverage time limit once it applies."""
 
     def explored(self) -> int:
-        return self.best.replay.explored_by_instant[-1] if self.best is not None else 0
+        return explored(self.best)
+
+
+@dataclass
+class _CoverageStops:
+    """The coverage stage's stoppers: the first constructive plan runs under the search's alone
+    (however short the coverage time limit, the answer has a real best-effort plan); everything
+    after it under ``solver.coverage_time_limit_s`` from then, never past the search's deadline."""
+
+    search: Stopper
+    limit_s: float
+    own: Stopper | None = None
+
+    def construct(self) -> Stopper:
+        return self.search if self.own is None else self.own
+
+    def exact(self) -> Stopper:
+        if self.own is None:
+            self.own = coverage_stopper(self.search, self.limit_s)
+        return self.own
+
+
+def explored(solution: Solution | None) -> int:
+    """Cells a plan explores by t_N (0 without a plan)."""
+    return solution.replay.explored_by_instant[-1] if solution is not None else 0
 
 
 def best_coverage(
     instance: Instance, bound: ExplorationBound, limits: PlannerLimits, stop: Stopper
 ) -> tuple[Solution | None, int]:
-    """The most cells all TFS robots can explore by t_N, and a proven upper bound on it.
+    """The most cells any fleet can explore by t_N, and a proven upper bound on it.
+
+    More robots never explore less (an extra robot may stay at its start), so the best fleet is
+    one of the :func:`coverage_teams`: every robot, or, when the launch points take fewer, every
+    way of filling them. Each team whose bound exceeds the best plan so far is planned in turn,
+    highest bound first; the answer's bound is the largest of the teams' bounds.
 
     It runs after the fleet search has proven that no fleet size suffices, for at most
     ``solver.coverage_time_limit_s`` (and never past the search's deadline): then the best plan
     and the bound found so far, which the plan reports as such. Only the search's own deadline
     sets ``stop.reached`` (the plan's ``time_limit_reached``)."""
-    team = all_robots(instance, bound)
-    if not team:
+    teams = coverage_teams(instance, bound)
+    if not teams:
         return None, 0
-    found = _Coverage(None, bound.max_explored(team, instance.instants - 1), stop)
+    upper = {team: bound.max_explored(team, instance.instants - 1) for team in teams}
+    stops = _CoverageStops(stop, instance.scenario.solver.coverage_time_limit_s)
+    best: Solution | None = None
     try:
-        if instance.scenario.solver.formulation == "paper":
-            own = coverage_stopper(stop, instance.scenario.solver.coverage_time_limit_s)
-            _robot_coverage(instance, bound, own, found)
-        elif not _default_coverage(instance, bound, limits, stop, found):
-            _robot_coverage(instance, bound, found.stop, found)
+        for team in teams:
+            if upper[team] <= explored(best):
+                continue  # settled: this team cannot beat the plan in hand
+            found = _Coverage(None, upper[team])
+            if not team:  # a replan with nobody left to plan: what is explored stays
+                found.best = Solution.from_paths(instance, [], ())
+                best, upper[team] = _more(best, found.best), found.explored()
+                continue
+            try:
+                paper = instance.scenario.solver.formulation == "paper"
+                if paper or not _default_coverage(instance, team, bound, limits, stops, found):
+                    _robot_coverage(instance, team, bound, stops.exact(), found)
+            finally:
+                best = _more(best, found.best)
+                upper[team] = max(found.upper, found.explored())
     except DeadlineReached:
         pass  # what was found so far is the answer, with its proven bound
     stop.deadline_passed()  # the search's deadline, if it passed meanwhile
-    return found.best, found.upper
+    return best, max(max(upper.values()), explored(best))
 
 
-def all_robots(instance: Instance, bound: ExplorationBound) -> tuple[Robot, ...]:
-    """Every robot that may be sent: all available of each kind whose battery lasts the horizon
-    (a robot that cannot pay the fixed draw to t_N is in no plan), within the launch limits
-    (the first kinds first)."""
-    counts = [
+def coverage_teams(instance: Instance, bound: ExplorationBound) -> list[tuple[Robot, ...]]:
+    """The fleets among which the most cells are explored: every robot of each kind whose battery
+    lasts the horizon (a robot that cannot pay the fixed draw to t_N is in no plan), or, when the
+    launch points take fewer robots than that, every composition that fills them. Highest
+    coverage bound first, then the search's order (more of the earlier kinds)."""
+    survivors = [
         k.available if bound.team_survives(instance.robots(_one(instance, i))) else 0
         for i, k in enumerate(instance.kinds)
     ]
     capacity = instance.launch_capacity
-    if capacity is not None:
-        for i in range(len(counts)):
-            counts[i] = min(counts[i], capacity)
-            capacity -= counts[i]
-    return instance.robots(tuple(counts))
+    if capacity is None or capacity >= sum(survivors):
+        counts = [tuple(survivors)]
+    else:
+        ranges = [range(n + 1) for n in survivors]
+        counts = [c for c in itertools.product(*ranges) if sum(c) == capacity]
+        counts.sort(key=lambda c: tuple(-n for n in c))
+    teams = [instance.robots(c) for c in counts]
+    if not instance.replanning:
+        teams = [t for t in teams if t]
+    last = instance.instants - 1
+    teams.sort(key=lambda t: -bound.max_explored(t, last))
+    return teams
 
 
 def _one(instance: Instance, kind: int) -> tuple[int, ...]:
@@ -598,16 +646,19 @@ def coverage_stopper(stop: Stopper, limit_s: float) -> Stopper:
 
 
 def _default_coverage(
-    instance: Instance, bound: ExplorationBound, limits: PlannerLimits, stop: Stopper, found: _Coverage
+    instance: Instance,
+    team: tuple[Robot, ...],
+    bound: ExplorationBound,
+    limits: PlannerLimits,
+    stops: _CoverageStops,
+    found: _Coverage,
 ) -> bool:
     """Constructive plan, state search, flow relaxation; True when that settles the coverage."""
-    team = all_robots(instance, bound)
-    # The constructive plan is bounded by work limits and the search's deadline only: however
-    # short the coverage time limit, the answer has a real best-effort plan.
-    found.best = Solution.from_paths(instance, _construct(instance, team, limits, stop).paths, team)
+    built = _construct(instance, team, limits, stops.construct())
+    found.best = Solution.from_paths(instance, built.paths, team)
     if found.explored() >= found.upper:
         return True
-    stop = found.stop = coverage_stopper(stop, instance.scenario.solver.coverage_time_limit_s)
+    stop = stops.exact()
     stop.check()
     exact = _exhaustive(instance, team, "coverage", limits, stop, known_coverage=found.explored())
     if exact is not None:
@@ -628,8 +679,9 @@ def _default_coverage(
     return robot_model_too_large(instance, len(team), limits)
 
 
-def _robot_coverage(instance: Instance, bound: ExplorationBound, stop: Stopper, found: _Coverage) -> None:
-    team = all_robots(instance, bound)
+def _robot_coverage(
+    instance: Instance, team: tuple[Robot, ...], bound: ExplorationBound, stop: Stopper, found: _Coverage
+) -> None:
     outcome, solution = solve_robot_model(instance, team, bound, "coverage", found.best, stop)
     found.upper = _floor_bound(outcome, found.upper)
     found.best = _more(found.best, solution)

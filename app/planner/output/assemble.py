@@ -161,12 +161,17 @@ def assemble_plan(
         if coverage_upper_bound is not None:
             max_fraction_ub = round(coverage_upper_bound / free, 6)
         if best_effort is not None:
-            everyone = len(best_effort.paths)
-            message += f" All {everyone} robots can explore {explored} cells ({explored / free:.1%})" + (
-                "."
-                if coverage_upper_bound == explored
-                else f"; at most {coverage_upper_bound} cells is proven."
-            )
+            sent = len(best_effort.paths)
+            if sent == 0:
+                so_far = f"{explored} cells explored so far ({explored / free:.1%})"
+                message += f" No robot is left: the {so_far} are all."
+            else:
+                who = f"All {sent}" if sent == instance.fleet_available + len(instance.field) else str(sent)
+                message += f" {who} robots can explore {explored} cells ({explored / free:.1%})" + (
+                    "."
+                    if coverage_upper_bound == explored
+                    else f"; at most {coverage_upper_bound} cells is proven."
+                )
         elif coverage_upper_bound == 0:
             max_fraction = 0.0
             max_fraction_ub = 0.0
