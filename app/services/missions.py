@@ -8,6 +8,7 @@ import hashlib
 import json
 import logging
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
@@ -117,46 +118,33 @@ def accept_mission(
     scenario = parse_scenario(body, settings.planner_limits)
     check_service_limits(scenario, settings)
     digest = request_hash(body)
-    if idempotency_key is not None:
-        earlier = _replay(engine, tenant, idempotency_key, digest)
-        if earlier is not None:
-            return Accepted(earlier, replayed=True)
+    earlier = _replayed(engine, tenant, idempotency_key, digest)
+    if earlier is not None:
+        return earlier
     _require_dispatcher(dispatcher, settings)
     resolved = _resolve_profiles(engine, tenant, scenario, settings)
-    try:
-        with session_scope(engine) as session:
-            repo.lock_tenant(session, tenant)
-            for loc, stored_name in resolved.stored:
-                if repo.get_profile(session, tenant, stored_name, for_update=True) is None:
-                    # Deleted since it was validated: the same answer as if it never existed.
-                    raise InvalidScenarioError.single((*loc, "profile"), f"unknown profile {stored_name!r}")
-            _check_active_quota(session, tenant, settings)
-            now = utcnow()
-            mission = Mission(
-                id=str(uuid.uuid4()),
-                tenant=tenant,
-                name=scenario.name,
-                status=MissionStatus.queued.value,
-                scenario=body,  # type: ignore[arg-type]  # parse_scenario accepted it: a dict
-                request_hash=digest,
-                idempotency_key=idempotency_key,
-                profile_name=resolved.stored[0][1] if resolved.stored and not resolved.mixed else None,
-                profile=resolved.profiles[0].model_dump(mode="json"),
-                profiles=[p.model_dump(mode="json") for p in resolved.profiles] if resolved.mixed else None,
-                profile_names=[name for _, name in resolved.stored] if resolved.mixed else None,
-                created_at=now,
-            )
-            repo.add_mission(session, mission)
-    except IntegrityError:
-        # A concurrent request of the tenant with the same Idempotency-Key committed first.
-        if idempotency_key is None:
-            raise
-        earlier = _replay(engine, tenant, idempotency_key, digest)
-        if earlier is None:
-            raise
-        return Accepted(earlier, replayed=True)
-    send_committed(engine, dispatcher, [mission.id])
-    return Accepted(MissionRecord(mission, trials=[]), replayed=False)
+
+    def build(session: Session) -> Mission:
+        for loc, stored_name in resolved.stored:
+            if repo.get_profile(session, tenant, stored_name, for_update=True) is None:
+                # Deleted since it was validated: the same answer as if it never existed.
+                raise InvalidScenarioError.single((*loc, "profile"), f"unknown profile {stored_name!r}")
+        return Mission(
+            id=str(uuid.uuid4()),
+            tenant=tenant,
+            name=scenario.name,
+            status=MissionStatus.queued.value,
+            scenario=body,  # type: ignore[arg-type]  # parse_scenario accepted it: a dict
+            request_hash=digest,
+            idempotency_key=idempotency_key,
+            profile_name=resolved.stored[0][1] if resolved.stored and not resolved.mixed else None,
+            profile=resolved.profiles[0].model_dump(mode="json"),
+            profiles=[p.model_dump(mode="json") for p in resolved.profiles] if resolved.mixed else None,
+            profile_names=[name for _, name in resolved.stored] if resolved.mixed else None,
+            created_at=utcnow(),
+        )
+
+    return _insert_and_send(engine, dispatcher, settings, tenant, idempotency_key, digest, build)
 
 
 def accept_replan(
@@ -166,10 +154,13 @@ def accept_replan(
     tenant: str,
     parent_id: str,
     body: object,
+    *,
+    idempotency_key: str | None,
 ) -> Accepted:
     """A replan of the tenant's mission ``parent_id`` from the field report ``body``: validated
     against the parent's plan (every error names the report's field), stored as a new mission
-    linked to its parent, committed, then sent. The parent must have succeeded with robots."""
+    linked to its parent, committed, then sent. The parent must have succeeded with robots. An
+    Idempotency-Key works as for a new mission (the key and the parent with the report)."""
     request = parse_replan(body)
     with read_scope(engine) as session:
         parent = _load(session, tenant, parent_id)
@@ -186,27 +177,68 @@ def accept_replan(
     validate_replan(
         scenario, plan, request, profiles={p.name: p for p in profiles}, limits=settings.planner_limits
     )
+    digest = request_hash({"parent": parent_id, "replan": body})
+    earlier = _replayed(engine, tenant, idempotency_key, digest)
+    if earlier is not None:
+        return earlier
     _require_dispatcher(dispatcher, settings)
-    with session_scope(engine) as session:
-        repo.lock_tenant(session, tenant)
-        _check_active_quota(session, tenant, settings)
-        now = utcnow()
-        mission = Mission(
+
+    def build(session: Session) -> Mission:
+        return Mission(
             id=str(uuid.uuid4()),
             tenant=tenant,
             name=f"{parent.name} (replan at {request.elapsed_s:g} s)"[:200],
             status=MissionStatus.queued.value,
             scenario=scenario_doc,
-            request_hash=request_hash({"parent": parent_id, "replan": body}),
+            request_hash=digest,
+            idempotency_key=idempotency_key,
             profile_name=parent.profile_name,
             profile=parent.profile,
             profiles=parent.profiles,
             profile_names=parent.profile_names,
             parent_id=parent_id,
             replan=request.model_dump(mode="json"),
-            created_at=now,
+            created_at=utcnow(),
         )
-        repo.add_mission(session, mission)
+
+    return _insert_and_send(engine, dispatcher, settings, tenant, idempotency_key, digest, build)
+
+
+def _replayed(engine: Engine, tenant: str, idempotency_key: str | None, digest: str) -> Accepted | None:
+    """The earlier mission of a request with this Idempotency-Key and the same body, if any."""
+    if idempotency_key is None:
+        return None
+    earlier = _replay(engine, tenant, idempotency_key, digest)
+    return None if earlier is None else Accepted(earlier, replayed=True)
+
+
+def _insert_and_send(
+    engine: Engine,
+    dispatcher: Dispatcher,
+    settings: Settings,
+    tenant: str,
+    idempotency_key: str | None,
+    digest: str,
+    build: Callable[[Session], Mission],
+) -> Accepted:
+    """The one write of a new mission: insert the mission that ``build`` makes (the tenant under
+    its quota) in a short transaction holding the tenant's lock, commit, and only then send. If
+    sending fails the mission stays ``queued`` and a reconciler sends it later. A concurrent
+    request with the same Idempotency-Key that committed first is replayed."""
+    try:
+        with session_scope(engine) as session:
+            repo.lock_tenant(session, tenant)
+            mission = build(session)
+            _check_active_quota(session, tenant, settings)
+            repo.add_mission(session, mission)
+    except IntegrityError:
+        # A concurrent request of the tenant with the same Idempotency-Key committed first.
+        if idempotency_key is None:
+            raise
+        earlier = _replay(engine, tenant, idempotency_key, digest)
+        if earlier is None:
+            raise
+        return Accepted(earlier, replayed=True)
     send_committed(engine, dispatcher, [mission.id])
     return Accepted(MissionRecord(mission, trials=[]), replayed=False)
 

@@ -28,6 +28,12 @@ def _parent(client: TestClient) -> tuple[str, dict[str, Any]]:
     return mission_id, client.get(f"/missions/{mission_id}/plan").json()
 
 
+def _robot_paths(client: TestClient, mission_id: str) -> list[dict[str, Any]]:
+    document = client.get(f"/missions/{mission_id}/plan.geojson")
+    assert document.status_code == 200, document.text
+    return [f for f in document.json()["features"] if f["properties"]["kind"] == "robot_path"]
+
+
 def _fields(response: Any) -> dict[str, str]:
     assert response.status_code == 422, response.text
     return {e["pointer"].strip("/").replace("/", "."): e["detail"] for e in response.json()["errors"]}
@@ -64,6 +70,13 @@ def test_a_replan_continues_the_mission(broker_client: TestClient) -> None:
     assert plan["completion_s"] == parent["completion_s"]
     first = plan["robots"][0]["path"][0]
     assert (first["x_m"], first["y_m"], first["time_s"]) == (at["x_m"], at["y_m"], 20)
+    # The GeoJSON of the replan: the continuing robot's path starts where it was reported, at the
+    # replan's first instant (the parent's instant 3), with the parent's id.
+    paths = _robot_paths(broker_client, child["id"])
+    assert [f["properties"]["robot_id"] for f in paths] == [1]
+    parent_paths = _robot_paths(broker_client, parent_id)
+    assert paths[0]["geometry"]["coordinates"] == parent_paths[0]["geometry"]["coordinates"][2:]
+    assert paths[0]["properties"]["instants"] == [p["instant"] for p in plan["robots"][0]["path"]]
     listed = broker_client.get(f"/missions/{parent_id}/replans").json()
     assert [m["id"] for m in listed] == [child["id"]]
     assert (
@@ -79,6 +92,10 @@ def test_a_replan_continues_the_mission(broker_client: TestClient) -> None:
     plan = broker_client.get(f"/missions/{second['id']}/plan").json()
     assert plan["status"] == "infeasible"
     assert plan["replan"]["lost"] == [1] and sorted(r["robot_id"] for r in plan["robots"]) == [2, 3]
+    paths = _robot_paths(broker_client, second["id"])
+    assert sorted(f["properties"]["robot_id"] for f in paths) == [2, 3]
+    start = parent_paths[0]["geometry"]["coordinates"][0]
+    assert all(f["geometry"]["coordinates"][0] == start for f in paths)  # sent from the start
     assert len(broker_client.get(f"/missions/{parent_id}/replans").json()) == 2
 
 
@@ -122,3 +139,31 @@ def test_bad_reports_name_the_field(broker_client: TestClient) -> None:
         "/missions/00000000-0000-0000-0000-000000000000/replans", json={"elapsed_s": 0, "robots": [good]}
     )
     assert unknown.status_code == 404
+
+
+def test_a_replan_with_an_idempotency_key_is_stored_once(broker_client: TestClient) -> None:
+    parent_id, _ = _parent(broker_client)
+    report = {"elapsed_s": 10, "robots": [{"robot_id": 1, "status": "lost"}], "reinforcements": True}
+    key = {"Idempotency-Key": "replan-1"}
+    first = broker_client.post(f"/missions/{parent_id}/replans", json=report, headers=key)
+    assert first.status_code == 202, first.text
+    assert "Idempotent-Replayed" not in first.headers
+    again = broker_client.post(
+        f"/missions/{parent_id}/replans", json=dict(reversed(report.items())), headers=key
+    )
+    assert again.status_code == 202, again.text
+    assert again.headers["Idempotent-Replayed"] == "true"
+    assert again.json()["id"] == first.json()["id"]
+    assert [m["id"] for m in broker_client.get(f"/missions/{parent_id}/replans").json()] == [
+        first.json()["id"]
+    ]
+    # The key with another report, or for a new mission, is refused and stores nothing.
+    other = broker_client.post(
+        f"/missions/{parent_id}/replans", json={**report, "elapsed_s": 20}, headers=key
+    )
+    assert other.status_code == 422, other.text
+    assert other.json()["type"] == "urn:sarplan:problem:idempotency-key-reused"
+    mission = broker_client.post("/missions", json=corridor(), headers=key)
+    assert mission.status_code == 422, mission.text
+    assert len(broker_client.get(f"/missions/{parent_id}/replans").json()) == 1
+    assert wait_for_status(broker_client, first.json()["id"], FINISHED)["status"] == "succeeded"

@@ -29,6 +29,29 @@ def _mission_headers(mission: MissionPublic, settings: SettingsDep) -> dict[str,
     return headers
 
 
+IdempotencyKey = Annotated[
+    str | None,
+    Header(
+        min_length=1,
+        max_length=255,
+        pattern=r"\S",
+        description=(
+            "Retry-safe POST: the same key and body return the original mission. Keys are the "
+            "tenant's own; an empty or blank key is refused."
+        ),
+    ),
+]
+
+
+def _accepted(accepted: service.Accepted, response: Response, settings: SettingsDep) -> MissionPublic:
+    """A new (or replayed) mission's 202: its status document, Location and Retry-After."""
+    mission = MissionPublic.of(accepted.record)
+    response.headers.update(_mission_headers(mission, settings))
+    if accepted.replayed:
+        response.headers["Idempotent-Replayed"] = "true"
+    return mission
+
+
 @router.post(
     "",
     status_code=202,
@@ -53,18 +76,7 @@ async def create_mission(
     dispatcher: DispatcherDep,
     settings: SettingsDep,
     principal: Operator,
-    idempotency_key: Annotated[
-        str | None,
-        Header(
-            min_length=1,
-            max_length=255,
-            pattern=r"\S",
-            description=(
-                "Retry-safe POST: the same key and body return the original mission. Keys are the "
-                "tenant's own; an empty or blank key is refused."
-            ),
-        ),
-    ] = None,
+    idempotency_key: IdempotencyKey = None,
 ) -> MissionPublic:
     body = await read_json_body(request, settings)
     accepted = await run_in_threadpool(
@@ -76,11 +88,7 @@ async def create_mission(
         body,
         idempotency_key=idempotency_key,
     )
-    mission = MissionPublic.of(accepted.record)
-    response.headers.update(_mission_headers(mission, settings))
-    if accepted.replayed:
-        response.headers["Idempotent-Replayed"] = "true"
-    return mission
+    return _accepted(accepted, response, settings)
 
 
 @router.post(
@@ -103,14 +111,20 @@ async def create_replan(
     dispatcher: DispatcherDep,
     settings: SettingsDep,
     principal: Operator,
+    idempotency_key: IdempotencyKey = None,
 ) -> MissionPublic:
     body = await read_json_body(request, settings)
     accepted = await run_in_threadpool(
-        service.accept_replan, engine, dispatcher, settings, principal.tenant, mission_id, body
+        service.accept_replan,
+        engine,
+        dispatcher,
+        settings,
+        principal.tenant,
+        mission_id,
+        body,
+        idempotency_key=idempotency_key,
     )
-    mission = MissionPublic.of(accepted.record)
-    response.headers.update(_mission_headers(mission, settings))
-    return mission
+    return _accepted(accepted, response, settings)
 
 
 @router.get("/{mission_id}/replans", summary="A mission's replans, oldest first")
