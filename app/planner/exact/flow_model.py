@@ -44,13 +44,10 @@ from app.planner.types.errors import PlannerError, SolverFailure
 from app.planner.types.stopping import Stopper, polled
 
 
-def energy_cannot_bind(
-    instance: Instance, energy: EnergyModel | None = None, battery_j: float | None = None
-) -> bool:
-    """True when even the dearest transition on every epoch keeps the battery >= 0 at t_N
-    (default: the fleet's one kind, with a full battery)."""
-    e = energy or instance.energy
-    battery = e.battery_j if battery_j is None else battery_j
+def energy_cannot_bind(instance: Instance, energy: EnergyModel, battery_j: float) -> bool:
+    """True when even the dearest transition on every epoch keeps a robot of this energy model,
+    starting with ``battery_j``, at >= 0 at t_N."""
+    e, battery = energy, battery_j
     n = instance.instants
     dearest = e.fixed_j + e.move_diagonal_j + max(e.explore_j)
     return dearest * (n - 1) <= battery * (1 - 1e-12)
