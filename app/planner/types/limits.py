@@ -22,6 +22,15 @@ class PlannerLimits(BaseModel):
     max_cells: int = Field(default=10_000, ge=1, description="Most free grid cells of a scenario.")
     max_instants: int = Field(default=5_000, ge=1, description="Most instants N = floor(TRT/epoch).")
     max_fleet_size: int = Field(default=100, ge=1, description="Largest fleet.available (TFS).")
+    max_study_points: int = Field(
+        default=100, ge=1, description="Most points of a study (the product of its varied values' counts)."
+    )
+    """Most points of a study: each is a mission of its own, validated when the study is accepted
+    (rasterising its area included), so this bounds the work of one POST /studies."""
+    max_curve_fleet_sizes: int = Field(
+        default=10, ge=1, description="Most fleet sizes a study's coverage curves may list."
+    )
+    """Most fleet sizes of a study's ``curves``: each is a coverage search at every point."""
     max_compositions: int = Field(
         default=5_000,
         ge=1,

@@ -1,0 +1,414 @@
+"""A study's grid: the keys of ``vary``, the points of their product, each point's scenario, and
+where in the request each problem of a point lies.
+
+A point's scenario document shares every part of the base scenario that it does not change (the
+objects on the way to a varied field are copied, nothing else), so a study of many points of a
+large scenario costs little memory; nothing here or downstream changes a document.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from pydantic import JsonValue, ValidationError
+
+from app.planner.types.errors import FieldIssue, InvalidScenarioError
+from app.planner.types.limits import PlannerLimits
+from app.planner.types.scenario import MixedFleet, Scenario, parse_scenario
+from app.planner.types.study import (
+    PATH,
+    PROFILE_KEY,
+    InvalidStudyError,
+    StudyRequest,
+    is_number,
+    key_paths,
+)
+
+Path = tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class StudyKey:
+    """One key of ``vary``: the paths it sets and its values (for several paths, each value is a
+    list of one value per path)."""
+
+    name: str
+    paths: tuple[Path, ...]
+    values: tuple[JsonValue, ...]
+
+    def assignments(self, value: JsonValue) -> list[tuple[Path, JsonValue]]:
+        if len(self.paths) == 1:
+            return [(self.paths[0], value)]
+        assert isinstance(value, list)
+        return list(zip(self.paths, value, strict=True))
+
+    def axis_values(self) -> list[JsonValue]:
+        """What a figure puts on its axis for each value: the value, or a combined key's first."""
+        if len(self.paths) == 1:
+            return list(self.values)
+        return [value[0] if isinstance(value, list) else value for value in self.values]
+
+    @property
+    def numeric(self) -> bool:
+        """All axis values are distinct numbers (drawn on a numeric axis, else as categories)."""
+        axis = self.axis_values()
+        return all(is_number(v) for v in axis) and len({float(v) for v in axis}) == len(axis)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class StudyPoint:
+    index: int
+    choice: tuple[int, ...]
+    """The index of this point's value in each key's list."""
+    parameters: dict[str, JsonValue]
+    """{key: value} under the keys of ``vary``."""
+    profile: str
+    """The point's fleet profile name (a mix's names joined by '+')."""
+    scenario: Scenario | None = None
+    """The point's validated scenario (:func:`parse_study`; None from :func:`expand_study`)."""
+
+
+@dataclass(frozen=True)
+class Study:
+    request: StudyRequest
+    keys: tuple[StudyKey, ...]
+    points: tuple[StudyPoint, ...]
+
+    @property
+    def name(self) -> str:
+        return self.request.name
+
+    @property
+    def curve_fleet_sizes(self) -> list[int] | None:
+        return list(self.request.curves.fleet_sizes) if self.request.curves is not None else None
+
+    def document(self, point: StudyPoint) -> dict[str, Any]:
+        """The point's scenario document: the base with the point's values set."""
+        return point_document(self.request.scenario, self.keys, point.choice)
+
+    def scenario(self, point: StudyPoint) -> Scenario:
+        if point.scenario is None:
+            raise ValueError("the study was expanded without validation; use parse_study")
+        return point.scenario
+
+
+# --- the grid ----------------------------------------------------------------------------------
+
+
+def choices(counts: Sequence[int]) -> Iterator[tuple[int, ...]]:
+    """Every choice of one value per key, the last key fastest (itertools.product's order)."""
+    total = math.prod(counts)
+    for index in range(total):
+        yield choice_of(index, counts)
+
+
+def choice_of(index: int, counts: Sequence[int]) -> tuple[int, ...]:
+    """Point ``index``'s value of each key (its mixed-radix digits, the last key fastest)."""
+    digits = []
+    for count in reversed(counts):
+        index, digit = divmod(index, count)
+        digits.append(digit)
+    return tuple(reversed(digits))
+
+
+def _set(document: dict[str, Any], path: Path, value: JsonValue) -> dict[str, Any]:
+    """A copy of ``document`` with ``path`` set: the objects on the way are copied (missing ones
+    created), everything else is shared."""
+    head, *rest = path
+    out = dict(document)
+    if not rest:
+        out[head] = value
+        return out
+    child = out.get(head)
+    out[head] = _set(child if isinstance(child, dict) else {}, tuple(rest), value)
+    return out
+
+
+def point_document(base: Mapping[str, Any], keys: Sequence[StudyKey], choice: Sequence[int]) -> dict[str, Any]:
+    document = dict(base)
+    for key, which in zip(keys, choice, strict=True):
+        for path, value in key.assignments(key.values[which]):
+            document = _set(document, path, value)
+    return document
+
+
+def profile_label(document: Mapping[str, Any]) -> str:
+    """The fleet's profile name(s) as the figures and the table name them."""
+
+    def name(profile: object) -> str:
+        if isinstance(profile, str):
+            return profile
+        if isinstance(profile, dict) and isinstance(profile.get("name"), str):
+            return str(profile["name"])
+        return "?"
+
+    fleet = document.get("fleet")
+    if not isinstance(fleet, dict):
+        return "?"
+    mix = fleet.get("mix")
+    if isinstance(mix, list):
+        return "+".join(name(entry.get("profile") if isinstance(entry, dict) else None) for entry in mix)
+    return name(fleet.get("profile"))
+
+
+def _keys_of(request: StudyRequest) -> tuple[StudyKey, ...]:
+    return tuple(StudyKey(name, key_paths(name), tuple(values)) for name, values in request.vary.items())
+
+
+def _points(request: StudyRequest, keys: tuple[StudyKey, ...]) -> list[StudyPoint]:
+    counts = [len(key.values) for key in keys]
+    points = []
+    for index, choice in enumerate(choices(counts)):
+        parameters = {key.name: key.values[which] for key, which in zip(keys, choice, strict=True)}
+        # Only the fleet is needed for the profile: set the fleet's paths on the base's fleet.
+        fleet_keys = [k for k in keys if any(path[0] == "fleet" for path in k.paths)]
+        fleet_choice = [choice[keys.index(k)] for k in fleet_keys]
+        fleet_doc = point_document({"fleet": request.scenario.get("fleet")}, fleet_keys, fleet_choice)
+        points.append(StudyPoint(index, choice, parameters, profile_label(fleet_doc)))
+    return points
+
+
+def expand_study(request: StudyRequest) -> Study:
+    """The grid of a request already accepted (no validation: the service reads stored studies)."""
+    keys = _keys_of(request)
+    return Study(request, keys, tuple(_points(request, keys)))
+
+
+# --- validation --------------------------------------------------------------------------------
+
+
+def _request_of(data: object) -> StudyRequest:
+    try:
+        return StudyRequest.model_validate(data)
+    except ValidationError as exc:
+        issues = []
+        for err in exc.errors():
+            loc = _user_loc(err["loc"])
+            message = err["msg"]
+            if err["type"] == "extra_forbidden":
+                message = "unknown field"
+            elif err["type"] == "missing":
+                message = "field required"
+            elif err["type"] == "value_error":
+                message = message.removeprefix("Value error, ")
+            issues.append(FieldIssue(loc, message))
+        raise InvalidStudyError(issues) from None
+
+
+def _user_loc(raw: tuple[int | str, ...]) -> tuple[str | int, ...]:
+    """The part of pydantic's location the user wrote: the field, a vary key and its item, a
+    curve size (JsonValue's own union members are left out)."""
+    depth = {"vary": 3, "scenario": 2, "curves": 3}.get(str(raw[0]) if raw else "", 1)
+    return tuple(raw[:depth])
+
+
+def _canonical(value: JsonValue) -> str:
+    return json.dumps(value, sort_keys=True, separators=(",", ":"))
+
+
+def _key_issues(request: StudyRequest, keys: Sequence[StudyKey]) -> list[FieldIssue]:
+    """Problems of the keys themselves: syntax, overlaps, the shape and distinctness of their
+    values, and paths the base scenario cannot take."""
+    issues: list[FieldIssue] = []
+    base = request.scenario
+    taken: dict[Path, str] = {}
+    for key in keys:
+        where = ("vary", key.name)
+        parts = key.name.split(",")
+        if not all(PATH.match(part) for part in parts):
+            issues.append(
+                FieldIssue(where, "not a dotted path of scenario fields (e.g. fleet.profile; several joined by commas)")
+            )
+            continue
+        for path in key.paths:
+            for other, owner in taken.items():
+                if path[: len(other)] == other or other[: len(path)] == path:
+                    what = "sets " + ".".join(path) if owner != key.name else "repeats " + ".".join(path)
+                    issues.append(FieldIssue(where, f"{what}, which key {owner!r} sets too"))
+            taken[path] = key.name
+            issues += [FieldIssue(where, message) for message in _path_problems(base, path)]
+        seen: dict[str, int] = {}
+        for i, value in enumerate(key.values):
+            if len(key.paths) > 1 and not (isinstance(value, list) and len(value) == len(key.paths)):
+                n = len(key.paths)
+                issues.append(FieldIssue((*where, i), f"give a list of {n} values, one for each path of the key"))
+                continue
+            canonical = _canonical(value)
+            if canonical in seen:
+                issues.append(FieldIssue((*where, i), f"the same value as item {seen[canonical]}"))
+            seen.setdefault(canonical, i)
+    return issues
+
+
+def _path_problems(base: Mapping[str, Any], path: Path) -> list[str]:
+    node: object = base
+    for depth, segment in enumerate(path[:-1]):
+        assert isinstance(node, dict)
+        child = node.get(segment)
+        if child is None:
+            return []  # created by the point
+        if not isinstance(child, dict):
+            parent = ".".join(path[: depth + 1])
+            return [f"{parent} is not an object in the base scenario, so {'.'.join(path)} cannot be set"]
+        if depth == 0 and segment == "fleet" and "mix" in child and path[1] in ("profile", "available"):
+            return [
+                f"the base scenario's fleet is a mix (fleet.mix), which has no {path[1]}; vary "
+                "fleet with whole fleet objects instead"
+            ]
+        node = child
+    return []
+
+
+def _limit_issues(request: StudyRequest, keys: Sequence[StudyKey], limits: PlannerLimits) -> list[FieldIssue]:
+    issues = []
+    counts = [len(key.values) for key in keys]
+    total = math.prod(counts)
+    if total > limits.max_study_points:
+        what = f"{total} points ({' x '.join(map(str, counts))})"
+        issues.append(
+            FieldIssue(("vary",), f"{what}; this service's limit is {limits.max_study_points} (max_study_points)")
+        )
+    if request.curves is not None:
+        sizes = request.curves.fleet_sizes
+        if len(sizes) > limits.max_curve_fleet_sizes:
+            issues.append(
+                FieldIssue(
+                    ("curves", "fleet_sizes"),
+                    f"{len(sizes)} fleet sizes; this service's limit is {limits.max_curve_fleet_sizes} "
+                    "(max_curve_fleet_sizes)",
+                )
+            )
+        for i, size in enumerate(sizes):
+            if size > limits.max_fleet_size:
+                issues.append(
+                    FieldIssue(
+                        ("curves", "fleet_sizes", i),
+                        f"{size} robots; this service's limit is {limits.max_fleet_size} (max_fleet_size)",
+                    )
+                )
+    return issues
+
+
+def _describe(point: StudyPoint) -> str:
+    values = ", ".join(f"{key} = {_canonical(value)}" for key, value in point.parameters.items())
+    return f"point {point.index} ({values})"
+
+
+def locate_issues(study: Study, failures: Mapping[int, Sequence[FieldIssue]]) -> list[FieldIssue]:
+    """Where in the study request each problem of a point's scenario lies.
+
+    ``failures`` maps a point's index to the issues of its scenario (locations inside the
+    scenario). An issue at or under a varied field is the value's: ``/vary/<key>/<i>`` (and
+    ``/<j>`` for the j-th path of a combined key). Any other issue is the base's
+    (``/scenario/...``) when every point has it; else, when the points that have it are exactly
+    those with some values of one key, those values' (``/vary/<key>/<i>``, the field named in the
+    message); else the combination's (``/vary``, the message naming each point and its values).
+    """
+    by_path = {path: (k, j) for k, key in enumerate(study.keys) for j, path in enumerate(key.paths)}
+    located: list[FieldIssue] = []
+    elsewhere: dict[tuple[tuple[str | int, ...], str], list[int]] = {}
+    for index in sorted(failures):
+        point = study.points[index]
+        for issue in failures[index]:
+            hit = next(((path, kj) for path, kj in by_path.items() if issue.loc[: len(path)] == path), None)
+            if hit is None:
+                elsewhere.setdefault((issue.loc, issue.message), []).append(index)
+                continue
+            path, (k, j) = hit
+            key = study.keys[k]
+            loc: tuple[str | int, ...] = ("vary", key.name, point.choice[k])
+            if len(key.paths) > 1:
+                loc = (*loc, j)
+            located.append(FieldIssue(loc, _with_field(issue, path)))
+    total = len(study.points)
+    for (loc, message), indices in elsewhere.items():
+        issue = FieldIssue(loc, message)
+        if len(indices) == total:
+            located.append(FieldIssue(("scenario", *loc), message))
+            continue
+        having = set(indices)
+        explained = False
+        for k, key in enumerate(study.keys):
+            values = sorted({study.points[i].choice[k] for i in having})
+            if all(p.index in having for p in study.points if p.choice[k] in values):
+                located += [FieldIssue(("vary", key.name, v), f"{issue.field}: {message}") for v in values]
+                explained = True
+                break
+        if not explained:
+            located += [
+                FieldIssue(("vary",), f"{_describe(study.points[i])}: {issue.field}: {message}") for i in indices
+            ]
+    return _dedupe(located)
+
+
+def _with_field(issue: FieldIssue, path: Path) -> str:
+    """The message, naming the field when it lies below the varied one."""
+    if len(issue.loc) == len(path):
+        return issue.message
+    return f"{issue.field}: {issue.message}"
+
+
+def _dedupe(issues: list[FieldIssue]) -> list[FieldIssue]:
+    seen: set[tuple[tuple[str | int, ...], str]] = set()
+    out = []
+    for issue in issues:
+        if (issue.loc, issue.message) not in seen:
+            seen.add((issue.loc, issue.message))
+            out.append(issue)
+    return out
+
+
+def parse_study(data: object, limits: PlannerLimits | None = None) -> Study:
+    """Validate a study request and expand its grid: every point's scenario is validated with
+    :func:`parse_scenario`. Raise :class:`InvalidStudyError` naming each bad field of the
+    request (see :func:`locate_issues`); the request-level problems (keys, limits, curve sizes)
+    are reported before any point is built."""
+    limits = limits or PlannerLimits()
+    request = _request_of(data)
+    keys = _keys_of(request)
+    issues = _key_issues(request, keys) + _limit_issues(request, keys, limits)
+    if issues:
+        raise InvalidStudyError(issues)
+    study = expand_study(request)
+    failures: dict[int, list[FieldIssue]] = {}
+    points = []
+    for point in study.points:
+        try:
+            scenario = parse_scenario(study.document(point), limits)
+        except InvalidScenarioError as exc:
+            failures[point.index] = exc.issues
+            points.append(point)
+            continue
+        points.append(StudyPoint(point.index, point.choice, point.parameters, point.profile, scenario))
+    if failures:
+        raise InvalidStudyError(locate_issues(study, failures))
+    study = Study(request, keys, tuple(points))
+    if request.curves is not None:
+        mixed = [p for p in study.points if isinstance(study.scenario(p).fleet, MixedFleet)]
+        if mixed:
+            which = ", ".join(str(p.index) for p in mixed[:5]) + (", ..." if len(mixed) > 5 else "")
+            raise InvalidStudyError(
+                [
+                    FieldIssue(
+                        ("curves",),
+                        f"the fleet of point(s) {which} is a mix: coverage curves are for a fleet of "
+                        "one profile (vary fleet.profile instead)",
+                    )
+                ]
+            )
+    return study
+
+
+def figure_names(study: Study) -> list[str]:
+    """The study's figures: ``fleet_size-<key>`` for each varied key but the profile (which is
+    drawn as one line per value; alone, it is the axis), named by a combined key's first path;
+    ``curves`` when the study asks for curves."""
+    keys = [key for key in study.keys if key.name != PROFILE_KEY] or list(study.keys)
+    names = [f"fleet_size-{'.'.join(key.paths[0])}" for key in keys]
+    if study.request.curves is not None:
+        names.append("curves")
+    return names

@@ -1,0 +1,129 @@
+"""The study's table: one row per point from its outcome (a plan, an error, or not finished), so
+that the service and the command line show the same table."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from app.planner.study.grid import Study, figure_names
+from app.planner.types.errors import SarplanError
+from app.planner.types.plan import Plan, PlanStatus
+from app.planner.types.study import (
+    PointError,
+    PointStatus,
+    StudyCurve,
+    StudyProgress,
+    StudyRow,
+    StudyStatus,
+    StudyTable,
+)
+
+
+@dataclass(frozen=True)
+class PlanSummary:
+    """What the table shows of a point's plan (the service reads these fields, not the whole plan)."""
+
+    status: PlanStatus
+    feasible: bool
+    fleet_size: int | None
+    fleet_size_proven_minimal: bool
+    fleet_size_lower_bound: int
+    completion_s: float | None
+    explored_fraction: float
+    time_limit_reached: bool
+    curves: list[StudyCurve] | None = None
+
+    @classmethod
+    def of(cls, plan: Plan) -> PlanSummary:
+        return cls(
+            status=plan.status,
+            feasible=plan.feasible,
+            fleet_size=plan.fleet_size,
+            fleet_size_proven_minimal=plan.fleet_size_proven_minimal,
+            fleet_size_lower_bound=plan.fleet_size_lower_bound,
+            completion_s=plan.completion_s,
+            explored_fraction=plan.explored_fraction,
+            time_limit_reached=plan.time_limit_reached,
+        )
+
+
+@dataclass(frozen=True)
+class PointOutcome:
+    """How a point stands: its status, and its plan's summary or its error once it ended."""
+
+    status: PointStatus
+    plan: PlanSummary | None = None
+    error: PointError | None = None
+
+    @classmethod
+    def planned(cls, plan: Plan) -> PointOutcome:
+        return cls("succeeded", PlanSummary.of(plan))
+
+    @classmethod
+    def failed(cls, error: SarplanError) -> PointOutcome:
+        return cls("failed", error=PointError(title=error.title, detail=error.detail))
+
+
+def study_row(study: Study, index: int, outcome: PointOutcome) -> StudyRow:
+    point = study.points[index]
+    plan = outcome.plan
+    return StudyRow(
+        index=point.index,
+        parameters=point.parameters,
+        profile=point.profile,
+        status=outcome.status,
+        plan_status=plan.status if plan else None,
+        feasible=plan.feasible if plan else None,
+        fleet_size=plan.fleet_size if plan else None,
+        fleet_size_proven_minimal=plan.fleet_size_proven_minimal if plan else None,
+        fleet_size_lower_bound=plan.fleet_size_lower_bound if plan else None,
+        completion_s=plan.completion_s if plan else None,
+        explored_percent=round(plan.explored_fraction * 100, 6) if plan else None,
+        time_limit_reached=plan.time_limit_reached if plan else None,
+        error=outcome.error,
+        curves=plan.curves if plan else None,
+    )
+
+
+_FINISHED = frozenset({"succeeded", "failed", "canceled"})
+
+
+def study_progress(rows: Sequence[StudyRow]) -> StudyProgress:
+    statuses = [row.status for row in rows]
+    return StudyProgress(
+        total=len(rows),
+        finished=sum(s in _FINISHED for s in statuses),
+        succeeded=statuses.count("succeeded"),
+        failed=statuses.count("failed"),
+        canceled=statuses.count("canceled"),
+        running=statuses.count("running") + statuses.count("canceling"),
+        queued=statuses.count("queued"),
+    )
+
+
+def study_status(progress: StudyProgress, *, canceled: bool) -> StudyStatus:
+    """Derived from the points (see :data:`app.planner.types.study.StudyStatus`)."""
+    if progress.finished == progress.total:
+        return "canceled" if canceled else "succeeded"
+    if canceled:
+        return "canceling"
+    return "queued" if progress.queued == progress.total else "running"
+
+
+def study_table(study: Study, outcomes: Sequence[PointOutcome], *, canceled: bool = False) -> StudyTable:
+    """The table of ``study`` from each point's outcome, in point order; ``canceled``: a cancel
+    of the study was asked."""
+    if len(outcomes) != len(study.points):
+        raise ValueError(f"{len(outcomes)} outcomes for {len(study.points)} points")
+    rows = [study_row(study, i, outcome) for i, outcome in enumerate(outcomes)]
+    progress = study_progress(rows)
+    return StudyTable(
+        name=study.name,
+        parameters=[key.name for key in study.keys],
+        curve_fleet_sizes=study.curve_fleet_sizes,
+        status=study_status(progress, canceled=canceled),
+        progress=progress,
+        rows=rows,
+        figures=figure_names(study),
+    )
