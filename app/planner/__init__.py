@@ -3,6 +3,7 @@
 No web, queue or database code lives here (enforced by import-linter contracts).
 """
 
+from app.planner.fleet.curves import coverage_curve, plan_with_curves
 from app.planner.fleet.search import (
     SearchProgress,
     plan_mission,
@@ -11,6 +12,7 @@ from app.planner.fleet.search import (
     validate_scenario,
 )
 from app.planner.output.geojson import plan_to_geojson
+from app.planner.types.curve import CoverageCurve, CurvePoint
 from app.planner.types.errors import (
     FieldIssue,
     GeoreferenceError,
@@ -30,6 +32,8 @@ from app.planner.types.scenario import MixedFleet, Scenario, parse_scenario
 
 __all__ = [
     "BestSoFar",
+    "CoverageCurve",
+    "CurvePoint",
     "EnergyProfile",
     "FieldIssue",
     "GeoreferenceError",
@@ -48,11 +52,13 @@ __all__ = [
     "SolverFailure",
     "Trial",
     "builtin_profiles",
+    "coverage_curve",
     "parse_profile",
     "parse_replan",
     "parse_scenario",
     "plan_mission",
     "plan_to_geojson",
+    "plan_with_curves",
     "replan_mission",
     "validate_replan",
     "validate_scenario",

@@ -41,7 +41,7 @@ def _robot_ids(instance: Instance, solution: Solution) -> list[int]:
     return ids
 
 
-def _robot_plans(instance: Instance, solution: Solution) -> list[RobotPlan]:
+def robot_plans(instance: Instance, solution: Solution) -> list[RobotPlan]:
     grid = instance.grid
     robots = []
     ids = _robot_ids(instance, solution)
@@ -217,7 +217,7 @@ def assemble_plan(
         max_explorable_fraction=max_fraction,
         max_explorable_fraction_upper_bound=max_fraction_ub,
         timeline=_timeline(instance, shown),
-        robots=_robot_plans(instance, shown) if shown else [],
+        robots=robot_plans(instance, shown) if shown else [],
         trials=trials,
         message=message,
         scenario=instance.scenario.model_dump(mode="json", exclude_none=True),

@@ -11,7 +11,26 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
+from app.planner.types.curve import CoverageCurve
+from app.planner.types.paths import PathPoint, RobotPlan
 from app.planner.types.profiles import EnergyProfile
+
+__all__ = [
+    "BestSoFar",
+    "CellPoint",
+    "CompositionEntry",
+    "CoverageCurve",
+    "GridSummary",
+    "LaunchPointPlan",
+    "PathPoint",
+    "Plan",
+    "PlanStatus",
+    "ReplanSummary",
+    "RobotPlan",
+    "SolverStats",
+    "TimelinePoint",
+    "Trial",
+]
 
 TrialOutcome = Literal[
     "infeasible_by_bound",  # ruled out by a counting bound before any solve
@@ -123,29 +142,6 @@ class CellPoint(_Value):
     y_m: float
 
 
-class PathPoint(_Value):
-    instant: int = Field(description="1-based instant index.")
-    time_s: float
-    col: int
-    row: int
-    x_m: float = Field(description="Cell centre, local frame.")
-    y_m: float
-
-
-class RobotPlan(_Value):
-    robot_id: int = Field(description="1-based robot number.")
-    profile: str | None = Field(
-        default=None, description="The robot's energy profile (absent only from plans stored before mixes)."
-    )
-    launch_point: str | None = Field(
-        default=None, description="The launch point the robot starts at (with launch_points)."
-    )
-    path: list[PathPoint]
-    battery_j: list[float] = Field(description="Battery at each instant (eq. 8, in joules).")
-    energy_used_j: float
-    cells_explored: int = Field(description="Cells this robot explored first (sensing paid).")
-
-
 class CompositionEntry(_Value):
     """How many robots of one fleet.mix entry the plan sends."""
 
@@ -248,6 +244,10 @@ class Plan(_Value):
     )
     robots: list[RobotPlan]
     trials: list[Trial]
+    curves: list[CoverageCurve] | None = Field(
+        default=None,
+        description="A study's point: the coverage curve of each fleet size the study asks for.",
+    )
     replan: ReplanSummary | None = Field(
         default=None, description="A replan's report: which robots continue, are added, were lost."
     )
