@@ -235,6 +235,7 @@ def clear_missions(engine: Engine) -> None:
                 conn.execute(sa.text("DELETE FROM trials"))
                 conn.execute(sa.text("DELETE FROM plans"))
                 conn.execute(sa.text("DELETE FROM missions"))
+                conn.execute(sa.text("DELETE FROM studies"))
                 conn.execute(sa.text("DELETE FROM profiles WHERE NOT builtin"))
                 conn.execute(sa.text("DELETE FROM api_keys"))
                 conn.execute(sa.text("DELETE FROM tenants WHERE name <> 'default'"))

@@ -133,6 +133,31 @@ class Profile(SQLModel, table=True):
     updated_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
 
 
+class Study(SQLModel, table=True):
+    """A study: a base scenario planned at every point of a grid of values. Each point is a
+    mission (``missions.study_id``); the study's status is derived from theirs when it is read."""
+
+    __tablename__ = "studies"
+    __table_args__ = (
+        sa.UniqueConstraint("tenant", "idempotency_key"),
+        sa.Index("ix_studies_tenant_created_at_id", "tenant", "created_at", "id"),
+    )
+
+    id: str = Field(primary_key=True, max_length=36)
+    tenant: str = Field(max_length=64, foreign_key="tenants.name")
+    name: str = Field(max_length=200)
+    request: dict[str, Any] = Field(sa_type=JSONDocument, description="The study request as accepted.")
+    request_hash: str = Field(max_length=64, description="sha256 of the canonical request body")
+    idempotency_key: str | None = Field(
+        default=None, max_length=255, description="Unique within the tenant (see __table_args__)."
+    )
+    points: int = Field(description="Missions of the study (one per point of its grid).")
+    created_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
+    canceled_at: datetime | None = Field(
+        default=None, sa_type=UTCDateTime, description="When a cancel of the study was asked."
+    )
+
+
 class Mission(SQLModel, table=True):
     """A mission request and its life: status, progress, attempts and the outcome."""
 
@@ -140,7 +165,9 @@ class Mission(SQLModel, table=True):
     __table_args__ = (
         sa.CheckConstraint(_STATUS_CHECK, name="status"),
         sa.CheckConstraint("attempt >= 0", name="attempt"),
+        sa.CheckConstraint("(study_id IS NULL) = (study_index IS NULL)", name="study_index"),
         sa.UniqueConstraint("tenant", "idempotency_key"),
+        sa.UniqueConstraint("study_id", "study_index"),
         sa.Index("ix_missions_tenant_created_at_id", "tenant", "created_at", "id"),
         sa.Index("ix_missions_tenant_status_created_at", "tenant", "status", "created_at"),
         sa.Index("ix_missions_status_created_at", "status", "created_at"),
@@ -180,6 +207,16 @@ class Mission(SQLModel, table=True):
     )
     replan: dict[str, Any] | None = Field(
         default=None, sa_type=JSONDocument, description="A replan: the field report it plans from."
+    )
+    study_id: str | None = Field(
+        default=None,
+        max_length=36,
+        foreign_key="studies.id",
+        description="A study's point: the study (indexed by the unique (study_id, study_index)).",
+    )
+    study_index: int | None = Field(default=None, description="A study's point: its place in the grid.")
+    curve_fleet_sizes: list[int] | None = Field(
+        default=None, sa_type=JSONDocument, description="Plan coverage curves for these fleet sizes too."
     )
     trying_fleet_size: int | None = Field(default=None)
     best_so_far: dict[str, Any] | None = Field(default=None, sa_type=JSONDocument)

@@ -27,6 +27,7 @@ TABLES = {
     "mission_attempts",
     "plans",
     "profiles",
+    "studies",
     "trials",
 }
 

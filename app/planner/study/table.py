@@ -7,9 +7,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from app.planner.study.grid import Study, figure_names
+from app.planner.types.curve import CoverageCurve
 from app.planner.types.errors import SarplanError
 from app.planner.types.plan import Plan, PlanStatus
 from app.planner.types.study import (
+    CurveValue,
     PointError,
     PointStatus,
     StudyCurve,
@@ -29,6 +31,7 @@ class PlanSummary:
     fleet_size: int | None
     fleet_size_proven_minimal: bool
     fleet_size_lower_bound: int
+    exploration_rate: float
     completion_s: float | None
     explored_fraction: float
     time_limit_reached: bool
@@ -42,10 +45,35 @@ class PlanSummary:
             fleet_size=plan.fleet_size,
             fleet_size_proven_minimal=plan.fleet_size_proven_minimal,
             fleet_size_lower_bound=plan.fleet_size_lower_bound,
+            exploration_rate=plan.exploration_rate,
             completion_s=plan.completion_s,
             explored_fraction=plan.explored_fraction,
             time_limit_reached=plan.time_limit_reached,
+            curves=[study_curve(curve) for curve in plan.curves] if plan.curves is not None else None,
         )
+
+
+def study_curve(curve: CoverageCurve) -> StudyCurve:
+    """A coverage curve as the study shows it: percentages, without the paths (the point's plan
+    has them)."""
+    return StudyCurve(
+        fleet_size=curve.fleet_size,
+        profile=curve.profile,
+        proven=curve.proven,
+        time_limit_reached=curve.time_limit_reached,
+        message=curve.message,
+        values=[
+            CurveValue(
+                instant=p.instant,
+                time_s=p.time_s,
+                explored_cells=p.explored_cells,
+                explored_percent=round(p.explored_fraction * 100, 4),
+                upper_bound_cells=p.upper_bound_cells,
+                upper_bound_percent=round(p.upper_bound_fraction * 100, 4),
+            )
+            for p in curve.points
+        ],
+    )
 
 
 @dataclass(frozen=True)
@@ -78,8 +106,9 @@ def study_row(study: Study, index: int, outcome: PointOutcome) -> StudyRow:
         fleet_size=plan.fleet_size if plan else None,
         fleet_size_proven_minimal=plan.fleet_size_proven_minimal if plan else None,
         fleet_size_lower_bound=plan.fleet_size_lower_bound if plan else None,
+        exploration_rate=plan.exploration_rate if plan else None,
         completion_s=plan.completion_s if plan else None,
-        explored_percent=round(plan.explored_fraction * 100, 6) if plan else None,
+        explored_percent=round(plan.explored_fraction * 100, 4) if plan else None,
         time_limit_reached=plan.time_limit_reached if plan else None,
         error=outcome.error,
         curves=plan.curves if plan else None,

@@ -122,9 +122,11 @@ class PointError(_Value):
 class CurveValue(_Value):
     """One instant of a coverage curve, in percent of the point's free cells."""
 
-    instant: int
+    instant: int = Field(description="1-based instant index: instant i is epoch i - 1.")
     time_s: float
+    explored_cells: int
     explored_percent: float = Field(description="Explored by this instant in the plan found [%].")
+    upper_bound_cells: int
     upper_bound_percent: float = Field(description="Proven upper bound on the most by this instant [%].")
 
 
@@ -155,6 +157,7 @@ class StudyRow(_Value):
     )
     fleet_size_proven_minimal: bool | None = Field(default=None, description="Fewer robots are proven not to do.")
     fleet_size_lower_bound: int | None = None
+    exploration_rate: float | None = Field(default=None, description="The point's ERR (from its plan).")
     completion_s: float | None = None
     explored_percent: float | None = Field(
         default=None,
