@@ -1,5 +1,5 @@
-"""The ``sarplan`` command line: plan a scenario, list profiles, run the service or a worker,
-manage API keys."""
+"""The ``sarplan`` command line: plan a scenario or a study, list profiles, run the service or a
+worker, manage API keys."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from typing import Any, TypeVar
 
 from pydantic import ValidationError
 
+from app import cli_study
 from app.planner import (
     InvalidScenarioError,
     Plan,
@@ -341,6 +342,7 @@ def main(argv: list[str] | None = None) -> int:
         help="wall-clock budget of the whole search (default: none; work limits bound it)",
     )
     p_replan.set_defaults(func=_cmd_replan)
+    cli_study.add_parser(sub, _positive_int, _positive_float)
     p_prof = sub.add_parser("profiles", help="list the built-in energy profiles")
     p_prof.add_argument("--json", action="store_true", help="print them as JSON")
     p_prof.set_defaults(func=_cmd_profiles)

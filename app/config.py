@@ -152,7 +152,14 @@ class Settings(BaseSettings):
         default=600, ge=1, description="Requests one API key may make per minute (429 beyond)."
     )
     tenant_max_active_missions: int = Field(
-        default=20, ge=1, description="Queued plus running missions one tenant may have (429 beyond)."
+        default=20,
+        ge=1,
+        description=(
+            "Queued plus running missions one tenant may have (429 beyond); study points do not count."
+        ),
+    )
+    tenant_max_active_studies: int = Field(
+        default=5, ge=1, description="Studies with unfinished points one tenant may have (429 beyond)."
     )
     max_body_bytes: int = Field(
         default=1_048_576, ge=1024, description="Largest request body accepted (413 beyond)."

@@ -31,7 +31,7 @@ from pydantic.json_schema import models_json_schema
 
 from app.api.errors import PROBLEM_JSON, Problem
 from app.api.schemas import KeyRequest
-from app.planner import EnergyProfile, Plan, ReplanRequest, Scenario
+from app.planner import EnergyProfile, Plan, ReplanRequest, Scenario, StudyRequest
 
 REF = "#/components/schemas/{model}"
 PUBLIC_PATHS = frozenset({"/healthz", "/readyz"})
@@ -42,12 +42,19 @@ UNSAFE = frozenset({"post", "put", "patch", "delete"})
 HTTP_METHODS = ("get", "put", "post", "delete", "patch", "head", "options", "trace")
 
 MISSION = "/missions/{mission_id}"
+STUDY = "/studies/{study_id}"
+STUDY_FIGURES = f"{STUDY}/figures/{{name}}"
 DOMAIN: dict[tuple[str, str], tuple[int, ...]] = {
     ("get", "/missions"): (400,),  # a cursor this service did not issue
     ("post", "/missions"): (429,),  # the tenant's active missions (also the key's rate)
     ("post", f"{MISSION}/cancel"): (409,),  # already finished
     ("get", f"{MISSION}/plan"): (409,),  # not ready (Retry-After), or ended without a plan
     ("get", f"{MISSION}/plan.geojson"): (409,),  # as /plan, or no georeference
+    ("get", "/studies"): (400,),  # a cursor this service did not issue
+    ("post", "/studies"): (429,),  # the tenant's active studies (also the key's rate)
+    ("post", f"{STUDY}/cancel"): (409,),  # already finished
+    ("get", f"{STUDY_FIGURES}.svg"): (409,),  # points unfinished (Retry-After)
+    ("get", f"{STUDY_FIGURES}.png"): (409,),  # points unfinished (Retry-After)
     ("post", "/profiles"): (409,),  # the name exists
     ("put", "/profiles/{name}"): (409,),  # one of the paper's (read-only) profiles
     ("delete", "/profiles/{name}"): (409,),  # read-only, or an active mission uses it
@@ -78,6 +85,13 @@ SUCCESS_HEADERS: dict[tuple[str, str, str], dict[str, dict[str, Any]]] = {
     },
     ("post", f"{MISSION}/cancel", "202"): {"Location": LOCATION, "Retry-After": RETRY_AFTER_WHILE_RUNNING},
     ("get", MISSION, "200"): {"Retry-After": RETRY_AFTER_WHILE_RUNNING},
+    ("post", "/studies", "202"): {
+        "Location": LOCATION,
+        "Retry-After": RETRY_AFTER_WHILE_RUNNING,
+        "Idempotent-Replayed": REPLAYED,
+    },
+    ("post", f"{STUDY}/cancel", "202"): {"Location": LOCATION, "Retry-After": RETRY_AFTER_WHILE_RUNNING},
+    ("get", STUDY, "200"): {"Retry-After": RETRY_AFTER_WHILE_RUNNING},
     ("post", "/profiles", "201"): {"Location": LOCATION},
     ("put", "/profiles/{name}", "201"): {"Location": LOCATION},
     ("post", "/keys", "201"): {"Location": LOCATION},
@@ -95,6 +109,11 @@ LINKS: dict[tuple[str, str, str], tuple[tuple[str, str, str, str, str], ...]] = 
     ("post", f"{MISSION}/cancel", "202"): (
         ("GetMission", "get", MISSION, "mission_id", "$response.body#/id"),
     ),
+    ("post", "/studies", "202"): (
+        ("GetStudy", "get", STUDY, "study_id", "$response.body#/id"),
+        ("CancelStudy", "post", f"{STUDY}/cancel", "study_id", "$response.body#/id"),
+    ),
+    ("post", f"{STUDY}/cancel", "202"): (("GetStudy", "get", STUDY, "study_id", "$response.body#/id"),),
     ("post", "/profiles", "201"): (
         ("GetProfile", "get", "/profiles/{name}", "name", "$response.body#/name"),
         ("PutProfile", "put", "/profiles/{name}", "name", "$response.body#/name"),
@@ -151,16 +170,16 @@ PROBLEM_DESCRIPTIONS: dict[int, str] = {
     413: "The body is larger than SARPLAN_MAX_BODY_BYTES.",
     415: "The body is not application/json.",
     422: "The request is well-formed but invalid; `errors` names each bad field.",
-    429: "The key's request rate or the tenant's active missions are over their limit.",
+    429: "The key's request rate or the tenant's active missions (or studies) are over their limit.",
     500: "The server failed; the error is logged.",
-    503: "The database (or, for POST /missions, the broker) cannot be reached now.",
+    503: "The database (or, for POST /missions and /studies, the broker) cannot be reached now.",
 }
 
 
 def _problem_headers(status: int, operation_key: tuple[str, str]) -> dict[str, dict[str, Any]]:
     if status in (429, 503):
         return {"Retry-After": RETRY_AFTER}
-    if status == 409 and operation_key[1].endswith(("/plan", "/plan.geojson")):
+    if status == 409 and operation_key[1].endswith(("/plan", "/plan.geojson", ".svg", ".png")):
         return {"Retry-After": {**RETRY_AFTER, "required": False}}
     if status == 401:
         return {
@@ -317,6 +336,7 @@ def build_openapi(app: FastAPI) -> dict[str, Any]:
             (EnergyProfile, "validation"),
             (KeyRequest, "validation"),
             (ReplanRequest, "validation"),
+            (StudyRequest, "validation"),
             (Plan, "serialization"),
             (Problem, "serialization"),
         ],

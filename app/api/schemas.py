@@ -9,10 +9,11 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field
 
 from app.db.models import MissionStatus, Role, utcnow
-from app.planner import BestSoFar, EnergyProfile, Trial
+from app.planner import BestSoFar, EnergyProfile, StudyProgress, StudyRow, StudyStatus, Trial
 from app.services.keys import CreatedKey, KeyInfo
 from app.services.missions import MissionRecord
 from app.services.profiles import StoredProfile
+from app.services.studies import StudyRecord, StudySummary
 
 
 class Progress(BaseModel):
@@ -45,6 +46,7 @@ class MissionLinks(BaseModel):
     plan_geojson: str
     cancel: str
     replans: str = Field(description="The replans of this mission (POST one there, GET the list).")
+    study: str | None = Field(default=None, description="A study's point: the study.")
 
 
 class MissionPublic(BaseModel):
@@ -53,6 +55,10 @@ class MissionPublic(BaseModel):
     status: MissionStatus
     profile: str = Field(description="Name of the energy profile the mission uses.")
     parent_id: str | None = Field(default=None, description="A replan: the mission it continues.")
+    study_id: str | None = Field(default=None, description="A study's point: the study it belongs to.")
+    study_index: int | None = Field(
+        default=None, description="A study's point: its index in the study's grid."
+    )
     progress: Progress
     attempt: int = Field(description="How many times a worker has started this mission.")
     worker: str | None = Field(
@@ -94,6 +100,8 @@ class MissionPublic(BaseModel):
             name=mission.name,
             status=record.status,
             parent_id=mission.parent_id,
+            study_id=mission.study_id,
+            study_index=mission.study_index,
             profile=", ".join(str(p["name"]) for p in mission.profiles or [mission.profile]),
             progress=Progress(
                 trying_fleet_size=mission.trying_fleet_size,
@@ -130,12 +138,109 @@ class MissionPublic(BaseModel):
                 plan_geojson=f"{base}/plan.geojson",
                 cancel=f"{base}/cancel",
                 replans=f"{base}/replans",
+                study=f"/studies/{mission.study_id}" if mission.study_id is not None else None,
             ),
         )
 
 
 class MissionPage(BaseModel):
     items: list[MissionPublic]
+    next_cursor: str | None = Field(description="Pass as ?cursor= for the next page; None at the end.")
+
+
+class StudyPointPublic(StudyRow):
+    """A row of the study's table, with the point's mission."""
+
+    mission_id: str
+    mission: str = Field(description="The point's mission (its plan at .../plan).")
+
+
+class FigureLinks(BaseModel):
+    svg: str
+    png: str
+
+
+class StudyLinks(BaseModel):
+    self: str
+    cancel: str
+    missions: str = Field(description="The study's point missions (GET /missions?study_id=).")
+    figures: dict[str, FigureLinks] = Field(description="Each figure of the study, as SVG and PNG.")
+
+
+def _study_links(study_id: str, figures: list[str]) -> StudyLinks:
+    base = f"/studies/{study_id}"
+    return StudyLinks(
+        self=base,
+        cancel=f"{base}/cancel",
+        missions=f"/missions?study_id={study_id}",
+        figures={
+            name: FigureLinks(svg=f"{base}/figures/{name}.svg", png=f"{base}/figures/{name}.png")
+            for name in figures
+        },
+    )
+
+
+class StudySummaryPublic(BaseModel):
+    id: str
+    name: str
+    status: StudyStatus = Field(
+        description=(
+            "From the points: queued (none started), running, succeeded (every point finished; "
+            "failed points included, see progress.failed and each row), canceling, canceled."
+        )
+    )
+    progress: StudyProgress
+    created_at: datetime
+    canceled_at: datetime | None = Field(description="When a cancel of the study was asked.")
+    finished_at: datetime | None = Field(description="When its last point finished (all finished).")
+    links: StudyLinks
+
+    @classmethod
+    def of(cls, summary: StudySummary) -> StudySummaryPublic:
+        return cls(
+            id=summary.study.id,
+            name=summary.study.name,
+            status=summary.status,
+            progress=summary.progress,
+            created_at=summary.study.created_at,
+            canceled_at=summary.study.canceled_at,
+            finished_at=summary.finished_at,
+            links=_study_links(summary.study.id, summary.figures),
+        )
+
+
+class StudyPublic(StudySummaryPublic):
+    parameters: list[str] = Field(description="The keys of vary, in their order.")
+    curve_fleet_sizes: list[int] | None
+    table: list[StudyPointPublic] = Field(
+        description="One row per point, in grid order (the keys' product, the last key fastest)."
+    )
+    figures: list[str]
+
+    @classmethod
+    def of_record(cls, record: StudyRecord) -> StudyPublic:
+        table, study = record.table, record.study
+        return cls(
+            id=study.id,
+            name=study.name,
+            status=table.status,
+            progress=table.progress,
+            created_at=study.created_at,
+            canceled_at=study.canceled_at,
+            finished_at=record.finished_at,
+            parameters=table.parameters,
+            curve_fleet_sizes=table.curve_fleet_sizes,
+            table=[
+                StudyPointPublic(**row.model_dump(), mission_id=mission.id, mission=f"/missions/{mission.id}")
+                for row, mission in zip(table.rows, record.points, strict=True)
+            ],
+            figures=table.figures,
+            links=_study_links(study.id, table.figures),
+        )
+
+
+class StudyPage(BaseModel):
+    items: list[StudySummaryPublic]
     next_cursor: str | None = Field(description="Pass as ?cursor= for the next page; None at the end.")
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from datetime import datetime
+from datetime import UTC, datetime
 from typing import Any
 
 import sqlalchemy as sa
@@ -26,6 +26,7 @@ from app.db.models import (
     MissionStatus,
     PlanRow,
     Profile,
+    Study,
     Tenant,
     TrialRow,
 )
@@ -160,11 +161,16 @@ def get_mission_by_idempotency_key(session: Session, tenant: str, key: str) -> M
 
 
 def count_active_missions(session: Session, tenant: str) -> int:
-    """Queued, running and canceling missions of the tenant."""
+    """Queued, running and canceling missions of the tenant, study points left out (studies have
+    their own quota: :func:`count_active_studies`)."""
     query = (
         select(sa.func.count())
         .select_from(Mission)
-        .where(Mission.tenant == tenant, col(Mission.status).in_([s.value for s in ACTIVE]))
+        .where(
+            Mission.tenant == tenant,
+            col(Mission.status).in_([s.value for s in ACTIVE]),
+            col(Mission.study_id).is_(None),
+        )
     )
     return int(session.exec(query).one())
 
@@ -177,21 +183,29 @@ class PageKey:
     id: str
 
 
+def _after(created_at: Any, id_: Any, after: PageKey) -> Any:
+    """Strictly after ``after`` in the newest-first (created_at, id) order."""
+    return sa.or_(created_at < after.created_at, sa.and_(created_at == after.created_at, id_ < after.id))
+
+
 def list_missions(
-    session: Session, tenant: str, *, status: MissionStatus | None, limit: int, after: PageKey | None
+    session: Session,
+    tenant: str,
+    *,
+    status: MissionStatus | None,
+    limit: int,
+    after: PageKey | None,
+    study_id: str | None = None,
 ) -> Sequence[Mission]:
     """Up to ``limit`` of the tenant's missions, newest first, strictly after ``after`` (keyset
-    pagination), without their scenario documents."""
+    pagination), without their scenario documents: the points of study ``study_id``, or (None)
+    the missions that are no study's point."""
     query = select(Mission).where(Mission.tenant == tenant).options(defer(Mission.scenario))  # type: ignore[arg-type]
+    query = query.where(col(Mission.study_id).is_(None) if study_id is None else Mission.study_id == study_id)
     if status is not None:
         query = query.where(Mission.status == status.value)
     if after is not None:
-        query = query.where(
-            sa.or_(
-                col(Mission.created_at) < after.created_at,
-                sa.and_(col(Mission.created_at) == after.created_at, col(Mission.id) < after.id),
-            )
-        )
+        query = query.where(_after(col(Mission.created_at), col(Mission.id), after))
     query = query.order_by(col(Mission.created_at).desc(), col(Mission.id).desc()).limit(limit)
     return session.exec(query).all()
 
@@ -638,3 +652,116 @@ def plan_summaries_of(session: Session, mission_ids: Sequence[str]) -> dict[str,
         select(PlanRow).where(col(PlanRow.mission_id).in_(list(mission_ids))).options(defer(PlanRow.document))  # type: ignore[arg-type]
     )
     return {row.mission_id: row for row in session.exec(query).all()}
+
+
+# --- studies ----------------------------------------------------------------------------------
+
+
+def add_study(session: Session, study: Study, points: Sequence[Mission]) -> None:
+    """The study and its point missions, in the caller's transaction."""
+    session.add(study)
+    session.flush()
+    session.add_all(points)
+    session.flush()
+
+
+def get_tenant_study(session: Session, tenant: str, study_id: str) -> Study | None:
+    query = (
+        select(Study)
+        .where(Study.id == study_id, Study.tenant == tenant)
+        .execution_options(populate_existing=True)
+    )
+    return session.exec(query).first()
+
+
+def get_study_by_idempotency_key(session: Session, tenant: str, key: str) -> Study | None:
+    return session.exec(select(Study).where(Study.tenant == tenant, Study.idempotency_key == key)).first()
+
+
+def count_active_studies(session: Session, tenant: str) -> int:
+    """Studies of the tenant with a queued, running or canceling point."""
+    query = select(sa.func.count(sa.distinct(col(Mission.study_id)))).where(
+        Mission.tenant == tenant,
+        col(Mission.study_id).is_not(None),
+        col(Mission.status).in_([s.value for s in ACTIVE]),
+    )
+    return int(session.exec(query).one())
+
+
+def list_studies(session: Session, tenant: str, *, limit: int, after: PageKey | None) -> Sequence[Study]:
+    """Up to ``limit`` of the tenant's studies, newest first, strictly after ``after``."""
+    query = select(Study).where(Study.tenant == tenant)
+    if after is not None:
+        query = query.where(_after(col(Study.created_at), col(Study.id), after))
+    query = query.order_by(col(Study.created_at).desc(), col(Study.id).desc()).limit(limit)
+    return session.exec(query).all()
+
+
+def study_points(session: Session, study_id: str) -> Sequence[Mission]:
+    """The study's point missions in grid order, without their scenario documents."""
+    query = (
+        select(Mission)
+        .where(Mission.study_id == study_id)
+        .options(defer(Mission.scenario))  # type: ignore[arg-type]
+        .order_by(col(Mission.study_index))
+        .execution_options(populate_existing=True)
+    )
+    return session.exec(query).all()
+
+
+@dataclass(frozen=True)
+class PointCounts:
+    """How the points of one study stand: missions per status, and the last to finish."""
+
+    by_status: dict[str, int]
+    last_finished_at: datetime | None
+
+
+def point_counts_of(session: Session, study_ids: Sequence[str]) -> dict[str, PointCounts]:
+    """Per study: its points per status, in one query."""
+    out: dict[str, PointCounts] = {}
+    if not study_ids:
+        return out
+    query = (
+        select(Mission.study_id, Mission.status, sa.func.count(), sa.func.max(Mission.finished_at))
+        .where(col(Mission.study_id).in_(list(study_ids)))
+        .group_by(col(Mission.study_id), col(Mission.status))
+    )
+    rows: dict[str, list[tuple[str, int, Any]]] = {}
+    for study_id, status, count, finished in session.exec(query).all():
+        rows.setdefault(str(study_id), []).append((status, int(count), finished))
+    for study_id, entries in rows.items():
+        finished_times = [f for _, _, f in entries if f is not None]
+        last = max(finished_times) if finished_times else None
+        if isinstance(last, str):  # SQLite's max() of a datetime column comes back as text
+            last = datetime.fromisoformat(last)
+        if last is not None and last.tzinfo is None:
+            last = last.replace(tzinfo=UTC)
+        out[study_id] = PointCounts({status: count for status, count, _ in entries}, last)
+    return out
+
+
+def plan_fields_of(
+    session: Session, mission_ids: Sequence[str], fields: Sequence[str]
+) -> dict[str, dict[str, Any]]:
+    """Some top-level fields of several missions' plan documents, read inside the database
+    (JSON paths), so that a study's table never loads whole plans (paths and batteries)."""
+    if not mission_ids:
+        return {}
+    columns = [col(PlanRow.document)[field].label(field) for field in fields]
+    query = select(col(PlanRow.mission_id), *columns).where(col(PlanRow.mission_id).in_(list(mission_ids)))
+    return {row[0]: dict(zip(fields, row[1:], strict=True)) for row in session.exec(query).all()}
+
+
+def cancel_study(session: Session, study: Study, *, now: datetime) -> None:
+    """Ask every unfinished point of the study to stop (queued ones end canceled now, running ones
+    become canceling) and record the study's cancel."""
+    if study.canceled_at is None:
+        study.canceled_at = now
+        session.add(study)
+    active = select(Mission.id).where(
+        Mission.study_id == study.id, col(Mission.status).in_([s.value for s in ACTIVE])
+    )
+    for mission_id in session.exec(active).all():
+        request_cancel(session, mission_id, now=now)
+    session.flush()

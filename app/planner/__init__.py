@@ -12,6 +12,15 @@ from app.planner.fleet.search import (
     validate_scenario,
 )
 from app.planner.output.geojson import plan_to_geojson
+from app.planner.study.grid import Study, expand_study, figure_names, locate_issues, parse_study
+from app.planner.study.table import (
+    PointOutcome,
+    PointPlan,
+    study_curve,
+    study_progress,
+    study_status,
+    study_table,
+)
 from app.planner.types.curve import CoverageCurve, CurvePoint
 from app.planner.types.errors import (
     FieldIssue,
@@ -29,6 +38,16 @@ from app.planner.types.plan import BestSoFar, Plan, Trial
 from app.planner.types.profiles import EnergyProfile, builtin_profiles, parse_profile
 from app.planner.types.replan import ReplanRequest, parse_replan
 from app.planner.types.scenario import MixedFleet, Scenario, parse_scenario
+from app.planner.types.study import (
+    InvalidStudyError,
+    PointError,
+    PointStatus,
+    StudyProgress,
+    StudyRequest,
+    StudyRow,
+    StudyStatus,
+    StudyTable,
+)
 
 __all__ = [
     "BestSoFar",
@@ -39,27 +58,46 @@ __all__ = [
     "GeoreferenceError",
     "InvalidProfileError",
     "InvalidScenarioError",
+    "InvalidStudyError",
     "LimitExceededError",
     "MixedFleet",
     "Plan",
     "PlannerLimits",
     "PlanningCanceled",
     "PlanningTimeLimit",
+    "PointError",
+    "PointOutcome",
+    "PointPlan",
+    "PointStatus",
     "ReplanRequest",
     "SarplanError",
     "Scenario",
     "SearchProgress",
     "SolverFailure",
+    "Study",
+    "StudyProgress",
+    "StudyRequest",
+    "StudyRow",
+    "StudyStatus",
+    "StudyTable",
     "Trial",
     "builtin_profiles",
     "coverage_curve",
+    "expand_study",
+    "figure_names",
+    "locate_issues",
     "parse_profile",
     "parse_replan",
     "parse_scenario",
+    "parse_study",
     "plan_mission",
     "plan_to_geojson",
     "plan_with_curves",
     "replan_mission",
+    "study_curve",
+    "study_progress",
+    "study_status",
+    "study_table",
     "validate_replan",
     "validate_scenario",
 ]

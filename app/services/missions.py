@@ -121,30 +121,58 @@ def accept_mission(
     earlier = _replayed(engine, tenant, idempotency_key, digest)
     if earlier is not None:
         return earlier
-    _require_dispatcher(dispatcher, settings)
-    resolved = _resolve_profiles(engine, tenant, scenario, settings)
+    require_dispatcher(dispatcher, settings)
+    resolved = resolve_profiles(scenario, stored_profiles(engine, tenant), settings)
 
     def build(session: Session) -> Mission:
-        for loc, stored_name in resolved.stored:
-            if repo.get_profile(session, tenant, stored_name, for_update=True) is None:
-                # Deleted since it was validated: the same answer as if it never existed.
-                raise InvalidScenarioError.single((*loc, "profile"), f"unknown profile {stored_name!r}")
-        return Mission(
-            id=str(uuid.uuid4()),
-            tenant=tenant,
-            name=scenario.name,
-            status=MissionStatus.queued.value,
-            scenario=body,  # type: ignore[arg-type]  # parse_scenario accepted it: a dict
+        still_stored(session, tenant, resolved)
+        return new_mission(
+            tenant,
+            scenario.name,
+            body,  # type: ignore[arg-type]  # parse_scenario accepted it: a dict
+            resolved,
             request_hash=digest,
             idempotency_key=idempotency_key,
-            profile_name=resolved.stored[0][1] if resolved.stored and not resolved.mixed else None,
-            profile=resolved.profiles[0].model_dump(mode="json"),
-            profiles=[p.model_dump(mode="json") for p in resolved.profiles] if resolved.mixed else None,
-            profile_names=[name for _, name in resolved.stored] if resolved.mixed else None,
-            created_at=utcnow(),
         )
 
     return _insert_and_send(engine, dispatcher, settings, tenant, idempotency_key, digest, build)
+
+
+def new_mission(
+    tenant: str,
+    name: str,
+    scenario: dict[str, Any],
+    resolved: ResolvedProfiles,
+    *,
+    request_hash: str,
+    idempotency_key: str | None = None,
+    **extra: Any,
+) -> Mission:
+    """A queued mission of ``scenario`` with its profiles as resolved now (``extra``: the columns
+    of a replan or a study's point)."""
+    return Mission(
+        id=str(uuid.uuid4()),
+        tenant=tenant,
+        name=name,
+        status=MissionStatus.queued.value,
+        scenario=scenario,
+        request_hash=request_hash,
+        idempotency_key=idempotency_key,
+        profile_name=resolved.stored[0][1] if resolved.stored and not resolved.mixed else None,
+        profile=resolved.profiles[0].model_dump(mode="json"),
+        profiles=[p.model_dump(mode="json") for p in resolved.profiles] if resolved.mixed else None,
+        profile_names=[name for _, name in resolved.stored] if resolved.mixed else None,
+        created_at=utcnow(),
+        **extra,
+    )
+
+
+def still_stored(session: Session, tenant: str, resolved: ResolvedProfiles) -> None:
+    """The stored profiles a mission names, locked until the insert commits (a delete of one
+    waits); one deleted since it was validated is the same answer as if it never existed."""
+    for loc, stored_name in resolved.stored:
+        if repo.get_profile(session, tenant, stored_name, for_update=True) is None:
+            raise InvalidScenarioError.single((*loc, "profile"), f"unknown profile {stored_name!r}")
 
 
 def accept_replan(
@@ -181,7 +209,7 @@ def accept_replan(
     earlier = _replayed(engine, tenant, idempotency_key, digest)
     if earlier is not None:
         return earlier
-    _require_dispatcher(dispatcher, settings)
+    require_dispatcher(dispatcher, settings)
 
     def build(session: Session) -> Mission:
         return Mission(
@@ -267,7 +295,7 @@ def _check_active_quota(session: Session, tenant: str, settings: Settings) -> No
         )
 
 
-def _require_dispatcher(dispatcher: Dispatcher, settings: Settings) -> None:
+def require_dispatcher(dispatcher: Dispatcher, settings: Settings) -> None:
     """Refuse a mission (nothing stored) while nothing could run it: the broker is down."""
     try:
         dispatcher.ping()
@@ -315,7 +343,7 @@ def _replay(engine: Engine, tenant: str, key: str, digest: str) -> MissionRecord
 
 
 @dataclass(frozen=True)
-class _Profiles:
+class ResolvedProfiles:
     profiles: list[EnergyProfile]
     """Each fleet entry's profile as it is now, in the fleet's order."""
     stored: list[tuple[tuple[str | int, ...], str]]
@@ -323,12 +351,18 @@ class _Profiles:
     mixed: bool
 
 
-def _resolve_profiles(engine: Engine, tenant: str, scenario: Scenario, settings: Settings) -> _Profiles:
-    """Validate the scenario against the profiles the tenant sees, outside any transaction; the
-    mission's profiles as they are now (they are stored with the mission, so a later change of a
-    profile does not change a queued mission), and the stored profiles it names."""
+def stored_profiles(engine: Engine, tenant: str) -> dict[str, EnergyProfile]:
+    """Every profile the tenant sees (the built-in ones and its own), by name."""
     with read_scope(engine) as session:
-        stored = {row.name: parse_profile(row.document) for row in repo.list_profiles(session, tenant)}
+        return {row.name: parse_profile(row.document) for row in repo.list_profiles(session, tenant)}
+
+
+def resolve_profiles(
+    scenario: Scenario, stored: dict[str, EnergyProfile], settings: Settings
+) -> ResolvedProfiles:
+    """Validate the scenario against the profiles the tenant sees (``stored``), outside any
+    transaction; the mission's profiles as they are now (they are stored with the mission, so a
+    later change of a profile does not change a queued mission), and the stored profiles it names."""
     validate_scenario(scenario, profiles=stored, limits=settings.planner_limits)
     fleet = scenario.fleet
     entries: list[tuple[tuple[str | int, ...], str | EnergyProfile]]
@@ -344,7 +378,7 @@ def _resolve_profiles(engine: Engine, tenant: str, scenario: Scenario, settings:
         else:
             profiles.append(stored[named])
             names.append((loc, named))
-    return _Profiles(profiles, names, isinstance(fleet, MixedFleet))
+    return ResolvedProfiles(profiles, names, isinstance(fleet, MixedFleet))
 
 
 def _record(session: Session, mission: Mission) -> MissionRecord:
@@ -372,12 +406,13 @@ class MissionPage:
     next_cursor: str | None
 
 
-def _encode_cursor(mission: Mission) -> str:
-    raw = json.dumps([mission.created_at.isoformat(), mission.id]).encode()
+def encode_cursor(created_at: datetime, id_: str) -> str:
+    """The cursor of the page after the row (created_at, id) in newest-first order."""
+    raw = json.dumps([created_at.isoformat(), id_]).encode()
     return base64.urlsafe_b64encode(raw).decode().rstrip("=")
 
 
-def _decode_cursor(cursor: str) -> repo.PageKey:
+def decode_cursor(cursor: str) -> repo.PageKey:
     try:
         raw = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4))
         created_at, mission_id = json.loads(raw)
@@ -390,12 +425,23 @@ def _decode_cursor(cursor: str) -> repo.PageKey:
 
 
 def list_missions(
-    engine: Engine, tenant: str, *, status: MissionStatus | None, limit: int, cursor: str | None
+    engine: Engine,
+    tenant: str,
+    *,
+    status: MissionStatus | None,
+    limit: int,
+    cursor: str | None,
+    study_id: str | None = None,
 ) -> MissionPage:
-    """The tenant's missions, newest first; ``next_cursor`` is None on the last page."""
-    after = _decode_cursor(cursor) if cursor else None
+    """The tenant's missions, newest first; ``next_cursor`` is None on the last page. Study points
+    are listed only with ``study_id`` (then only that study's)."""
+    after = decode_cursor(cursor) if cursor else None
     with read_scope(engine) as session:
-        missions = list(repo.list_missions(session, tenant, status=status, limit=limit + 1, after=after))
+        missions = list(
+            repo.list_missions(
+                session, tenant, status=status, limit=limit + 1, after=after, study_id=study_id
+            )
+        )
         more = len(missions) > limit
         missions = missions[:limit]
         ids = [m.id for m in missions]
@@ -405,7 +451,7 @@ def list_missions(
             MissionRecord(m, [Trial.model_validate(t.document) for t in trials[m.id]], plans.get(m.id))
             for m in missions
         ]
-    return MissionPage(records, _encode_cursor(missions[-1]) if more else None)
+    return MissionPage(records, encode_cursor(missions[-1].created_at, missions[-1].id) if more else None)
 
 
 def cancel_mission(engine: Engine, tenant: str, mission_id: str) -> MissionRecord:

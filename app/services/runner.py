@@ -31,6 +31,7 @@ from app.planner import (
     parse_replan,
     parse_scenario,
     plan_mission,
+    plan_with_curves,
     replan_mission,
 )
 from app.services.db_retry import with_db_retry
@@ -165,6 +166,16 @@ def _plan(
                 scenario,
                 parent,
                 parse_replan(mission.replan),
+                profiles={profile.name: profile for profile in stored},
+                limits=settings.planner_limits,
+                on_progress=heart.record_progress,
+                should_stop=should_stop,
+                deadline=deadline,
+            )
+        if mission.curve_fleet_sizes:  # a study's point with coverage curves
+            return plan_with_curves(
+                scenario,
+                mission.curve_fleet_sizes,
                 profiles={profile.name: profile for profile in stored},
                 limits=settings.planner_limits,
                 on_progress=heart.record_progress,

@@ -132,7 +132,7 @@ def list_replans(mission_id: str, engine: EngineDep, principal: Viewer) -> list[
     return [MissionPublic.of(r) for r in service.list_replans(engine, principal.tenant, mission_id)]
 
 
-@router.get("", summary="Missions, newest first")
+@router.get("", summary="Missions, newest first (a study's points only with ?study_id=)")
 def list_missions(
     engine: EngineDep,
     settings: SettingsDep,
@@ -140,9 +140,17 @@ def list_missions(
     status: MissionStatus | None = None,
     limit: Annotated[int | None, Query(ge=1)] = None,
     cursor: Annotated[str | None, Query(max_length=500)] = None,
+    study_id: Annotated[
+        str | None,
+        Query(
+            max_length=36, description="List this study's points (without it, study points are not listed)."
+        ),
+    ] = None,
 ) -> MissionPage:
     size = min(limit or settings.page_size, settings.max_page_size)
-    page = service.list_missions(engine, principal.tenant, status=status, limit=size, cursor=cursor)
+    page = service.list_missions(
+        engine, principal.tenant, status=status, limit=size, cursor=cursor, study_id=study_id
+    )
     return MissionPage(items=[MissionPublic.of(r) for r in page.records], next_cursor=page.next_cursor)
 
 

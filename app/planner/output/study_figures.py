@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -63,7 +64,7 @@ MAX_CURVE_PANELS = 36
 """Panels of the curves figure at most (the first points; the table has every curve)."""
 PANEL_IN = (4.2, 2.9)
 INFEASIBLE_MARKER = "x"
-BOUND_STYLE = {"linestyle": (0, (3, 2)), "linewidth": 1.0, "alpha": 0.9}
+BOUND_STYLE: dict[str, Any] = {"linestyle": (0, (3, 2)), "linewidth": 1.0, "alpha": 0.9}
 
 
 def study_figure(table: StudyTable, name: str) -> Figure:
@@ -176,7 +177,9 @@ def fleet_size_figure(table: StudyTable, key: str) -> Figure:
         Line2D([], [], linestyle="none", marker=INFEASIBLE_MARKER, color=NOTE_COLOUR, markeredgewidth=2),
     ]
     labels += ["not proven minimal", f"infeasible (drawn at {top})"]
-    axes.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=LEGEND_PT, frameon=False)
+    axes.legend(
+        handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=LEGEND_PT, frameon=False
+    )
     if not planned:
         note(axes, "no point planned yet")
     return figure
@@ -200,7 +203,9 @@ def _x(position: dict[str, float], key: str, row: StudyRow) -> float:
 
 
 def _panel_title(row: StudyRow, parameters: Sequence[str]) -> str:
-    others = [f"{_short(k)} = {_text(_axis_value(k, row.parameters[k]))}" for k in parameters if k != PROFILE_KEY]
+    others = [
+        f"{_short(k)} = {_text(_axis_value(k, row.parameters[k]))}" for k in parameters if k != PROFILE_KEY
+    ]
     return f"#{row.index} {row.profile}" + (f", {', '.join(others)}" if others else "")
 
 
@@ -239,7 +244,9 @@ def curves_figure(table: StudyTable) -> Figure:
     figure.supxlabel("epochs since deployment", fontsize=LABEL_PT)
     figure.supylabel("explored [% of free cells]", fontsize=LABEL_PT)
     handles = [
-        Line2D([], [], **{**series_style(j, 2), "linestyle": "-"}, label=f"{size} robot{'s' if size > 1 else ''}")
+        Line2D(
+            [], [], **{**series_style(j, 2), "linestyle": "-"}, label=f"{size} robot{'s' if size > 1 else ''}"
+        )
         for j, size in enumerate(sizes)
     ]
     handles += [
@@ -277,6 +284,8 @@ def _curve_panel(axes: Axes, row: StudyRow, parameters: Sequence[str], sizes: Se
             bound = [v.upper_bound_percent for v in curve.values]
             axes.plot(epochs, bound, color=style["color"], gid=f"bound|{curve.fleet_size}", **BOUND_STYLE)
     if row.exploration_rate is not None:
-        axes.axhline(row.exploration_rate * 100, color=REFERENCE_COLOUR, linestyle=":", linewidth=1.0, zorder=1.5)
+        axes.axhline(
+            row.exploration_rate * 100, color=REFERENCE_COLOUR, linestyle=":", linewidth=1.0, zorder=1.5
+        )
     axes.set_ylim(0, 103)
     axes.xaxis.set_major_locator(MaxNLocator(integer=True))

@@ -128,7 +128,9 @@ def _set(document: dict[str, Any], path: Path, value: JsonValue) -> dict[str, An
     return out
 
 
-def point_document(base: Mapping[str, Any], keys: Sequence[StudyKey], choice: Sequence[int]) -> dict[str, Any]:
+def point_document(
+    base: Mapping[str, Any], keys: Sequence[StudyKey], choice: Sequence[int]
+) -> dict[str, Any]:
     document = dict(base)
     for key, which in zip(keys, choice, strict=True):
         for path, value in key.assignments(key.values[which]):
@@ -221,7 +223,10 @@ def _key_issues(request: StudyRequest, keys: Sequence[StudyKey]) -> list[FieldIs
         parts = key.name.split(",")
         if not all(PATH.match(part) for part in parts):
             issues.append(
-                FieldIssue(where, "not a dotted path of scenario fields (e.g. fleet.profile; several joined by commas)")
+                FieldIssue(
+                    where,
+                    "not a dotted path of scenario fields (e.g. fleet.profile; several joined by commas)",
+                )
             )
             continue
         for path in key.paths:
@@ -235,7 +240,9 @@ def _key_issues(request: StudyRequest, keys: Sequence[StudyKey]) -> list[FieldIs
         for i, value in enumerate(key.values):
             if len(key.paths) > 1 and not (isinstance(value, list) and len(value) == len(key.paths)):
                 n = len(key.paths)
-                issues.append(FieldIssue((*where, i), f"give a list of {n} values, one for each path of the key"))
+                issues.append(
+                    FieldIssue((*where, i), f"give a list of {n} values, one for each path of the key")
+                )
                 continue
             canonical = _canonical(value)
             if canonical in seen:
@@ -270,7 +277,9 @@ def _limit_issues(request: StudyRequest, keys: Sequence[StudyKey], limits: Plann
     if total > limits.max_study_points:
         what = f"{total} points ({' x '.join(map(str, counts))})"
         issues.append(
-            FieldIssue(("vary",), f"{what}; this service's limit is {limits.max_study_points} (max_study_points)")
+            FieldIssue(
+                ("vary",), f"{what}; this service's limit is {limits.max_study_points} (max_study_points)"
+            )
         )
     if request.curves is not None:
         sizes = request.curves.fleet_sizes
@@ -340,7 +349,8 @@ def locate_issues(study: Study, failures: Mapping[int, Sequence[FieldIssue]]) ->
                 break
         if not explained:
             located += [
-                FieldIssue(("vary",), f"{_describe(study.points[i])}: {issue.field}: {message}") for i in indices
+                FieldIssue(("vary",), f"{_describe(study.points[i])}: {issue.field}: {message}")
+                for i in indices
             ]
     return _dedupe(located)
 

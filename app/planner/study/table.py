@@ -3,7 +3,8 @@ that the service and the command line show the same table."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections import Counter
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from app.planner.study.grid import Study, figure_names
@@ -23,7 +24,7 @@ from app.planner.types.study import (
 
 
 @dataclass(frozen=True)
-class PlanSummary:
+class PointPlan:
     """What the table shows of a point's plan (the service reads these fields, not the whole plan)."""
 
     status: PlanStatus
@@ -38,7 +39,7 @@ class PlanSummary:
     curves: list[StudyCurve] | None = None
 
     @classmethod
-    def of(cls, plan: Plan) -> PlanSummary:
+    def of(cls, plan: Plan) -> PointPlan:
         return cls(
             status=plan.status,
             feasible=plan.feasible,
@@ -81,12 +82,12 @@ class PointOutcome:
     """How a point stands: its status, and its plan's summary or its error once it ended."""
 
     status: PointStatus
-    plan: PlanSummary | None = None
+    plan: PointPlan | None = None
     error: PointError | None = None
 
     @classmethod
     def planned(cls, plan: Plan) -> PointOutcome:
-        return cls("succeeded", PlanSummary.of(plan))
+        return cls("succeeded", PointPlan.of(plan))
 
     @classmethod
     def failed(cls, error: SarplanError) -> PointOutcome:
@@ -118,16 +119,16 @@ def study_row(study: Study, index: int, outcome: PointOutcome) -> StudyRow:
 _FINISHED = frozenset({"succeeded", "failed", "canceled"})
 
 
-def study_progress(rows: Sequence[StudyRow]) -> StudyProgress:
-    statuses = [row.status for row in rows]
+def study_progress(statuses: Mapping[str, int]) -> StudyProgress:
+    """Progress from the number of points in each status."""
     return StudyProgress(
-        total=len(rows),
-        finished=sum(s in _FINISHED for s in statuses),
-        succeeded=statuses.count("succeeded"),
-        failed=statuses.count("failed"),
-        canceled=statuses.count("canceled"),
-        running=statuses.count("running") + statuses.count("canceling"),
-        queued=statuses.count("queued"),
+        total=sum(statuses.values()),
+        finished=sum(n for s, n in statuses.items() if s in _FINISHED),
+        succeeded=statuses.get("succeeded", 0),
+        failed=statuses.get("failed", 0),
+        canceled=statuses.get("canceled", 0),
+        running=statuses.get("running", 0) + statuses.get("canceling", 0),
+        queued=statuses.get("queued", 0),
     )
 
 
@@ -146,7 +147,7 @@ def study_table(study: Study, outcomes: Sequence[PointOutcome], *, canceled: boo
     if len(outcomes) != len(study.points):
         raise ValueError(f"{len(outcomes)} outcomes for {len(study.points)} points")
     rows = [study_row(study, i, outcome) for i, outcome in enumerate(outcomes)]
-    progress = study_progress(rows)
+    progress = study_progress(Counter(row.status for row in rows))
     return StudyTable(
         name=study.name,
         parameters=[key.name for key in study.keys],

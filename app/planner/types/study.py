@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import re
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, JsonValue, field_validator
 
@@ -155,7 +155,9 @@ class StudyRow(_Value):
     fleet_size: int | None = Field(
         default=None, description="Robots of the answer (None when infeasible or not finished)."
     )
-    fleet_size_proven_minimal: bool | None = Field(default=None, description="Fewer robots are proven not to do.")
+    fleet_size_proven_minimal: bool | None = Field(
+        default=None, description="Fewer robots are proven not to do."
+    )
     fleet_size_lower_bound: int | None = None
     exploration_rate: float | None = Field(default=None, description="The point's ERR (from its plan).")
     completion_s: float | None = None
@@ -187,5 +189,7 @@ class StudyTable(_Value):
     curve_fleet_sizes: list[int] | None
     status: StudyStatus
     progress: StudyProgress
-    rows: list[StudyRow]
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+    rows: list[StudyRow] = Field(alias="table", description="One row per point, in grid order.")
     figures: list[str] = Field(description="Names of the study's figures (GET .../figures/{name}.svg|png).")
