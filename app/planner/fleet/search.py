@@ -39,6 +39,7 @@ from app.planner.compile.replan import build_replan
 from app.planner.compile.robots import Composition, Robot, sent_composition
 from app.planner.compile.solution import Solution
 from app.planner.exact.model_size import check_model_size
+from app.planner.fleet.explain import explain_infeasibility
 from app.planner.fleet.strategies import (
     BUDGET_REACHED,
     best_coverage,
@@ -50,10 +51,10 @@ from app.planner.fleet.strategies import (
     who,
 )
 from app.planner.heuristics.greedy import greedy_once
-from app.planner.output.assemble import assemble_plan
+from app.planner.output.assemble import assemble_plan, every_composition_ruled_out
 from app.planner.types.errors import PlanningCanceled, PlanningTimeLimit
 from app.planner.types.limits import PlannerLimits
-from app.planner.types.plan import BestSoFar, Plan, ReplanSummary, Trial
+from app.planner.types.plan import BestSoFar, Infeasibility, Plan, ReplanSummary, Trial
 from app.planner.types.profiles import EnergyProfile
 from app.planner.types.replan import ReplanRequest
 from app.planner.types.scenario import Scenario
@@ -416,9 +417,15 @@ def _plan(
             )
         best_effort: Solution | None = None
         coverage_bound: int | None = None
+        infeasibility: Infeasibility | None = None
         if answer is None:
             best_effort, coverage_bound = best_coverage(instance, run.bound, limits, stop)
             stop.check_cancel()
+            if not instance.replanning and every_composition_ruled_out(instance, run.trials):
+                infeasibility = explain_infeasibility(
+                    instance, run.bound, limits, stop, best_effort, coverage_bound
+                )
+                stop.check_cancel()
     except StopRequested:
         raise PlanningCanceled("planning was canceled", trials=list(run.trials)) from None
     return assemble_plan(
@@ -432,4 +439,5 @@ def _plan(
         coverage_upper_bound=coverage_bound,
         wall_time_s=time.perf_counter() - started,
         time_limit_reached=stop.reached,
+        infeasibility=infeasibility,
     )

@@ -11,6 +11,7 @@ from app.planner.types.plan import (
     CellPoint,
     CompositionEntry,
     GridSummary,
+    Infeasibility,
     LaunchPointPlan,
     PathPoint,
     Plan,
@@ -84,6 +85,38 @@ def _timeline(instance: Instance, solution: Solution | None) -> list[TimelinePoi
     ]
 
 
+def every_composition_ruled_out(instance: Instance, trials: list[Trial]) -> bool:
+    """Every composition the search may try was tried and proven infeasible: "infeasible"."""
+    decided = ("infeasible", "infeasible_by_bound")
+    return len(trials) == count_compositions(instance) and all(t.outcome in decided for t in trials)
+
+
+def _explained(instance: Instance, why: Infeasibility) -> str:
+    """The explanation in a sentence or two."""
+    if why.no_trt_suffices:
+        trt = " No TRT, however long, meets ERR with this fleet (proven)."
+    elif why.shortest_trt_s is not None:
+        shorter = why.shortest_trt_s < instance.scenario.target_response_time_s
+        trt = (
+            f" With every robot, ERR is met with a TRT of {why.shortest_trt_s:g} s"
+            + (" (shorter: the batteries then need not last as long)" if shorter else "")
+            + (
+                " (the shortest, proven)."
+                if why.shortest_trt_proven
+                else f" (found; at least {why.shortest_trt_lower_bound_s:g} s is proven)."
+            )
+        )
+    elif why.shortest_trt_lower_bound_s is not None:
+        trt = (
+            f" No plan with every robot met ERR with a TRT up to {why.trt_search_limit_s:g} s; at least "
+            f"{why.shortest_trt_lower_bound_s:g} s is proven."
+        )
+    else:
+        trt = ""
+    proven = "proven" if why.binding_resource_proven else "not proven"
+    return f"{trt} Binding: {why.binding_resource} ({proven}: {why.binding_reason})."
+
+
 def assemble_plan(
     instance: Instance,
     trials: list[Trial],
@@ -96,6 +129,7 @@ def assemble_plan(
     coverage_upper_bound: int | None,
     wall_time_s: float,
     time_limit_reached: bool = False,
+    infeasibility: Infeasibility | None = None,
 ) -> Plan:
     """``answer_trial`` decided the answer (its plan ``answer``); ``minimal``: every composition
     before it in the search's order is ruled out; ``fleet_lower_bound``: the fewest robots of a
@@ -135,8 +169,7 @@ def assemble_plan(
     else:
         completion = None
         completion_lb = None
-        decided = ("infeasible", "infeasible_by_bound")
-        proven_all = len(trials) == count_compositions(instance) and all(t.outcome in decided for t in trials)
+        proven_all = every_composition_ruled_out(instance, trials)
         status = "infeasible" if proven_all else "unknown"
         if proven_all and instance.replanning:
             left = len(instance.field)
@@ -176,6 +209,8 @@ def assemble_plan(
             max_fraction = 0.0
             max_fraction_ub = 0.0
             message += " The robots' batteries cannot last the horizon."
+    if infeasibility is not None:
+        message += _explained(instance, infeasibility)
     if time_limit_reached:
         message += " The search's time budget was reached: what is not proven might improve with more time."
     return Plan(
@@ -219,6 +254,7 @@ def assemble_plan(
         timeline=_timeline(instance, shown),
         robots=robot_plans(instance, shown) if shown else [],
         trials=trials,
+        infeasibility=infeasibility,
         message=message,
         scenario=instance.scenario.model_dump(mode="json", exclude_none=True),
         time_limit_reached=time_limit_reached,

@@ -21,11 +21,13 @@ __all__ = [
     "CompositionEntry",
     "CoverageCurve",
     "GridSummary",
+    "Infeasibility",
     "LaunchPointPlan",
     "PathPoint",
     "Plan",
     "PlanStatus",
     "ReplanSummary",
+    "Resource",
     "RobotPlan",
     "SolverStats",
     "TimelinePoint",
@@ -182,6 +184,45 @@ class ReplanSummary(_Value):
     )
 
 
+Resource = Literal["time", "energy", "reach"]
+
+
+class Infeasibility(_Value):
+    """Why no fleet within TFS meets ERR within TRT, and what would (issue 11).
+
+    Each figure is either proven (a bound or an exact proof says so) or found (a plan shows it)
+    with a proven bound beside it; the ``*_proven`` flags say which."""
+
+    binding_resource: Resource = Field(
+        description="What is short: time (more time alone would do), energy (the batteries) or reach "
+        "(too few cells are within TRT of the launch points)."
+    )
+    binding_resource_proven: bool = Field(
+        description="A bound on that resource alone rules the target out, or a plan shows that more "
+        "time alone meets it (time), or a proof that no TRT does (energy)."
+    )
+    binding_reason: str
+    shortest_trt_s: float | None = Field(
+        description="Smallest TRT (a whole number of epochs: N = TRT / epoch_s instants) at which a plan "
+        "found of the fleet (all TFS robots, within the launch limits) meets ERR; None when none was found."
+    )
+    shortest_trt_lower_bound_s: float | None = Field(
+        description="No TRT below this meets ERR (proven); None when it is proven that no TRT does."
+    )
+    shortest_trt_proven: bool = Field(description="shortest_trt_s is the smallest (or: no TRT does).")
+    shortest_trt_completion_s: float | None = Field(
+        description="When the plan at shortest_trt_s explores the K-th cell: (N - 1) * epoch_s."
+    )
+    no_trt_suffices: bool = Field(description="Proven: no TRT, however long, meets ERR with this fleet.")
+    largest_err: float = Field(description="The largest ERR reachable within TRT: max_explorable_fraction.")
+    largest_err_upper_bound: float
+    largest_err_proven: bool
+    trt_search_limit_s: float | None = Field(
+        default=None,
+        description="The longest TRT the search for shortest_trt_s looked at, when it found none.",
+    )
+
+
 class TimelinePoint(_Value):
     instant: int
     time_s: float
@@ -244,6 +285,11 @@ class Plan(_Value):
     )
     robots: list[RobotPlan]
     trials: list[Trial]
+    infeasibility: Infeasibility | None = Field(
+        default=None,
+        description="When no fleet meets the target: the binding resource, the shortest TRT and the "
+        "largest ERR that the fleet can meet (absent from replans and from plans stored before it).",
+    )
     curves: list[CoverageCurve] | None = Field(
         default=None,
         description="A study's point: the coverage curve of each fleet size the study asks for.",

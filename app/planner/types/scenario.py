@@ -277,6 +277,18 @@ class SolverOptions(_Strict):
             "and its upper bound). The answer 'infeasible' is proven before this starts."
         ),
     )
+
+    explain_time_limit_s: float = Field(
+        strict=True,
+        default=5.0,
+        gt=0,
+        allow_inf_nan=False,
+        description=(
+            "When every fleet size is ruled out, after the best-effort plan: the time spent on the "
+            "explanation (the shortest TRT that the fleet meets ERR with, the binding resource). "
+            "What it does not decide by then is reported as a bound."
+        ),
+    )
     mip_rel_gap: float = Field(strict=True, default=0.0, ge=0, lt=1)
     threads: Annotated[int, BeforeValidator(not_bool)] = Field(default=1, ge=1, le=64)
     max_nodes: Annotated[int, Field(ge=1), BeforeValidator(not_bool)] | None = Field(

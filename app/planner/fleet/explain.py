@@ -1,0 +1,265 @@
+"""Explained infeasibility (issue 11): when no fleet within TFS meets ERR within TRT, what would.
+
+- **Shortest TRT.** The fleet (every robot of TFS, within the launch limits: the teams of
+  :func:`app.planner.fleet.strategies.coverage_teams`) at horizons of n instants, TRT = n epoch_s.
+  Lower bound: no plan explores more than min(L0 + R t, reach(t)) cells by 0-based instant t (the
+  time and reach bounds, which do not depend on the horizon), so n is at least the first instant
+  where that reaches K. Upper bound: a constructive plan over a long horizon that meets K at epoch
+  c is a plan of the horizon c + 1 (cut after it: batteries only fall). Between the two, each n is
+  decided in turn by the bounds at that horizon and by the fleet search's trial (the one the
+  mission's fleet sizes got), until one has a plan. Feasibility is not monotone in n (every robot
+  must pay the fixed draw to t_N), so every n is decided, not bisected. The energy bound only
+  falls as n grows (more fixed draw), so once it rules out K at some n, no longer TRT does either.
+- **Largest ERR within TRT** is the best-effort coverage the plan already gives.
+- **Binding resource.** At the mission's horizon, a resource binds (proven) when its bound alone
+  rules K out for every team: energy (the fixed draw and the exploring moves the batteries pay
+  for), reach (cells within N - 1 moves of a launch point) or time (one new cell per robot per
+  epoch). Otherwise time binds, proven, when a plan at a longer TRT meets ERR; energy, proven, when
+  no TRT does; and else the resource whose bound is the tightest, not proven.
+
+Its work runs under ``solver.explain_time_limit_s`` (and never past the search's
+deadline); what it has not decided by then is reported as a bound.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from app.planner.compile.bounds import ExplorationBound, exploration_bound
+from app.planner.compile.energy import battery_tolerance_j
+from app.planner.compile.instance import Instance
+from app.planner.compile.robots import Robot
+from app.planner.compile.solution import Solution
+from app.planner.fleet.strategies import coverage_stopper, coverage_teams, default_trial, explored
+from app.planner.heuristics.greedy import construct
+from app.planner.types.limits import PlannerLimits
+from app.planner.types.plan import Infeasibility, Resource
+from app.planner.types.stopping import DeadlineReached, Stopper
+
+Team = tuple[Robot, ...]
+
+
+def at_horizon(instance: Instance, instants: int) -> Instance:
+    """The same mission with ``instants`` instants (TRT = instants * epoch_s)."""
+    trt = float(instants * instance.epoch)
+    scenario = instance.scenario.model_copy(update={"target_response_time_s": trt})
+    return dataclasses.replace(instance, scenario=scenario, instants=instants)
+
+
+def _energy_only(bound: ExplorationBound, team: Team) -> int:
+    """The energy bound with neither time nor reach: the cells explored at instant 0, plus for
+    each robot the most cells whose cheapest entries (a straight move and the cell's sensing and
+    transmission) its battery pays for above the fixed draw to t_N. It only falls as the horizon
+    grows, the draw with it."""
+    instance = bound.instance
+    n = instance.instants
+    total = bound.transit_bound(team, 0)
+    for robot in team:
+        energy = instance.kinds[robot.kind].energy
+        budget = robot.battery_j - energy.fixed_j * (n - 1) + battery_tolerance_j(energy)
+        reachable = (c for c, d in enumerate(instance.distance) if d >= 0)
+        costs = sorted(energy.move_straight_j + energy.explore_j[c] for c in reachable)
+        for cost in costs:
+            if cost > budget:
+                break
+            budget -= cost
+            total += 1
+    return total
+
+
+def _time_only(bound: ExplorationBound, team: Team) -> int:
+    return bound.transit_bound(team, 0) + len(team) * (bound.instance.instants - 1)
+
+
+@dataclass
+class _Horizons:
+    """What the search over horizons has decided (instants, not seconds)."""
+
+    lower: int | None
+    """No horizon below this has a plan (None: no horizon has one, proven)."""
+    found: Solution | None = None
+    found_instants: int | None = None
+    proven: bool = False
+    looked_to: int = 0
+
+
+def _first_possible(instance: Instance, robots: int) -> int | None:
+    """The time and reach bounds, valid at every horizon: the first number of instants at which
+    ``robots`` robots might have explored K cells (None: never, too few cells are reachable)."""
+    k = instance.required_cells
+    if robots == 0:
+        return None
+    by_distance: dict[int, int] = {}
+    for d in instance.distance:
+        if d >= 0:
+            by_distance[d] = by_distance.get(d, 0) + 1
+    if sum(by_distance.values()) < k:
+        return None
+    start = min(robots, len(instance.launch))
+    reach, t = 0, 0
+    while True:
+        reach += by_distance.get(t, 0)
+        if min(start + robots * t, reach) >= k:
+            return t + 1
+        t += 1
+
+
+def _fleet_robots(instance: Instance) -> int:
+    capacity = instance.launch_capacity
+    total = instance.fleet_available
+    return total if capacity is None else min(total, capacity)
+
+
+def _upper_by_construction(
+    instance: Instance, lower: int, cap: int, limits: PlannerLimits, stop: Stopper
+) -> tuple[int, Solution] | None:
+    """A constructive plan over the longest horizon each kind's battery lasts (at most ``cap``):
+    the first epoch at which it meets K gives a horizon with a plan."""
+    horizons = set()
+    for kind in instance.kinds:
+        fixed = kind.energy.fixed_j
+        lasts = int(kind.energy.battery_j // fixed) + 1 if fixed > 0 else cap
+        horizons.add(min(cap, lasts))
+    best: tuple[int, Solution] | None = None
+    for n in sorted((h for h in horizons if h >= lower), reverse=True):
+        long = at_horizon(instance, n)
+        bound = exploration_bound(long)
+        for team in coverage_teams(long, bound):
+            stop.check()
+            built = construct(
+                long,
+                team,
+                seed=long.scenario.solver.seed,
+                max_restarts=limits.construct_restarts,
+                max_work=limits.construct_work,
+                stop=stop,
+            )
+            plan = Solution.from_paths(long, built.paths, team)
+            if plan.replay.explored_by_instant[-1] >= long.required_cells:
+                needed = plan.completion_epochs + 1
+                if best is None or needed < best[0]:
+                    short = at_horizon(instance, needed)
+                    best = (needed, Solution.from_paths(short, _cut(plan, needed), team))
+    return best
+
+
+def _cut(plan: Solution, instants: int) -> list[list[int]]:
+    return [path[:instants] for path in plan.paths]
+
+
+def _shortest_horizon(instance: Instance, limits: PlannerLimits, stop: Stopper) -> _Horizons:
+    first = _first_possible(instance, _fleet_robots(instance))
+    if first is None:
+        return _Horizons(lower=None, proven=True)
+    cap = min(limits.max_instants, max(4 * instance.instants, 2 * first))
+    result = _Horizons(lower=first, looked_to=first)
+    if first > cap:
+        return result
+    try:
+        upper = _upper_by_construction(instance, first, cap, limits, stop)
+        if upper is not None:
+            result.found_instants, result.found = upper
+        for n in range(first, upper[0] if upper is not None else cap + 1):
+            stop.check()
+            result.looked_to = n
+            if _decide(instance, n, limits, stop, result):
+                return result
+        # Every horizon before the constructed one is ruled out: it is the shortest.
+        result.proven = upper is not None and result.lower == upper[0]
+    except DeadlineReached:
+        pass
+    return result
+
+
+def _decide(instance: Instance, n: int, limits: PlannerLimits, stop: Stopper, result: _Horizons) -> bool:
+    """Decide the horizon of ``n`` instants; True when the search is over. ``result.lower`` moves
+    past n only while every horizon before it is ruled out."""
+    inst = at_horizon(instance, n)
+    bound = exploration_bound(inst)
+    teams = coverage_teams(inst, bound)
+    k = inst.required_cells
+    if not teams or max(_energy_only(bound, t) for t in teams) < k:
+        # The batteries cannot pay for K cells at n instants, nor at any longer horizon.
+        if result.lower == n:
+            result.lower, result.proven = None, True
+        return True
+    if max(bound.max_explored(t, n - 1) for t in teams) >= k:
+        ruled_out = True
+        for team in teams:
+            trial, plan = default_trial(inst, team, bound, limits, stop)
+            if plan is not None:
+                result.found, result.found_instants = plan, n
+                result.proven = result.lower == n
+                return True
+            ruled_out = ruled_out and trial.outcome in ("infeasible", "infeasible_by_bound")
+        if not ruled_out:
+            return False
+    if result.lower == n:
+        result.lower = n + 1
+    return False
+
+
+def _binding(
+    instance: Instance, bound: ExplorationBound, teams: list[Team], horizons: _Horizons
+) -> tuple[Resource, bool, str]:
+    n, k = instance.instants, instance.required_cells
+    if not teams:
+        return (
+            "energy",
+            True,
+            (f"the fixed draw empties every battery before the last instant ({n - 1} epochs)"),
+        )
+    energy = max(_energy_only(bound, t) for t in teams)
+    reach = max(bound.reach(t, n - 1) for t in teams)
+    time = max(_time_only(bound, t) for t in teams)
+    if energy < k:
+        return "energy", True, f"the batteries pay for at most {energy} explored cells, {k} required"
+    if reach < k:
+        where = f"within {n - 1} moves of the launch points"
+        return "reach", True, f"only {reach} cells are {where}, {k} required"
+    if time < k:
+        return "time", True, f"one new cell per robot per epoch: at most {time} cells by TRT, {k} required"
+    if horizons.found_instants is not None:
+        trt = float(horizons.found_instants * instance.epoch)
+        return "time", True, f"a plan with TRT {trt:g} s meets ERR with the same fleet"
+    if horizons.lower is None and horizons.proven:
+        return "energy", True, "no TRT, however long, meets ERR: the batteries run out first"
+    together = "not isolated: the batteries and the time bind together"
+    if energy <= time:
+        return "energy", False, f"{together}; the energy bound ({energy} cells) is the tighter"
+    return "time", False, f"{together}; the time bound ({time} cells) is the tighter"
+
+
+def explain_infeasibility(
+    instance: Instance,
+    bound: ExplorationBound,
+    limits: PlannerLimits,
+    stop: Stopper,
+    best_effort: Solution | None,
+    coverage_upper_bound: int,
+) -> Infeasibility:
+    """What would meet the target, for a mission that no fleet within TFS can do (see the module)."""
+    own = coverage_stopper(stop, instance.scenario.solver.explain_time_limit_s)
+    horizons = _shortest_horizon(instance, limits, own)
+    stop.deadline_passed()
+    resource, proven, reason = _binding(instance, bound, coverage_teams(instance, bound), horizons)
+    epoch = instance.epoch
+    free = instance.grid.free_count
+    cells = explored(best_effort)
+    found = horizons.found_instants
+    proven_none = horizons.lower is None and horizons.proven
+    return Infeasibility(
+        binding_resource=resource,
+        binding_resource_proven=proven,
+        binding_reason=reason,
+        shortest_trt_s=float(found * epoch) if found is not None else None,
+        shortest_trt_lower_bound_s=float(horizons.lower * epoch) if horizons.lower is not None else None,
+        shortest_trt_proven=horizons.proven,
+        shortest_trt_completion_s=float((found - 1) * epoch) if found is not None else None,
+        no_trt_suffices=proven_none,
+        largest_err=round(cells / free, 6),
+        largest_err_upper_bound=round(coverage_upper_bound / free, 6),
+        largest_err_proven=cells == coverage_upper_bound,
+        trt_search_limit_s=float(horizons.looked_to * epoch) if found is None and not proven_none else None,
+    )
