@@ -122,6 +122,23 @@ def _write_plan(plan: Plan, out: str | None) -> None:
         print(f"Plan written to {out}")
 
 
+def _write_figures(plan: Plan, directory: str | None) -> None:
+    """Every figure of the plan in every format (explored.svg, ..., battery.png) into ``directory``."""
+    if not directory:
+        return
+    from app.planner.output.figures import FIGURE_FORMATS, FIGURE_NAMES, render_figure  # matplotlib: slow
+
+    folder = Path(directory)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        for name in FIGURE_NAMES:
+            for fmt in FIGURE_FORMATS:
+                (folder / f"{name}.{fmt}").write_bytes(render_figure(plan, name, fmt))
+    except OSError as exc:
+        raise SystemExit(f"sarplan: {directory}: cannot write the figures ({exc.strerror})") from None
+    print(f"Figures written to {directory}")
+
+
 def _cmd_plan(args: argparse.Namespace) -> int:
     def run() -> tuple[Plan, dict[str, Any] | None]:
         scenario = parse_scenario(_load_json(args.scenario))
@@ -135,6 +152,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     plan, geojson = result
     print(_summary(plan))
     _write_plan(plan, args.out)
+    _write_figures(plan, args.plot)
     if geojson is not None:
         Path(args.geojson).write_text(json.dumps(geojson, indent=2))
         print(f"GeoJSON written to {args.geojson}")
@@ -172,6 +190,7 @@ def _cmd_replan(args: argparse.Namespace) -> int:
             f"Continuing: {r.continuing or '-'}; added: {r.added or '-'}; lost: {r.lost or '-'}", flush=True
         )
     _write_plan(plan, args.out)
+    _write_figures(plan, args.plot)
     return 0 if plan.feasible else 3
 
 
@@ -314,6 +333,9 @@ def _cmd_worker(args: argparse.Namespace) -> int:
     os.execvp(argv[0], argv)
 
 
+PLOT_HELP = "write the plan's figures here (explored and battery, SVG and PNG; DIR is created if missing)"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="sarplan", description="Search-and-rescue fleet mission planner")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -321,6 +343,7 @@ def main(argv: list[str] | None = None) -> int:
     p_plan.add_argument("scenario", help="scenario JSON file")
     p_plan.add_argument("--out", help="write the plan JSON here")
     p_plan.add_argument("--geojson", help="write the plan GeoJSON here (needs a georeferenced area)")
+    p_plan.add_argument("--plot", metavar="DIR", help=PLOT_HELP)
     p_plan.add_argument(
         "--time-budget-s",
         type=_positive_float,
@@ -334,6 +357,7 @@ def main(argv: list[str] | None = None) -> int:
         "state", help="field report JSON: elapsed_s, robots, explored_cells, reinforcements"
     )
     p_replan.add_argument("--out", help="write the new plan JSON here")
+    p_replan.add_argument("--plot", metavar="DIR", help=PLOT_HELP)
     p_replan.add_argument(
         "--time-budget-s",
         type=_positive_float,

@@ -226,3 +226,33 @@ def test_replan_from_a_plan_and_a_field_report(run: Any, tmp_path: Path) -> None
     assert result.returncode == 2
     assert "robots.0.robot_id: no robot 7 in the plan (robots 1)" in result.stderr
     assert "robots: robot 1 of the plan is not reported" in result.stderr
+
+
+FIGURE_FILES = ["battery.png", "battery.svg", "explored.png", "explored.svg"]
+
+
+def test_plot_writes_the_four_figures_of_a_plan_and_of_a_replan(run: Any, tmp_path: Path) -> None:
+    parent_path, figures = tmp_path / "plan.json", tmp_path / "figures" / "plan"
+    result = run("plan", str(_corridor(tmp_path)), "--out", str(parent_path), "--plot", str(figures))
+    assert result.returncode == 0, result.stderr
+    assert f"Figures written to {figures}\n" in result.stdout
+    assert sorted(p.name for p in figures.iterdir()) == FIGURE_FILES
+    assert (figures / "explored.png").read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+    assert b"corridor: explored area" in (figures / "explored.svg").read_bytes()
+
+    state = tmp_path / "state.json"
+    state.write_text(json.dumps({"elapsed_s": 20, "robots": [{"robot_id": 1, "status": "lost"}]}))
+    again = tmp_path / "figures" / "replan"
+    result = run("replan", str(parent_path), str(state), "--plot", str(again))
+    assert result.returncode == 3, result.stderr  # infeasible: its best effort is drawn all the same
+    assert f"Figures written to {again}\n" in result.stdout
+    assert sorted(p.name for p in again.iterdir()) == FIGURE_FILES
+    assert b"replan from 20 s, lost robot 1" in (again / "battery.svg").read_bytes()
+
+
+def test_plot_into_a_file_exits_1(run: Any, tmp_path: Path) -> None:
+    taken = tmp_path / "taken"
+    taken.write_text("")
+    result = run("plan", str(_corridor(tmp_path)), "--plot", str(taken))
+    assert result.returncode == 1
+    assert f"sarplan: {taken}: cannot write the figures (File exists)" in result.stderr
