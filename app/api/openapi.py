@@ -42,12 +42,15 @@ UNSAFE = frozenset({"post", "put", "patch", "delete"})
 HTTP_METHODS = ("get", "put", "post", "delete", "patch", "head", "options", "trace")
 
 MISSION = "/missions/{mission_id}"
+FIGURES = f"{MISSION}/figures/{{name}}"
 DOMAIN: dict[tuple[str, str], tuple[int, ...]] = {
     ("get", "/missions"): (400,),  # a cursor this service did not issue
     ("post", "/missions"): (429,),  # the tenant's active missions (also the key's rate)
     ("post", f"{MISSION}/cancel"): (409,),  # already finished
     ("get", f"{MISSION}/plan"): (409,),  # not ready (Retry-After), or ended without a plan
     ("get", f"{MISSION}/plan.geojson"): (409,),  # as /plan, or no georeference
+    ("get", f"{FIGURES}.svg"): (409,),  # as /plan
+    ("get", f"{FIGURES}.png"): (409,),  # as /plan
     ("post", "/profiles"): (409,),  # the name exists
     ("put", "/profiles/{name}"): (409,),  # one of the paper's (read-only) profiles
     ("delete", "/profiles/{name}"): (409,),  # read-only, or an active mission uses it
@@ -160,7 +163,7 @@ PROBLEM_DESCRIPTIONS: dict[int, str] = {
 def _problem_headers(status: int, operation_key: tuple[str, str]) -> dict[str, dict[str, Any]]:
     if status in (429, 503):
         return {"Retry-After": RETRY_AFTER}
-    if status == 409 and operation_key[1].endswith(("/plan", "/plan.geojson")):
+    if status == 409 and operation_key[1].endswith(("/plan", "/plan.geojson", ".svg", ".png")):
         return {"Retry-After": {**RETRY_AFTER, "required": False}}
     if status == 401:
         return {
