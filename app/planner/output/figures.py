@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 from numpy.typing import ArrayLike
 
 from app.planner.output.figure_style import (
@@ -40,6 +41,8 @@ MANY_ROBOTS = 10
 legend counts robots per profile instead of naming each."""
 TIME_LABEL = "time since deployment [s]"
 NO_PLAN = "no plan"
+REFERENCE_ZORDER = 1.5
+"""Target and capacity lines go under the plan's lines (2), over the grid."""
 
 
 def _start_s(plan: Plan) -> float:
@@ -59,6 +62,7 @@ def _time_axis(axes: Axes, plan: Plan) -> None:
     axes.set_xlim(start - pad, end + pad)
     epoch = plan.grid.epoch_s
     top = axes.secondary_xaxis("top", functions=(_scaled(1 / epoch), _scaled(epoch)))
+    top.xaxis.set_major_locator(MaxNLocator(integer=True))
     top.set_xlabel("epochs since deployment", fontsize=LEGEND_PT, color=NOTE_COLOUR)
     top.tick_params(labelsize=LEGEND_PT, colors=NOTE_COLOUR)
 
@@ -125,10 +129,24 @@ def explored_figure(plan: Plan) -> Figure:
     else:
         note(axes, NO_PLAN)
     err = 100 * plan.exploration_rate
-    axes.axhline(err, gid="err", label=f"ERR {err:g}%", color=REFERENCE_COLOUR, linestyle="--", linewidth=1.2)
+    axes.axhline(
+        err,
+        gid="err",
+        label=f"ERR {err:g}%",
+        color=REFERENCE_COLOUR,
+        linestyle="--",
+        linewidth=1.2,
+        zorder=REFERENCE_ZORDER,
+    )
     trt = plan.target_response_time_s
     axes.axvline(
-        trt, gid="trt", label=f"TRT {trt:g} s", color=REFERENCE_COLOUR, linestyle="-.", linewidth=1.2
+        trt,
+        gid="trt",
+        label=f"TRT {trt:g} s",
+        color=REFERENCE_COLOUR,
+        linestyle="-.",
+        linewidth=1.2,
+        zorder=REFERENCE_ZORDER,
     )
     reached = [p for p in plan.timeline if p.explored_cells >= plan.grid.required_cells]
     if plan.feasible and plan.completion_s is not None and reached:
@@ -228,9 +246,18 @@ def battery_figure(plan: Plan) -> Figure:
             color=REFERENCE_COLOUR,
             linestyle=CAPACITY_DASHES[index % len(CAPACITY_DASHES)],
             linewidth=1.2,
+            zorder=REFERENCE_ZORDER,
         )
     trt = plan.target_response_time_s
-    axes.axvline(trt, gid="trt", label=f"TRT {trt:g} s", color=NOTE_COLOUR, linestyle="-.", linewidth=1.0)
+    axes.axvline(
+        trt,
+        gid="trt",
+        label=f"TRT {trt:g} s",
+        color=NOTE_COLOUR,
+        linestyle="-.",
+        linewidth=1.0,
+        zorder=REFERENCE_ZORDER,
+    )
     axes.set_ylim(0, 1.08 * max((profiles[name].battery_j for name in shown), default=1000.0) / 1000)
     if not plan.robots:
         note(axes, NO_PLAN)
