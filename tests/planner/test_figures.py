@@ -109,6 +109,8 @@ def test_one_battery_line_per_robot_in_kilojoules_and_the_capacity(paper_plan: P
         "wheeled capacity 72 kJ",
         "TRT 90 s",
     ]
+    # Robot 2 ends with 70,103.8 J of its 72,000.
+    assert figure.axes[0].get_title().splitlines()[1] == "lowest battery 70.1 kJ (97.4% of capacity), robot 2"
     # Robots drawn in the same colour differ in line style and marker (greyscale, colour blindness).
     styles = {(line.get_color(), line.get_linestyle(), line.get_marker()) for line in lines}
     assert len({s[0] for s in styles}) == len({s[1] for s in styles}) == len({s[2] for s in styles}) == 3
@@ -236,6 +238,10 @@ def test_many_robots_are_summarised_per_profile(paper_plan: Plan) -> None:
     assert len(lines) == count
     assert {line.get_linewidth() for line in lines} == {0.8}
     assert _legend(figure) == [f"{count} robots (wheeled)", "wheeled capacity 72 kJ", "TRT 90 s"]
+    # A battery all but empty is told in joules.
+    drained = [r.model_copy(update={"battery_j": [*r.battery_j[:-1], 7.0]}) for r in robots]
+    title = battery_figure(plan.model_copy(update={"robots": drained})).axes[0].get_title()
+    assert title.splitlines()[1] == "lowest battery 7 J (<0.1% of capacity), robot 1"
 
 
 def test_unknown_names_and_formats_are_refused(paper_plan: Plan) -> None:

@@ -190,7 +190,9 @@ def _lowest_battery(plan: Plan, robot_profiles: list[str]) -> str:
         for robot, name in zip(plan.robots, robot_profiles, strict=True)
     )
     share = joules / profiles[profile].battery_j
-    return f"lowest battery {joules / 1000:.3g} kJ ({share:.1%} of capacity), robot {robot_id}"
+    amount = f"{joules / 1000:.3g} kJ" if joules >= 1000 else f"{joules:.3g} J"
+    percent = "<0.1%" if 0 < share < 0.001 else f"{share:.1%}"
+    return f"lowest battery {amount} ({percent} of capacity), robot {robot_id}"
 
 
 def _robot_lines(axes: Axes, plan: Plan, robot_profiles: list[str], shown: list[str]) -> None:
