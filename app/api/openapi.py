@@ -42,6 +42,7 @@ UNSAFE = frozenset({"post", "put", "patch", "delete"})
 HTTP_METHODS = ("get", "put", "post", "delete", "patch", "head", "options", "trace")
 
 MISSION = "/missions/{mission_id}"
+FIGURES = f"{MISSION}/figures/{{name}}"
 STUDY = "/studies/{study_id}"
 STUDY_FIGURES = f"{STUDY}/figures/{{name}}"
 DOMAIN: dict[tuple[str, str], tuple[int, ...]] = {
@@ -50,6 +51,8 @@ DOMAIN: dict[tuple[str, str], tuple[int, ...]] = {
     ("post", f"{MISSION}/cancel"): (409,),  # already finished
     ("get", f"{MISSION}/plan"): (409,),  # not ready (Retry-After), or ended without a plan
     ("get", f"{MISSION}/plan.geojson"): (409,),  # as /plan, or no georeference
+    ("get", f"{FIGURES}.svg"): (409,),  # as /plan
+    ("get", f"{FIGURES}.png"): (409,),  # as /plan
     ("get", "/studies"): (400,),  # a cursor this service did not issue
     ("post", "/studies"): (429,),  # the tenant's active studies (also the key's rate)
     ("post", f"{STUDY}/cancel"): (409,),  # already finished

@@ -139,11 +139,11 @@ def fleet_size_figure(table: StudyTable, key: str) -> Figure:
         done = sorted((r for r in rows if r.plan_status is not None), key=lambda r: _x(position, key, r))
         feasible = [r for r in done if r.fleet_size is not None]
         xs = [_x(position, key, r) for r in feasible]
-        axes.plot(xs, [r.fleet_size for r in feasible], label=label, gid=f"{label}|feasible", **style)
+        axes.plot(xs, [_size(r) for r in feasible], label=label, gid=f"{label}|feasible", **style)
         hollow = [r for r in feasible if not r.fleet_size_proven_minimal]
         axes.plot(
             [_x(position, key, r) for r in hollow],
-            [r.fleet_size for r in hollow],
+            [_size(r) for r in hollow],
             linestyle="none",
             marker=style["marker"],
             markersize=style["markersize"] + 1,
@@ -183,6 +183,11 @@ def fleet_size_figure(table: StudyTable, key: str) -> Figure:
     if not planned:
         note(axes, "no point planned yet")
     return figure
+
+
+def _size(row: StudyRow) -> int:
+    assert row.fleet_size is not None
+    return row.fleet_size
 
 
 def _canonical(value: JsonValue) -> str:
