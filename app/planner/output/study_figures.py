@@ -17,6 +17,7 @@ so the service and the command line draw the same figures from the same table.
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Sequence
 from typing import Any
 
@@ -62,7 +63,8 @@ FLEET_SIZE_PREFIX = "fleet_size-"
 CURVES = "curves"
 MAX_CURVE_PANELS = 36
 """Panels of the curves figure at most (the first points; the table has every curve)."""
-PANEL_IN = (4.2, 2.9)
+PANEL_IN = (4.2, 3.0)
+PANEL_TITLE_CHARS = 48
 INFEASIBLE_MARKER = "x"
 BOUND_STYLE: dict[str, Any] = {"linestyle": (0, (3, 2)), "linewidth": 1.0, "alpha": 0.9}
 
@@ -104,11 +106,17 @@ def _group_label(row: StudyRow, others: Sequence[str], by_profile: bool) -> str:
     return ", ".join(parts) or "fleet size"
 
 
+ALIASES = {"exploration_rate": "ERR", "target_response_time_s": "TRT [s]", "fleet.available": "TFS"}
+"""The paper's names of the parameters most studies vary (legends and panel titles)."""
+
+
 def _short(key: str) -> str:
-    """A key in few words: the last field of its first path, '+n' for a combined key's others."""
+    """A key in few words: the paper's name, else the last field of its first path ('+n' for a
+    combined key's other paths)."""
     paths = key_paths(key)
+    first = ".".join(paths[0])
     more = f" (+{len(paths) - 1})" if len(paths) > 1 else ""
-    return paths[0][-1] + more
+    return ALIASES.get(first, paths[0][-1]) + more
 
 
 def fleet_size_figure(table: StudyTable, key: str) -> Figure:
@@ -135,7 +143,8 @@ def fleet_size_figure(table: StudyTable, key: str) -> Figure:
         ylabel="fleet size [robots]",
     )
     for i, (label, rows) in enumerate(groups.items()):
-        style = series_style(i, len(values))
+        # Markers shrink from one line to the next, so that lines with equal values stay visible.
+        style = {**series_style(i, len(values)), "markersize": max(4.0, 9.5 - 1.5 * i)}
         done = sorted((r for r in rows if r.plan_status is not None), key=lambda r: _x(position, key, r))
         feasible = [r for r in done if r.fleet_size is not None]
         xs = [_x(position, key, r) for r in feasible]
@@ -146,7 +155,7 @@ def fleet_size_figure(table: StudyTable, key: str) -> Figure:
             [_size(r) for r in hollow],
             linestyle="none",
             marker=style["marker"],
-            markersize=style["markersize"] + 1,
+            markersize=style["markersize"],
             markerfacecolor="white",
             markeredgecolor=style["color"],
             markeredgewidth=1.4,
@@ -159,7 +168,7 @@ def fleet_size_figure(table: StudyTable, key: str) -> Figure:
             [top] * len(infeasible),
             linestyle="none",
             marker=INFEASIBLE_MARKER,
-            markersize=9,
+            markersize=max(5.0, 11.0 - 2 * i),
             markeredgewidth=2,
             color=style["color"],
             gid=f"{label}|infeasible",
@@ -208,10 +217,11 @@ def _x(position: dict[str, float], key: str, row: StudyRow) -> float:
 
 
 def _panel_title(row: StudyRow, parameters: Sequence[str]) -> str:
+    """``#index profile`` and the point's other values, wrapped to fit a panel."""
     others = [
         f"{_short(k)} = {_text(_axis_value(k, row.parameters[k]))}" for k in parameters if k != PROFILE_KEY
     ]
-    return f"#{row.index} {row.profile}" + (f", {', '.join(others)}" if others else "")
+    return textwrap.fill(", ".join([f"#{row.index} {row.profile}", *others]), PANEL_TITLE_CHARS)
 
 
 def curves_figure(table: StudyTable) -> Figure:
@@ -239,14 +249,15 @@ def curves_figure(table: StudyTable) -> Figure:
     subtitle = f"{len(rows)} of {len(table.rows)} points have curves"
     if len(rows) > len(shown):
         subtitle += f"; the first {len(shown)} are drawn"
-    figure.suptitle(f"{table.name}: explored area by epoch", fontsize=TITLE_PT, fontweight="bold")
+    figure.suptitle(f"{table.name}: explored area by epoch ({subtitle})", fontsize=TITLE_PT, fontweight="bold")
     axes_grid = figure.subplots(grid_rows, cols, squeeze=False, sharey=True)
     for n, axes in enumerate(axes_grid.flat):
         if n >= len(shown):
             axes.set_visible(False)
             continue
         _curve_panel(axes, shown[n], table.parameters, sizes)
-    figure.supxlabel("epochs since deployment", fontsize=LABEL_PT)
+        if n + cols >= len(shown):  # nothing drawn below: label this panel's axis
+            axes.set_xlabel("epochs since deployment", fontsize=LABEL_PT - 1)
     figure.supylabel("explored [% of free cells]", fontsize=LABEL_PT)
     handles = [
         Line2D(
@@ -258,16 +269,13 @@ def curves_figure(table: StudyTable) -> Figure:
         Line2D([], [], color=NOTE_COLOUR, **BOUND_STYLE, label="proven upper bound (where above)"),
         Line2D([], [], color=REFERENCE_COLOUR, linestyle=":", linewidth=1.0, label="ERR"),
     ]
-    legend = figure.legend(
+    figure.legend(
         handles=handles,
         loc="outside lower center",
         ncols=min(len(handles), 6),
         fontsize=LEGEND_PT,
         frameon=False,
-        title=subtitle,
-        title_fontsize=SUBTITLE_PT,
     )
-    legend.get_title().set_color(NOTE_COLOUR)
     return figure
 
 
