@@ -37,7 +37,6 @@ from app.planner.output.figure_style import (
     PNG_DPI,
     REFERENCE_COLOUR,
     SIZE_IN,
-    SUBTITLE_PT,
     TICK_PT,
     TITLE_PT,
     new_figure,
@@ -65,6 +64,7 @@ MAX_CURVE_PANELS = 36
 """Panels of the curves figure at most (the first points; the table has every curve)."""
 PANEL_IN = (4.2, 3.0)
 PANEL_TITLE_CHARS = 48
+AXIS_LABEL_CHARS = 72
 INFEASIBLE_MARKER = "x"
 BOUND_STYLE: dict[str, Any] = {"linestyle": (0, (3, 2)), "linewidth": 1.0, "alpha": 0.9}
 
@@ -102,7 +102,7 @@ def _axis_label(key: str) -> str:
 
 def _group_label(row: StudyRow, others: Sequence[str], by_profile: bool) -> str:
     parts = [row.profile] if by_profile else []
-    parts += [f"{_short(key)} = {_text(row.parameters[key])}" for key in others]
+    parts += [_assigned(key, row.parameters[key]) for key in others]
     return ", ".join(parts) or "fleet size"
 
 
@@ -111,12 +111,22 @@ ALIASES = {"exploration_rate": "ERR", "target_response_time_s": "TRT [s]", "flee
 
 
 def _short(key: str) -> str:
-    """A key in few words: the paper's name, else the last field of its first path ('+n' for a
-    combined key's other paths)."""
+    """A key in few words: each path's paper name, else its last field."""
+    return ", ".join(ALIASES.get(".".join(path), path[-1]) for path in key_paths(key))
+
+
+def _title_key(key: str) -> str:
+    """A key in a title: its first path, and how many more a combined key sets."""
+    paths = key.split(",")
+    return paths[0] if len(paths) == 1 else f"{paths[0]} (and {len(paths) - 1} more)"
+
+
+def _assigned(key: str, value: JsonValue) -> str:
+    """``name = value`` of each path the key sets."""
     paths = key_paths(key)
-    first = ".".join(paths[0])
-    more = f" (+{len(paths) - 1})" if len(paths) > 1 else ""
-    return ALIASES.get(first, paths[0][-1]) + more
+    if len(paths) == 1 or not isinstance(value, list):
+        return f"{_short(key)} = {_text(value)}"
+    return ", ".join(f"{_short('.'.join(path))} = {_text(v)}" for path, v in zip(paths, value, strict=True))
 
 
 def fleet_size_figure(table: StudyTable, key: str) -> Figure:
@@ -136,10 +146,10 @@ def fleet_size_figure(table: StudyTable, key: str) -> Figure:
     axes = figure.add_subplot()
     style_axes(
         axes,
-        title=f"{table.name}: fleet size against {_short(key)}",
+        title=f"{table.name}: fleet size against {_title_key(key)}",
         subtitle=f"{len(planned)} of {len(table.rows)} points planned; hollow: not proven minimal; "
         f"x: infeasible",
-        xlabel=_axis_label(key),
+        xlabel=textwrap.fill(_axis_label(key), AXIS_LABEL_CHARS),
         ylabel="fleet size [robots]",
     )
     for i, (label, rows) in enumerate(groups.items()):
@@ -218,9 +228,7 @@ def _x(position: dict[str, float], key: str, row: StudyRow) -> float:
 
 def _panel_title(row: StudyRow, parameters: Sequence[str]) -> str:
     """``#index profile`` and the point's other values, wrapped to fit a panel."""
-    others = [
-        f"{_short(k)} = {_text(_axis_value(k, row.parameters[k]))}" for k in parameters if k != PROFILE_KEY
-    ]
+    others = [_assigned(k, row.parameters[k]) for k in parameters if k != PROFILE_KEY]
     return textwrap.fill(", ".join([f"#{row.index} {row.profile}", *others]), PANEL_TITLE_CHARS)
 
 
@@ -249,7 +257,9 @@ def curves_figure(table: StudyTable) -> Figure:
     subtitle = f"{len(rows)} of {len(table.rows)} points have curves"
     if len(rows) > len(shown):
         subtitle += f"; the first {len(shown)} are drawn"
-    figure.suptitle(f"{table.name}: explored area by epoch ({subtitle})", fontsize=TITLE_PT, fontweight="bold")
+    figure.suptitle(
+        f"{table.name}: explored area by epoch ({subtitle})", fontsize=TITLE_PT, fontweight="bold"
+    )
     axes_grid = figure.subplots(grid_rows, cols, squeeze=False, sharey=True)
     for n, axes in enumerate(axes_grid.flat):
         if n >= len(shown):

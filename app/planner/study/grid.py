@@ -291,7 +291,13 @@ def _limit_issues(request: StudyRequest, keys: Sequence[StudyKey], limits: Plann
                     "(max_curve_fleet_sizes)",
                 )
             )
+        first: dict[int, int] = {}
         for i, size in enumerate(sizes):
+            if size in first:
+                issues.append(
+                    FieldIssue(("curves", "fleet_sizes", i), f"the same fleet size as item {first[size]}")
+                )
+            first.setdefault(size, i)
             if size > limits.max_fleet_size:
                 issues.append(
                     FieldIssue(

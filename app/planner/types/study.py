@@ -18,7 +18,7 @@ import math
 import re
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, JsonValue, field_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, JsonValue
 
 from app.planner.types.errors import InvalidScenarioError
 from app.planner.types.plan import PlanStatus
@@ -53,16 +53,6 @@ class CurvesRequest(_Strict):
     fleet_sizes: list[FleetSize] = Field(
         min_length=1, description="Distinct fleet sizes, each at most the service's max_fleet_size."
     )
-
-    @field_validator("fleet_sizes")
-    @classmethod
-    def _distinct(cls, sizes: list[int]) -> list[int]:
-        seen = set()
-        for size in sizes:
-            if size in seen:
-                raise ValueError(f"{size} is listed twice; give each fleet size once")
-            seen.add(size)
-        return sizes
 
 
 VaryValues = Annotated[list[JsonValue], Field(min_length=1)]
