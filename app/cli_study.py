@@ -140,9 +140,7 @@ def format_table(table: StudyTable) -> str:
                 *(_cell(row.parameters[key]) for key in table.parameters),
                 status,
                 "-" if row.fleet_size is None else str(row.fleet_size),
-                "-"
-                if row.fleet_size_proven_minimal is None
-                else ("yes" if row.fleet_size_proven_minimal else "no"),
+                "-" if row.fleet_size is None else ("yes" if row.fleet_size_proven_minimal else "no"),
                 "-" if row.completion_s is None else f"{row.completion_s:g}",
                 "-" if row.explored_percent is None else f"{row.explored_percent:.1f}",
             ]
@@ -158,33 +156,32 @@ def format_table(table: StudyTable) -> str:
     return "\n".join(line.rstrip() for line in lines)
 
 
-def _write_figures(table: StudyTable, folder: str) -> list[Path]:
-    # matplotlib is imported only when figures are asked for.
-    from app.planner.output.study_figures import FIGURE_FORMATS, render, study_figure
+def _write_figures(table: StudyTable, directory: str) -> None:
+    """Every figure of the study in every format (fleet_size-<key>.svg, ..., curves.png)."""
+    from app.planner.output.study_figures import FIGURE_FORMATS, render, study_figure  # matplotlib: slow
 
-    out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name in table.figures:
-        figure = study_figure(table, name)
-        for fmt in FIGURE_FORMATS:
-            path = out / f"{name}.{fmt}"
-            path.write_bytes(render(figure, fmt))
-            written.append(path)
-    return written
+    folder = Path(directory)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        for name in table.figures:
+            figure = study_figure(table, name)
+            for fmt in FIGURE_FORMATS:
+                (folder / f"{name}.{fmt}").write_bytes(render(figure, fmt))
+    except OSError as exc:
+        raise SystemExit(f"sarplan: {directory}: cannot write the figures ({exc.strerror})") from None
+    print(f"Figures written to {directory}")
 
 
 def run(args: argparse.Namespace) -> int:
     """Exit 0 when every point has a plan (an infeasible point's plan says so), 1 when some point
-    failed (each row says why) or a file cannot be written, 2 for an invalid study."""
+    failed (each row says why) or a file cannot be written, 2 for an invalid study (each problem
+    named by its place in the request, as POST /studies names it)."""
     try:
         data = json.loads(Path(args.study).read_text())
     except FileNotFoundError:
-        print(f"sarplan: {args.study}: no such file", file=sys.stderr)
-        return 2
+        raise SystemExit(f"sarplan: {args.study}: no such file") from None
     except json.JSONDecodeError as exc:
-        print(f"sarplan: {args.study}: not valid JSON ({exc})", file=sys.stderr)
-        return 2
+        raise SystemExit(f"sarplan: {args.study}: not valid JSON ({exc})") from None
     try:
         study = _validated(data)
     except InvalidScenarioError as exc:
@@ -206,14 +203,12 @@ def run(args: argparse.Namespace) -> int:
     table = study_table(study, [o for o in outcomes if o is not None])
     print(format_table(table))
     print(f"Planning time: {time.perf_counter() - started:.1f} s")
-    try:
-        if args.out:
+    if args.out:
+        try:
             Path(args.out).write_text(table.model_dump_json(indent=2, by_alias=True))
-            print(f"Study written to {args.out}")
-        if args.plot:
-            written = _write_figures(table, args.plot)
-            print(f"Figures written to {args.plot}: {', '.join(p.name for p in written)}")
-    except OSError as exc:
-        print(f"sarplan: cannot write the study's files: {exc}", file=sys.stderr)
-        return 1
+        except OSError as exc:
+            raise SystemExit(f"sarplan: {args.out}: cannot write the study ({exc.strerror})") from None
+        print(f"Study written to {args.out}")
+    if args.plot:
+        _write_figures(table, args.plot)
     return 0 if table.progress.failed == 0 else 1

@@ -256,3 +256,101 @@ def test_plot_into_a_file_exits_1(run: Any, tmp_path: Path) -> None:
     result = run("plan", str(_corridor(tmp_path)), "--plot", str(taken))
     assert result.returncode == 1
     assert f"sarplan: {taken}: cannot write the figures (File exists)" in result.stderr
+
+
+def _tiny_study(tmp_path: Path, **vary: list[Any]) -> Path:
+    """3 x 3 cells, 10 s epochs, TRT 40 s: N = 4 instants, 9 free cells, all within two moves of
+    the corner start. One robot explores at most 4 cells, R robots at most 1 + 3R (the time
+    bound); so ERR 0.5 (K = 5) takes 2 robots and ERR 0.9 (K = 9) takes 3 (they reach the 3 cells
+    one move out at t_2 and the 5 two moves out by t_4), whatever the profile (no battery binds)."""
+    study = {
+        "name": "tiny study",
+        "scenario": {
+            "name": "small",
+            "area": {"width_m": 30, "height_m": 30},
+            "cell_size_m": 10,
+            "speed_mps": 1.0,
+            "epoch_s": 10,
+            "start": {"x_m": 5, "y_m": 5},
+            "exploration_rate": 0.5,
+            "target_response_time_s": 40,
+            "fleet": {"profile": "wheeled", "available": 3},
+            # Curves and infeasible answers are settled by work-bounded searches, never by the clock.
+            "solver": {"coverage_time_limit_s": 600},
+        },
+        "vary": vary or {"exploration_rate": [0.5, 0.9], "fleet.profile": ["wheeled", "quadruped"]},
+        "curves": {"fleet_sizes": [1, 2]},
+    }
+    path = tmp_path / "study.json"
+    path.write_text(json.dumps(study))
+    return path
+
+
+STUDY_FIGURE_FILES = [
+    "curves.png",
+    "curves.svg",
+    "fleet_size-exploration_rate.png",
+    "fleet_size-exploration_rate.svg",
+]
+
+
+def test_study_plans_every_point_and_writes_its_table_and_figures(run: Any, tmp_path: Path) -> None:
+    out, figures = tmp_path / "study-out.json", tmp_path / "figures"
+    result = run(
+        "study", str(_tiny_study(tmp_path)), "--out", str(out), "--plot", str(figures), "--jobs", "1"
+    )
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0] == (
+        "#  exploration_rate  fleet.profile  status   fleet  proven  completion s  explored %"
+    )
+    assert [line.split()[:6] for line in lines[1:5]] == [
+        ["0", "0.5", "wheeled", "optimal", "2", "yes"],
+        ["1", "0.5", "quadruped", "optimal", "2", "yes"],
+        ["2", "0.9", "wheeled", "optimal", "3", "yes"],
+        ["3", "0.9", "quadruped", "optimal", "3", "yes"],
+    ]
+    assert "[4/4] point 3: 3 robot(s), optimal" in result.stderr
+    document = json.loads(out.read_text())
+    assert document["status"] == "succeeded"
+    assert document["progress"]["finished"] == 4
+    assert document["parameters"] == ["exploration_rate", "fleet.profile"]
+    rows = document["table"]
+    assert [r["fleet_size"] for r in rows] == [2, 2, 3, 3]
+    assert [r["completion_s"] for r in rows] == [20, 20, 30, 30]  # K-th cell at t_3, t_4
+    for row in rows:
+        curves = {c["fleet_size"]: c for c in row["curves"]}
+        # One robot adds one cell per epoch, two add two: the time bound, met.
+        assert [v["explored_cells"] for v in curves[1]["values"]] == [1, 2, 3, 4]
+        assert [v["explored_cells"] for v in curves[2]["values"]] == [1, 3, 5, 7]
+        assert all(c["proven"] for c in curves.values())
+    assert document["figures"] == ["fleet_size-exploration_rate", "curves"]
+    assert sorted(p.name for p in figures.iterdir()) == STUDY_FIGURE_FILES
+    assert (figures / "curves.png").read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+    assert (
+        b"tiny study: fleet size against exploration_rate"
+        in (figures / "fleet_size-exploration_rate.svg").read_bytes()
+    )
+
+
+def test_study_points_plan_in_a_process_pool_with_the_same_table(run: Any, tmp_path: Path) -> None:
+    path = _tiny_study(tmp_path, **{"exploration_rate": [0.5, 0.9]})
+    one, two = tmp_path / "one.json", tmp_path / "two.json"
+    assert run("study", str(path), "--out", str(one), "--jobs", "1").returncode == 0
+    assert run("study", str(path), "--out", str(two), "--jobs", "2").returncode == 0
+    rows = [json.loads(p.read_text())["table"] for p in (one, two)]
+    strip = [[{k: v for k, v in r.items() if k != "curves"} for r in table] for table in rows]
+    assert strip[0] == strip[1]
+    assert [r["fleet_size"] for r in rows[1]] == [2, 3]
+
+
+def test_invalid_study_exits_2_naming_each_value(run: Any, tmp_path: Path) -> None:
+    path = _tiny_study(tmp_path, **{"speed_mps": [1, 3], "fleet.profile": ["wheeled", "hovercraft"]})
+    result = run("study", str(path))
+    assert result.returncode == 2
+    assert result.stderr.splitlines() == [
+        f"sarplan: invalid study {path}:",
+        "  /vary/fleet.profile/1: unknown energy profile 'hovercraft'; known profiles: quadruped, wheeled",
+        "  /vary/speed_mps/1: 3 m/s is above the maximum speed of profile 'wheeled' (2 m/s)",
+    ]
+    assert result.stdout == ""
