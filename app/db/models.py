@@ -147,6 +147,10 @@ class Study(SQLModel, table=True):
     tenant: str = Field(max_length=64, foreign_key="tenants.name")
     name: str = Field(max_length=200)
     request: dict[str, Any] = Field(sa_type=JSONDocument, description="The study request as accepted.")
+    parameters: list[str] = Field(
+        sa_type=JSONDocument,
+        description="The keys of request.vary in order: they order the points (JSONB keeps no key order).",
+    )
     request_hash: str = Field(max_length=64, description="sha256 of the canonical request body")
     idempotency_key: str | None = Field(
         default=None, max_length=255, description="Unique within the tenant (see __table_args__)."

@@ -138,7 +138,8 @@ def accept_study(
             failures[point.index] = exc.issues
     if failures:
         raise InvalidStudyError(locate_issues(study, failures))
-    digest = request_hash(body)
+    # The keys' order orders the points, and canonical JSON sorts keys: hash the order too.
+    digest = request_hash({"study": body, "parameters": list(study.request.vary)})
     if idempotency_key is not None:
         earlier = _replay(engine, tenant, idempotency_key, digest)
         if earlier is not None:
@@ -149,6 +150,7 @@ def accept_study(
         tenant=tenant,
         name=study.name,
         request=study.request.model_dump(mode="json"),
+        parameters=list(study.request.vary),
         request_hash=digest,
         idempotency_key=idempotency_key,
         points=len(study.points),
@@ -235,10 +237,18 @@ def _outcome(mission: Mission, plan: dict[str, Any] | None) -> PointOutcome:
     return PointOutcome(cast(PointStatus, status.value))
 
 
+def stored_request(study: Study) -> StudyRequest:
+    """The study's request as accepted, its keys of vary in their order."""
+    vary = study.request["vary"]
+    return StudyRequest.model_validate(
+        {**study.request, "vary": {key: vary[key] for key in study.parameters}}
+    )
+
+
 def _record(session: Session, study: Study) -> StudyRecord:
     """The study's table from its points: their statuses, and the fields of their plans the
     table shows (curves too when the study asks for them), never whole plans."""
-    request = StudyRequest.model_validate(study.request)
+    request = stored_request(study)
     grid = expand_study(request)
     points = list(repo.study_points(session, study.id))
     done = [m.id for m in points if m.status == MissionStatus.succeeded.value]
@@ -294,7 +304,7 @@ def list_studies(engine: Engine, tenant: str, *, limit: int, cursor: str | None)
         progress = study_progress(of.by_status if of else {})
         status = study_status(progress, canceled=study.canceled_at is not None)
         finished_at = of.last_finished_at if of and progress.finished == progress.total else None
-        figures = figure_names(expand_study(StudyRequest.model_validate(study.request)))
+        figures = figure_names(expand_study(stored_request(study)))
         items.append(StudySummary(study, status, progress, finished_at, figures))
     last = studies[-1] if more else None
     return StudyPage(items, encode_cursor(last.created_at, last.id) if last is not None else None)

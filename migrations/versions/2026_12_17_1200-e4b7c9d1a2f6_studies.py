@@ -27,6 +27,7 @@ def upgrade() -> None:
         sa.Column("tenant", sa.String(length=64), nullable=False),
         sa.Column("name", sa.String(length=200), nullable=False),
         sa.Column("request", JSON_DOCUMENT, nullable=False),
+        sa.Column("parameters", JSON_DOCUMENT, nullable=False),
         sa.Column("request_hash", sa.String(length=64), nullable=False),
         sa.Column("idempotency_key", sa.String(length=255), nullable=True),
         sa.Column("points", sa.Integer(), nullable=False),

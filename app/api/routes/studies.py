@@ -196,3 +196,16 @@ def get_figure_png(
     study_id: str, name: str, request: Request, engine: EngineDep, settings: SettingsDep, principal: Viewer
 ) -> Response:
     return _figure(request, engine, settings, principal.tenant, study_id, name, "png")
+
+
+@router.get("/{study_id}/figures/{filename}", include_in_schema=False)
+def get_other_figure(
+    study_id: str,
+    filename: str,
+    request: Request,
+    engine: EngineDep,
+    settings: SettingsDep,
+    principal: Viewer,
+) -> Response:
+    """Any other file under figures/: a 404 naming the study's figures."""
+    return _figure(request, engine, settings, principal.tenant, study_id, filename, "")

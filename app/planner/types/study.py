@@ -20,7 +20,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, JsonValue
 
-from app.planner.types.errors import InvalidScenarioError
+from app.planner.types.errors import FieldIssue, InvalidScenarioError
 from app.planner.types.plan import PlanStatus
 from app.planner.types.scenario import not_bool
 
@@ -37,6 +37,12 @@ class InvalidStudyError(InvalidScenarioError):
     (``/vary/<key>/<i>`` for a value, ``/scenario/...`` for the base, ``/curves/...``)."""
 
     title = "Invalid study"
+
+    def __init__(self, issues: list[FieldIssue]) -> None:
+        super().__init__(issues)
+        # Keys of vary hold dots themselves, so the detail names each field by its JSON pointer.
+        self.detail = "; ".join(f"{i.pointer or '/'}: {i.message}" for i in self.issues)
+        self.args = (self.detail,)
 
 
 class _Strict(BaseModel):
