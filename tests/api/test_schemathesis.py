@@ -38,10 +38,14 @@ expected-statuses = ["2xx", "3xx", "400", "401", "403", "404", "409", "422", "42
 """
 
 # Small planning limits keep the missions schemathesis creates cheap to plan; the rate limit is
-# lifted (the run sends thousands of requests a minute), the active-mission quota too.
+# lifted (the run sends thousands of requests a minute), the active-mission and -study quotas too;
+# a study has at most 4 points.
 SERVER_SETTINGS = {
     "SARPLAN_RATE_LIMIT_PER_MINUTE": "1000000",
     "SARPLAN_TENANT_MAX_ACTIVE_MISSIONS": "100000",
+    "SARPLAN_TENANT_MAX_ACTIVE_STUDIES": "100000",
+    "SARPLAN_MAX_STUDY_POINTS": "4",
+    "SARPLAN_MAX_CURVE_FLEET_SIZES": "2",
     "SARPLAN_MAX_CELLS": "100",
     "SARPLAN_MAX_INSTANTS": "50",
     "SARPLAN_MAX_FLEET_SIZE": "4",

@@ -97,3 +97,62 @@ def test_processes_starting_together_on_one_sqlite_file_migrate_one_at_a_time(tm
         for future in [pool.submit(upgrade, url) for _ in range(3)]:
             future.result()
     assert _tables(url) == TABLES
+
+
+def _columns(url: str, table: str) -> set[str]:
+    engine = sa.create_engine(url, poolclass=sa.pool.NullPool)
+    try:
+        return {column["name"] for column in sa.inspect(engine).get_columns(table)}
+    finally:
+        engine.dispose()
+
+
+STUDY_COLUMNS = {"study_id", "study_index", "curve_fleet_sizes"}
+BEFORE_STUDIES = "c3e8f1a2b7d5"
+
+
+def test_the_studies_migration_goes_down_and_up_again(empty_database: str) -> None:
+    upgrade(empty_database)
+    downgrade(empty_database, BEFORE_STUDIES)
+    assert "studies" not in _tables(empty_database)
+    assert not STUDY_COLUMNS & _columns(empty_database, "missions")
+    upgrade(empty_database)
+    assert _columns(empty_database, "missions") >= STUDY_COLUMNS
+    assert {"id", "tenant", "name", "request", "parameters", "request_hash", "idempotency_key", "points",
+            "created_at", "canceled_at"} == _columns(empty_database, "studies")  # fmt: skip
+
+
+def test_a_study_point_has_its_index_once(empty_database: str) -> None:
+    upgrade(empty_database)
+    engine = sa.create_engine(empty_database, poolclass=sa.pool.NullPool)
+    now = "2026-12-17 12:00:00+00:00"
+    mission = (
+        "INSERT INTO missions (id, tenant, name, status, scenario, request_hash, profile, attempt, "
+        "created_at, release_requested, study_id, study_index) VALUES (:id, 'default', 'm', 'queued', "
+        "'{}', 'h', '{}', 0, :now, false, :study, :index)"
+    )
+    try:
+        with engine.begin() as conn:
+            if engine.dialect.name == "sqlite":
+                conn.execute(sa.text("PRAGMA foreign_keys = ON"))
+            conn.execute(
+                sa.text(
+                    "INSERT INTO studies (id, tenant, name, request, parameters, request_hash, points, "
+                    "created_at) VALUES ('s1', 'default', 's', '{}', '[]', 'h', 2, :now)"
+                ),
+                {"now": now},
+            )
+            conn.execute(sa.text(mission), {"id": "m0", "now": now, "study": "s1", "index": 0})
+        bad = [
+            {"id": "m1", "now": now, "study": "s1", "index": 0},  # the same index twice
+            {"id": "m2", "now": now, "study": "s1", "index": None},  # a point without its index
+            {"id": "m3", "now": now, "study": None, "index": 1},  # an index without its study
+            {"id": "m4", "now": now, "study": "nope", "index": 1},  # an unknown study
+        ]
+        for values in bad:
+            with pytest.raises(sa.exc.IntegrityError), engine.begin() as conn:
+                if engine.dialect.name == "sqlite":
+                    conn.execute(sa.text("PRAGMA foreign_keys = ON"))
+                conn.execute(sa.text(mission), values)
+    finally:
+        engine.dispose()
