@@ -47,6 +47,7 @@ from app.planner import (
     study_status,
     study_table,
 )
+from app.planner import Study as StudyGrid
 from app.services.errors import (
     ConflictError,
     IdempotencyKeyReusedError,
@@ -65,7 +66,6 @@ from app.services.missions import (
     require_dispatcher,
     resolve_profiles,
     send_committed,
-    still_stored,
     stored_profiles,
 )
 from app.services.queue import Dispatcher
@@ -174,8 +174,7 @@ def accept_study(
     try:
         with session_scope(engine) as session:
             repo.lock_tenant(session, tenant)
-            for profiles in resolved:
-                still_stored(session, tenant, profiles)
+            _still_stored(session, tenant, study, resolved)
             _check_active_studies(session, tenant, settings)
             repo.add_study(session, row, missions)
     except IntegrityError:
@@ -188,6 +187,21 @@ def accept_study(
         return AcceptedStudy(earlier, replayed=True)
     send_committed(engine, dispatcher, [m.id for m in missions])
     return AcceptedStudy(get_study(engine, tenant, row.id), replayed=False)
+
+
+def _still_stored(session: Session, tenant: str, study: StudyGrid, resolved: list[ResolvedProfiles]) -> None:
+    """The stored profiles the points name, each locked once until the insert commits; a point
+    naming one deleted since it was validated is located as any invalid point is."""
+    missing: dict[str, bool] = {}
+    failures: dict[int, Sequence[FieldIssue]] = {}
+    for point, profiles in zip(study.points, resolved, strict=True):
+        for loc, name in profiles.stored:
+            if name not in missing:
+                missing[name] = repo.get_profile(session, tenant, name, for_update=True) is None
+            if missing[name]:
+                failures[point.index] = [FieldIssue((*loc, "profile"), f"unknown profile {name!r}")]
+    if failures:
+        raise InvalidStudyError(locate_issues(study, failures))
 
 
 def _check_active_studies(session: Session, tenant: str, settings: Settings) -> None:

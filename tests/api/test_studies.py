@@ -323,3 +323,36 @@ def test_studies_are_listed_newest_first_a_page_at_a_time(
             sa.text("SELECT count(*) FROM missions WHERE study_id IS NOT NULL")
         ).scalar_one()
     assert points == 12
+
+
+def test_points_may_name_the_tenants_profiles_and_keep_them_in_use(broker_client: TestClient) -> None:
+    profile = {
+        "name": "slow-wheels",
+        "rx_w": 4.0,
+        "tx_w": 5.0,
+        "sensing_w": 12.0,
+        "idle_w": 0.3,
+        "motion_w_at_mps": [[1.0, 7.4]],
+        "battery_j": 72_000.0,
+        "max_speed_mps": 1.0,
+    }
+    assert broker_client.post("/profiles", json=profile).status_code == 201
+    study = slow_study(1)
+    study["vary"] = {"fleet.profile": ["quadruped", "slow-wheels"]}
+    created = broker_client.post("/studies", json=study)
+    assert created.status_code == 202, created.text
+    rows = created.json()["table"]
+    assert [row["profile"] for row in rows] == ["quadruped", "slow-wheels"]
+    assert broker_client.get(rows[1]["mission"]).json()["profile"] == "slow-wheels"
+    in_use = broker_client.delete("/profiles/slow-wheels")
+    assert in_use.status_code == 409  # a queued or running point names it
+    broker_client.post(f"/studies/{created.json()['id']}/cancel")
+    wait_for_study(broker_client, created.json()["id"], {"canceled"}, timeout_s=60)
+    assert broker_client.delete("/profiles/slow-wheels").status_code == 204
+    unknown = broker_client.post("/studies", json=study)
+    assert _errors(unknown) == [
+        (
+            "/vary/fleet.profile/1",
+            "unknown energy profile 'slow-wheels'; known profiles: quadruped, wheeled",
+        )
+    ]
