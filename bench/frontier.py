@@ -16,7 +16,7 @@ T3 and T4, unless ``--budget-s``), and measures:
 - ``wall_s``: wall time of ``parse_scenario`` + ``plan_mission``;
 - ``peak_rss_mb``: the child's peak resident memory (imports included, about 90 MB);
 - ``trials_done_cpu_s``: CPU at the search's last progress report (after its last trial): what
-  comes after it (for an infeasible mission, the best coverage of all TFS robots) is the rest.
+  comes after it (for an infeasible mission, the best coverage and the explanation) is the rest.
 
 The child also replays every plan independently of the planner (moves, explored cells, K,
 completion and eq. 8 energy from the paths; see ``check_plan``), so a wrong-looking answer shows as
@@ -385,7 +385,8 @@ def notes(rows: list[dict[str, Any]]) -> list[str]:
         if done is not None and cpu > 1.0 and cpu - done > 0.5 * cpu:
             out.append(
                 f"`{r['name']}`: {r.get('status')} decided after {done:.2f} s CPU; the rest of its "
-                f"{cpu:.2f} s came after the last trial (best coverage of all TFS robots)."
+                f"{cpu:.2f} s came after the last trial (best coverage, then the explanation: "
+                "shortest TRT, binding resource)."
             )
         planned = r.get("status") in ("optimal", "feasible", "infeasible", "unknown")
         if planned and not r.get("time_limit_reached") and wall >= budget - 0.5:
@@ -413,7 +414,8 @@ def write_markdown(rows: list[dict[str, Any]], meta: dict[str, Any], path: Path)
         "process, `PlannerLimits()` defaults, a deadline of the budget (T1/T2 30 s, T3/T4 60 s). "
         "CPU = user + system of the child process (all threads) over parse + plan, imports excluded; "
         "wall = parse + plan; 'trials done' = CPU when the fleet search reported its last trial "
-        "(for an infeasible mission the best-coverage computation follows); RSS = the child's peak. "
+        "(for an infeasible mission the best coverage and the explanation follow, 5 s each at most); "
+        "RSS = the child's peak. "
         "`check` = problems found by replaying the plan "
         "independently (moves, K, completion, eq. 8 battery); `ok` when none.",
         "",
