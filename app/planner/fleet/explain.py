@@ -2,14 +2,17 @@
 
 - **Shortest TRT.** The fleet (every robot of TFS, within the launch limits: the teams of
   :func:`app.planner.fleet.strategies.coverage_teams`) at horizons of n instants, TRT = n epoch_s.
-  Lower bound: no plan explores more than min(L0 + R t, reach(t)) cells by 0-based instant t (the
-  time and reach bounds, which do not depend on the horizon), so n is at least the first instant
-  where that reaches K. Upper bound: a constructive plan over a long horizon that meets K at epoch
-  c is a plan of the horizon c + 1 (cut after it: batteries only fall). Between the two, each n is
-  decided in turn by the bounds at that horizon and by the fleet search's trial (the one the
-  mission's fleet sizes got), until one has a plan. Feasibility is not monotone in n (every robot
-  must pay the fixed draw to t_N), so every n is decided, not bisected. The energy bound only
-  falls as n grows (more fixed draw), so once it rules out K at some n, no longer TRT does either.
+  Two bounds hold for every horizon and are monotone in n, so they close a window:
+  below, no plan explores more than min(L0 + R t, reach(t)) cells by 0-based instant t (time and
+  reach), so n is at least the first instant where that reaches K; above, the energy bound with
+  neither time nor reach only falls as n grows (more fixed draw), so from the first n where it
+  rules K out (found by bisection) no longer TRT does either. A constructive plan over a long
+  horizon that meets K at epoch c is a plan of the horizon c + 1 (cut after it: batteries only
+  fall). Within the window, each n is decided by the bounds at that horizon and by the fleet
+  search's trial: first the horizons after the mission's (how much more time), then the shorter
+  ones. Feasibility is not monotone in n (every robot must pay the fixed draw to t_N, so a shorter
+  TRT can succeed where a longer one fails), so every n is decided, not bisected; the mission's
+  own N is already proven infeasible.
 - **Largest ERR within TRT** is the best-effort coverage the plan already gives.
 - **Binding resource.** At the mission's horizon, a resource binds (proven) when its bound alone
   rules K out for every team: energy (the fixed draw and the exploring moves the batteries pay
@@ -74,14 +77,17 @@ def _time_only(bound: ExplorationBound, team: Team) -> int:
 
 @dataclass
 class _Horizons:
-    """What the search over horizons has decided (instants, not seconds)."""
+    """What the search over horizons has decided (numbers of instants)."""
 
-    lower: int | None
-    """No horizon below this has a plan (None: no horizon has one, proven)."""
-    found: Solution | None = None
-    found_instants: int | None = None
+    found: int | None = None
+    """The fewest instants with a plan found."""
+    lower: int | None = None
+    """No horizon below this has a plan (None with ``none_suffices``)."""
     proven: bool = False
+    """found == lower, or (none_suffices) every horizon is ruled out."""
+    none_suffices: bool = False
     looked_to: int = 0
+    """The longest horizon looked at."""
 
 
 def _first_possible(instance: Instance, robots: int) -> int | None:
@@ -113,7 +119,7 @@ def _fleet_robots(instance: Instance) -> int:
 
 def _upper_by_construction(
     instance: Instance, lower: int, cap: int, limits: PlannerLimits, stop: Stopper
-) -> tuple[int, Solution] | None:
+) -> int | None:
     """A constructive plan over the longest horizon each kind's battery lasts (at most ``cap``):
     the first epoch at which it meets K gives a horizon with a plan."""
     horizons = set()
@@ -121,7 +127,7 @@ def _upper_by_construction(
         fixed = kind.energy.fixed_j
         lasts = int(kind.energy.battery_j // fixed) + 1 if fixed > 0 else cap
         horizons.add(min(cap, lasts))
-    best: tuple[int, Solution] | None = None
+    best: int | None = None
     for n in sorted((h for h in horizons if h >= lower), reverse=True):
         long = at_horizon(instance, n)
         bound = exploration_bound(long)
@@ -137,67 +143,105 @@ def _upper_by_construction(
             )
             plan = Solution.from_paths(long, built.paths, team)
             if plan.replay.explored_by_instant[-1] >= long.required_cells:
-                needed = plan.completion_epochs + 1
-                if best is None or needed < best[0]:
-                    short = at_horizon(instance, needed)
-                    best = (needed, Solution.from_paths(short, _cut(plan, needed), team))
+                needed = plan.completion_epochs + 1  # the plan cut after its K-th cell
+                best = needed if best is None else min(best, needed)
     return best
 
 
-def _cut(plan: Solution, instants: int) -> list[list[int]]:
-    return [path[:instants] for path in plan.paths]
+def _teams(instance: Instance, n: int) -> tuple[Instance, ExplorationBound, list[Team]]:
+    inst = at_horizon(instance, n)
+    bound = exploration_bound(inst)
+    return inst, bound, coverage_teams(inst, bound)
+
+
+def _energy_allows(instance: Instance, n: int) -> bool:
+    """The energy bound (no time, no reach) of some team at ``n`` instants reaches K."""
+    inst, bound, teams = _teams(instance, n)
+    return any(_energy_only(bound, t) >= inst.required_cells for t in teams)
+
+
+def _energy_limit(instance: Instance, first: int, cap: int) -> int | None:
+    """The fewest instants >= ``first`` at which the energy bound rules K out (it stays ruled out
+    after), by bisection; None when it allows K up to ``cap``."""
+    if _energy_allows(instance, cap):
+        return None
+    low, high = first, cap  # the limit is in [low, high]
+    while low < high:
+        mid = (low + high) // 2
+        if _energy_allows(instance, mid):
+            low = mid + 1
+        else:
+            high = mid
+    return low
 
 
 def _shortest_horizon(instance: Instance, limits: PlannerLimits, stop: Stopper) -> _Horizons:
     first = _first_possible(instance, _fleet_robots(instance))
-    if first is None:
-        return _Horizons(lower=None, proven=True)
+    if first is None:  # too few cells are reachable at all
+        return _Horizons(none_suffices=True, proven=True)
     cap = min(limits.max_instants, max(4 * instance.instants, 2 * first))
-    result = _Horizons(lower=first, looked_to=first)
     if first > cap:
-        return result
+        return _Horizons(lower=first, looked_to=first)
+    limit = _energy_limit(instance, first, cap)
+    last = cap if limit is None else limit - 1
+    if first > last:
+        return _Horizons(none_suffices=True, proven=True, looked_to=first)
+    n0 = instance.instants
+    decided: dict[int, bool] = {n0: False}  # instants -> has a plan (the search proved N infeasible)
+    result = _Horizons(looked_to=first)
     try:
-        upper = _upper_by_construction(instance, first, cap, limits, stop)
+        upper = _upper_by_construction(instance, first, last, limits, stop)
+        end = last if upper is None else upper - 1
         if upper is not None:
-            result.found_instants, result.found = upper
-        for n in range(first, upper[0] if upper is not None else cap + 1):
-            stop.check()
-            result.looked_to = n
-            if _decide(instance, n, limits, stop, result):
-                return result
-        # Every horizon before the constructed one is ruled out: it is the shortest.
-        result.proven = upper is not None and result.lower == upper[0]
+            decided[upper] = True
+        longer = range(n0 + 1, end + 1)
+        shorter = range(first, min(n0, end + 1))
+        for side in (longer, shorter):
+            for n in side:
+                if n in decided:
+                    continue
+                stop.check()
+                result.looked_to = max(result.looked_to, n)
+                verdict = _decide(instance, n, limits, stop)
+                if verdict is not None:
+                    decided[n] = verdict
+                if verdict:
+                    break  # the shortest of this side
     except DeadlineReached:
         pass
+    return _summarise(decided, first, last, limit, result)
+
+
+def _summarise(
+    decided: dict[int, bool], first: int, last: int, limit: int | None, result: _Horizons
+) -> _Horizons:
+    plans = [n for n, ok in decided.items() if ok]
+    result.found = min(plans) if plans else None
+    open_ = [n for n in range(first, last + 1) if decided.get(n) is not False]
+    result.looked_to = max([result.looked_to, *decided])
+    if not open_:
+        # Every horizon of the window is ruled out, and the energy bound rules out the rest.
+        result.none_suffices = result.proven = limit is not None
+        result.lower = None if limit is not None else last + 1
+        return result
+    result.lower = open_[0]
+    result.proven = result.found is not None and result.found == result.lower
     return result
 
 
-def _decide(instance: Instance, n: int, limits: PlannerLimits, stop: Stopper, result: _Horizons) -> bool:
-    """Decide the horizon of ``n`` instants; True when the search is over. ``result.lower`` moves
-    past n only while every horizon before it is ruled out."""
-    inst = at_horizon(instance, n)
-    bound = exploration_bound(inst)
-    teams = coverage_teams(inst, bound)
+def _decide(instance: Instance, n: int, limits: PlannerLimits, stop: Stopper) -> bool | None:
+    """Whether the fleet has a plan at ``n`` instants: True, False (proven), None (undecided)."""
+    inst, bound, teams = _teams(instance, n)
     k = inst.required_cells
-    if not teams or max(_energy_only(bound, t) for t in teams) < k:
-        # The batteries cannot pay for K cells at n instants, nor at any longer horizon.
-        if result.lower == n:
-            result.lower, result.proven = None, True
-        return True
-    if max(bound.max_explored(t, n - 1) for t in teams) >= k:
-        ruled_out = True
-        for team in teams:
-            trial, plan = default_trial(inst, team, bound, limits, stop)
-            if plan is not None:
-                result.found, result.found_instants = plan, n
-                result.proven = result.lower == n
-                return True
-            ruled_out = ruled_out and trial.outcome in ("infeasible", "infeasible_by_bound")
-        if not ruled_out:
-            return False
-    if result.lower == n:
-        result.lower = n + 1
-    return False
+    if not teams or max(bound.max_explored(t, n - 1) for t in teams) < k:
+        return False
+    undecided = False
+    for team in teams:
+        trial, plan = default_trial(inst, team, bound, limits, stop)
+        if plan is not None:
+            return True
+        undecided = undecided or trial.outcome not in ("infeasible", "infeasible_by_bound")
+    return None if undecided else False
 
 
 def _binding(
@@ -220,10 +264,10 @@ def _binding(
         return "reach", True, f"only {reach} cells are {where}, {k} required"
     if time < k:
         return "time", True, f"one new cell per robot per epoch: at most {time} cells by TRT, {k} required"
-    if horizons.found_instants is not None:
-        trt = float(horizons.found_instants * instance.epoch)
+    if horizons.found is not None and horizons.found > n:
+        trt = float(horizons.found * instance.epoch)
         return "time", True, f"a plan with TRT {trt:g} s meets ERR with the same fleet"
-    if horizons.lower is None and horizons.proven:
+    if horizons.none_suffices:
         return "energy", True, "no TRT, however long, meets ERR: the batteries run out first"
     together = "not isolated: the batteries and the time bind together"
     if energy <= time:
@@ -247,8 +291,8 @@ def explain_infeasibility(
     epoch = instance.epoch
     free = instance.grid.free_count
     cells = explored(best_effort)
-    found = horizons.found_instants
-    proven_none = horizons.lower is None and horizons.proven
+    found = horizons.found
+    proven_none = horizons.none_suffices
     return Infeasibility(
         binding_resource=resource,
         binding_resource_proven=proven,
