@@ -13,7 +13,11 @@ def _position_ok(position: list[float], origin: dict[str, float]) -> None:
     assert abs(lat - origin["lat"]) < 0.1, position
 
 
-def check_plan_geojson(doc: dict[str, Any], *, robots: int, instants: int, origin: dict[str, float]) -> None:
+def check_plan_geojson(
+    doc: dict[str, Any], *, robots: int, instants: int, origin: dict[str, float], timed: bool = False
+) -> None:
+    """``timed``: the scenario has a start_time, so each path carries RFC 3339 ``datetimes``
+    (MF-JSON's trajectory form) besides ``times_s``."""
     assert doc["type"] == "FeatureCollection"
     features = doc["features"]
     for feature in features:
@@ -35,4 +39,9 @@ def check_plan_geojson(doc: dict[str, Any], *, robots: int, instants: int, origi
     assert len(lines) == robots
     for line in lines:
         assert len(line["geometry"]["coordinates"]) == instants
-        assert len(line["properties"]["datetimes"]) == instants
+        assert len(line["properties"]["times_s"]) == instants
+        if timed:
+            assert len(line["properties"]["datetimes"]) == instants
+            assert all(isinstance(t, str) and t.endswith("Z") for t in line["properties"]["datetimes"])
+        else:
+            assert "datetimes" not in line["properties"]

@@ -78,6 +78,16 @@ def test_start_outside_the_area_or_in_an_obstacle(client: TestClient) -> None:
     ]
 
 
+def test_a_start_time_without_a_utc_offset(client: TestClient) -> None:
+    assert rejected(client, small_scenario(start_time="2026-05-01T08:00:00")) == [
+        {
+            "pointer": "/start_time",
+            "detail": "a time without a UTC offset names no instant: end it with Z or +hh:mm, "
+            "e.g. 2026-05-01T08:00:00Z",
+        }
+    ]
+
+
 def test_unknown_profile(client: TestClient) -> None:
     body = small_scenario(fleet={"profile": "hovercraft", "available": 2})
     assert rejected(client, body) == [

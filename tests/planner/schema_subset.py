@@ -20,6 +20,11 @@ _TYPES = {
     "null": lambda v: v is None,
 }
 _IGNORED = {"title", "description", "default", "$defs", "examples"}
+# RFC 3339 sec. 5.6 date-time ("T" and "Z" in either case), with its numeric ranges.
+_RFC3339 = re.compile(
+    r"\d{4}-(0[1-9]|1[0-2])-(0[1-9]|[12]\d|3[01])[Tt]([01]\d|2[0-3]):[0-5]\d:([0-5]\d|60)(\.\d+)?"
+    r"([Zz]|[+-]([01]\d|2[0-3]):[0-5]\d)"
+)
 
 
 def admits(schema: dict[str, Any], value: Any, root: dict[str, Any] | None = None) -> bool:
@@ -67,6 +72,10 @@ def _keyword(key: str, rule: Any, schema: dict[str, Any], value: Any, root: dict
             "exclusiveMinimum": value > rule,
             "exclusiveMaximum": value < rule,
         }[key]
+    if key == "format":
+        if rule != "date-time":
+            raise AssertionError(f"format {rule!r} is not understood by this checker")
+        return not isinstance(value, str) or _RFC3339.fullmatch(value) is not None
     if key in ("minLength", "maxLength", "pattern"):
         if not isinstance(value, str):
             return True

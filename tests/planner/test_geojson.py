@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import itertools
 import json
+import re
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 import pytest
@@ -94,12 +97,40 @@ def test_one_linestring_per_robot_with_times_and_battery(
     assert sorted(f["properties"]["robot_id"] for f in paths) == [1, 2]
     for feature in paths:
         props = feature["properties"]
+        assert feature["id"] == props["robot_id"]
         assert feature["geometry"]["type"] == "LineString"
         assert len(feature["geometry"]["coordinates"]) == instants == 10
-        assert props["datetimes"] == [10.0 * i for i in range(instants)]
+        assert props["times_s"] == [10.0 * i for i in range(instants)]
+        assert "datetimes" not in props  # no start_time: no absolute times
         assert len(props["battery_j"]) == instants
         assert props["battery_j"][0] == 72000.0
         assert props["profile"] == "wheeled"
+    assert doc["mission"]["start_time"] is None
+
+
+def test_with_a_start_time_each_path_is_an_mf_json_trajectory() -> None:
+    """OGC 19-045r3 sec. 7.1 (MF-JSON Trajectory): a LineString Feature whose properties hold
+    ``datetimes``, RFC 3339 strings with Z, strictly increasing, one per position."""
+    data = load_example("georeferenced-obstacles")
+    data["start_time"] = "2026-05-01T10:00:00+02:00"
+    scenario = parse_scenario(data)
+    plan = plan_mission(scenario)
+    doc = json.loads(json.dumps(plan_to_geojson(plan, scenario)))
+    start = datetime(2026, 5, 1, 8, tzinfo=UTC)
+    assert doc["mission"]["start_time"] == "2026-05-01T10:00:00+02:00"
+    paths = [f for f in doc["features"] if f["properties"]["kind"] == "robot_path"]
+    assert len(paths) == len(plan.robots) == 2
+    for feature, robot in zip(paths, plan.robots, strict=True):
+        props = feature["properties"]
+        stamps = props["datetimes"]
+        assert len(stamps) == len(feature["geometry"]["coordinates"]) == len(robot.path)
+        assert all(re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d(\.\d+)?Z", t) for t in stamps)
+        moments = [datetime.fromisoformat(t) for t in stamps]
+        assert moments == [start + timedelta(seconds=t) for t in props["times_s"]]
+        assert all(a < b for a, b in itertools.pairwise(moments))
+        # Every other array of the properties is a temporal attribute of the same length.
+        arrays = {k: v for k, v in props.items() if isinstance(v, list)}
+        assert {len(v) for v in arrays.values()} == {len(stamps)}
 
 
 def test_geojson_needs_georeference() -> None:

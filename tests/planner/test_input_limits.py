@@ -348,6 +348,32 @@ def test_start_point_rules_agree(base_scenario: dict[str, Any], start: dict[str,
     assert admits(schema, base_scenario) == _validator_admits(Scenario, base_scenario)
 
 
+@pytest.mark.parametrize(
+    ("value", "valid"),
+    [
+        ("2026-05-01T08:00:00Z", True),
+        ("2026-05-01T08:00:00.123456789+05:30", True),
+        ("2026-05-01t08:00:00z", True),
+        ("2026-05-01T08:00:00-00:00", True),
+        (None, True),
+        ("2026-05-01T08:00:00", False),
+        ("2026-05-01 08:00:00Z", False),
+        ("2026-05-01T08:00:00+0200", False),
+        ("2026-05-01T08:00Z", False),
+        ("2026-05-01", False),
+        ("1700000000", False),
+        ("", False),
+        (1700000000, False),
+    ],
+)
+def test_start_time_schema_agrees_with_the_validator(
+    base_scenario: dict[str, Any], value: Any, valid: bool
+) -> None:
+    base_scenario["start_time"] = value
+    schema = Scenario.model_json_schema()
+    assert admits(schema, base_scenario) == _validator_admits(Scenario, base_scenario) == valid
+
+
 def test_geojson_obstacle_on_a_rectangle_area_agrees(base_scenario: dict[str, Any]) -> None:
     base_scenario["obstacles"] = [{"type": "Polygon", "coordinates": [_ring(2.15, 41.4)]}]
     assert not admits(Scenario.model_json_schema(), base_scenario)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 import pytest
@@ -202,3 +203,45 @@ def test_unclosed_polygon_ring(base_scenario: dict[str, Any]) -> None:
     del base_scenario["start"]
     issues = _issues(base_scenario)
     assert issues == {"area.polygon.coordinates": "ring 0 is not closed: first and last positions differ"}
+
+
+def test_start_time_with_an_offset_or_z_is_read_as_given(base_scenario: dict[str, Any]) -> None:
+    base_scenario["start_time"] = "2026-05-01T10:00:00+02:00"
+    scenario = parse_scenario(base_scenario)
+    assert scenario.start_time == datetime(2026, 5, 1, 8, tzinfo=UTC)
+    assert scenario.start_time.utcoffset() == timedelta(hours=2)
+    assert scenario.model_dump(mode="json")["start_time"] == "2026-05-01T10:00:00+02:00"
+    base_scenario["start_time"] = "2026-05-01t08:00:00.25z"  # RFC 3339 allows lower case
+    assert parse_scenario(base_scenario).start_time == datetime(2026, 5, 1, 8, 0, 0, 250000, tzinfo=UTC)
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (
+            "2026-05-01T08:00:00",
+            "a time without a UTC offset names no instant: end it with Z or +hh:mm, "
+            "e.g. 2026-05-01T08:00:00Z",
+        ),
+        (
+            "2026-05-01 08:00:00Z",
+            "'2026-05-01 08:00:00Z' is not an RFC 3339 date-time such as 2026-05-01T08:00:00Z",
+        ),
+        ("1700000000", "'1700000000' is not an RFC 3339 date-time such as 2026-05-01T08:00:00Z"),
+        (1700000000, "give an ISO 8601 date-time string with a UTC offset, e.g. 2026-05-01T08:00:00Z"),
+        (
+            "2026-02-30T08:00:00Z",
+            "'2026-02-30T08:00:00Z' is not a valid date-time (day is out of range for month)",
+        ),
+        (
+            "9999-12-31T23:59:30Z",
+            "the mission's times, from 9999-12-31T23:59:30+00:00 to target_response_time_s (40 s) later, "
+            "must lie within the years 1 to 9999 in UTC",
+        ),
+    ],
+)
+def test_start_time_without_an_offset_or_not_a_date_time_is_refused(
+    base_scenario: dict[str, Any], value: object, message: str
+) -> None:
+    base_scenario["start_time"] = value
+    assert _issues(base_scenario) == {"start_time": message}

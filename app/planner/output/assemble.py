@@ -20,6 +20,7 @@ from app.planner.types.plan import (
     TimelinePoint,
     Trial,
 )
+from app.planner.types.timebase import clock_time
 
 
 def _cell_point(instance: Instance, cell: int) -> CellPoint:
@@ -42,6 +43,11 @@ def _robot_ids(instance: Instance, solution: Solution) -> list[int]:
     return ids
 
 
+def _clock(instance: Instance, time_s: float) -> str | None:
+    start = instance.scenario.start_time
+    return clock_time(start, time_s) if start is not None else None
+
+
 def robot_plans(instance: Instance, solution: Solution) -> list[RobotPlan]:
     grid = instance.grid
     robots = []
@@ -51,7 +57,18 @@ def robot_plans(instance: Instance, solution: Solution) -> list[RobotPlan]:
         for t, c in enumerate(path):
             col, row = grid.cells[c]
             x, y = grid.centre_m(c)
-            points.append(PathPoint(instant=t + 1, time_s=instance.time_s(t), col=col, row=row, x_m=x, y_m=y))
+            time_s = instance.time_s(t)
+            points.append(
+                PathPoint(
+                    instant=t + 1,
+                    time_s=time_s,
+                    time=_clock(instance, time_s),
+                    col=col,
+                    row=row,
+                    x_m=x,
+                    y_m=y,
+                )
+            )
         battery = [round(b, 6) for b in solution.replay.battery_j[r]]
         kind = instance.kinds[solution.robots[r].kind]
         robots.append(
@@ -78,6 +95,7 @@ def _timeline(instance: Instance, solution: Solution | None) -> list[TimelinePoi
         TimelinePoint(
             instant=t + 1,
             time_s=instance.time_s(t),
+            time=_clock(instance, instance.time_s(t)),
             explored_cells=n,
             explored_fraction=round(n / free, 6),
         )
@@ -243,6 +261,7 @@ def assemble_plan(
         else None,
         exploration_rate=instance.scenario.exploration_rate,
         target_response_time_s=instance.scenario.target_response_time_s,
+        start_time=instance.scenario.start_time,
         completion_epochs=completion,
         completion_s=instance.time_s(completion) if completion is not None else None,
         completion_lower_bound_epochs=completion_lb,

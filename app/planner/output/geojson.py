@@ -1,10 +1,15 @@
 """Render a plan as RFC 7946 GeoJSON (WGS84 lon/lat, at most 7 decimals, closed rings).
 
-Planning happens in the local metric frame; this is the only place that converts to lon/lat.
+Planning happens in the local metric frame; this module holds the conversion to lon/lat that every
+georeferenced output uses (GeoJSON here, MF-JSON, KML and GPX in :mod:`app.planner.output.exports`).
 Every longitude written is in [-180, 180]. An area or obstacle that crosses the antimeridian is
 cut there into a MultiPolygon whose parts do not cross it (RFC 7946 sec. 3.1.9); a robot's path
-keeps one position per instant (its ``datetimes`` and ``instants`` follow them), so it is not cut,
-only its longitudes are brought into range.
+keeps one position per instant (its ``times_s``, ``datetimes`` and ``instants`` follow them), so it
+is not cut, only its longitudes are brought into range.
+
+Each robot's path is a Feature in the trajectory form of OGC Moving Features JSON (OGC 19-045r3,
+sec. 7.1): a LineString with, in its properties, ``datetimes`` (RFC 3339 in UTC, one per position)
+when the scenario has a ``start_time``, and always ``times_s`` (seconds since deployment).
 """
 
 from __future__ import annotations
@@ -21,8 +26,9 @@ from app.planner.compile.geo import LocalFrame
 from app.planner.compile.grid import build_grid, local_geometry, start_cell
 from app.planner.types.errors import GeoreferenceError
 from app.planner.types.limits import PlannerLimits
-from app.planner.types.plan import Plan
+from app.planner.types.plan import Plan, RobotPlan
 from app.planner.types.scenario import Scenario
+from app.planner.types.timebase import iso8601
 
 _DECIMALS = 7
 
@@ -33,9 +39,22 @@ def normal_lon(lon: float) -> float:
     return 180.0 if wrapped == -180.0 and lon > 0 else wrapped
 
 
-def _position(frame: LocalFrame, x: float, y: float) -> list[float]:
+def position(frame: LocalFrame, x: float, y: float) -> list[float]:
+    """[lon, lat] of the local point (x, y), lon in [-180, 180], both to 7 decimals."""
     lon, lat = frame.to_lonlat(x, y)
     return [round(normal_lon(lon), _DECIMALS), round(lat, _DECIMALS)]
+
+
+def georeferenced(scenario: Scenario, what: str) -> tuple[BaseGeometry, list[BaseGeometry], LocalFrame]:
+    """The area, the obstacles (local frame) and the frame that links it to WGS84; a scenario
+    without one cannot be rendered as ``what`` (GeoreferenceError)."""
+    area, obstacles, frame = local_geometry(scenario)
+    if frame is None:
+        raise GeoreferenceError(
+            f"{what} needs a georeferenced scenario: give area.origin (lon/lat of the south-west "
+            "corner) or a polygon area"
+        )
+    return area, obstacles, frame
 
 
 def _ring(coords: Any) -> list[list[float]]:
@@ -87,7 +106,8 @@ def _polygons(geom: BaseGeometry) -> list[Polygon]:
     return []
 
 
-def _polygon_geometry(frame: LocalFrame, geom: BaseGeometry) -> dict[str, Any]:
+def polygon_geometry(frame: LocalFrame, geom: BaseGeometry) -> dict[str, Any]:
+    """A local (multi)polygon as a GeoJSON Polygon or MultiPolygon, cut at the antimeridian."""
     # RFC 7946 3.1.6: exterior rings counterclockwise, holes clockwise.
     lonlat = [part for p in _polygons(geom) for part in _cut_at_antimeridian(_to_lonlat(frame, p))]
     polys = [orient(p, sign=1.0) for p in lonlat]
@@ -97,7 +117,7 @@ def _polygon_geometry(frame: LocalFrame, geom: BaseGeometry) -> dict[str, Any]:
     return {"type": "MultiPolygon", "coordinates": rings}
 
 
-def _start_m(plan: Plan, scenario: Scenario) -> tuple[float, float]:
+def start_m(plan: Plan, scenario: Scenario) -> tuple[float, float]:
     """The start cell's centre, from the plan. Plans stored before they carried their start:
     a robot's first position, or (no robot) the start cell of the scenario's grid, which needs
     neither the energy profile nor anything else of the mission's compilation."""
@@ -115,16 +135,11 @@ def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
 
     Everything comes from the plan and the scenario's geometry: nothing is planned or compiled
     again (a stored custom profile the plan used is not needed)."""
-    area, obstacles, frame = local_geometry(scenario)
-    if frame is None:
-        raise GeoreferenceError(
-            "GeoJSON needs a georeferenced scenario: give area.origin (lon/lat of the south-west "
-            "corner) or a polygon area"
-        )
+    area, obstacles, frame = georeferenced(scenario, "GeoJSON")
     features: list[dict[str, Any]] = [
         {
             "type": "Feature",
-            "geometry": _polygon_geometry(frame, area),
+            "geometry": polygon_geometry(frame, area),
             "properties": {"kind": "area", "name": scenario.name},
         }
     ]
@@ -132,16 +147,16 @@ def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
         features.append(
             {
                 "type": "Feature",
-                "geometry": _polygon_geometry(frame, obstacle),
+                "geometry": polygon_geometry(frame, obstacle),
                 "properties": {"kind": "obstacle", "index": i},
             }
         )
-    start_xy = _start_m(plan, scenario)
+    start_xy = start_m(plan, scenario)
     if plan.launch_points is None:
         features.append(
             {
                 "type": "Feature",
-                "geometry": {"type": "Point", "coordinates": _position(frame, *start_xy)},
+                "geometry": {"type": "Point", "coordinates": position(frame, *start_xy)},
                 "properties": {"kind": "start"},
             }
         )
@@ -149,7 +164,7 @@ def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
         features.append(
             {
                 "type": "Feature",
-                "geometry": {"type": "Point", "coordinates": _position(frame, point.x_m, point.y_m)},
+                "geometry": {"type": "Point", "coordinates": position(frame, point.x_m, point.y_m)},
                 "properties": {
                     "kind": "launch_point",
                     "name": point.name,
@@ -159,24 +174,27 @@ def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
             }
         )
     for robot in plan.robots:
-        coords = [_position(frame, p.x_m, p.y_m) for p in robot.path]
-        if len(coords) == 1:
-            coords = coords * 2  # a LineString needs two positions; the robot never moves
+        properties: dict[str, Any] = {
+            "kind": "robot_path",
+            "robot_id": robot.robot_id,
+            "profile": robot.profile or profile_name(plan),
+            "launch_point": robot.launch_point,
+            "times_s": [p.time_s for p in robot.path],
+        }
+        if plan.start_time is not None:
+            properties["datetimes"] = [p.time for p in robot.path]
+        properties.update(
+            instants=[p.instant for p in robot.path],
+            battery_j=robot.battery_j,
+            energy_used_j=robot.energy_used_j,
+            cells_explored=robot.cells_explored,
+        )
         features.append(
             {
                 "type": "Feature",
-                "geometry": {"type": "LineString", "coordinates": coords},
-                "properties": {
-                    "kind": "robot_path",
-                    "robot_id": robot.robot_id,
-                    "profile": robot.profile or _profile_name(plan),
-                    "launch_point": robot.launch_point,
-                    "datetimes": [p.time_s for p in robot.path],
-                    "instants": [p.instant for p in robot.path],
-                    "battery_j": robot.battery_j,
-                    "energy_used_j": robot.energy_used_j,
-                    "cells_explored": robot.cells_explored,
-                },
+                "id": robot.robot_id,
+                "geometry": path_line(frame, robot),
+                "properties": properties,
             }
         )
     return {
@@ -189,7 +207,7 @@ def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
             "fleet_size": plan.fleet_size,
             "fleet_size_proven_minimal": plan.fleet_size_proven_minimal,
             "optimal": plan.optimal,
-            "profile": _profile_name(plan),
+            "profile": profile_name(plan),
             "composition": [c.model_dump() for c in plan.composition] if plan.composition else None,
             "total_cost": plan.total_cost,
             "completion_epochs": plan.completion_epochs,
@@ -197,6 +215,7 @@ def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
             "explored_fraction": plan.explored_fraction,
             "exploration_rate": plan.exploration_rate,
             "target_response_time_s": plan.target_response_time_s,
+            "start_time": iso8601(plan.start_time) if plan.start_time is not None else None,
             "epoch_s": plan.grid.epoch_s,
             "instants": plan.grid.instants,
             "message": plan.message,
@@ -204,7 +223,16 @@ def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
     }
 
 
-def _profile_name(plan: Plan) -> str:
+def path_line(frame: LocalFrame, robot: RobotPlan) -> dict[str, Any]:
+    """The robot's path as a LineString, one position per instant (a robot that is planned for a
+    single instant has it twice: a LineString needs two positions)."""
+    coords = [position(frame, p.x_m, p.y_m) for p in robot.path]
+    if len(coords) == 1:
+        coords = coords * 2
+    return {"type": "LineString", "coordinates": coords}
+
+
+def profile_name(plan: Plan) -> str:
     """The fleet's profile, or the entries' profiles of a mixed fleet joined by ", "."""
     if plan.profile is not None:
         return plan.profile.name

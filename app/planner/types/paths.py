@@ -9,9 +9,15 @@ class _Value(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+CLOCK_DESCRIPTION = "start_time + time_s, ISO 8601 in UTC (None when the scenario has no start_time)."
+
+
 class PathPoint(_Value):
     instant: int = Field(description="1-based instant index.")
-    time_s: float
+    time_s: float = Field(description="Seconds since deployment.")
+    time: str | None = Field(
+        default=None, description=CLOCK_DESCRIPTION, json_schema_extra={"format": "date-time"}
+    )
     col: int
     row: int
     x_m: float = Field(description="Cell centre, local frame.")

@@ -2,17 +2,20 @@
 
 Conventions (see README "Conventions"): instants are numbered 1..N, instant 1 is deployment
 (time 0 s), instant i is at (i - 1) * epoch_s seconds. Completion is the number of epochs before
-the K-th cell is explored, i.e. sum_t d_t of eqs. 7 and 9.
+the K-th cell is explored, i.e. sum_t d_t of eqs. 7 and 9. With the scenario's ``start_time`` every
+instant also has its absolute ``time`` (start_time + time_s, ISO 8601 in UTC); a replan's times
+count from its parent's deployment, so the same start_time keeps them right.
 """
 
 from __future__ import annotations
 
+from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 from app.planner.types.curve import CoverageCurve
-from app.planner.types.paths import PathPoint, RobotPlan
+from app.planner.types.paths import CLOCK_DESCRIPTION, PathPoint, RobotPlan
 from app.planner.types.profiles import EnergyProfile
 
 __all__ = [
@@ -226,6 +229,9 @@ class Infeasibility(_Value):
 class TimelinePoint(_Value):
     instant: int
     time_s: float
+    time: str | None = Field(
+        default=None, description=CLOCK_DESCRIPTION, json_schema_extra={"format": "date-time"}
+    )
     explored_cells: int
     explored_fraction: float
 
@@ -267,6 +273,9 @@ class Plan(_Value):
     )
     exploration_rate: float
     target_response_time_s: float
+    start_time: datetime | None = Field(
+        default=None, description="The scenario's deployment time t_1 (None when it gives none)."
+    )
     completion_epochs: int | None
     completion_s: float | None
     completion_lower_bound_epochs: int | None

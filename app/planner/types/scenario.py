@@ -9,14 +9,17 @@ more than 180 degrees is read as crossing the antimeridian (see :mod:`app.planne
 
 Every number must be finite: ``Infinity`` and ``NaN`` (which Python's json reads) are refused in
 every field. The published JSON schema states every rule the validators enforce, except those
-that compare two values: TRT at least one epoch, a closed ring's first and last positions, and the
-size limits of the service (:class:`app.planner.types.limits.PlannerLimits`, checked by
-:func:`parse_scenario`).
+that compare two values: TRT at least one epoch, a closed ring's first and last positions, the
+mission's times within the years 1-9999 (and what Python's calendar refuses of RFC 3339: a leap
+second, year 0), and the size limits of the service
+(:class:`app.planner.types.limits.PlannerLimits`, checked by :func:`parse_scenario`).
 """
 
 from __future__ import annotations
 
 import math
+import re
+from datetime import UTC, datetime, timedelta
 from fractions import Fraction
 from typing import Annotated, Any, Literal
 
@@ -55,6 +58,35 @@ Position = tuple[Lon, Lat]
 """An RFC 7946 position: [lon, lat] in degrees."""
 Ring = Annotated[list[Position], Field(min_length=4, description="A closed ring: first == last.")]
 CellIndex = Annotated[int, Field(ge=0), BeforeValidator(not_bool)]
+
+# RFC 3339 sec. 5.6 (the JSON schema's "date-time"), the offset made optional here only to name
+# its absence.
+_DATE_TIME = re.compile(r"\d{4}-\d{2}-\d{2}[Tt]\d{2}:\d{2}:\d{2}(?:\.\d+)?(?P<offset>[Zz]|[+-]\d{2}:\d{2})?")
+_NAIVE = "a time without a UTC offset names no instant: end it with Z or +hh:mm, e.g. 2026-05-01T08:00:00Z"
+
+
+def date_time(value: object) -> object:
+    """An RFC 3339 date-time string (as the published schema's ``format: date-time`` says) with
+    its UTC offset, read as an aware datetime. Numbers (which pydantic would read as Unix times)
+    and naive times are refused."""
+    if isinstance(value, datetime):
+        if value.utcoffset() is None:
+            raise ValueError(_NAIVE)
+        return value
+    if not isinstance(value, str):
+        raise ValueError("give an ISO 8601 date-time string with a UTC offset, e.g. 2026-05-01T08:00:00Z")
+    match = _DATE_TIME.fullmatch(value)
+    if match is None:
+        raise ValueError(f"{value!r} is not an RFC 3339 date-time such as 2026-05-01T08:00:00Z")
+    if match["offset"] is None:
+        raise ValueError(_NAIVE)
+    try:
+        return datetime.fromisoformat(value.upper())
+    except ValueError as exc:
+        raise ValueError(f"{value!r} is not a valid date-time ({exc})") from None
+
+
+StartTime = Annotated[datetime, BeforeValidator(date_time)]
 
 
 class _Strict(BaseModel):
@@ -378,6 +410,13 @@ class Scenario(_Strict):
     target_response_time_s: PositiveM = Field(description="TRT [s].")
     fleet: FleetSpec
     connectivity: Literal[4, 8] = 8
+    start_time: StartTime | None = Field(
+        default=None,
+        description=(
+            "Deployment time t_1, ISO 8601 (RFC 3339) with a UTC offset or Z: every output then "
+            "carries absolute times, instant i at start_time + (i - 1) epoch_s."
+        ),
+    )
     solver: SolverOptions = Field(default_factory=SolverOptions)
 
     @property
@@ -408,6 +447,14 @@ class Scenario(_Strict):
             )
         if self.start is not None and self.launch_points is not None:
             issues.append(FieldIssue(("launch_points",), "give either start or launch_points, not both"))
+        if self.start_time is not None and not _representable(self.start_time, self.target_response_time_s):
+            issues.append(
+                FieldIssue(
+                    ("start_time",),
+                    f"the mission's times, from {self.start_time.isoformat()} to target_response_time_s "
+                    f"({self.target_response_time_s:g} s) later, must lie within the years 1 to 9999 in UTC",
+                )
+            )
         names: dict[str, int] = {}
         for i, launch in enumerate(self.launch_points or []):
             if launch.name is None:
@@ -445,6 +492,16 @@ class Scenario(_Strict):
         if issues:
             raise _ScenarioIssues(issues)
         return self
+
+
+def _representable(start_time: datetime, seconds: float) -> bool:
+    """Every instant from ``start_time`` to ``seconds`` later (and a second more, for the rounding
+    of instant times) is a datetime in UTC."""
+    try:
+        start_time.astimezone(UTC) + timedelta(seconds=seconds + 1)
+    except OverflowError:
+        return False
+    return True
 
 
 class _ScenarioIssues(ValueError):

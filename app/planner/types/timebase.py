@@ -12,11 +12,15 @@ used as written. Instant times t * epoch_s and energies P * epoch_s are computed
 epoch and rounded once to a float.
 
 K = ceil(ERR * F) (eq. 1) is rounded the same way: 0.7 * 10 is 7, not 7.000000000000001.
+
+With a ``start_time`` (deployment, t_1) an instant's absolute time is start_time + time_s, to the
+microsecond, written in UTC (:func:`clock_time`).
 """
 
 from __future__ import annotations
 
 import math
+from datetime import UTC, datetime, timedelta
 from fractions import Fraction
 
 
@@ -52,3 +56,15 @@ def seconds(epochs: int, epoch: Fraction) -> float:
 def joules(power_w: float, epoch: Fraction) -> float:
     """power_w * epoch_s [J]: a power of Table I drawn over one epoch (eq. 8), rounded once."""
     return float(exact(power_w) * epoch)
+
+
+def iso8601(moment: datetime) -> str:
+    """An aware datetime as RFC 3339 (ISO 8601): seconds, microseconds when there are any, and
+    its offset, ``Z`` for UTC."""
+    text = moment.isoformat()
+    return text.removesuffix("+00:00") + "Z" if text.endswith("+00:00") else text
+
+
+def clock_time(start_time: datetime, time_s: float) -> str:
+    """The instant ``time_s`` seconds after ``start_time`` (an aware datetime), in UTC."""
+    return iso8601((start_time + timedelta(seconds=time_s)).astimezone(UTC))
