@@ -136,6 +136,16 @@ def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
     Everything comes from the plan and the scenario's geometry: nothing is planned or compiled
     again (a stored custom profile the plan used is not needed)."""
     area, obstacles, frame = georeferenced(scenario, "GeoJSON")
+    features = site_features(plan, scenario, frame, area, obstacles)
+    features += [_path_feature(plan, frame, robot) for robot in plan.robots]
+    return {"type": "FeatureCollection", "features": features, "mission": mission_summary(plan)}
+
+
+def site_features(
+    plan: Plan, scenario: Scenario, frame: LocalFrame, area: BaseGeometry, obstacles: list[BaseGeometry]
+) -> list[dict[str, Any]]:
+    """The area, each obstacle, and the start or each launch point, as GeoJSON Features (their
+    ``kind`` property says which)."""
     features: list[dict[str, Any]] = [
         {
             "type": "Feature",
@@ -151,12 +161,11 @@ def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
                 "properties": {"kind": "obstacle", "index": i},
             }
         )
-    start_xy = start_m(plan, scenario)
     if plan.launch_points is None:
         features.append(
             {
                 "type": "Feature",
-                "geometry": {"type": "Point", "coordinates": position(frame, *start_xy)},
+                "geometry": {"type": "Point", "coordinates": position(frame, *start_m(plan, scenario))},
                 "properties": {"kind": "start"},
             }
         )
@@ -173,53 +182,54 @@ def plan_to_geojson(plan: Plan, scenario: Scenario) -> dict[str, Any]:
                 },
             }
         )
-    for robot in plan.robots:
-        properties: dict[str, Any] = {
-            "kind": "robot_path",
-            "robot_id": robot.robot_id,
-            "profile": robot.profile or profile_name(plan),
-            "launch_point": robot.launch_point,
-            "times_s": [p.time_s for p in robot.path],
-        }
-        if plan.start_time is not None:
-            properties["datetimes"] = [p.time for p in robot.path]
-        properties.update(
-            instants=[p.instant for p in robot.path],
-            battery_j=robot.battery_j,
-            energy_used_j=robot.energy_used_j,
-            cells_explored=robot.cells_explored,
-        )
-        features.append(
-            {
-                "type": "Feature",
-                "id": robot.robot_id,
-                "geometry": path_line(frame, robot),
-                "properties": properties,
-            }
-        )
+    return features
+
+
+def _path_feature(plan: Plan, frame: LocalFrame, robot: RobotPlan) -> dict[str, Any]:
+    properties: dict[str, Any] = {
+        "kind": "robot_path",
+        "robot_id": robot.robot_id,
+        "profile": robot.profile or profile_name(plan),
+        "launch_point": robot.launch_point,
+        "times_s": [p.time_s for p in robot.path],
+    }
+    if plan.start_time is not None:
+        properties["datetimes"] = [p.time for p in robot.path]
+    properties.update(
+        instants=[p.instant for p in robot.path],
+        battery_j=robot.battery_j,
+        energy_used_j=robot.energy_used_j,
+        cells_explored=robot.cells_explored,
+    )
     return {
-        "type": "FeatureCollection",
-        "features": features,
-        "mission": {
-            "scenario_name": plan.scenario_name,
-            "status": plan.status,
-            "feasible": plan.feasible,
-            "fleet_size": plan.fleet_size,
-            "fleet_size_proven_minimal": plan.fleet_size_proven_minimal,
-            "optimal": plan.optimal,
-            "profile": profile_name(plan),
-            "composition": [c.model_dump() for c in plan.composition] if plan.composition else None,
-            "total_cost": plan.total_cost,
-            "completion_epochs": plan.completion_epochs,
-            "completion_s": plan.completion_s,
-            "explored_fraction": plan.explored_fraction,
-            "exploration_rate": plan.exploration_rate,
-            "target_response_time_s": plan.target_response_time_s,
-            "start_time": iso8601(plan.start_time) if plan.start_time is not None else None,
-            "epoch_s": plan.grid.epoch_s,
-            "instants": plan.grid.instants,
-            "message": plan.message,
-        },
+        "type": "Feature",
+        "id": robot.robot_id,
+        "geometry": path_line(frame, robot),
+        "properties": properties,
+    }
+
+
+def mission_summary(plan: Plan) -> dict[str, Any]:
+    """What the plan answers, in a few numbers (the ``mission`` member of GeoJSON and MF-JSON)."""
+    return {
+        "scenario_name": plan.scenario_name,
+        "status": plan.status,
+        "feasible": plan.feasible,
+        "fleet_size": plan.fleet_size,
+        "fleet_size_proven_minimal": plan.fleet_size_proven_minimal,
+        "optimal": plan.optimal,
+        "profile": profile_name(plan),
+        "composition": [c.model_dump() for c in plan.composition] if plan.composition else None,
+        "total_cost": plan.total_cost,
+        "completion_epochs": plan.completion_epochs,
+        "completion_s": plan.completion_s,
+        "explored_fraction": plan.explored_fraction,
+        "exploration_rate": plan.exploration_rate,
+        "target_response_time_s": plan.target_response_time_s,
+        "start_time": iso8601(plan.start_time) if plan.start_time is not None else None,
+        "epoch_s": plan.grid.epoch_s,
+        "instants": plan.grid.instants,
+        "message": plan.message,
     }
 
 
