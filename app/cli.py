@@ -1,5 +1,5 @@
-"""The ``sarplan`` command line: plan a scenario, list profiles, run the service or a worker,
-manage API keys."""
+"""The ``sarplan`` command line: plan or replan a scenario, export a plan, list profiles, run the
+service or a worker, manage API keys."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from typing import Any, TypeVar
 from pydantic import ValidationError
 
 from app.planner import (
+    EXPORT_FORMATS,
     InvalidScenarioError,
     Plan,
     PlanningTimeLimit,
@@ -159,20 +160,28 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0 if plan.feasible else 3
 
 
-def _cmd_replan(args: argparse.Namespace) -> int:
-    """Plan the rest of a plan's horizon from a field report (the plan carries its scenario)."""
+def _load_plan(path: str) -> tuple[Plan, dict[str, Any]] | int:
+    """The plan in ``path`` and the scenario it carries, or exit status 2 when it is not a plan
+    or was written before plans carried their scenario."""
     try:
-        parent = Plan.model_validate(_load_json(args.plan))
+        plan = Plan.model_validate(_load_json(path))
     except ValidationError as exc:
-        print(f"sarplan: {args.plan} is not a plan: {exc.errors()[0]['msg']}", file=sys.stderr)
+        print(f"sarplan: {path} is not a plan: {exc.errors()[0]['msg']}", file=sys.stderr)
         return 2
-    if parent.scenario is None:
+    if plan.scenario is None:
         print(
-            f"sarplan: {args.plan} does not carry its scenario (plan it again with this version)",
-            file=sys.stderr,
+            f"sarplan: {path} does not carry its scenario (plan it again with this version)", file=sys.stderr
         )
         return 2
-    scenario_doc = parent.scenario
+    return plan, plan.scenario
+
+
+def _cmd_replan(args: argparse.Namespace) -> int:
+    """Plan the rest of a plan's horizon from a field report (the plan carries its scenario)."""
+    loaded = _load_plan(args.plan)
+    if isinstance(loaded, int):
+        return loaded
+    parent, scenario_doc = loaded
 
     def run() -> Plan:
         scenario = parse_scenario(scenario_doc)
@@ -192,6 +201,28 @@ def _cmd_replan(args: argparse.Namespace) -> int:
     _write_plan(plan, args.out)
     _write_figures(plan, args.plot)
     return 0 if plan.feasible else 3
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    """Write a plan file in one of the export formats, from the scenario it carries."""
+    loaded = _load_plan(args.plan)
+    if isinstance(loaded, int):
+        return loaded
+    plan, scenario_doc = loaded
+    fmt = EXPORT_FORMATS[args.format]
+
+    def run() -> str:
+        return fmt.render(plan, parse_scenario(scenario_doc))
+
+    text = _guarded("plan", args.plan, run)
+    if isinstance(text, int):
+        return text
+    if args.out:
+        Path(args.out).write_text(text)
+        print(f"{fmt.title} written to {args.out}")
+    else:
+        sys.stdout.write(text)
+    return 0
 
 
 def _cmd_profiles(args: argparse.Namespace) -> int:
@@ -365,6 +396,18 @@ def main(argv: list[str] | None = None) -> int:
         help="wall-clock budget of the whole search (default: none; work limits bound it)",
     )
     p_replan.set_defaults(func=_cmd_replan)
+    p_export = sub.add_parser("export", help="write a plan in another format: " + ", ".join(EXPORT_FORMATS))
+    p_export.add_argument(
+        "plan", help="plan JSON file (from sarplan plan --out, sarplan replan --out or the service)"
+    )
+    p_export.add_argument(
+        "--format",
+        required=True,
+        choices=list(EXPORT_FORMATS),
+        help="; ".join(f"{f.name}: {f.summary}" for f in EXPORT_FORMATS.values()),
+    )
+    p_export.add_argument("--out", help="write it here (default: standard output)")
+    p_export.set_defaults(func=_cmd_export)
     p_prof = sub.add_parser("profiles", help="list the built-in energy profiles")
     p_prof.add_argument("--json", action="store_true", help="print them as JSON")
     p_prof.set_defaults(func=_cmd_profiles)

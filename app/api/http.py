@@ -8,8 +8,8 @@ Outermost first, as :func:`install_http_middleware` stacks them:
 - :class:`app.api.cors.Cors`: CORS for ``settings.cors_origins``; state-changing requests from
   any other origin are refused.
 - :class:`HeadAsGet`: HEAD on every GET route, with GET's headers and no body.
-- :class:`ConditionalGet`: a strong ``ETag`` on every 200 JSON answer to a GET, and 304 for a
-  matching ``If-None-Match``.
+- :class:`ConditionalGet`: a strong ``ETag`` on every 200 answer to a GET (JSON and the plan's
+  exports alike), and 304 for a matching ``If-None-Match``.
 - :class:`ContentNegotiation`: 406 when ``Accept`` admits none of the media types the operation
   documents (errors are problem+json whatever ``Accept`` says, as RFC 9110 sec. 15.5.7 allows).
 """
@@ -34,12 +34,6 @@ from app.services.errors import NotAcceptableError
 
 def _media_type(content_type: str | None) -> str:
     return (content_type or "").split(";", 1)[0].strip().lower()
-
-
-def _is_json(media_type: str) -> bool:
-    return media_type == "application/json" or (
-        media_type.startswith("application/") and media_type.endswith("+json")
-    )
 
 
 def _joined(messages: list[Message]) -> bytes:
@@ -139,8 +133,7 @@ class ConditionalGet:
         async def send_tagged(message: Message) -> None:
             nonlocal start
             if message["type"] == "http.response.start":
-                content_type = Headers(raw=message["headers"]).get("content-type")
-                if message["status"] == 200 and _is_json(_media_type(content_type)):
+                if message["status"] == 200:
                     start = message
                     return
             elif start is not None:

@@ -19,7 +19,7 @@ from app.api.cache import STATUS_CACHE_ENTRIES, FinishedDocuments
 from app.api.errors import install_error_handlers
 from app.api.http import install_http_middleware
 from app.api.openapi import build_openapi
-from app.api.routes import figures, health, keys, missions, profiles
+from app.api.routes import exports, figures, health, keys, missions, profiles
 from app.config import Settings, get_settings
 from app.db.engine import make_engine
 from app.services.access import DESCRIPTIONS, access_mode, open_allowed, rate_limiter
@@ -31,8 +31,8 @@ from app.services.reconciler import Reconciler, ReconcilerThread
 log = logging.getLogger(__name__)
 
 DESCRIPTION = """Mission planning for search-and-rescue robot fleets (minimum fleet size, paths,
-battery plans). POST a scenario to /missions, poll the mission, then fetch its plan as JSON or
-GeoJSON. Every error is an RFC 9457 problem document."""
+battery plans). POST a scenario to /missions, poll the mission, then fetch its plan as JSON,
+GeoJSON, MF-JSON, KML, GPX, CSV or Nav2 waypoints. Every error is an RFC 9457 problem document."""
 
 
 def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1") -> FastAPI:
@@ -86,6 +86,7 @@ def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1"
     install_http_middleware(app, settings)
     app.include_router(missions.router)
     app.include_router(figures.router)
+    app.include_router(exports.router)
     app.include_router(profiles.router)
     app.include_router(keys.router)
     app.include_router(health.router)

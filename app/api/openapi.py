@@ -7,10 +7,12 @@ operation, every other answer the service gives, with its media type and headers
   database is read; 401/403/429 on every operation that needs a key; 404 where a path names a
   resource; 406 where there is content to negotiate; 400/413/415/422 where a JSON body is read;
   422 where FastAPI validates a query or header parameter; and the domain's own (:data:`DOMAIN`);
-- headers: ``ETag`` on every 200 JSON GET and its 304 (with ``If-None-Match``), ``Location``,
-  ``Retry-After`` and ``Idempotent-Replayed`` where the routes send them (:data:`SUCCESS_HEADERS`),
-  ``Retry-After`` on 409/429/503, ``WWW-Authenticate`` on 401, ``Accept`` on 415;
-- the 201 of a PUT that creates a profile; the ``Plan`` and GeoJSON schemas of the plan routes;
+- headers: ``ETag`` on every 200 GET and its 304 (with ``If-None-Match``), ``Location``,
+  ``Retry-After``, ``Idempotent-Replayed`` and ``Content-Disposition`` where the routes send them
+  (:data:`SUCCESS_HEADERS`), ``Retry-After`` on 409/429/503, ``WWW-Authenticate`` on 401,
+  ``Accept`` on 415;
+- the 201 of a PUT that creates a profile; the ``Plan`` schema of the plan and the GeoJSON
+  schema of its GeoJSON and MF-JSON exports;
 - the ``bearerAuth`` scheme (API keys), required everywhere but :data:`PUBLIC_PATHS`;
 - links from a created mission or profile to the operations on it (``$response.body#/id``), which
   clients and schemathesis' stateful phase follow.
@@ -21,6 +23,7 @@ operation, every other answer the service gives, with its media type and headers
 from __future__ import annotations
 
 import copy
+import re
 from collections.abc import Iterable
 from http import HTTPStatus
 from typing import Any
@@ -31,7 +34,7 @@ from pydantic.json_schema import models_json_schema
 
 from app.api.errors import PROBLEM_JSON, Problem
 from app.api.schemas import KeyRequest
-from app.planner import EnergyProfile, Plan, ReplanRequest, Scenario
+from app.planner import EXPORT_FORMATS, EnergyProfile, Plan, ReplanRequest, Scenario
 
 REF = "#/components/schemas/{model}"
 PUBLIC_PATHS = frozenset({"/healthz", "/readyz"})
@@ -43,12 +46,15 @@ HTTP_METHODS = ("get", "put", "post", "delete", "patch", "head", "options", "tra
 
 MISSION = "/missions/{mission_id}"
 FIGURES = f"{MISSION}/figures/{{name}}"
+EXPORTS = {f"{MISSION}/plan.{fmt.extension}": fmt for fmt in EXPORT_FORMATS.values()}
+"""The plan's export routes and their formats."""
 DOMAIN: dict[tuple[str, str], tuple[int, ...]] = {
     ("get", "/missions"): (400,),  # a cursor this service did not issue
     ("post", "/missions"): (429,),  # the tenant's active missions (also the key's rate)
     ("post", f"{MISSION}/cancel"): (409,),  # already finished
     ("get", f"{MISSION}/plan"): (409,),  # not ready (Retry-After), or ended without a plan
-    ("get", f"{MISSION}/plan.geojson"): (409,),  # as /plan, or no georeference
+    # As /plan, or (formats in lon/lat) a scenario without georeference.
+    **{("get", path): (409,) for path in EXPORTS},
     ("get", f"{FIGURES}.svg"): (409,),  # as /plan
     ("get", f"{FIGURES}.png"): (409,),  # as /plan
     ("post", "/profiles"): (409,),  # the name exists
@@ -72,6 +78,9 @@ REPLAYED = _header(
     "Sent when an earlier request with the same Idempotency-Key and body is answered again.",
     enum=["true"],
 )
+CONTENT_DISPOSITION = _header(
+    'A download: `attachment; filename="<mission id>.<extension>"`.', required=True, pattern=r"^attachment; "
+)
 
 SUCCESS_HEADERS: dict[tuple[str, str, str], dict[str, dict[str, Any]]] = {
     ("post", "/missions", "202"): {
@@ -84,6 +93,7 @@ SUCCESS_HEADERS: dict[tuple[str, str, str], dict[str, dict[str, Any]]] = {
     ("post", "/profiles", "201"): {"Location": LOCATION},
     ("put", "/profiles/{name}", "201"): {"Location": LOCATION},
     ("post", "/keys", "201"): {"Location": LOCATION},
+    **{("get", path, "200"): {"Content-Disposition": CONTENT_DISPOSITION} for path in EXPORTS},
 }
 """Headers the routes set on their successes."""
 
@@ -93,7 +103,16 @@ LINKS: dict[tuple[str, str, str], tuple[tuple[str, str, str, str, str], ...]] = 
         ("GetMission", "get", MISSION, "mission_id", "$response.body#/id"),
         ("CancelMission", "post", f"{MISSION}/cancel", "mission_id", "$response.body#/id"),
         ("GetPlan", "get", f"{MISSION}/plan", "mission_id", "$response.body#/id"),
-        ("GetPlanGeoJSON", "get", f"{MISSION}/plan.geojson", "mission_id", "$response.body#/id"),
+        *(
+            (
+                f"GetPlan{re.sub(r'[^A-Za-z0-9]', '', fmt.title)}",
+                "get",
+                path,
+                "mission_id",
+                "$response.body#/id",
+            )
+            for path, fmt in EXPORTS.items()
+        ),
     ),
     ("post", f"{MISSION}/cancel", "202"): (
         ("GetMission", "get", MISSION, "mission_id", "$response.body#/id"),
@@ -119,7 +138,7 @@ CONTENT_SCHEMAS: dict[tuple[str, str, str], dict[str, Any]] = {
 }
 GEOJSON_FEATURE_COLLECTION: dict[str, Any] = {
     "type": "object",
-    "description": "An RFC 7946 FeatureCollection (WGS84 lon/lat).",
+    "description": "An RFC 7946 FeatureCollection (WGS84 lon/lat); MF-JSON's adds foreign members.",
     "required": ["type", "features"],
     "properties": {
         "type": {"const": "FeatureCollection"},
@@ -163,7 +182,8 @@ PROBLEM_DESCRIPTIONS: dict[int, str] = {
 def _problem_headers(status: int, operation_key: tuple[str, str]) -> dict[str, dict[str, Any]]:
     if status in (429, 503):
         return {"Retry-After": RETRY_AFTER}
-    if status == 409 and operation_key[1].endswith(("/plan", "/plan.geojson", ".svg", ".png")):
+    path = operation_key[1]
+    if status == 409 and (path.endswith(("/plan", ".svg", ".png")) or path in EXPORTS):
         return {"Retry-After": {**RETRY_AFTER, "required": False}}
     if status == 401:
         return {
@@ -239,7 +259,7 @@ def _document_operation(method: str, path: str, operation: dict[str, Any], ids: 
     for status, response in responses.items():
         for media_type, content in response.get("content", {}).items():
             schema = CONTENT_SCHEMAS.get((method, path, media_type))
-            if media_type == "application/geo+json" or path.endswith("/plan.geojson"):
+            if media_type == "application/geo+json" or (path in EXPORTS and EXPORTS[path].is_json):
                 schema = GEOJSON_FEATURE_COLLECTION
             if schema is not None:
                 content["schema"] = schema

@@ -11,6 +11,8 @@ from app.planner.fleet.search import (
     validate_replan,
     validate_scenario,
 )
+from app.planner.output.exports import FORMATS as EXPORT_FORMATS
+from app.planner.output.exports import ExportFormat
 from app.planner.output.geojson import plan_to_geojson
 from app.planner.types.curve import CoverageCurve, CurvePoint
 from app.planner.types.errors import (
@@ -31,10 +33,12 @@ from app.planner.types.replan import ReplanRequest, parse_replan
 from app.planner.types.scenario import MixedFleet, Scenario, parse_scenario
 
 __all__ = [
+    "EXPORT_FORMATS",
     "BestSoFar",
     "CoverageCurve",
     "CurvePoint",
     "EnergyProfile",
+    "ExportFormat",
     "FieldIssue",
     "GeoreferenceError",
     "InvalidProfileError",

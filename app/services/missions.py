@@ -22,7 +22,9 @@ from app.db import repository as repo
 from app.db.engine import read_scope, session_scope
 from app.db.models import Mission, MissionStatus, PlanRow, utcnow
 from app.planner import (
+    EXPORT_FORMATS,
     EnergyProfile,
+    ExportFormat,
     InvalidScenarioError,
     LimitExceededError,
     MixedFleet,
@@ -32,7 +34,6 @@ from app.planner import (
     parse_profile,
     parse_replan,
     parse_scenario,
-    plan_to_geojson,
     validate_replan,
     validate_scenario,
 )
@@ -444,10 +445,34 @@ def get_plan(engine: Engine, tenant: str, mission_id: str, settings: Settings) -
         return plan.document
 
 
-def get_plan_geojson(engine: Engine, tenant: str, mission_id: str, settings: Settings) -> dict[str, Any]:
-    """The planner's RFC 7946 rendering (GeoreferenceError if the scenario has no origin)."""
+@dataclass(frozen=True)
+class PlanExport:
+    """A plan rendered in one of the export formats."""
+
+    content: str
+    media_type: str
+    filename: str
+    """``<mission id>.<the format's extension>``."""
+
+
+def export_format(fmt: str) -> ExportFormat:
+    """The export format named ``fmt`` (NotFoundError listing the formats)."""
+    found = EXPORT_FORMATS.get(fmt)
+    if found is None:
+        names = ", ".join(EXPORT_FORMATS)
+        raise NotFoundError(f"no plan format {fmt!r}; the formats are {names}")
+    return found
+
+
+def get_plan_export(engine: Engine, tenant: str, mission_id: str, settings: Settings, fmt: str) -> PlanExport:
+    """The plan in the export format ``fmt``, from the mission's stored scenario (409 while the
+    plan is not ready, as ``get_plan``; GeoreferenceError where the format needs lon/lat and the
+    scenario has none)."""
+    export = export_format(fmt)
     with read_scope(engine) as session:
         mission, plan = _ready_plan(session, tenant, mission_id, settings)
         scenario = parse_scenario(mission.scenario, settings.planner_limits)  # status reads defer it
         document = plan.document
-    return plan_to_geojson(Plan.model_validate(document), scenario)
+        filename = f"{mission.id}.{export.extension}"
+    content = export.render(Plan.model_validate(document), scenario)
+    return PlanExport(content=content, media_type=export.media_type, filename=filename)

@@ -1,4 +1,5 @@
-"""Mission routes: thin wrappers around :mod:`app.services.missions`."""
+"""Mission routes: thin wrappers around :mod:`app.services.missions` (the plan's other formats
+are in :mod:`.exports`)."""
 
 from __future__ import annotations
 
@@ -18,8 +19,6 @@ from app.db.models import MissionStatus
 from app.services import missions as service
 
 router = APIRouter(prefix="/missions", tags=["missions"], responses=PROBLEM_RESPONSES)
-
-GEOJSON = "application/geo+json"
 
 
 def _mission_headers(mission: MissionPublic, settings: SettingsDep) -> dict[str, str]:
@@ -191,16 +190,3 @@ def cancel_mission(
 )
 def get_plan(mission_id: str, engine: EngineDep, settings: SettingsDep, principal: Viewer) -> JSONResponse:
     return JSONResponse(service.get_plan(engine, principal.tenant, mission_id, settings))
-
-
-@router.get(
-    "/{mission_id}/plan.geojson",
-    summary="The plan as RFC 7946 GeoJSON",
-    response_model=None,
-    responses={200: {"description": "A FeatureCollection", "content": {GEOJSON: {}}}},
-)
-def get_plan_geojson(
-    mission_id: str, engine: EngineDep, settings: SettingsDep, principal: Viewer
-) -> JSONResponse:
-    document = service.get_plan_geojson(engine, principal.tenant, mission_id, settings)
-    return JSONResponse(document, media_type=GEOJSON)

@@ -25,11 +25,22 @@ GEOJSON_MEDIA_TYPE = "application/geo+json"
 class ExportFormat:
     name: str
     """What follows ``plan.`` in the URL, and the ``--format`` of ``sarplan export``."""
+    title: str
     render: Callable[[Plan, Scenario], str]
     media_type: str
     extension: str
     """Of the file name (``<mission id>.<extension>``)."""
     summary: str
+
+    @property
+    def media_type_name(self) -> str:
+        """The media type without its parameters (``text/csv``)."""
+        return self.media_type.split(";", 1)[0].strip()
+
+    @property
+    def is_json(self) -> bool:
+        """A JSON format (also served as application/json when a client asks for it)."""
+        return self.media_type_name.endswith("+json")
 
 
 def _geojson(plan: Plan, scenario: Scenario) -> str:
@@ -44,6 +55,7 @@ FORMATS: dict[str, ExportFormat] = {
     for f in (
         ExportFormat(
             "geojson",
+            "GeoJSON",
             _geojson,
             GEOJSON_MEDIA_TYPE,
             "geojson",
@@ -54,6 +66,7 @@ FORMATS: dict[str, ExportFormat] = {
         # application/geo+json among its media types.
         ExportFormat(
             "mf.json",
+            "MF-JSON",
             mfjson.render,
             GEOJSON_MEDIA_TYPE,
             "mf.json",
@@ -61,14 +74,16 @@ FORMATS: dict[str, ExportFormat] = {
         ),
         ExportFormat(
             "kml",
+            "KML",
             kml.render,
             kml.KML_MEDIA_TYPE,
             "kml",
             "KML 2.2: area and obstacles as polygons, one gx:Track per robot",
         ),
-        ExportFormat("gpx", gpx.render, "application/gpx+xml", "gpx", "GPX 1.1: one track per robot"),
+        ExportFormat("gpx", "GPX", gpx.render, "application/gpx+xml", "gpx", "GPX 1.1: one track per robot"),
         ExportFormat(
             "csv",
+            "CSV",
             table.render,
             "text/csv; charset=utf-8",
             "csv",
@@ -76,6 +91,7 @@ FORMATS: dict[str, ExportFormat] = {
         ),
         ExportFormat(
             "waypoints.yaml",
+            "Waypoints",
             waypoints.render,
             "application/yaml",
             "waypoints.yaml",
