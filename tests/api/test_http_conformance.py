@@ -517,7 +517,15 @@ def test_openapi_documents_what_is_sent(embedded_client: TestClient) -> None:
     assert sorted(create) == ["202", "400", "401", "403", "406", "413", "415", "422", "429", "500", "503"]
     assert set(create["202"]["headers"]) == {"Location", "Retry-After", "Idempotent-Replayed"}
     links = create["202"]["links"]
-    assert set(links) == {"GetMission", "CancelMission", "GetPlan", "GetPlanGeoJSON"}
+    exports = {
+        "GetPlanGeoJSON",
+        "GetPlanMFJSON",
+        "GetPlanKML",
+        "GetPlanGPX",
+        "GetPlanCSV",
+        "GetPlanWaypoints",
+    }
+    assert set(links) == {"GetMission", "CancelMission", "GetPlan", *exports}
     assert all(link["parameters"] == {"mission_id": "$response.body#/id"} for link in links.values())
     operation_ids = {op["operationId"] for item in paths.values() for op in item.values()}
     assert {link["operationId"] for link in links.values()} <= operation_ids

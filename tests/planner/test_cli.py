@@ -13,6 +13,7 @@ from typing import Any
 import pytest
 
 from app.cli import main
+from app.planner import EXPORT_FORMATS, Plan, parse_scenario
 from tests.planner.conftest import EXAMPLES
 
 
@@ -256,3 +257,47 @@ def test_plot_into_a_file_exits_1(run: Any, tmp_path: Path) -> None:
     result = run("plan", str(_corridor(tmp_path)), "--plot", str(taken))
     assert result.returncode == 1
     assert f"sarplan: {taken}: cannot write the figures (File exists)" in result.stderr
+
+
+def test_export_writes_each_format_from_the_plan_file(run: Any, tmp_path: Path) -> None:
+    data = json.loads((EXAMPLES / "georeferenced-obstacles.json").read_text())
+    data["start_time"] = "2026-05-01T08:00:00Z"
+    scenario_path, plan_path = tmp_path / "scenario.json", tmp_path / "plan.json"
+    scenario_path.write_text(json.dumps(data))
+    assert run("plan", str(scenario_path), "--out", str(plan_path)).returncode == 0
+    plan = Plan.model_validate_json(plan_path.read_text())
+    scenario = parse_scenario(plan.scenario)
+    for name, fmt in EXPORT_FORMATS.items():
+        out = tmp_path / f"plan.{fmt.extension}"
+        result = run("export", str(plan_path), "--format", name, "--out", str(out))
+        assert result.returncode == 0, result.stderr
+        assert result.stdout == f"{fmt.title} written to {out}\n"
+        assert out.read_bytes().decode() == fmt.render(plan, scenario)  # CSV's CRLF kept
+    # Without --out, the export is the standard output and nothing else.
+    result = run("export", str(plan_path), "--format", "csv")
+    assert result.returncode == 0
+    assert result.stdout == (tmp_path / "plan.csv").read_bytes().decode()
+    assert result.stdout.splitlines()[1].split(",")[3] == "2026-05-01T08:00:00Z"
+
+
+def test_export_of_a_plan_without_its_scenario_exits_2(run: Any, tmp_path: Path) -> None:
+    plan_path = tmp_path / "plan.json"
+    assert run("plan", str(_corridor(tmp_path)), "--out", str(plan_path)).returncode == 0
+    old = json.loads(plan_path.read_text())
+    del old["scenario"]  # as plans were stored before they carried it
+    plan_path.write_text(json.dumps(old))
+    result = run("export", str(plan_path), "--format", "csv")
+    assert result.returncode == 2
+    assert (
+        f"sarplan: {plan_path} does not carry its scenario (plan it again with this version)" in result.stderr
+    )
+    assert result.stdout == ""
+
+
+def test_export_in_lon_lat_of_a_scenario_without_georeference_exits_1(run: Any, tmp_path: Path) -> None:
+    plan_path = tmp_path / "plan.json"
+    assert run("plan", str(_corridor(tmp_path)), "--out", str(plan_path)).returncode == 0
+    result = run("export", str(plan_path), "--format", "kml")
+    assert result.returncode == 1
+    assert "sarplan: Scenario is not georeferenced: KML needs a georeferenced scenario" in result.stderr
+    assert run("export", str(plan_path), "--format", "waypoints.yaml").returncode == 0  # local frame
