@@ -154,3 +154,40 @@ def test_openapi_documents_each_format(broker_client: TestClient) -> None:
             for content in ok["content"].values():
                 assert content["schema"]["properties"]["type"] == {"const": "FeatureCollection"}, name
     assert not any("{fmt}" in path for path in schema["paths"])  # the 404 route is not documented
+
+
+def test_a_replans_exports_are_dated_from_the_parents_deployment(broker_client: TestClient) -> None:
+    """The replan mission plans from its parent's stored scenario, start_time included: its
+    instants, at 20 s, 30 s, ... since deployment, are 08:00:20Z, 08:00:30Z, ..."""
+    parent_id = _finished(
+        broker_client,
+        area={"width_m": 60, "height_m": 10, "origin": {"lon": 11.3426, "lat": 44.4949}},
+        exploration_rate=1.0,
+        target_response_time_s=60,
+        fleet={"profile": "wheeled", "available": 3},
+        start_time=START,
+    )
+    parent = broker_client.get(f"/missions/{parent_id}/plan").json()
+    robot = parent["robots"][0]
+    at = robot["path"][2]
+    report = {
+        "elapsed_s": 20,
+        "robots": [
+            {
+                "robot_id": robot["robot_id"],
+                "status": "active",
+                "x_m": at["x_m"],
+                "y_m": at["y_m"],
+                "battery_j": robot["battery_j"][2],
+            }
+        ],
+    }
+    child_id = broker_client.post(f"/missions/{parent_id}/replans", json=report).json()["id"]
+    assert wait_for_status(broker_client, child_id, FINISHED)["status"] == "succeeded"
+    rows = list(csv.DictReader(io.StringIO(broker_client.get(f"/missions/{child_id}/plan.csv").text)))
+    assert [(r["time_s"], r["time"]) for r in rows[:2]] == [
+        ("20.0", "2026-05-01T08:00:20Z"),
+        ("30.0", "2026-05-01T08:00:30Z"),
+    ]
+    gpx = gpxpy.parse(broker_client.get(f"/missions/{child_id}/plan.gpx").text)
+    assert gpx.tracks[0].segments[0].points[0].time.isoformat() == "2026-05-01T08:00:20+00:00"

@@ -16,6 +16,9 @@ Conventions (README "Replanning"):
   of that profile in the parent plan, lost ones included) may be sent from the launch points (or
   the start), full battery, within ``max_robots``; they get new ids after every robot deployed
   so far (ids run 1, 2, ... in the order robots were deployed).
+- The replan is compiled from its parent's scenario as it is, ``start_time`` (the parent's
+  deployment) included: its instants are times since that deployment, so the absolute times of
+  its plan (start_time + time_s) are right as they are.
 """
 
 from __future__ import annotations
