@@ -16,7 +16,8 @@ from sqlalchemy.engine import Engine
 
 from app.planner import EXPORT_FORMATS, Plan, parse_scenario
 from app.services.keys import create_key
-from tests.conftest import FINISHED, slow_scenario, small_scenario, wait_for_status
+from tests.api.geojson_checks import check_plan_geojson
+from tests.conftest import FINISHED, TEST_ORIGIN, slow_scenario, small_scenario, wait_for_status
 
 START = "2026-05-01T08:00:00Z"
 FORMATS = ", ".join(EXPORT_FORMATS)
@@ -63,6 +64,9 @@ def test_every_format_of_a_finished_mission(broker_client: TestClient) -> None:
     mf = broker_client.get(f"{base}.mf.json").json()
     assert [f["temporalGeometry"]["type"] for f in mf["features"]] == ["MovingPoint"] * len(plan.robots)
     geojson = broker_client.get(f"{base}.geojson").json()
+    check_plan_geojson(
+        geojson, robots=len(plan.robots), instants=plan.grid.instants, origin=TEST_ORIGIN, timed=True
+    )
     paths = [f for f in geojson["features"] if f["properties"]["kind"] == "robot_path"]
     assert paths[0]["properties"]["datetimes"][0] == START
 
@@ -161,7 +165,7 @@ def test_a_replans_exports_are_dated_from_the_parents_deployment(broker_client: 
     instants, at 20 s, 30 s, ... since deployment, are 08:00:20Z, 08:00:30Z, ..."""
     parent_id = _finished(
         broker_client,
-        area={"width_m": 60, "height_m": 10, "origin": {"lon": 11.3426, "lat": 44.4949}},
+        area={"width_m": 60, "height_m": 10, "origin": dict(TEST_ORIGIN)},
         exploration_rate=1.0,
         target_response_time_s=60,
         fleet={"profile": "wheeled", "available": 3},

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from datetime import UTC, datetime, timedelta
 from fractions import Fraction
 from itertools import pairwise
 from typing import Any
@@ -194,6 +195,21 @@ def _explored_counts(spec: Spec, paths: list[list[Cell]]) -> list[int]:
     return counts
 
 
+def _check_clock(plan: Plan, sc: Scenario) -> None:
+    """With a start_time, every path point and timeline instant is dated start_time + time_s
+    (RFC 3339 in UTC, to the microsecond); without one, none is."""
+    assert plan.start_time == sc.start_time, f"start_time {plan.start_time} != the scenario's {sc.start_time}"
+    points = [(f"robot {r.robot_id} instant {p.instant}", p) for r in plan.robots for p in r.path]
+    points += [(f"timeline instant {p.instant}", p) for p in plan.timeline]
+    for where, point in points:
+        if sc.start_time is None:
+            assert point.time is None, f"{where}: time {point.time} without a start_time"
+            continue
+        assert point.time is not None and point.time.endswith("Z"), f"{where}: time {point.time} is not UTC"
+        want = (sc.start_time + timedelta(seconds=point.time_s)).astimezone(UTC)
+        assert datetime.fromisoformat(point.time) == want, f"{where}: time {point.time} != {want.isoformat()}"
+
+
 def check_plan(plan: Plan, scenario: Scenario | Mapping[str, Any]) -> None:
     """Assert every invariant of ``plan`` against its scenario; AssertionError says which."""
     sc = _as_scenario(scenario)
@@ -208,6 +224,7 @@ def check_plan(plan: Plan, scenario: Scenario | Mapping[str, Any]) -> None:
     assert plan.total_fleet_size == tfs, f"total_fleet_size {plan.total_fleet_size} != the fleet's {tfs}"
     assert _close(plan.exploration_rate, sc.exploration_rate), "exploration_rate differs"
     assert _close(plan.target_response_time_s, sc.target_response_time_s), "TRT differs"
+    _check_clock(plan, sc)
 
     ids = [r.robot_id for r in plan.robots]
     assert ids == list(range(1, len(ids) + 1)), f"robot ids {ids} are not 1..{len(ids)}"

@@ -34,6 +34,7 @@ from app.planner.compile.geo import LocalFrame
 from app.planner.compile.grid import local_geometry
 from app.planner.output.exports.table import COLUMNS
 from tests.planner.conftest import load_example
+from tests.planner.invariants import check_plan
 
 KML = "{http://www.opengis.net/kml/2.2}"
 GX = "{http://www.google.com/kml/ext/2.2}"
@@ -154,6 +155,32 @@ def _moment(case: Case, time_s: float) -> datetime:
 def _date(text: str) -> datetime:
     assert RFC3339_Z.fullmatch(text), text
     return datetime.fromisoformat(text)
+
+
+# --- the plans' dates ----------------------------------------------------------------------------
+
+
+def test_the_plans_pass_the_invariants_and_a_wrong_date_fails_them(cases: dict[str, Case]) -> None:
+    for name, case in cases.items():
+        if name != "polygon":  # the invariants' oracle grids rectangle areas only
+            check_plan(case.plan, case.scenario)
+    case = cases["rectangle"]
+    robot = case.plan.robots[0]
+    late = robot.path[1].model_copy(update={"time": "2026-05-01T08:00:11Z"})  # time_s is 10
+    corrupt = robot.model_copy(update={"path": [robot.path[0], late, *robot.path[2:]]})
+    plan = case.plan.model_copy(update={"robots": [corrupt, *case.plan.robots[1:]]})
+    with pytest.raises(
+        AssertionError, match=r"robot 1 instant 2: time 2026-05-01T08:00:11Z != 2026-05-01T08:00:10"
+    ):
+        check_plan(plan, case.scenario)
+    undated = _case(_small())
+    check_plan(undated.plan, undated.scenario)
+    first = undated.plan.timeline[0].model_copy(update={"time": "2026-05-01T08:00:00Z"})
+    dated = undated.plan.model_copy(update={"timeline": [first, *undated.plan.timeline[1:]]})
+    with pytest.raises(
+        AssertionError, match="timeline instant 1: time 2026-05-01T08:00:00Z without a start_time"
+    ):
+        check_plan(dated, undated.scenario)
 
 
 # --- the registry --------------------------------------------------------------------------------
