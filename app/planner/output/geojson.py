@@ -26,7 +26,8 @@ from app.planner.compile.geo import LocalFrame
 from app.planner.compile.grid import build_grid, local_geometry, start_cell
 from app.planner.types.errors import GeoreferenceError
 from app.planner.types.limits import PlannerLimits
-from app.planner.types.plan import Plan, RobotPlan
+from app.planner.types.paths import RobotPlan
+from app.planner.types.plan import Plan
 from app.planner.types.scenario import Scenario
 from app.planner.types.timebase import iso8601
 

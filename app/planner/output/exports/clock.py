@@ -12,7 +12,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from datetime import UTC, datetime
 
-from app.planner.types.plan import PathPoint, Plan
+from app.planner.types.paths import PathPoint
+from app.planner.types.plan import Plan
 from app.planner.types.timebase import clock_time, iso8601
 
 UNIX_EPOCH = datetime(1970, 1, 1, tzinfo=UTC)

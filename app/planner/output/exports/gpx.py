@@ -11,7 +11,8 @@ import xml.etree.ElementTree as ET
 
 from app.planner.output.exports.kml import decimal
 from app.planner.output.geojson import georeferenced, position, profile_name
-from app.planner.types.plan import Plan, RobotPlan
+from app.planner.types.paths import RobotPlan
+from app.planner.types.plan import Plan
 from app.planner.types.scenario import Scenario
 from app.planner.types.timebase import iso8601
 

@@ -15,7 +15,8 @@ from typing import Any
 
 from app.planner.output.exports.clock import dates, time_origin
 from app.planner.output.geojson import georeferenced, position, profile_name, site_features
-from app.planner.types.plan import Plan, RobotPlan
+from app.planner.types.paths import RobotPlan
+from app.planner.types.plan import Plan
 from app.planner.types.scenario import Scenario
 
 KML_NS = "http://www.opengis.net/kml/2.2"

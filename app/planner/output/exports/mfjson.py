@@ -22,7 +22,8 @@ from typing import Any
 from app.planner.compile.geo import LocalFrame
 from app.planner.output.exports.clock import dates, time_origin
 from app.planner.output.geojson import georeferenced, mission_summary, path_line, position, profile_name
-from app.planner.types.plan import Plan, RobotPlan
+from app.planner.types.paths import RobotPlan
+from app.planner.types.plan import Plan
 from app.planner.types.scenario import Scenario
 
 CRS84 = {"type": "Name", "properties": {"name": "urn:ogc:def:crs:OGC:1.3:CRS84"}}

@@ -22,7 +22,8 @@ import yaml
 
 from app.planner.compile.grid import local_geometry
 from app.planner.output.geojson import profile_name
-from app.planner.types.plan import Plan, RobotPlan
+from app.planner.types.paths import RobotPlan
+from app.planner.types.plan import Plan
 from app.planner.types.scenario import Scenario
 from app.planner.types.timebase import iso8601
 
