@@ -11,6 +11,8 @@ from app.planner.fleet.search import (
     validate_replan,
     validate_scenario,
 )
+from app.planner.output.exports import FORMATS as EXPORT_FORMATS
+from app.planner.output.exports import ExportFormat
 from app.planner.output.geojson import plan_to_geojson
 from app.planner.study.grid import Study, expand_study, figure_names, locate_issues, parse_study
 from app.planner.study.table import (
@@ -50,10 +52,12 @@ from app.planner.types.study import (
 )
 
 __all__ = [
+    "EXPORT_FORMATS",
     "BestSoFar",
     "CoverageCurve",
     "CurvePoint",
     "EnergyProfile",
+    "ExportFormat",
     "FieldIssue",
     "GeoreferenceError",
     "InvalidProfileError",
