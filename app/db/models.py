@@ -155,7 +155,6 @@ class Study(SQLModel, table=True):
     idempotency_key: str | None = Field(
         default=None, max_length=255, description="Unique within the tenant (see __table_args__)."
     )
-    points: int = Field(description="Missions of the study (one per point of its grid).")
     created_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
     canceled_at: datetime | None = Field(
         default=None, sa_type=UTCDateTime, description="When a cancel of the study was asked."

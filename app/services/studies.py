@@ -153,7 +153,6 @@ def accept_study(
         parameters=list(study.request.vary),
         request_hash=digest,
         idempotency_key=idempotency_key,
-        points=len(study.points),
         created_at=utcnow(),
     )
     missions = []

@@ -30,7 +30,6 @@ def upgrade() -> None:
         sa.Column("parameters", JSON_DOCUMENT, nullable=False),
         sa.Column("request_hash", sa.String(length=64), nullable=False),
         sa.Column("idempotency_key", sa.String(length=255), nullable=True),
-        sa.Column("points", sa.Integer(), nullable=False),
         sa.Column("created_at", sa.DateTime(timezone=True), nullable=False),
         sa.Column("canceled_at", sa.DateTime(timezone=True), nullable=True),
         sa.ForeignKeyConstraint(["tenant"], ["tenants.name"], name=op.f("fk_studies_tenant_tenants")),

@@ -118,7 +118,7 @@ def test_the_studies_migration_goes_down_and_up_again(empty_database: str) -> No
     assert not STUDY_COLUMNS & _columns(empty_database, "missions")
     upgrade(empty_database)
     assert _columns(empty_database, "missions") >= STUDY_COLUMNS
-    assert {"id", "tenant", "name", "request", "parameters", "request_hash", "idempotency_key", "points",
+    assert {"id", "tenant", "name", "request", "parameters", "request_hash", "idempotency_key",
             "created_at", "canceled_at"} == _columns(empty_database, "studies")  # fmt: skip
 
 
@@ -137,8 +137,8 @@ def test_a_study_point_has_its_index_once(empty_database: str) -> None:
                 conn.execute(sa.text("PRAGMA foreign_keys = ON"))
             conn.execute(
                 sa.text(
-                    "INSERT INTO studies (id, tenant, name, request, parameters, request_hash, points, "
-                    "created_at) VALUES ('s1', 'default', 's', '{}', '[]', 'h', 2, :now)"
+                    "INSERT INTO studies (id, tenant, name, request, parameters, request_hash, created_at) "
+                    "VALUES ('s1', 'default', 's', '{}', '[]', 'h', :now)"
                 ),
                 {"now": now},
             )

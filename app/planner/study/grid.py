@@ -24,7 +24,6 @@ from app.planner.types.study import (
     PROFILE_KEY,
     InvalidStudyError,
     StudyRequest,
-    is_number,
     key_paths,
 )
 
@@ -45,18 +44,6 @@ class StudyKey:
             return [(self.paths[0], value)]
         assert isinstance(value, list)
         return list(zip(self.paths, value, strict=True))
-
-    def axis_values(self) -> list[JsonValue]:
-        """What a figure puts on its axis for each value: the value, or a combined key's first."""
-        if len(self.paths) == 1:
-            return list(self.values)
-        return [value[0] if isinstance(value, list) else value for value in self.values]
-
-    @property
-    def numeric(self) -> bool:
-        """All axis values are distinct numbers (drawn on a numeric axis, else as categories)."""
-        axis = self.axis_values()
-        return all(is_number(v) for v in axis) and len({float(v) for v in axis}) == len(axis)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
