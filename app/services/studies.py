@@ -126,18 +126,7 @@ def accept_study(
     and only after the commit is each point sent. Nothing is stored or sent when anything is
     invalid, the broker is down or the tenant already has ``tenant_max_active_studies``."""
     study = parse_study(body, settings.planner_limits)
-    stored = stored_profiles(engine, tenant)
-    resolved: list[ResolvedProfiles] = []
-    failures: dict[int, Sequence[FieldIssue]] = {}
-    for point in study.points:
-        scenario = study.scenario(point)
-        try:
-            check_service_limits(scenario, settings)
-            resolved.append(resolve_profiles(scenario, stored, settings))
-        except InvalidScenarioError as exc:
-            failures[point.index] = exc.issues
-    if failures:
-        raise InvalidStudyError(locate_issues(study, failures))
+    resolved = _resolve_points(engine, settings, tenant, study)
     # The keys' order orders the points, and canonical JSON sorts keys: hash the order too.
     digest = request_hash({"study": body, "parameters": list(study.request.vary)})
     if idempotency_key is not None:
@@ -155,21 +144,7 @@ def accept_study(
         idempotency_key=idempotency_key,
         created_at=utcnow(),
     )
-    missions = []
-    for point, profiles in zip(study.points, resolved, strict=True):
-        document = study.document(point)
-        missions.append(
-            new_mission(
-                tenant,
-                f"{study.name} #{point.index}"[:200],
-                document,
-                profiles,
-                request_hash=request_hash(document),
-                study_id=row.id,
-                study_index=point.index,
-                curve_fleet_sizes=study.curve_fleet_sizes,
-            )
-        )
+    missions = _point_missions(tenant, study, resolved, row.id)
     try:
         with session_scope(engine) as session:
             repo.lock_tenant(session, tenant)
@@ -186,6 +161,49 @@ def accept_study(
         return AcceptedStudy(earlier, replayed=True)
     send_committed(engine, dispatcher, [m.id for m in missions])
     return AcceptedStudy(get_study(engine, tenant, row.id), replayed=False)
+
+
+def _resolve_points(
+    engine: Engine, settings: Settings, tenant: str, study: StudyGrid
+) -> list[ResolvedProfiles]:
+    """Every point validated as ``accept_mission`` validates a mission (this service's limits,
+    the profiles the tenant sees), each problem located in the study request; each point's
+    profiles as they are now."""
+    stored = stored_profiles(engine, tenant)
+    resolved: list[ResolvedProfiles] = []
+    failures: dict[int, Sequence[FieldIssue]] = {}
+    for point in study.points:
+        scenario = study.scenario(point)
+        try:
+            check_service_limits(scenario, settings)
+            resolved.append(resolve_profiles(scenario, stored, settings))
+        except InvalidScenarioError as exc:
+            failures[point.index] = exc.issues
+    if failures:
+        raise InvalidStudyError(locate_issues(study, failures))
+    return resolved
+
+
+def _point_missions(
+    tenant: str, study: StudyGrid, resolved: list[ResolvedProfiles], study_id: str
+) -> list[Mission]:
+    """A queued mission per point: its scenario, its profiles as resolved, its place in the grid."""
+    missions = []
+    for point, profiles in zip(study.points, resolved, strict=True):
+        document = study.document(point)
+        missions.append(
+            new_mission(
+                tenant,
+                f"{study.name} #{point.index}"[:200],
+                document,
+                profiles,
+                request_hash=request_hash(document),
+                study_id=study_id,
+                study_index=point.index,
+                curve_fleet_sizes=study.curve_fleet_sizes,
+            )
+        )
+    return missions
 
 
 def _still_stored(session: Session, tenant: str, study: StudyGrid, resolved: list[ResolvedProfiles]) -> None:

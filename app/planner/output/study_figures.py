@@ -132,16 +132,14 @@ def _assigned(key: str, value: JsonValue) -> str:
 def fleet_size_figure(table: StudyTable, key: str) -> Figure:
     """Fleet size against ``key`` (see the module docstring)."""
     others = [k for k in table.parameters if k not in (key, PROFILE_KEY)]
-    by_profile = key != PROFILE_KEY
     values = _values_in_order(table.rows, key)
     numeric = all(is_number(v) for v in values) and len({float(v) for v in values}) == len(values)  # type: ignore[arg-type]
     position = {_canonical(v): (float(v) if numeric else float(i)) for i, v in enumerate(values)}  # type: ignore[arg-type]
     groups: dict[str, list[StudyRow]] = {}
     for row in table.rows:
-        groups.setdefault(_group_label(row, others, by_profile), []).append(row)
+        groups.setdefault(_group_label(row, others, by_profile=key != PROFILE_KEY), []).append(row)
     planned = [r for r in table.rows if r.plan_status is not None]
-    sizes = [r.fleet_size for r in planned if r.fleet_size is not None]
-    top = max(sizes, default=0) + 1
+    top = max((r.fleet_size for r in planned if r.fleet_size is not None), default=0) + 1
     figure = new_figure()
     axes = figure.add_subplot()
     style_axes(
@@ -153,43 +151,65 @@ def fleet_size_figure(table: StudyTable, key: str) -> Figure:
         ylabel="fleet size [robots]",
     )
     for i, (label, rows) in enumerate(groups.items()):
-        # Markers shrink from one line to the next, so that lines with equal values stay visible.
-        style = {**series_style(i, len(values)), "markersize": max(4.0, 9.5 - 1.5 * i)}
-        done = sorted((r for r in rows if r.plan_status is not None), key=lambda r: _x(position, key, r))
-        feasible = [r for r in done if r.fleet_size is not None]
-        xs = [_x(position, key, r) for r in feasible]
-        axes.plot(xs, [_size(r) for r in feasible], label=label, gid=f"{label}|feasible", **style)
-        hollow = [r for r in feasible if not r.fleet_size_proven_minimal]
-        axes.plot(
-            [_x(position, key, r) for r in hollow],
-            [_size(r) for r in hollow],
-            linestyle="none",
-            marker=style["marker"],
-            markersize=style["markersize"],
-            markerfacecolor="white",
-            markeredgecolor=style["color"],
-            markeredgewidth=1.4,
-            gid=f"{label}|not proven",
-            label="_hollow",
-        )
-        infeasible = [r for r in done if r.fleet_size is None]
-        axes.plot(
-            [_x(position, key, r) for r in infeasible],
-            [top] * len(infeasible),
-            linestyle="none",
-            marker=INFEASIBLE_MARKER,
-            markersize=max(5.0, 11.0 - 2 * i),
-            markeredgewidth=2,
-            color=style["color"],
-            gid=f"{label}|infeasible",
-            label="_infeasible",
-        )
+        x_of = {row.index: position[_canonical(_axis_value(key, row.parameters[key]))] for row in rows}
+        _fleet_size_series(axes, i, label, rows, x_of, top, len(values))
     axes.axhline(top, color=NOTE_COLOUR, linestyle=":", linewidth=0.9, zorder=1.5)
     axes.set_ylim(0, top + 0.6)
     axes.yaxis.set_major_locator(MaxNLocator(integer=True))
     if not numeric:
         axes.set_xticks([position[_canonical(v)] for v in values], [_text(v) for v in values])
         axes.set_xlim(-0.5, len(values) - 0.5)
+    _fleet_size_legend(axes, top)
+    if not planned:
+        note(axes, "no point planned yet")
+    return figure
+
+
+def _fleet_size_series(
+    axes: Axes, i: int, label: str, rows: list[StudyRow], x_of: dict[int, float], top: int, points: int
+) -> None:
+    """One line's points: feasible ones joined (hollow where not proven minimal), infeasible ones
+    as an ``x`` at ``top``; points without a plan are left out."""
+    # Markers shrink from one line to the next, so that lines with equal values stay visible.
+    style = {**series_style(i, points), "markersize": max(4.0, 9.5 - 1.5 * i)}
+    done = sorted((r for r in rows if r.plan_status is not None), key=lambda r: x_of[r.index])
+    feasible = [r for r in done if r.fleet_size is not None]
+    axes.plot(
+        [x_of[r.index] for r in feasible],
+        [_size(r) for r in feasible],
+        label=label,
+        gid=f"{label}|feasible",
+        **style,
+    )
+    hollow = [r for r in feasible if not r.fleet_size_proven_minimal]
+    axes.plot(
+        [x_of[r.index] for r in hollow],
+        [_size(r) for r in hollow],
+        linestyle="none",
+        marker=style["marker"],
+        markersize=style["markersize"],
+        markerfacecolor="white",
+        markeredgecolor=style["color"],
+        markeredgewidth=1.4,
+        gid=f"{label}|not proven",
+        label="_hollow",
+    )
+    infeasible = [r for r in done if r.fleet_size is None]
+    axes.plot(
+        [x_of[r.index] for r in infeasible],
+        [top] * len(infeasible),
+        linestyle="none",
+        marker=INFEASIBLE_MARKER,
+        markersize=max(5.0, 11.0 - 2 * i),
+        markeredgewidth=2,
+        color=style["color"],
+        gid=f"{label}|infeasible",
+        label="_infeasible",
+    )
+
+
+def _fleet_size_legend(axes: Axes, top: int) -> None:
+    """The lines, then what a hollow marker and an ``x`` mean, outside the axes on the right."""
     handles, labels = axes.get_legend_handles_labels()
     handles += [
         Line2D([], [], linestyle="none", marker="o", markerfacecolor="white", markeredgecolor=NOTE_COLOUR),
@@ -199,9 +219,6 @@ def fleet_size_figure(table: StudyTable, key: str) -> Figure:
     axes.legend(
         handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=LEGEND_PT, frameon=False
     )
-    if not planned:
-        note(axes, "no point planned yet")
-    return figure
 
 
 def _size(row: StudyRow) -> int:
