@@ -166,7 +166,9 @@ def test_an_exception_raised_by_should_stop_inside_highs_is_raised_after_the_run
 
     with pytest.raises(HostTimeLimit):
         solve(model, options, 0.0, stop=Stopper(should_stop=should_stop))
-    assert threads[-1] == "sarplan-highs"
+    # The exception came from HiGHS's thread (the waiting thread may still poll once after it, on
+    # a busy machine, so it need not be the last call).
+    assert "sarplan-highs" in threads
     small = _small_model()
     assert solve(small, options, 0.0).status == "optimal"  # HiGHS is usable afterwards
 
