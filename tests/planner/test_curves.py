@@ -92,3 +92,22 @@ def test_a_study_point_carries_its_curves() -> None:
     assert plan.curves is not None
     assert [c.fleet_size for c in plan.curves] == [1, 3]
     assert plan.curves[0].points == coverage_curve(parse_scenario(proving(data)), 1).points
+
+
+def test_more_robots_explore_no_fewer_cells_at_any_instant() -> None:
+    """A study point's curves never fall from one fleet size to a larger one, and still lie under
+    their bounds (each raised count is a plan of the smaller fleet)."""
+    for seed in SEEDS:
+        data = single(seed, 3)
+        sizes = [3, 1, 2]
+        plan = plan_with_curves(parse_scenario(proving(data)), sizes)
+        assert plan.curves is not None
+        by_size = {c.fleet_size: c for c in plan.curves}
+        assert [c.fleet_size for c in plan.curves] == sizes
+        for k in (1, 2):
+            small, large = by_size[k], by_size[k + 1]
+            if len(large.robots) >= len(small.robots):
+                for p, q in zip(small.points, large.points, strict=True):
+                    assert q.explored_cells >= p.explored_cells, seed
+            for q in large.points:
+                assert q.explored_cells <= q.upper_bound_cells

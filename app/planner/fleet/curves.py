@@ -3,20 +3,28 @@ explores by each epoch, for trade-off studies.
 
 A curve ignores ERR and TFS: it sends ``fleet_size`` robots of the scenario's one profile (within
 its launch limits) and asks the coverage stage (:func:`app.planner.fleet.strategies.best_coverage`)
-for the most cells by the last instant, under ``solver.coverage_time_limit_s``. The per-instant
+for the most cells by the last instant, under ``solver.coverage_time_limit_s`` (ERR plays no part:
+the curve's target is every cell). Each instant's count is the most of the plans found there: the
+coverage stage's, which maximises the last instant, and the constructive plan, which explores as
+early as it can; ``robots`` are the former's paths. What the exact stage adds within its time
+limit depends on the machine; the constructive part does not. The per-instant
 bound is the counting bound of :mod:`app.planner.compile.bounds` at each instant, capped by the
 coverage stage's proven bound for the last instant (cells explored never decrease)."""
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Mapping, Sequence
 
 from app.planner.compile.bounds import exploration_bound
-from app.planner.compile.instance import build_instance
+from app.planner.compile.instance import Instance, build_instance
+from app.planner.compile.robots import Robot
+from app.planner.compile.solution import Solution
 from app.planner.exact.model_size import check_model_size
 from app.planner.fleet.search import ProgressCallback, plan_mission
 from app.planner.fleet.strategies import best_coverage, coverage_teams
+from app.planner.heuristics.greedy import construct
 from app.planner.output.assemble import robot_plans
 from app.planner.types.curve import CoverageCurve, CurvePoint
 from app.planner.types.errors import InvalidScenarioError, PlanningCanceled
@@ -47,7 +55,9 @@ def coverage_curve(
             ("fleet",), "a coverage curve is one profile's: give fleet.profile, not fleet.mix"
         )
     limits = limits or PlannerLimits()
-    sized = scenario.model_copy(update={"fleet": scenario.fleet.model_copy(update={"available": fleet_size})})
+    # ERR 1: the constructive plan's target is every cell, so it does not stop at the mission's K.
+    fleet = scenario.fleet.model_copy(update={"available": fleet_size})
+    sized = scenario.model_copy(update={"fleet": fleet, "exploration_rate": 1.0})
     instance = build_instance(sized, profiles=profiles, limits=limits)
     if sized.solver.formulation == "paper":
         check_model_size(instance, limits)
@@ -56,13 +66,17 @@ def coverage_curve(
     try:
         stop.check()
         best, upper = best_coverage(instance, bound, limits, stop)
+        teams = coverage_teams(instance, bound)
+        early = [_constructed(instance, team, limits, stop) for team in teams]
     except StopRequested:
         raise PlanningCanceled("the coverage curve was canceled", trials=[]) from None
-    teams = coverage_teams(instance, bound)
     caps = [0] * instance.instants
+    found = [0] * instance.instants
     for team in teams:  # the most cells of any fleet that fills the launch points
         caps = [max(a, b) for a, b in zip(caps, bound.explored_upper_bounds(team), strict=True)]
-    found = best.replay.explored_by_instant if best is not None else [0] * instance.instants
+    for plan in [best, *early]:
+        if plan is not None:
+            found = [max(a, b) for a, b in zip(found, plan.replay.explored_by_instant, strict=True)]
     free = instance.grid.free_count
     points = []
     for t, (cells, cap) in enumerate(zip(found, caps, strict=True)):
@@ -102,6 +116,22 @@ def coverage_curve(
     )
 
 
+def _constructed(
+    instance: Instance, team: tuple[Robot, ...], limits: PlannerLimits, stop: Stopper
+) -> Solution:
+    """The constructive plan of ``team``: it explores as early as it can (the coverage stage's
+    exact plans maximise the last instant only, and may idle first)."""
+    built = construct(
+        instance,
+        team,
+        seed=instance.scenario.solver.seed,
+        max_restarts=limits.construct_restarts,
+        max_work=limits.construct_work,
+        stop=stop,
+    )
+    return Solution.from_paths(instance, built.paths, team)
+
+
 def plan_with_curves(
     scenario: Scenario,
     curve_fleet_sizes: Sequence[int],
@@ -128,4 +158,39 @@ def plan_with_curves(
         )
         for size in curve_fleet_sizes
     ]
-    return plan.model_copy(update={"curves": curves})
+    return plan.model_copy(update={"curves": no_fewer_with_more(curves)})
+
+
+def no_fewer_with_more(curves: list[CoverageCurve]) -> list[CoverageCurve]:
+    """More robots explore no fewer cells: where a curve sends at least as many robots as a
+    smaller fleet's and has fewer cells at an instant, that fleet's plan (the extra robots staying
+    at their start, which their battery pays for like the others') gives its count there."""
+    out = list(curves)
+    order = sorted(range(len(out)), key=lambda i: out[i].fleet_size)
+    for a, b in itertools.pairwise(order):
+        small, large = out[a], out[b]
+        if len(large.robots) < len(small.robots):
+            continue
+        points = [
+            q if q.explored_cells >= p.explored_cells else q.model_copy(update=_raised(q, p))
+            for p, q in zip(small.points, large.points, strict=True)
+        ]
+        if points != large.points:
+            proven = all(p.explored_cells == p.upper_bound_cells for p in points)
+            message = large.message + (
+                f" At some instants the count is the plan of {small.fleet_size} robot(s) (more robots "
+                "explore no fewer cells)."
+            )
+            out[b] = large.model_copy(update={"points": points, "proven": proven, "message": message})
+    return out
+
+
+def _raised(point: CurvePoint, by: CurvePoint) -> dict[str, object]:
+    cells = by.explored_cells
+    bound = max(point.upper_bound_cells, cells)
+    return {
+        "explored_cells": cells,
+        "explored_fraction": by.explored_fraction,
+        "upper_bound_cells": bound,
+        "upper_bound_fraction": max(point.upper_bound_fraction, by.explored_fraction),
+    }

@@ -26,16 +26,19 @@ class CurvePoint(_Value):
 class CoverageCurve(_Value):
     """Explored cells by instant for ``fleet_size`` robots of one profile, whatever ERR and TFS say.
 
-    ``points`` come from one plan: the plan found with the most cells by the last instant (the
-    constructive plan explores as early as it can, the exact stages maximise the last instant's
-    count). The bound is valid at each instant separately, so the most cells by an instant lie
-    between the two; ``proven`` when they meet at every instant."""
+    At each instant ``explored_cells`` is the most of the plans found (the coverage stage's plan,
+    with the most cells by the last instant, and the constructive plan, which explores as early as
+    it can); ``robots`` are the coverage stage's plan. The bound is valid at each instant
+    separately, so the most cells by an instant lie between the two; ``proven`` when they meet at
+    every instant."""
 
     fleet_size: int
     profile: str
     proven: bool = Field(description="explored_cells == upper_bound_cells at every instant.")
     points: list[CurvePoint]
-    robots: list[RobotPlan] = Field(description="The paths that explore ``points``.")
+    robots: list[RobotPlan] = Field(
+        description="The paths of the plan with the most cells by the last instant."
+    )
     message: str
     time_limit_reached: bool = Field(
         default=False, description="The search's deadline (not the coverage time limit) stopped it."
