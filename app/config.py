@@ -164,6 +164,15 @@ class Settings(BaseSettings):
         default_factory=list,
         description='Origins browsers may call the API from, as a JSON list (["https://desk.example"]).',
     )
+    basemap_url: str | None = Field(
+        default=None,
+        pattern=r"^https?://[^/?#\s]+/\S*\{z\}\S*\{x\}\S*\{y\}\S*$",
+        description="Tile URL template of the dashboard's basemap (https://{s}.host/{z}/{x}/{y}.png); "
+        "unset: georeferenced plans draw on a plain background.",
+    )
+    basemap_attribution: str = Field(
+        default="", max_length=500, description="Attribution shown under the basemap (its licence's text)."
+    )
 
     retry_after_s: int = Field(default=2, ge=1, description="Retry-After sent while a mission is unfinished.")
     page_size: int = Field(default=20, ge=1, description="Default page size of GET /missions.")

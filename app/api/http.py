@@ -4,7 +4,8 @@
 Outermost first, as :func:`install_http_middleware` stacks them:
 
 - :class:`SecurityHeaders`: nosniff, no-referrer, no framing, a Content-Security-Policy (the
-  docs pages get one that lets them run) and ``Cache-Control`` on every response.
+  docs pages get one that lets them run; a route that sets its own, the dashboard's, keeps it)
+  and ``Cache-Control`` on every response.
 - :class:`app.api.cors.Cors`: CORS for ``settings.cors_origins``; state-changing requests from
   any other origin are refused.
 - :class:`HeadAsGet`: HEAD on every GET route, with GET's headers and no body.
@@ -62,10 +63,11 @@ class SecurityHeaders:
             nonlocal start
             if message["type"] == "http.response.start":
                 headers = MutableHeaders(scope=message)
+                own_policy = "content-security-policy" in headers  # the dashboard's pages
                 for name, value in SECURITY_HEADERS.items():
                     headers.setdefault(name, value)
                 headers.setdefault("Cache-Control", cache_control(method, message["status"]))
-                if _media_type(headers.get("content-type")) == "text/html":
+                if _media_type(headers.get("content-type")) == "text/html" and not own_policy:
                     start = message  # its policy depends on the page's inline scripts
                     return
             elif start is not None:

@@ -19,7 +19,7 @@ from app.api.cache import STATUS_CACHE_ENTRIES, FinishedDocuments
 from app.api.errors import install_error_handlers
 from app.api.http import install_http_middleware
 from app.api.openapi import build_openapi
-from app.api.routes import figures, health, keys, missions, profiles
+from app.api.routes import dashboard, figures, health, keys, me, missions, plan_map, profiles
 from app.config import Settings, get_settings
 from app.db.engine import make_engine
 from app.services.access import DESCRIPTIONS, access_mode, open_allowed, rate_limiter
@@ -86,9 +86,12 @@ def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1"
     install_http_middleware(app, settings)
     app.include_router(missions.router)
     app.include_router(figures.router)
+    app.include_router(plan_map.router)
     app.include_router(profiles.router)
     app.include_router(keys.router)
+    app.include_router(me.router)
     app.include_router(health.router)
+    app.include_router(dashboard.router)
     app.openapi = lambda: _openapi(app)  # type: ignore[method-assign]
     return app
 

@@ -51,6 +51,7 @@ DOMAIN: dict[tuple[str, str], tuple[int, ...]] = {
     ("get", f"{MISSION}/plan.geojson"): (409,),  # as /plan, or no georeference
     ("get", f"{FIGURES}.svg"): (409,),  # as /plan
     ("get", f"{FIGURES}.png"): (409,),  # as /plan
+    ("get", f"{MISSION}/map"): (409,),  # as /plan, or lon/lat without georeference
     ("post", "/profiles"): (409,),  # the name exists
     ("put", "/profiles/{name}"): (409,),  # one of the paper's (read-only) profiles
     ("delete", "/profiles/{name}"): (409,),  # read-only, or an active mission uses it
@@ -163,7 +164,7 @@ PROBLEM_DESCRIPTIONS: dict[int, str] = {
 def _problem_headers(status: int, operation_key: tuple[str, str]) -> dict[str, dict[str, Any]]:
     if status in (429, 503):
         return {"Retry-After": RETRY_AFTER}
-    if status == 409 and operation_key[1].endswith(("/plan", "/plan.geojson", ".svg", ".png")):
+    if status == 409 and operation_key[1].endswith(("/plan", "/plan.geojson", ".svg", ".png", "/map")):
         return {"Retry-After": {**RETRY_AFTER, "required": False}}
     if status == 401:
         return {

@@ -3,7 +3,8 @@
 API responses are JSON that no browser should render, frame or run: their policy allows
 nothing. ``/docs`` (Swagger UI) and ``/redoc`` are HTML that load their code from jsDelivr and
 run one inline script; their policy allows exactly those, the inline scripts by hash (computed
-from the page as served, so a FastAPI upgrade that changes the script cannot break it).
+from the page as served, so a FastAPI upgrade that changes the script cannot break it). The
+dashboard (``/`` and ``/assets/``) runs only its own files: :func:`dashboard_csp`.
 """
 
 from __future__ import annotations
@@ -45,6 +46,35 @@ def docs_csp(html: bytes) -> str:
             "frame-ancestors 'none'",
             "base-uri 'none'",
             "form-action 'self'",
+        )
+    )
+
+
+def basemap_origin(url_template: str) -> str:
+    """The CSP source of a tile URL template: its scheme and host, ``{s}`` subdomains as ``*``."""
+    scheme, _, rest = url_template.partition("://")
+    host = rest.split("/", 1)[0].replace("{s}", "*")
+    return f"{scheme}://{host}"
+
+
+def dashboard_csp(basemap_url: str | None) -> str:
+    """The dashboard's policy: scripts and styles from this origin only (no inline script, no
+    eval; the map and chart libraries set styles through the CSSOM, which style-src does not
+    govern), images from here, data: and blob: (canvas exports) and the basemap's host, fetches
+    to this origin only, never framed."""
+    images = "img-src 'self' data: blob:" + (f" {basemap_origin(basemap_url)}" if basemap_url else "")
+    return "; ".join(
+        (
+            "default-src 'none'",
+            "script-src 'self'",
+            "style-src 'self'",
+            images,
+            "font-src 'self'",
+            "connect-src 'self'",
+            "manifest-src 'self'",
+            "frame-ancestors 'none'",
+            "base-uri 'none'",
+            "form-action 'none'",
         )
     )
 
