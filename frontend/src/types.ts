@@ -1,0 +1,142 @@
+// The shapes of the API documents the dashboard reads (subsets of the OpenAPI schemas).
+
+export type Role = "viewer" | "operator" | "admin";
+export interface Me {
+  tenant: string;
+  role: Role;
+  open_mode: boolean;
+}
+
+export interface FieldError {
+  pointer: string;
+  detail: string;
+}
+export interface Problem {
+  type: string;
+  title: string;
+  status: number;
+  detail?: string;
+  errors?: FieldError[];
+}
+
+export interface Trial {
+  fleet_size: number;
+  composition: number[] | null;
+  cost: number | null;
+  outcome: string;
+  reason: string;
+  completion_epochs: number | null;
+  completion_s: number | null;
+  completion_lower_bound_epochs: number | null;
+  solve_time_s: number;
+}
+
+export interface BestSoFar {
+  fleet_size: number;
+  fleet_size_lower_bound: number;
+  completion_epochs: number;
+  completion_s: number;
+  completion_lower_bound_epochs: number | null;
+}
+
+export type MissionStatus = "queued" | "running" | "canceling" | "succeeded" | "failed" | "canceled";
+export const FINISHED: MissionStatus[] = ["succeeded", "failed", "canceled"];
+
+export interface Mission {
+  id: string;
+  name: string;
+  status: MissionStatus;
+  profile: string;
+  parent_id: string | null;
+  progress: {
+    trying_fleet_size: number | null;
+    trials_finished: number;
+    trials: Trial[];
+    best: BestSoFar | null;
+  };
+  attempt: number;
+  created_at: string;
+  started_at: string | null;
+  finished_at: string | null;
+  error: Problem | null;
+  result: {
+    status: string;
+    feasible: boolean;
+    fleet_size: number | null;
+    completion_s: number | null;
+    explored_fraction: number;
+    optimal: boolean;
+  } | null;
+}
+export interface MissionPage {
+  items: Mission[];
+  next_cursor: string | null;
+}
+
+export interface PathPoint {
+  instant: number;
+  time_s: number;
+  col: number;
+  row: number;
+  x_m: number;
+  y_m: number;
+}
+export interface RobotPlan {
+  robot_id: number;
+  profile: string | null;
+  path: PathPoint[];
+  battery_j: number[];
+  energy_used_j: number;
+  cells_explored: number;
+}
+export interface ProfileDoc {
+  name: string;
+  description?: string | null;
+  rx_w: number;
+  tx_w: number;
+  sensing_w: number;
+  idle_w: number;
+  motion_w_at_mps: [number, number][];
+  battery_j: number;
+  max_speed_mps: number;
+  read_only?: boolean;
+}
+export interface Plan {
+  scenario_name: string;
+  status: string;
+  feasible: boolean;
+  fleet_size: number | null;
+  fleet_size_proven_minimal: boolean;
+  optimal: boolean;
+  profiles: ProfileDoc[];
+  grid: { cols: number; rows: number; cell_size_m: number; free_cells: number; required_cells: number; instants: number; epoch_s: number; horizon_s: number };
+  exploration_rate: number;
+  target_response_time_s: number;
+  completion_epochs: number | null;
+  completion_s: number | null;
+  explored_fraction: number;
+  timeline: { instant: number; time_s: number; explored_cells: number; explored_fraction: number }[];
+  robots: RobotPlan[];
+  trials: Trial[];
+  message: string;
+  scenario: Record<string, unknown> | null;
+  replan: { elapsed_s: number } | null;
+}
+
+export type Position = [number, number];
+export type Ring = Position[];
+export interface PlanMap {
+  frame: "local" | "lonlat";
+  georeferenced: boolean;
+  cell_size_m: number;
+  cols: number;
+  rows: number;
+  instants: number;
+  times_s: number[];
+  area: Ring[][];
+  obstacles: Ring[][];
+  cells: [number, number, number | null][];
+  corners: Position[] | null;
+  sites: { kind: "start" | "launch_point"; name: string | null; position: Position }[];
+  robots: { robot_id: number; profile: string | null; positions: Position[] }[];
+}
