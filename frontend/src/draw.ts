@@ -63,6 +63,7 @@ export class DrawMap {
   render(d: Drawing, fit: boolean): void {
     this.layers.clearLayers();
     const bounds = L.latLngBounds([ll([0, 0]), ll([Math.max(d.width, 1), Math.max(d.height, 1)])]);
+    if (fit) this.map.fitBounds(bounds.pad(0.15));
     if (d.areaKind === "rectangle") {
       L.rectangle(bounds, { color: "#000", weight: 2, fillColor: "#ffffff", fillOpacity: 0.6, interactive: false, className: "draw-area" }).addTo(this.layers);
       const cols = Math.ceil(d.width / d.cellSize);
@@ -86,7 +87,6 @@ export class DrawMap {
       L.marker(ll(p), { icon: L.divIcon({ html: `<span class="site-marker">${text.replace(/[<&>"]/g, "")}</span>`, className: "site-icon", iconSize: undefined, iconAnchor: [0, 28] }), interactive: false, keyboard: false }).addTo(this.layers);
     if (d.start) label(d.start, "Start");
     d.launch.forEach((p, i) => label([p.x, p.y], p.name || `launch point ${i + 1}`));
-    if (fit) this.map.fitBounds(bounds.pad(0.15));
   }
 
   remove(): void {

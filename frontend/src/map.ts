@@ -56,6 +56,8 @@ export class PlanMapView {
     this.instants = doc.instants;
     this.map = makeMap(container, frame, basemap);
     const at = (p: Position) => latLng(frame, p);
+    // The view first: a renderer added to a map without one has no pixel bounds.
+    this.map.fitBounds(L.latLngBounds(doc.area.flat(2).map(at)).pad(0.05));
     const cellRenderer = L.canvas({ padding: 0.2 });
     const svg = L.svg();
     const area = L.featureGroup();
@@ -99,7 +101,6 @@ export class PlanMapView {
       marker.addTo(this.map);
       this.robots.push({ marker, positions: robot.positions });
     });
-    this.map.fitBounds(area.getBounds().pad(0.05));
     this.setInstant(doc.instants);
   }
 

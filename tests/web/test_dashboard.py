@@ -1,0 +1,291 @@
+"""The dashboard in a real browser (Debian's Chromium, headless, driven by Playwright) against
+a real ``sarplan serve``: create a mission through the form, watch it succeed, read its plan on
+the map (one path per robot, the slider moves the robots), open the charts, the trials and a
+download; a validation error beside its field; the key prompt and a viewer without create
+buttons; the desktop (1280 x 800) and tablet (820 x 1180) layouts. Every step is a screenshot in
+the ``artifacts`` folder (printed at the start of the run).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+from playwright.sync_api import Page, expect
+
+from tests.web.conftest import TABLET, WAIT_MS, Service
+
+pytestmark = pytest.mark.browser
+
+
+def shot(page: Page, artifacts: Path, name: str) -> None:
+    page.screenshot(path=str(artifacts / f"{name}.png"), full_page=True)
+
+
+def no_trouble(page: Page) -> None:
+    console = page.console  # type: ignore[attr-defined]
+    assert console.violations() == [], console.violations()
+    assert console.errors == [], console.errors
+
+
+def fill(page: Page, pointer: str, value: str) -> None:
+    page.locator(f'.field[data-pointer="{pointer}"] input').fill(value)
+
+
+def click_map(page: Page, selector: str, fx: float, fy: float) -> None:
+    box = page.locator(selector).bounding_box()
+    assert box is not None
+    page.mouse.click(box["x"] + fx * box["width"], box["y"] + fy * box["height"])
+
+
+def robot_positions(page: Page) -> list[str]:
+    return page.locator("table.positions td.position").all_inner_texts()
+
+
+def marker_boxes(page: Page) -> list[tuple[float, float]]:
+    boxes = []
+    for marker in page.locator(".robot-icon").all():
+        box = marker.bounding_box()
+        assert box is not None
+        boxes.append((round(box["x"], 1), round(box["y"], 1)))
+    return boxes
+
+
+def new_mission_form(page: Page, url: str) -> None:
+    page.goto(f"{url}/#/missions/new")
+    expect(page.get_by_role("heading", name="New mission")).to_be_visible()
+
+
+def test_a_mission_from_the_form_to_its_plan(page: Page, open_service: Service, artifacts: Path) -> None:
+    page.goto(open_service.url + "/")
+    expect(page.get_by_role("heading", name="Missions")).to_be_visible()
+    expect(page.get_by_text("open mode (no key)")).to_be_visible()
+    shot(page, artifacts, "01-missions-empty")
+
+    page.get_by_role("link", name="New mission").first.click()
+    expect(page.get_by_role("heading", name="New mission")).to_be_visible()
+    # Draw the area, then an obstacle, on the map; then set exact numbers in the form.
+    page.locator('[data-tool="area-rect"]').click()
+    click_map(page, "#draw-map", 0.2, 0.8)
+    click_map(page, "#draw-map", 0.7, 0.2)
+    drawn_width = float(page.locator('.field[data-pointer="/area/width_m"] input').input_value())
+    assert drawn_width > 0 and drawn_width != 50
+    fill(page, "/area/width_m", "50")
+    fill(page, "/area/height_m", "50")
+    page.locator('[data-tool="obstacle"]').click()
+    click_map(page, "#draw-map", 0.45, 0.45)
+    click_map(page, "#draw-map", 0.55, 0.55)
+    obstacle = page.locator('.field[data-pointer="/obstacles/0"] input')
+    expect(obstacle).to_have_count(4)
+    for k, v in enumerate(("20", "20", "10", "10")):
+        obstacle.nth(k).fill(v)
+    expect(page.locator("path.draw-obstacle")).to_have_count(1)
+    fill(page, "/name", "browser test")
+    shot(page, artifacts, "02-new-mission-drawn")
+
+    page.get_by_role("button", name="Plan this mission").click()
+    expect(page.locator(".page-head .badge")).to_have_attribute("data-status", "succeeded", timeout=WAIT_MS)
+    mission_id = page.url.rsplit("/", 1)[1]
+    plan: dict[str, Any] = httpx.get(f"{open_service.url}/missions/{mission_id}/plan").json()
+    assert plan["scenario"]["obstacles"] == [{"x_m": 20.0, "y_m": 20.0, "width_m": 10.0, "height_m": 10.0}]
+    assert plan["scenario"]["area"] == {"width_m": 50.0, "height_m": 50.0}
+    robots = plan["robots"]
+    assert len(robots) == plan["fleet_size"] >= 2
+
+    # One path per robot, each robot's own, and a marker per robot.
+    paths = page.locator("path.robot-path")
+    expect(paths).to_have_count(len(robots))
+    for robot in robots:
+        expect(page.locator(f"path.robot-path-{robot['robot_id']}")).to_have_count(1)
+    expect(page.locator(".robot-icon")).to_have_count(len(robots))
+    expect(page.locator("path.obstacle")).to_have_count(1)
+    shot(page, artifacts, "03-plan-map-last-instant")
+
+    # The slider moves the robots: at t_1 every robot is at the start, at t_N where its path ends.
+    slider = page.locator("#instant")
+    slider.fill("1")
+    expect(page.locator("#instant-readout")).to_contain_text("0 s")
+    first = robot_positions(page)
+    assert first == ["5, 5"] * len(robots)
+    at_start = marker_boxes(page)
+    shot(page, artifacts, "04-plan-map-first-instant")
+    last_instant = plan["grid"]["instants"]
+    slider.fill(str(last_instant))
+    last = robot_positions(page)
+    expected = [f"{r['path'][-1]['x_m']:g}, {r['path'][-1]['y_m']:g}" for r in robots]
+    assert last == expected
+    assert marker_boxes(page) != at_start
+    # From the keyboard: the slider takes arrow keys.
+    slider.focus()
+    page.keyboard.press("Home")
+    expect(page.locator("#instant-readout")).to_contain_text("t1")
+    page.keyboard.press("ArrowRight")
+    expect(page.locator("#instant-readout")).to_contain_text("t2")
+    page.get_by_role("button", name="Play").click()
+    expect(page.locator("#instant-readout")).to_contain_text(f"t{last_instant}", timeout=WAIT_MS)
+    expect(page.get_by_role("button", name="Play")).to_be_visible()
+
+    page.get_by_role("tab", name="Charts").click()
+    expect(page.locator("#chart-explored canvas")).to_have_count(1)
+    expect(page.locator("#chart-battery canvas")).to_have_count(1)
+    expect(page.locator("#chart-explored .u-legend")).to_contain_text("ERR 70%")
+    for robot in robots:
+        expect(page.locator("#chart-battery .u-legend")).to_contain_text(f"robot {robot['robot_id']}")
+    shot(page, artifacts, "05-plan-charts")
+
+    page.get_by_role("tab", name="Trials").click()
+    expect(page.locator("table.trials tbody tr")).to_have_count(len(plan["trials"]))
+    shot(page, artifacts, "06-plan-trials")
+
+    page.get_by_role("tab", name="Downloads").click()
+    with page.expect_download() as download:
+        page.locator('[data-download="plan"]').click()
+    saved = artifacts / "downloaded-plan.json"
+    download.value.save_as(saved)
+    assert json.loads(saved.read_text())["fleet_size"] == plan["fleet_size"]
+    shot(page, artifacts, "07-plan-downloads")
+
+    page.get_by_role("link", name="Missions").click()
+    row = page.locator(f'tr[data-mission="{mission_id}"]')
+    expect(row.locator(".badge")).to_have_attribute("data-status", "succeeded")
+    expect(row).to_contain_text(f"{plan['fleet_size']} robot(s)")
+    shot(page, artifacts, "08-missions-list")
+    no_trouble(page)
+
+
+def test_an_invalid_field_is_shown_beside_it(page: Page, open_service: Service, artifacts: Path) -> None:
+    new_mission_form(page, open_service.url)
+    fill(page, "/name", "invalid")
+    fill(page, "/cell_size_m", "-5")
+    fill(page, "/exploration_rate", "150")
+    page.get_by_role("button", name="Plan this mission").click()
+    expect(page.locator('.field[data-pointer="/cell_size_m"] .field-error')).to_contain_text("greater than 0")
+    expect(page.locator('.field[data-pointer="/exploration_rate"] .field-error')).to_be_visible()
+    expect(page.locator('.field[data-pointer="/cell_size_m"] input')).to_have_attribute("aria-invalid", "true")
+    shot(page, artifacts, "09-validation-errors-beside-fields")
+
+    # Once the form is well-formed the planner checks the rest: 3 m/s is above the wheeled
+    # profile's maximum speed (2 m/s).
+    fill(page, "/cell_size_m", "10")
+    fill(page, "/exploration_rate", "70")
+    fill(page, "/speed_mps", "3")
+    page.get_by_role("button", name="Plan this mission").click()
+    expect(page.locator('.field[data-pointer="/speed_mps"] .field-error')).to_contain_text("maximum speed")
+    expect(page.locator('.field[data-pointer="/cell_size_m"] .field-error')).to_have_count(0)
+    shot(page, artifacts, "10-validation-error-speed")
+
+    # The same scenario pasted as JSON: the errors are listed with their pointers.
+    page.get_by_role("button", name="Paste scenario JSON").click()
+    scenario = json.loads(page.locator("#scenario-json").input_value())
+    assert scenario["speed_mps"] == 3
+    scenario["exploration_rate"] = 1.5
+    page.locator("#scenario-json").fill(json.dumps(scenario))
+    page.get_by_role("button", name="Plan this mission").click()
+    expect(page.locator(".problem")).to_contain_text("/exploration_rate")
+    shot(page, artifacts, "11-validation-error-json")
+    names = [m["name"] for m in httpx.get(f"{open_service.url}/missions").json()["items"]]
+    assert "invalid" not in names
+    no_trouble(page)
+
+
+def test_profiles_can_be_created_and_edited(page: Page, open_service: Service, artifacts: Path) -> None:
+    page.goto(open_service.url + "/#/profiles")
+    expect(page.locator('tr[data-profile="wheeled"]')).to_contain_text("built in")
+    page.get_by_role("button", name="New profile").click()
+    values = {"/name": "scout", "/rx_w": "1", "/tx_w": "1", "/sensing_w": "3", "/idle_w": "1", "/battery_j": "4000"}
+    for pointer, value in values.items():
+        fill(page, pointer, value)
+    fill(page, "/max_speed_mps", "")
+    page.get_by_role("button", name="Create profile").click()
+    expect(page.locator('.field[data-pointer="/max_speed_mps"] .field-error')).to_be_visible()
+    shot(page, artifacts, "12-profile-error")
+    fill(page, "/max_speed_mps", "2")
+    page.get_by_role("button", name="Create profile").click()
+    row = page.locator('tr[data-profile="scout"]')
+    expect(row).to_contain_text("4.0 kJ")
+    row.get_by_role("button", name="Edit").click()
+    fill(page, "/battery_j", "8000")
+    page.get_by_role("button", name="Save").click()
+    expect(row).to_contain_text("8.0 kJ")
+    shot(page, artifacts, "13-profiles")
+    assert httpx.get(f"{open_service.url}/profiles/scout").json()["battery_j"] == 8000
+    no_trouble(page)
+
+
+def test_the_key_prompt_and_a_viewer_without_create_buttons(
+    page: Page, keyed_service: Service, artifacts: Path
+) -> None:
+    operator = keyed_service.operator_key  # type: ignore[attr-defined]
+    viewer = keyed_service.create_key("rescue", "viewer")
+    scenario = json.loads((Path(__file__).parents[2] / "examples" / "paper-50x50-wheeled.json").read_text())
+    created = httpx.post(
+        f"{keyed_service.url}/missions", json=scenario, headers={"Authorization": f"Bearer {operator}"}
+    )
+    assert created.status_code == 202, created.text
+
+    page.goto(keyed_service.url + "/")
+    expect(page.get_by_label("API key")).to_be_visible()
+    shot(page, artifacts, "14-key-prompt")
+    page.get_by_label("API key").fill("sarplan_" + "x" * 43)
+    page.get_by_role("button", name="Use this key").click()
+    expect(page.locator(".key-prompt .field-error")).to_be_visible()
+    page.get_by_label("API key").fill(viewer)
+    page.get_by_role("button", name="Use this key").click()
+    expect(page.get_by_text("rescue · viewer")).to_be_visible()
+    row = page.locator(f'tr[data-mission="{created.json()["id"]}"]')
+    expect(row.locator(".badge")).to_have_attribute("data-status", "succeeded", timeout=WAIT_MS)
+    expect(page.get_by_role("link", name="New mission")).to_have_count(0)
+    expect(page.get_by_role("button", name="Cancel")).to_have_count(0)
+    assert page.evaluate("sessionStorage.getItem('sarplan.key')") == viewer
+    shot(page, artifacts, "15-viewer-missions")
+    row.get_by_role("link").first.click()
+    expect(page.locator("path.robot-path")).to_have_count(3)
+    expect(page.get_by_role("tab", name="Replan")).to_have_count(0)
+    expect(page.get_by_role("button", name="Cancel mission")).to_have_count(0)
+    page.get_by_role("link", name="Profiles").click()
+    expect(page.locator('tr[data-profile="wheeled"]')).to_be_visible()
+    expect(page.get_by_role("button", name="New profile")).to_have_count(0)
+    expect(page.get_by_role("button", name="Edit")).to_have_count(0)
+    shot(page, artifacts, "16-viewer-profiles")
+    no_trouble(page)
+
+
+def _no_horizontal_scroll(page: Page) -> None:
+    width = page.evaluate("[document.documentElement.scrollWidth, document.documentElement.clientWidth]")
+    assert width[0] <= width[1], width
+
+
+def test_desktop_and_tablet_layouts(page: Page, open_service: Service, artifacts: Path) -> None:
+    scenario = json.loads((Path(__file__).parents[2] / "examples" / "paper-50x50-wheeled.json").read_text())
+    scenario["area"]["origin"] = {"lon": 11.3426, "lat": 44.4949}
+    created = httpx.post(f"{open_service.url}/missions", json=scenario)
+    assert created.status_code == 202, created.text
+    mission = created.json()["id"]
+    for name, viewport in (("desktop", {"width": 1280, "height": 800}), ("tablet", TABLET)):
+        page.set_viewport_size(viewport)
+        page.goto(f"{open_service.url}/#/missions/{mission}")
+        expect(page.locator(".page-head .badge")).to_have_attribute("data-status", "succeeded", timeout=WAIT_MS)
+        expect(page.locator("path.robot-path")).to_have_count(3)
+        expect(page.locator("#plan-map")).to_be_in_viewport()
+        _no_horizontal_scroll(page)
+        shot(page, artifacts, f"17-{name}-plan")
+        page.goto(f"{open_service.url}/#/missions/new")
+        expect(page.locator("#draw-map")).to_be_visible()
+        _no_horizontal_scroll(page)
+        shot(page, artifacts, f"18-{name}-new-mission")
+        page.goto(f"{open_service.url}/#/missions")
+        expect(page.locator("table.missions")).to_be_visible()
+        _no_horizontal_scroll(page)
+        shot(page, artifacts, f"19-{name}-missions")
+    # Keyboard: the first Tab reaches the skip link, the next ones the main navigation, with a
+    # visible focus ring.
+    page.keyboard.press("Tab")
+    expect(page.locator(":focus")).to_have_text("Skip to content")
+    page.keyboard.press("Tab")
+    expect(page.locator(":focus")).to_have_text("Missions")
+    outline = page.evaluate("getComputedStyle(document.activeElement).outlineStyle")
+    assert outline == "solid"
+    no_trouble(page)
