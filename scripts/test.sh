@@ -22,6 +22,14 @@ python scripts/audit.py
 
 bash scripts/ensure_services.sh
 
+# The dashboard's browser tests (tests/web) drive Debian's Chromium: Playwright's own browser
+# download cannot be reached from here.
+if [ ! -x /usr/bin/chromium ]; then
+  echo "installing Debian's chromium for the browser tests"
+  apt-get update -qq >/dev/null
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+fi
+
 # Every run has its own id: its own test database (created and dropped by the tests) and its own
 # Celery queue, so two runs on one machine never disturb each other.
 export SARPLAN_TEST_RUN_ID="${SARPLAN_TEST_RUN_ID:-$$_$(date +%s)}"

@@ -164,7 +164,9 @@ def test_an_invalid_field_is_shown_beside_it(page: Page, open_service: Service, 
     page.get_by_role("button", name="Plan this mission").click()
     expect(page.locator('.field[data-pointer="/cell_size_m"] .field-error')).to_contain_text("greater than 0")
     expect(page.locator('.field[data-pointer="/exploration_rate"] .field-error')).to_be_visible()
-    expect(page.locator('.field[data-pointer="/cell_size_m"] input')).to_have_attribute("aria-invalid", "true")
+    expect(page.locator('.field[data-pointer="/cell_size_m"] input')).to_have_attribute(
+        "aria-invalid", "true"
+    )
     shot(page, artifacts, "09-validation-errors-beside-fields")
 
     # Once the form is well-formed the planner checks the rest: 3 m/s is above the wheeled
@@ -195,7 +197,14 @@ def test_profiles_can_be_created_and_edited(page: Page, open_service: Service, a
     page.goto(open_service.url + "/#/profiles")
     expect(page.locator('tr[data-profile="wheeled"]')).to_contain_text("built in")
     page.get_by_role("button", name="New profile").click()
-    values = {"/name": "scout", "/rx_w": "1", "/tx_w": "1", "/sensing_w": "3", "/idle_w": "1", "/battery_j": "4000"}
+    values = {
+        "/name": "scout",
+        "/rx_w": "1",
+        "/tx_w": "1",
+        "/sensing_w": "3",
+        "/idle_w": "1",
+        "/battery_j": "4000",
+    }
     for pointer, value in values.items():
         fill(page, pointer, value)
     fill(page, "/max_speed_mps", "")
@@ -267,7 +276,9 @@ def test_desktop_and_tablet_layouts(page: Page, open_service: Service, artifacts
     for name, viewport in (("desktop", {"width": 1280, "height": 800}), ("tablet", TABLET)):
         page.set_viewport_size(viewport)
         page.goto(f"{open_service.url}/#/missions/{mission}")
-        expect(page.locator(".page-head .badge")).to_have_attribute("data-status", "succeeded", timeout=WAIT_MS)
+        expect(page.locator(".page-head .badge")).to_have_attribute(
+            "data-status", "succeeded", timeout=WAIT_MS
+        )
         expect(page.locator("path.robot-path")).to_have_count(3)
         expect(page.locator("#plan-map")).to_be_in_viewport()
         _no_horizontal_scroll(page)
