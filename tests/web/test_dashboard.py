@@ -9,6 +9,7 @@ the ``artifacts`` folder (printed at the start of the run).
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -148,11 +149,25 @@ def test_a_mission_from_the_form_to_its_plan(page: Page, open_service: Service, 
     assert json.loads(saved.read_text())["fleet_size"] == plan["fleet_size"]
     shot(page, artifacts, "07-plan-downloads")
 
+    # Replan from the field: robot 2 is lost half-way; the replan is a mission of its own.
+    page.get_by_role("tab", name="Replan").click()
+    page.get_by_label("Elapsed since deployment [s]").fill("40")
+    page.get_by_role("button", name="Fill positions from the plan at that time").click()
+    page.get_by_label("Robot 2 status").select_option("lost")
+    shot(page, artifacts, "08-replan-form")
+    page.get_by_role("button", name="Replan", exact=True).click()
+    expect(page.locator(".meta")).to_contain_text("replan of")
+    replan_id = page.url.rsplit("/", 1)[1]
+    assert replan_id != mission_id
+    expect(page.locator(".page-head .badge")).to_have_attribute("data-status", re.compile("succeeded|failed"))
+    replan = httpx.get(f"{open_service.url}/missions/{replan_id}").json()
+    assert replan["parent_id"] == mission_id
+
     page.get_by_role("link", name="Missions").click()
     row = page.locator(f'tr[data-mission="{mission_id}"]')
     expect(row.locator(".badge")).to_have_attribute("data-status", "succeeded")
     expect(row).to_contain_text(f"{plan['fleet_size']} robot(s)")
-    shot(page, artifacts, "08-missions-list")
+    shot(page, artifacts, "08-missions-list-with-replan")
     no_trouble(page)
 
 
@@ -299,4 +314,11 @@ def test_desktop_and_tablet_layouts(page: Page, open_service: Service, artifacts
     expect(page.locator(":focus")).to_have_text("Missions")
     outline = page.evaluate("getComputedStyle(document.activeElement).outlineStyle")
     assert outline == "solid"
+    # A georeferenced plan downloads in the lon/lat formats too (three of them here).
+    page.goto(f"{open_service.url}/#/missions/{mission}")
+    page.get_by_role("tab", name="Downloads").click()
+    for path in ("plan.geojson", "plan.kml", "plan.csv"):
+        with page.expect_download() as download:
+            page.locator(f'[data-download="{path}"]').click()
+        assert download.value.suggested_filename == f"{mission}.{path.removeprefix('plan.')}"
     no_trouble(page)
