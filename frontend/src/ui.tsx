@@ -52,7 +52,14 @@ export function ProblemBox(props: { errors: Errors; claimed?: string[]; title?: 
         <span aria-hidden="true">⚠ </span>
         {props.title ?? "The service refused this"}
       </strong>
-      {errors.message && <p>{errors.message}</p>}
+      {errors.list.length > 0 && rest.length === 0 ? (
+        <p>
+          {errors.list.length === 1 ? "One field needs" : `${errors.list.length} fields need`} correcting: see the
+          marks beside {errors.list.length === 1 ? "it" : "them"}.
+        </p>
+      ) : (
+        errors.message && <p>{errors.message}</p>
+      )}
       {rest.length > 0 && (
         <ul>
           {rest.map((x) => (
