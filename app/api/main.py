@@ -19,7 +19,18 @@ from app.api.cache import STATUS_CACHE_ENTRIES, FinishedDocuments
 from app.api.errors import install_error_handlers
 from app.api.http import install_http_middleware
 from app.api.openapi import build_openapi
-from app.api.routes import exports, figures, health, keys, missions, profiles, studies
+from app.api.routes import (
+    dashboard,
+    exports,
+    figures,
+    health,
+    keys,
+    me,
+    missions,
+    plan_map,
+    profiles,
+    studies,
+)
 from app.config import Settings, get_settings
 from app.db.engine import make_engine
 from app.services.access import DESCRIPTIONS, access_mode, open_allowed, rate_limiter
@@ -88,9 +99,12 @@ def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1"
     app.include_router(figures.router)
     app.include_router(studies.router)
     app.include_router(exports.router)
+    app.include_router(plan_map.router)
     app.include_router(profiles.router)
     app.include_router(keys.router)
+    app.include_router(me.router)
     app.include_router(health.router)
+    app.include_router(dashboard.router)
     app.openapi = lambda: _openapi(app)  # type: ignore[method-assign]
     return app
 

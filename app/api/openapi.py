@@ -64,6 +64,7 @@ DOMAIN: dict[tuple[str, str], tuple[int, ...]] = {
     ("post", f"{STUDY}/cancel"): (409,),  # already finished
     ("get", f"{STUDY_FIGURES}.svg"): (409,),  # points unfinished (Retry-After)
     ("get", f"{STUDY_FIGURES}.png"): (409,),  # points unfinished (Retry-After)
+    ("get", f"{MISSION}/map"): (409,),  # as /plan, or lon/lat without georeference
     ("post", "/profiles"): (409,),  # the name exists
     ("put", "/profiles/{name}"): (409,),  # one of the paper's (read-only) profiles
     ("delete", "/profiles/{name}"): (409,),  # read-only, or an active mission uses it
@@ -202,7 +203,7 @@ def _problem_headers(status: int, operation_key: tuple[str, str]) -> dict[str, d
     if status in (429, 503):
         return {"Retry-After": RETRY_AFTER}
     path = operation_key[1]
-    if status == 409 and (path.endswith(("/plan", ".svg", ".png")) or path in EXPORTS):
+    if status == 409 and (path.endswith(("/plan", ".svg", ".png", "/map")) or path in EXPORTS):
         return {"Retry-After": {**RETRY_AFTER, "required": False}}
     if status == 401:
         return {
