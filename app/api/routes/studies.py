@@ -2,7 +2,7 @@
 
 Each figure format is a route of its own, so that the OpenAPI document gives each one media type
 and content negotiation (406) holds per URL. A figure is rendered in the thread pool; its strong
-ETag comes from its bytes, so ``If-None-Match`` gives a 304 as on the JSON reads.
+ETag and 304 come from the HTTP middleware, as on every read (:mod:`app.api.images`).
 """
 
 from __future__ import annotations
@@ -16,18 +16,13 @@ from app.api.body import read_json_body
 from app.api.cache import FinishedDocuments
 from app.api.deps import DispatcherDep, EngineDep, Operator, SettingsDep, Viewer
 from app.api.errors import PROBLEM_RESPONSES
-from app.api.http import entity_tag, none_match
+from app.api.images import image, image_responses
 from app.api.routes.missions import IdempotencyKey
 from app.api.schemas import StudyPage, StudyPublic, StudySummaryPublic
 from app.services import studies as service
 
 router = APIRouter(prefix="/studies", tags=["studies"], responses=PROBLEM_RESPONSES)
 
-MEDIA_TYPES = {"svg": "image/svg+xml", "png": "image/png"}
-"""The figure formats (as the planner's figure_style.FIGURE_FORMATS; the routes do not import
-matplotlib)."""
-FIGURE_CACHE_CONTROL = "private, max-age=86400, immutable"
-"""A finished study never changes, so neither do its figures."""
 FIGURE_CACHE_ENTRIES = 64
 _figures = FinishedDocuments(FIGURE_CACHE_ENTRIES)
 """Rendered figures of finished studies (only finished studies have figures), by tenant and
@@ -141,7 +136,6 @@ def cancel_study(
 
 
 def _figure(
-    request: Request,
     engine: EngineDep,
     settings: SettingsDep,
     tenant: str,
@@ -154,22 +148,7 @@ def _figure(
     if content is None:
         content = service.figure(engine, tenant, study_id, name, fmt, settings).content
         _figures.put(tenant, key, content)
-    media_type = MEDIA_TYPES[fmt]
-    etag = entity_tag(media_type, content)
-    headers = {"ETag": etag, "Cache-Control": FIGURE_CACHE_CONTROL}
-    if_none_match = request.headers.get("if-none-match")
-    if if_none_match is not None and none_match(if_none_match, etag):
-        return Response(status_code=304, headers=headers)
-    return Response(content, media_type=media_type, headers=headers)
-
-
-def _responses(fmt: str, schema: dict[str, str]) -> dict[int | str, dict[str, object]]:
-    return {
-        200: {
-            "description": f"The figure as {fmt.upper()}",
-            "content": {MEDIA_TYPES[fmt]: {"schema": schema}},
-        }
-    }
+    return image(content, fmt)
 
 
 @router.get(
@@ -177,12 +156,12 @@ def _responses(fmt: str, schema: dict[str, str]) -> dict[int | str, dict[str, ob
     summary="A figure of the study as SVG (409 with Retry-After while points are unfinished)",
     description=FIGURES_DESCRIPTION,
     response_class=Response,
-    responses=_responses("svg", {"type": "string"}),
+    responses=image_responses("svg"),
 )
 def get_figure_svg(
-    study_id: str, name: str, request: Request, engine: EngineDep, settings: SettingsDep, principal: Viewer
+    study_id: str, name: str, engine: EngineDep, settings: SettingsDep, principal: Viewer
 ) -> Response:
-    return _figure(request, engine, settings, principal.tenant, study_id, name, "svg")
+    return _figure(engine, settings, principal.tenant, study_id, name, "svg")
 
 
 @router.get(
@@ -190,22 +169,21 @@ def get_figure_svg(
     summary="A figure of the study as PNG (409 with Retry-After while points are unfinished)",
     description=FIGURES_DESCRIPTION,
     response_class=Response,
-    responses=_responses("png", {"type": "string", "format": "binary"}),
+    responses=image_responses("png"),
 )
 def get_figure_png(
-    study_id: str, name: str, request: Request, engine: EngineDep, settings: SettingsDep, principal: Viewer
+    study_id: str, name: str, engine: EngineDep, settings: SettingsDep, principal: Viewer
 ) -> Response:
-    return _figure(request, engine, settings, principal.tenant, study_id, name, "png")
+    return _figure(engine, settings, principal.tenant, study_id, name, "png")
 
 
 @router.get("/{study_id}/figures/{filename}", include_in_schema=False)
 def get_other_figure(
     study_id: str,
     filename: str,
-    request: Request,
     engine: EngineDep,
     settings: SettingsDep,
     principal: Viewer,
 ) -> Response:
     """Any other file under figures/: a 404 naming the study's figures."""
-    return _figure(request, engine, settings, principal.tenant, study_id, filename, "")
+    return _figure(engine, settings, principal.tenant, study_id, filename, "")
