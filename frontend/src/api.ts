@@ -90,3 +90,11 @@ export function poll<T>(path: string, onChange: (body: T) => void, onError: (e: 
     if (timer !== undefined) window.clearTimeout(timer);
   };
 }
+
+/** A file the service serves (a figure, an export) fetched with the key: a plain link or
+ * `<img src>` would not carry the Authorization header. */
+export async function getBlob(path: string): Promise<Blob> {
+  const response = await fetch(path, { headers: headers({ Accept: "*/*" }), cache: "no-store" });
+  if (!response.ok) throw await failure(response);
+  return await response.blob();
+}

@@ -1,10 +1,11 @@
-// The plan's charts with uPlot: explored % per instant with ERR (a dashed line) and TRT (a
-// dotted vertical line) marked, and each robot's battery over time with each profile's
-// capacity. Every series has its own dash pattern as well as its colour, and a legend.
+// The charts with uPlot: a plan's explored % per instant with ERR (a dashed line) and TRT (a
+// dotted vertical line) marked, each robot's battery over time with each profile's capacity,
+// and a study point's coverage curves. Every series has its own dash pattern or a label of its
+// own as well as its colour, and a legend.
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
 import { seriesStyle } from "./palette";
-import type { Plan } from "./types";
+import type { Plan, StudyCurve } from "./types";
 
 function sized(container: HTMLElement): { width: number; height: number } {
   return { width: Math.max(280, container.clientWidth - 8), height: 260 };
@@ -79,6 +80,61 @@ export function batteryChart(container: HTMLElement, plan: Plan): () => void {
     scales: { x: { time: false }, y: { range: (_u, _lo, hi) => [0, hi * 1.05] } },
     axes: [{ label: "time since deployment [s]" }, { label: "battery [kJ]" }],
     series,
+  };
+  return responsive(new uPlot(opts, data as uPlot.AlignedData, container), container);
+}
+
+/** A study point's coverage curves: explored % by epoch for each fleet size of the study's
+ * curves, the plan found solid (each labelled at its end with its marker and size, so colour
+ * is not alone), the proven upper bound thin and dashed where it is higher, ERR dotted. */
+export function studyCurvesChart(container: HTMLElement, curves: StudyCurve[], err: number | null, title: string): () => void {
+  const epochs = (curves[0]?.values ?? []).map((v) => v.instant - 1);
+  const series: uPlot.Series[] = [{ label: "epoch" }];
+  const data: (number | null)[][] = [epochs];
+  const ends: { k: number; size: number; style: ReturnType<typeof seriesStyle> }[] = [];
+  curves.forEach((curve, i) => {
+    const style = seriesStyle(i);
+    const robots = `${curve.fleet_size} robot${curve.fleet_size === 1 ? "" : "s"}`;
+    series.push({ label: robots, stroke: style.colour, width: 2, points: { show: true, size: 6 } });
+    data.push(curve.values.map((v) => v.explored_percent));
+    ends.push({ k: data.length - 1, size: curve.fleet_size, style });
+    const higher = curve.values.map((v) => v.upper_bound_percent > v.explored_percent + 1e-9);
+    if (higher.some(Boolean)) {
+      // Only where the bound is higher (and the instants either side, so each stretch is a line).
+      const near = (k: number) => higher[k] || higher[k - 1] === true || higher[k + 1] === true;
+      series.push({ label: `${robots}: proven bound`, stroke: style.colour, width: 1, dash: [6, 4], points: { show: false } });
+      data.push(curve.values.map((v, k) => (near(k) ? v.upper_bound_percent : null)));
+    }
+  });
+  if (err !== null) {
+    series.push({ label: `ERR ${Math.round(100 * err)}%`, stroke: "#000", width: 1.5, dash: [2, 3], points: { show: false } });
+    data.push(epochs.map(() => 100 * err));
+  }
+  const label = (u: uPlot) => {
+    const ctx = u.ctx;
+    ctx.save();
+    ctx.font = `600 ${12 * devicePixelRatio}px system-ui, sans-serif`;
+    ctx.textBaseline = "middle";
+    for (const end of ends) {
+      const values = u.data[end.k];
+      const last = values.length - 1;
+      const y = values[last];
+      if (last < 0 || y === null || y === undefined) continue;
+      ctx.fillStyle = end.style.colour;
+      const px = u.valToPos(u.data[0][last], "x", true);
+      const py = u.valToPos(y, "y", true);
+      ctx.textAlign = "right";
+      ctx.fillText(`${end.style.marker} ${end.size}`, px - 6 * devicePixelRatio, py - 10 * devicePixelRatio);
+    }
+    ctx.restore();
+  };
+  const opts: uPlot.Options = {
+    ...sized(container),
+    title,
+    scales: { x: { time: false }, y: { range: [0, 100] } },
+    axes: [{ label: "epoch" }, { label: "explored [%]" }],
+    series,
+    hooks: { draw: [label] },
   };
   return responsive(new uPlot(opts, data as uPlot.AlignedData, container), container);
 }

@@ -1,4 +1,4 @@
-// The sarplan dashboard: missions (live), a new mission, a plan, profiles; a key prompt when
+// The sarplan dashboard: missions (live), a new mission, a plan, studies, profiles; a key prompt when
 // the service needs API keys, and no create buttons for a viewer.
 import { render } from "preact";
 import { useCallback, useEffect, useState } from "preact/hooks";
@@ -7,7 +7,7 @@ import { MissionPage } from "./pages/mission";
 import { MissionsPage } from "./pages/missions";
 import { NewMissionPage } from "./pages/new-mission";
 import { ProfilesPage } from "./pages/profiles";
-import { StudiesPage } from "./pages/studies";
+import { NewStudyPage, StudiesPage, StudyPage } from "./pages/studies";
 import { useRoute } from "./router";
 import { Session } from "./session";
 import type { Me } from "./types";
@@ -87,7 +87,7 @@ function App() {
   if (fatal) return <main id="main"><p class="problem" role="alert">The service cannot be reached: {fatal}</p></main>;
   if (!me) return <main id="main"><p>Loading…</p></main>;
   const canWrite = me.role !== "viewer";
-  const current = route.page === "mission" ? "missions" : route.page;
+  const current = route.page === "mission" ? "missions" : route.page === "study" || route.page === "new-study" ? "studies" : route.page;
   return (
     <Session.Provider value={{ me, canWrite }}>
       <a class="skip" href="#main">Skip to content</a>
@@ -123,6 +123,8 @@ function App() {
         {route.page === "mission" && <MissionPage id={route.id} key={route.id} />}
         {route.page === "profiles" && <ProfilesPage />}
         {route.page === "studies" && <StudiesPage />}
+        {route.page === "new-study" && (canWrite ? <NewStudyPage /> : <p>A viewer key cannot create studies.</p>)}
+        {route.page === "study" && <StudyPage id={route.id} key={route.id} />}
       </main>
     </Session.Provider>
   );

@@ -48,6 +48,8 @@ export interface Mission {
   status: MissionStatus;
   profile: string;
   parent_id: string | null;
+  study_id?: string | null;
+  study_index?: number | null;
   progress: {
     trying_fleet_size: number | null;
     trials_finished: number;
@@ -139,4 +141,76 @@ export interface PlanMap {
   corners: Position[] | null;
   sites: { kind: "start" | "launch_point"; name: string | null; position: Position }[];
   robots: { robot_id: number; profile: string | null; positions: Position[] }[];
+}
+
+export type StudyStatus = "queued" | "running" | "canceling" | "succeeded" | "canceled";
+export interface StudyProgress {
+  total: number;
+  finished: number;
+  succeeded: number;
+  failed: number;
+  canceled: number;
+  running: number;
+  queued: number;
+}
+export interface StudyLinks {
+  self: string;
+  cancel: string;
+  missions: string;
+  figures: Record<string, { svg: string; png: string }>;
+}
+export interface StudySummary {
+  id: string;
+  name: string;
+  status: StudyStatus;
+  progress: StudyProgress;
+  created_at: string;
+  canceled_at: string | null;
+  finished_at: string | null;
+  links: StudyLinks;
+}
+export interface StudyPage {
+  items: StudySummary[];
+  next_cursor: string | null;
+}
+export interface CurveValue {
+  instant: number;
+  time_s: number;
+  explored_cells: number;
+  explored_percent: number;
+  upper_bound_cells: number;
+  upper_bound_percent: number;
+}
+export interface StudyCurve {
+  fleet_size: number;
+  profile: string;
+  proven: boolean;
+  time_limit_reached: boolean;
+  message: string;
+  values: CurveValue[];
+}
+export interface StudyRow {
+  index: number;
+  parameters: Record<string, unknown>;
+  profile: string;
+  status: MissionStatus;
+  plan_status: string | null;
+  feasible: boolean | null;
+  fleet_size: number | null;
+  fleet_size_proven_minimal: boolean | null;
+  fleet_size_lower_bound: number | null;
+  exploration_rate: number | null;
+  completion_s: number | null;
+  explored_percent: number | null;
+  time_limit_reached: boolean | null;
+  error: { title: string; detail: string } | null;
+  curves: StudyCurve[] | null;
+  mission_id: string;
+  mission: string;
+}
+export interface Study extends StudySummary {
+  parameters: string[];
+  curve_fleet_sizes: number[] | null;
+  table: StudyRow[];
+  figures: string[];
 }

@@ -1,8 +1,9 @@
 """The dashboard in a real browser (Debian's Chromium, headless, driven by Playwright) against
 a real ``sarplan serve``: create a mission through the form, watch it succeed, read its plan on
 the map (one path per robot, the slider moves the robots), open the charts, the trials and a
-download; a validation error beside its field; the key prompt and a viewer without create
-buttons; the desktop (1280 x 800) and tablet (820 x 1180) layouts. Every step is a screenshot in
+download; a validation error beside its field; a study pasted as JSON, watched until it
+finishes, its table, curves and figures, and a study canceled; the key prompt and a viewer
+without create or cancel buttons; the desktop (1280 x 800) and tablet (820 x 1180) layouts. Every step is a screenshot in
 the ``artifacts`` folder (printed at the start of the run).
 """
 
@@ -17,6 +18,7 @@ import httpx
 import pytest
 from playwright.sync_api import Page, expect
 
+from tests.conftest import slow_scenario
 from tests.web.conftest import TABLET, WAIT_MS, Service
 
 pytestmark = pytest.mark.browser
@@ -239,6 +241,158 @@ def test_profiles_can_be_created_and_edited(page: Page, open_service: Service, a
     no_trouble(page)
 
 
+def tiny_study(**changes: Any) -> dict[str, Any]:
+    """3 x 3 cells of 10 m, 10 s epochs, TRT 40 s: N = 4 instants, every robot starting in the
+    corner cell. R robots explore at most 1 + 3R cells by t_4 (each adds at most one a epoch) and
+    every cell is within two moves of the corner, so ERR 0.3, 0.5 and 0.9 (K = 3, 5 and 9 of the
+    9 cells) take 1, 2 and 3 robots (as tests/api/test_studies.py's tiny study, ERR 0.3 added).
+    Curves for 1 and 2 robots: 1, 2, 3, 4 and 1, 3, 5, 7 cells, meeting the bound."""
+    study: dict[str, Any] = {
+        "name": "browser study",
+        "scenario": {
+            "name": "30 m block",
+            "area": {"width_m": 30, "height_m": 30},
+            "cell_size_m": 10,
+            "speed_mps": 1.0,
+            "epoch_s": 10,
+            "start": {"x_m": 5, "y_m": 5},
+            "exploration_rate": 0.5,
+            "target_response_time_s": 40,
+            "fleet": {"profile": "wheeled", "available": 3},
+            "solver": {"coverage_time_limit_s": 600},
+        },
+        "vary": {"exploration_rate": [0.3, 0.5, 0.9]},
+        "curves": {"fleet_sizes": [1, 2]},
+    }
+    study.update(changes)
+    return study
+
+
+def slow_study(points: int = 2) -> dict[str, Any]:
+    """Points that each search for seconds (``slow_scenario``'s maze), so a cancel lands first."""
+    return {"name": "slow study", "scenario": slow_scenario(), "vary": {"exploration_rate": [0.95, 0.96][:points]}}
+
+
+def paste_study(page: Page, study: dict[str, Any]) -> None:
+    page.locator("#study-json").fill(json.dumps(study, indent=2))
+    page.get_by_role("button", name="Start this study").click()
+
+
+def test_a_study_from_the_page_to_its_figures(page: Page, open_service: Service, artifacts: Path) -> None:
+    page.goto(open_service.url + "/#/studies")
+    expect(page.get_by_role("heading", name="Studies")).to_be_visible()
+    expect(page.get_by_text("No studies yet.")).to_be_visible()
+    shot(page, artifacts, "20-studies-empty")
+    page.get_by_role("link", name="New study").click()
+    expect(page.get_by_role("heading", name="New study")).to_be_visible()
+    example = json.loads(page.locator("#study-json").input_value())
+    assert set(example) == {"name", "scenario", "vary", "curves"}
+    shot(page, artifacts, "21-new-study-example")
+
+    # The service's errors point into the request; they are listed beside the box with them.
+    paste_study(page, tiny_study(vary={"exploration_rate": [0.5, 1.5]}))
+    problem = page.locator("#study-problems .problem")
+    expect(problem).to_contain_text("/vary/exploration_rate/1")
+    expect(problem).to_contain_text("less than or equal to 1")
+    expect(page.locator("#study-json")).to_have_attribute("aria-invalid", "true")
+    shot(page, artifacts, "22-new-study-validation-error")
+    paste_study(page, tiny_study(curves={"fleet_sizes": [1, 1]}))
+    expect(problem).to_contain_text("/curves")
+    page.locator("#study-json").fill("{not json")
+    page.get_by_role("button", name="Start this study").click()
+    expect(problem).to_contain_text("not valid JSON")
+    assert httpx.get(f"{open_service.url}/studies").json()["items"] == []
+
+    paste_study(page, tiny_study())
+    expect(page.get_by_role("heading", name="browser study")).to_be_visible()
+    study_id = page.url.rsplit("/", 1)[1]
+    shot(page, artifacts, "23-study-submitted")
+    expect(page.locator(".page-head .badge")).to_have_attribute("data-status", "succeeded", timeout=WAIT_MS)
+    expect(page.locator("#study-progress")).to_contain_text("3 / 3")
+    # The table: the varied key by its name, the fleet sizes known by reasoning (tiny_study).
+    expect(page.locator("table.points thead")).to_contain_text("exploration_rate")
+    rows = page.locator("table.points tbody tr")
+    expect(rows).to_have_count(3)
+    expect(rows.locator('td[data-parameter="exploration_rate"]')).to_have_text(["0.3", "0.5", "0.9"])
+    expect(rows.locator("td.fleet-size")).to_have_text(["1", "2", "3"])
+    expect(rows.locator("td.proven")).to_have_text(["✔ proven"] * 3)
+    expect(rows.locator(".badge")).to_have_text(["✔ succeeded"] * 3)
+    document = httpx.get(f"{open_service.url}/studies/{study_id}").json()
+    assert [row["fleet_size"] for row in document["table"]] == [1, 2, 3]
+
+    # A chart per point, one curve per fleet size of the curves (all proven: no bound drawn),
+    # and ERR.
+    charts = page.locator(".study-curves .chart")
+    expect(charts).to_have_count(3)
+    expect(page.locator(".study-curves .chart canvas")).to_have_count(3)
+    for index, err in enumerate((30, 50, 90)):
+        chart = page.locator(f"#chart-point-{index}")
+        expect(chart).to_have_attribute("data-fleet-sizes", "1,2")
+        expect(chart.locator(".u-legend .u-label")).to_have_text(["epoch", "1 robot", "2 robots", f"ERR {err}%"])
+    # The server's figures, fetched once every point has finished.
+    figures = page.locator(".study-figure")
+    expect(figures).to_have_count(2)
+    assert [f.get_attribute("data-figure") for f in figures.all()] == ["fleet_size-exploration_rate", "curves"]
+    images = page.locator(".study-figure img")
+    expect(images).to_have_count(2)
+    for image in images.all():
+        expect(image).to_have_attribute("src", re.compile("^blob:"))
+        page.wait_for_function("img => img.complete && img.naturalWidth > 0", arg=image.element_handle())
+    shot(page, artifacts, "24-study-finished")
+    page.locator(".study-curves").scroll_into_view_if_needed()
+    page.screenshot(path=str(artifacts / "25-study-charts-viewport.png"))
+    page.locator(".study-figures").scroll_into_view_if_needed()
+    page.screenshot(path=str(artifacts / "26-study-figures-viewport.png"))
+    with page.expect_download() as download:
+        page.get_by_role("button", name="PNG of curves").click()
+    assert download.value.suggested_filename == "curves.png"
+
+    # Each point links to its mission's page, which links back.
+    rows.nth(1).get_by_role("link", name="mission of point 1").click()
+    expect(page.locator(".page-head .badge")).to_have_attribute("data-status", "succeeded")
+    expect(page.locator(".meta")).to_contain_text("point 1 of")
+    expect(page.locator("path.robot-path")).to_have_count(2)
+    shot(page, artifacts, "27-study-point-mission")
+    page.get_by_role("link", name="its study").click()
+    expect(page.get_by_role("heading", name="browser study")).to_be_visible()
+
+    page.get_by_role("link", name="Studies", exact=True).click()
+    row = page.locator(f'tr[data-study="{study_id}"]')
+    expect(row.locator(".badge")).to_have_attribute("data-status", "succeeded")
+    expect(row).to_contain_text("3 / 3")
+    shot(page, artifacts, "28-studies-list")
+
+    for name, viewport in (("desktop", {"width": 1280, "height": 800}), ("tablet", TABLET)):
+        page.set_viewport_size(viewport)
+        page.goto(f"{open_service.url}/#/studies/{study_id}")
+        expect(page.locator(".study-figure img")).to_have_count(2)
+        expect(page.locator(".study-curves .chart canvas")).to_have_count(3)
+        _no_horizontal_scroll(page)
+        shot(page, artifacts, f"29-{name}-study")
+        page.goto(f"{open_service.url}/#/studies/new")
+        expect(page.locator("#study-json")).to_be_visible()
+        _no_horizontal_scroll(page)
+    no_trouble(page)
+
+
+def test_a_study_canceled_from_its_page(page: Page, open_service: Service, artifacts: Path) -> None:
+    created = httpx.post(f"{open_service.url}/studies", json=slow_study())
+    assert created.status_code == 202, created.text
+    study_id = created.json()["id"]
+    page.goto(f"{open_service.url}/#/studies/{study_id}")
+    expect(page.locator(".page-head .badge")).to_have_attribute("data-status", re.compile("queued|running"))
+    expect(page.locator(".study-figures")).to_contain_text("Drawn once every point has finished")
+    shot(page, artifacts, "30-study-running")
+    page.get_by_role("button", name="Cancel study").click()
+    expect(page.locator(".page-head .badge")).to_have_attribute("data-status", "canceled", timeout=WAIT_MS)
+    expect(page.get_by_role("button", name="Cancel study")).to_have_count(0)
+    expect(page.locator("table.points .badge").first).to_have_attribute("data-status", re.compile("canceled|succeeded"))
+    shot(page, artifacts, "31-study-canceled")
+    page.get_by_role("link", name="Studies", exact=True).click()
+    expect(page.locator(f'tr[data-study="{study_id}"] .badge')).to_have_attribute("data-status", "canceled")
+    no_trouble(page)
+
+
 def test_the_key_prompt_and_a_viewer_without_create_buttons(
     page: Page, keyed_service: Service, artifacts: Path
 ) -> None:
@@ -274,6 +428,27 @@ def test_the_key_prompt_and_a_viewer_without_create_buttons(
     expect(page.get_by_role("button", name="New profile")).to_have_count(0)
     expect(page.get_by_role("button", name="Edit")).to_have_count(0)
     shot(page, artifacts, "16-viewer-profiles")
+
+    # A study still planning: the viewer sees it, but neither New study nor a cancel button.
+    study = httpx.post(
+        f"{keyed_service.url}/studies", json=slow_study(), headers={"Authorization": f"Bearer {operator}"}
+    )
+    assert study.status_code == 202, study.text
+    study_id = study.json()["id"]
+    page.get_by_role("link", name="Studies", exact=True).click()
+    row = page.locator(f'tr[data-study="{study_id}"]')
+    expect(row.locator(".badge")).to_have_attribute("data-status", re.compile("queued|running"))
+    expect(page.get_by_role("link", name="New study")).to_have_count(0)
+    expect(page.get_by_role("button", name="Cancel")).to_have_count(0)
+    row.get_by_role("link").first.click()
+    expect(page.get_by_role("heading", name="slow study")).to_be_visible()
+    expect(page.locator(".page-head .badge")).to_have_attribute("data-status", re.compile("queued|running"))
+    expect(page.get_by_role("button", name="Cancel study")).to_have_count(0)
+    shot(page, artifacts, "16-viewer-study")
+    canceled = httpx.post(
+        f"{keyed_service.url}/studies/{study_id}/cancel", headers={"Authorization": f"Bearer {operator}"}
+    )
+    assert canceled.status_code == 202, canceled.text
     no_trouble(page)
 
 

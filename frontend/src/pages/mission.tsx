@@ -430,6 +430,11 @@ export function MissionPage(props: { id: string }) {
             {" "}· replan of <a href={`#/missions/${mission.parent_id}`}>its parent</a>
           </>
         )}
+        {mission.study_id && (
+          <>
+            {" "}· point {mission.study_index} of <a href={`#/studies/${mission.study_id}`}>its study</a>
+          </>
+        )}
       </p>
       <ProblemBox errors={errors} />
       {mission.error && <ProblemBox errors={new Errors(mission.error.errors ?? [], mission.error.detail ?? mission.error.title)} title={mission.error.title} />}
