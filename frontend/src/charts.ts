@@ -132,7 +132,8 @@ export function studyCurvesChart(container: HTMLElement, curves: StudyCurve[], e
     ...sized(container),
     title,
     scales: { x: { time: false }, y: { range: [0, 100] } },
-    axes: [{ label: "epoch" }, { label: "explored [%]" }],
+    // Epochs are whole numbers: ticks at 1, 2, 5, 10, ... epochs apart.
+    axes: [{ label: "epoch", incrs: [1, 2, 5, 10, 20, 50, 100, 200, 500, 1000] }, { label: "explored [%]" }],
     series,
     hooks: { draw: [label] },
   };

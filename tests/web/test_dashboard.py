@@ -3,8 +3,8 @@ a real ``sarplan serve``: create a mission through the form, watch it succeed, r
 the map (one path per robot, the slider moves the robots), open the charts, the trials and a
 download; a validation error beside its field; a study pasted as JSON, watched until it
 finishes, its table, curves and figures, and a study canceled; the key prompt and a viewer
-without create or cancel buttons; the desktop (1280 x 800) and tablet (820 x 1180) layouts. Every step is a screenshot in
-the ``artifacts`` folder (printed at the start of the run).
+without create or cancel buttons; the desktop (1280 x 800) and tablet (820 x 1180) layouts.
+Every step is a screenshot in the ``artifacts`` folder (printed at the start of the run).
 """
 
 from __future__ import annotations
@@ -270,7 +270,11 @@ def tiny_study(**changes: Any) -> dict[str, Any]:
 
 def slow_study(points: int = 2) -> dict[str, Any]:
     """Points that each search for seconds (``slow_scenario``'s maze), so a cancel lands first."""
-    return {"name": "slow study", "scenario": slow_scenario(), "vary": {"exploration_rate": [0.95, 0.96][:points]}}
+    return {
+        "name": "slow study",
+        "scenario": slow_scenario(),
+        "vary": {"exploration_rate": [0.95, 0.96][:points]},
+    }
 
 
 def paste_study(page: Page, study: dict[str, Any]) -> None:
@@ -328,11 +332,16 @@ def test_a_study_from_the_page_to_its_figures(page: Page, open_service: Service,
     for index, err in enumerate((30, 50, 90)):
         chart = page.locator(f"#chart-point-{index}")
         expect(chart).to_have_attribute("data-fleet-sizes", "1,2")
-        expect(chart.locator(".u-legend .u-label")).to_have_text(["epoch", "1 robot", "2 robots", f"ERR {err}%"])
+        expect(chart.locator(".u-legend .u-label")).to_have_text(
+            ["epoch", "1 robot", "2 robots", f"ERR {err}%"]
+        )
     # The server's figures, fetched once every point has finished.
     figures = page.locator(".study-figure")
     expect(figures).to_have_count(2)
-    assert [f.get_attribute("data-figure") for f in figures.all()] == ["fleet_size-exploration_rate", "curves"]
+    assert [f.get_attribute("data-figure") for f in figures.all()] == [
+        "fleet_size-exploration_rate",
+        "curves",
+    ]
     images = page.locator(".study-figure img")
     expect(images).to_have_count(2)
     for image in images.all():
@@ -386,7 +395,9 @@ def test_a_study_canceled_from_its_page(page: Page, open_service: Service, artif
     page.get_by_role("button", name="Cancel study").click()
     expect(page.locator(".page-head .badge")).to_have_attribute("data-status", "canceled", timeout=WAIT_MS)
     expect(page.get_by_role("button", name="Cancel study")).to_have_count(0)
-    expect(page.locator("table.points .badge").first).to_have_attribute("data-status", re.compile("canceled|succeeded"))
+    expect(page.locator("table.points .badge").first).to_have_attribute(
+        "data-status", re.compile("canceled|succeeded")
+    )
     shot(page, artifacts, "31-study-canceled")
     page.get_by_role("link", name="Studies", exact=True).click()
     expect(page.locator(f'tr[data-study="{study_id}"] .badge')).to_have_attribute("data-status", "canceled")

@@ -12,20 +12,19 @@ import type { Study, StudyPage as StudyList, StudyRow, StudyStatus, StudySummary
 
 const UNFINISHED: StudyStatus[] = ["queued", "running"];
 
-function ProgressBar(props: { study: StudySummary }) {
+function ProgressBar(props: { study: StudySummary; words?: boolean }) {
   const p = props.study.progress;
-  const parts = [`${p.succeeded} succeeded`];
-  if (p.failed) parts.push(`${p.failed} failed`);
-  if (p.canceled) parts.push(`${p.canceled} canceled`);
-  if (p.running) parts.push(`${p.running} running`);
-  if (p.queued) parts.push(`${p.queued} queued`);
+  const parts: string[] = [];
+  for (const [n, word] of [[p.succeeded, "succeeded"], [p.failed, "failed"], [p.canceled, "canceled"], [p.running, "running"], [p.queued, "queued"]] as const)
+    if (n) parts.push(`${n} ${word}`);
   return (
     <span class="study-progress">
       <progress max={p.total} value={p.finished} aria-label={`${p.finished} of ${p.total} points finished`} />
       <span class="done">
         {p.finished} / {p.total}
+        {props.words && " points finished"}
       </span>
-      <small>{parts.join(" · ")}</small>
+      {parts.length > 0 && <small>({parts.join(" · ")})</small>}
     </span>
   );
 }
@@ -182,6 +181,19 @@ function PointTable(props: { study: Study }) {
 
 const MAX_CHARTS = 36;
 
+/** What the chart shows, in words: each size's explored % by the last epoch, and whether the
+ * bound is met. */
+function curvesText(row: StudyRow): string {
+  const parts = (row.curves ?? []).map((c) => {
+    const last = c.values[c.values.length - 1];
+    const robots = `${c.fleet_size} robot${c.fleet_size === 1 ? "" : "s"}`;
+    if (!last) return robots;
+    const bound = c.proven ? "proven" : `bound ${last.upper_bound_percent.toFixed(1)} %`;
+    return `${robots}: ${last.explored_percent.toFixed(1)} % by epoch ${last.instant - 1} (${bound})`;
+  });
+  return parts.join("; ");
+}
+
 function PointChart(props: { study: Study; row: StudyRow }) {
   const el = useRef<HTMLDivElement>(null);
   const { row } = props;
@@ -197,8 +209,9 @@ function CurveCharts(props: { study: Study }) {
     <section class="study-curves" aria-labelledby="curves-heading">
       <h2 id="curves-heading">Coverage curves</h2>
       <p class="hint">
-        At each point, the most cells {sizes} robot(s) of its profile explore by each epoch: the plan found as a solid line
-        (labelled with its fleet size at its end), the proven upper bound thin and dashed where it is higher, ERR dotted.
+        At each point, the most cells a fleet of each size ({sizes} robots of the point's profile) explores by each epoch:
+        the plan found as a solid line (labelled with its fleet size at its end), the proven upper bound thin and dashed
+        where it is higher, ERR dotted.
       </p>
       {drawn.length === 0 ? (
         <p>No point has its curves yet.</p>
@@ -207,10 +220,7 @@ function CurveCharts(props: { study: Study }) {
           {drawn.slice(0, MAX_CHARTS).map((row) => (
             <figure key={row.index}>
               <PointChart study={study} row={row} />
-              <figcaption>
-                {pointName(study, row)}
-                {row.curves!.some((c) => !c.proven) && " · some sizes may do better where the bound is higher"}
-              </figcaption>
+              <figcaption>{curvesText(row)}</figcaption>
             </figure>
           ))}
         </div>
@@ -309,7 +319,7 @@ export function StudyPage(props: { id: string }) {
       </p>
       <ProblemBox errors={errors} />
       <div class={finished ? "study-progress-panel" : "study-progress-panel live"} aria-live="polite" id="study-progress">
-        <ProgressBar study={study} /> points finished
+        <ProgressBar study={study} words />
       </div>
       <PointTable study={study} />
       {study.curve_fleet_sizes && <CurveCharts study={study} />}
@@ -368,7 +378,10 @@ export function NewStudyPage() {
       const study = await send<Study>("POST", "/studies", body, { "Idempotency-Key": crypto.randomUUID() });
       go(`#/studies/${study.id}`);
     } catch (x) {
-      setErrors(Errors.of(x));
+      const found = Errors.of(x);
+      // The detail joins every error with its pointer: list them once, under a count.
+      const n = found.list.length;
+      setErrors(n ? new Errors(found.list, n === 1 ? "One problem, at its place in the request:" : `${n} problems, each at its place in the request:`) : found);
     } finally {
       setBusy(false);
     }
