@@ -398,6 +398,11 @@ def test_a_study_canceled_from_its_page(page: Page, open_service: Service, artif
     expect(page.locator("table.points .badge").first).to_have_attribute(
         "data-status", re.compile("canceled|succeeded")
     )
+    # A canceled study's figures draw what was planned (here: nothing) and say so.
+    expect(page.locator(".study-figure img")).to_have_count(1)
+    page.wait_for_function(
+        "img => img.complete && img.naturalWidth > 0", arg=page.locator(".study-figure img").element_handle()
+    )
     shot(page, artifacts, "31-study-canceled")
     page.get_by_role("link", name="Studies", exact=True).click()
     expect(page.locator(f'tr[data-study="{study_id}"] .badge')).to_have_attribute("data-status", "canceled")
