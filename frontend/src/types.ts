@@ -86,6 +86,7 @@ export interface PathPoint {
 export interface RobotPlan {
   robot_id: number;
   profile: string | null;
+  launch_point?: string | null;
   path: PathPoint[];
   battery_j: number[];
   energy_used_j: number;
@@ -103,6 +104,36 @@ export interface ProfileDoc {
   max_speed_mps: number;
   read_only?: boolean;
 }
+export interface CompositionEntry {
+  profile: string;
+  count: number;
+  available: number;
+  cost_each: number;
+}
+export interface LaunchPointPlan {
+  name: string;
+  col: number;
+  row: number;
+  x_m: number;
+  y_m: number;
+  max_robots: number | null;
+  robots: number;
+}
+/** Why no fleet within TFS meets ERR within TRT, and what would (Plan.infeasibility). */
+export interface Infeasibility {
+  binding_resource: "time" | "energy" | "reach";
+  binding_resource_proven: boolean;
+  binding_reason: string;
+  shortest_trt_s: number | null;
+  shortest_trt_lower_bound_s: number | null;
+  shortest_trt_proven: boolean;
+  shortest_trt_completion_s: number | null;
+  no_trt_suffices: boolean;
+  largest_err: number;
+  largest_err_upper_bound: number;
+  largest_err_proven: boolean;
+  trt_search_limit_s?: number | null;
+}
 export interface Plan {
   scenario_name: string;
   status: string;
@@ -110,7 +141,13 @@ export interface Plan {
   fleet_size: number | null;
   fleet_size_proven_minimal: boolean;
   optimal: boolean;
+  total_fleet_size: number;
   profiles: ProfileDoc[];
+  objective?: "robots" | "cost";
+  composition?: CompositionEntry[] | null;
+  total_cost?: number | null;
+  launch_points?: LaunchPointPlan[] | null;
+  infeasibility?: Infeasibility | null;
   grid: { cols: number; rows: number; cell_size_m: number; free_cells: number; required_cells: number; instants: number; epoch_s: number; horizon_s: number };
   exploration_rate: number;
   target_response_time_s: number;

@@ -10,7 +10,7 @@ import { useSession } from "../session";
 import { seriesStyle, viridis, UNEXPLORED } from "../palette";
 import { Errors, Field, ProblemBox, StatusBadge, fieldId, percent, seconds, when } from "../ui";
 import { progressText } from "./missions";
-import { FINISHED, type Mission, type Plan, type PlanMap, type Trial } from "../types";
+import { FINISHED, type Infeasibility, type Mission, type Plan, type PlanMap, type RobotPlan, type Trial } from "../types";
 
 function TrialTable(props: { trials: Trial[]; caption: string }) {
   if (props.trials.length === 0) return <p>No trial finished yet.</p>;
@@ -103,6 +103,12 @@ function Downloads(props: { id: string }) {
   );
 }
 
+/** " (wheeled, from gate)": a robot's profile and launch point, when the plan has them. */
+function robotNote(r: RobotPlan): string {
+  const parts = [r.profile, r.launch_point ? `from ${r.launch_point}` : null].filter((x) => x);
+  return parts.length ? ` (${parts.join(", ")})` : "";
+}
+
 function Legend(props: { plan: Plan }) {
   const last = props.plan.grid.horizon_s;
   return (
@@ -124,12 +130,12 @@ function Legend(props: { plan: Plan }) {
         {props.plan.robots.map((r, i) => {
           const style = seriesStyle(i);
           return (
-            <li key={r.robot_id}>
+            <li key={r.robot_id} data-robot={r.robot_id}>
               <svg width="36" height="10" aria-hidden="true">
                 <line x1="0" y1="5" x2="36" y2="5" stroke={style.colour} stroke-width="3" stroke-dasharray={style.dash.join(" ") || undefined} />
               </svg>
               {style.marker} robot {r.robot_id}
-              {r.profile ? ` (${r.profile})` : ""}
+              {robotNote(r)}
             </li>
           );
         })}
@@ -164,6 +170,7 @@ function MapPanel(props: { plan: Plan; doc: PlanMap }) {
   }, [playing, doc.instants]);
   const time = doc.times_s[instant - 1] ?? 0;
   const unit = doc.frame === "local" ? "m" : "°";
+  const mixed = plan.profiles.length > 1;
   return (
     <div class="map-panel">
       <div class="map" ref={container} id="plan-map" role="region" aria-label={`Map of the plan (${doc.frame === "local" ? "local frame, metres" : "lon/lat"})`} />
@@ -201,7 +208,10 @@ function MapPanel(props: { plan: Plan; doc: PlanMap }) {
             const battery = plan.robots[i]?.battery_j[Math.min(instant, plan.robots[i].battery_j.length) - 1];
             return (
               <tr key={r.robot_id} data-robot={r.robot_id}>
-                <td>{seriesStyle(i).marker} {r.robot_id}</td>
+                <td>
+                  {seriesStyle(i).marker} {r.robot_id}
+                  {mixed && r.profile && <small class="robot-profile"> {r.profile}</small>}
+                </td>
                 <td class="position">{p.map((v) => Number(v.toFixed(doc.frame === "local" ? 1 : 6))).join(", ")}</td>
                 <td>{battery !== undefined ? `${(battery / 1000).toFixed(1)} kJ` : "–"}</td>
               </tr>
@@ -338,6 +348,58 @@ function ReplanForm(props: { mission: Mission; plan: Plan }) {
   );
 }
 
+const RESOURCE_WORDS: Record<Infeasibility["binding_resource"], string> = {
+  time: "time: more time alone would do",
+  energy: "energy: the batteries are short",
+  reach: "reach: too few cells are within TRT of where robots start",
+};
+
+/** "What would meet the target": the plan's infeasibility, each figure proven or with its bound. */
+function InfeasibilityPanel(props: { why: Infeasibility; plan: Plan }) {
+  const { why, plan } = props;
+  const fleet = `all ${plan.total_fleet_size} robot(s)`;
+  let trt: string;
+  if (why.no_trt_suffices) trt = `No TRT, however long, meets ERR ${percent(plan.exploration_rate)} with ${fleet} (proven).`;
+  else if (why.shortest_trt_s !== null) {
+    trt = `${seconds(why.shortest_trt_s)} with ${fleet}`;
+    trt += why.shortest_trt_proven
+      ? " (proven: the shortest)"
+      : ` (found by a plan; no TRT below ${seconds(why.shortest_trt_lower_bound_s)} does, proven)`;
+    if (why.shortest_trt_completion_s !== null) trt += `; that plan explores the last required cell at ${seconds(why.shortest_trt_completion_s)}`;
+    trt += ".";
+  } else {
+    trt = `None found${why.trt_search_limit_s ? ` up to ${seconds(why.trt_search_limit_s)}` : ""}`;
+    trt += why.shortest_trt_lower_bound_s !== null ? `; no TRT below ${seconds(why.shortest_trt_lower_bound_s)} does (proven).` : ".";
+  }
+  const err = why.largest_err_proven
+    ? `${percent(why.largest_err)} (proven: no more is reachable)`
+    : `${percent(why.largest_err)} found by a plan, at most ${percent(why.largest_err_upper_bound)} (proven bound)`;
+  return (
+    <section class="explain" role="region" aria-labelledby="explain-title">
+      <h2 id="explain-title">What would meet the target</h2>
+      <p class="hint">
+        No fleet of at most {plan.total_fleet_size} robot(s) explores {percent(plan.exploration_rate)} within {seconds(plan.target_response_time_s)}. What would:
+      </p>
+      <dl>
+        <div data-explain="trt">
+          <dt>Shortest TRT meeting ERR {percent(plan.exploration_rate)}</dt>
+          <dd>{trt}</dd>
+        </div>
+        <div data-explain="err">
+          <dt>Largest ERR within TRT {seconds(plan.target_response_time_s)}</dt>
+          <dd>{err}</dd>
+        </div>
+        <div data-explain="binding">
+          <dt>Binding resource</dt>
+          <dd>
+            <strong>{RESOURCE_WORDS[why.binding_resource]}</strong> ({why.binding_resource_proven ? "proven" : "not proven: the tighter of the energy and time bounds"}). {why.binding_reason}
+          </dd>
+        </div>
+      </dl>
+    </section>
+  );
+}
+
 type Tab = "map" | "charts" | "trials" | "downloads" | "replan";
 
 function PlanView(props: { mission: Mission; plan: Plan; doc: PlanMap }) {
@@ -354,13 +416,48 @@ function PlanView(props: { mission: Mission; plan: Plan; doc: PlanMap }) {
     <section class="plan">
       <p class="message">{props.plan.message}</p>
       <dl class="summary">
-        <div><dt>Status</dt><dd>{props.plan.status}{props.plan.optimal ? " (proven optimal)" : ""}</dd></div>
-        <div><dt>Fleet</dt><dd>{props.plan.fleet_size ?? "–"} robot(s){props.plan.fleet_size_proven_minimal ? ", proven minimal" : ""}</dd></div>
+        <div data-summary="status">
+          <dt>Status</dt>
+          <dd>
+            {!props.plan.feasible && <span aria-hidden="true">✖ </span>}
+            {props.plan.status.replace(/_/g, " ")}
+            {props.plan.optimal ? " (proven optimal)" : ""}
+          </dd>
+        </div>
+        <div data-summary="fleet">
+          <dt>Fleet</dt>
+          <dd>
+            {props.plan.fleet_size !== null
+              ? `${props.plan.fleet_size} robot(s)${props.plan.fleet_size_proven_minimal ? ", proven minimal" : ""}`
+              : `no fleet of at most ${props.plan.total_fleet_size} meets the target${props.plan.robots.length ? ` (shown: all ${props.plan.robots.length})` : ""}`}
+          </dd>
+        </div>
+        {props.plan.composition && (
+          <div data-summary="composition">
+            <dt>Composition</dt>
+            <dd>
+              {props.plan.composition.map((c) => `${c.count} ${c.profile}`).join(" + ")}
+              {props.plan.total_cost !== null && props.plan.total_cost !== undefined ? `, cost ${Number(props.plan.total_cost.toFixed(2))}` : ""}
+              {props.plan.objective === "cost" ? " (least cost)" : " (fewest robots)"}
+            </dd>
+          </div>
+        )}
+        {props.plan.launch_points && (
+          <div data-summary="launch-points">
+            <dt>Launch points</dt>
+            <dd>
+              {props.plan.launch_points
+                .map((p) => `${p.name}: ${p.robots}${p.max_robots !== null ? ` of at most ${p.max_robots}` : ""} robot(s)`)
+                .join("; ")}
+            </dd>
+          </div>
+        )}
         <div><dt>Completion</dt><dd>{seconds(props.plan.completion_s)}</dd></div>
         <div><dt>Explored</dt><dd>{percent(props.plan.explored_fraction)} (ERR {percent(props.plan.exploration_rate)})</dd></div>
         <div><dt>TRT</dt><dd>{seconds(props.plan.target_response_time_s)}</dd></div>
         <div><dt>Grid</dt><dd>{props.plan.grid.cols} × {props.plan.grid.rows} cells of {props.plan.grid.cell_size_m} m, {props.plan.grid.free_cells} free</dd></div>
       </dl>
+      {props.plan.infeasibility && <InfeasibilityPanel why={props.plan.infeasibility} plan={props.plan} />}
       <div class="tabs" role="tablist" aria-label="Plan">
         {tabs.map(([id, label]) => (
           <button key={id} type="button" role="tab" id={`tab-${id}`} aria-selected={tab === id} aria-controls={`panel-${id}`} onClick={() => setTab(id)}>

@@ -134,16 +134,22 @@ export function NewMissionPage() {
 
   const scenario = (): Record<string, unknown> => {
     const s: Record<string, unknown> = { name, cell_size_m: Number(cellSize), speed_mps: Number(speed), exploration_rate: Number(err) / 100, target_response_time_s: Number(trt), connectivity: Number(connectivity) };
+    // The service's local frame has its origin at the area's south-west corner: for a polygon,
+    // that of its bounding box, so the drawing's obstacles and points move with it.
+    let [dx, dy] = [0, 0];
     if (areaKind === "rectangle") s.area = { width_m: Number(width), height_m: Number(height), ...(origin ? { origin } : {}) };
     else {
+      if (polygon.length) [dx, dy] = [Math.min(...polygon.map((p) => p[0])), Math.min(...polygon.map((p) => p[1]))];
       const o = origin ?? { lon: 0, lat: 0 };
       const ring = polygon.map((p) => toLonLat(p, o));
       if (ring.length) ring.push(ring[0]);
       s.area = { polygon: { type: "Polygon", coordinates: [ring] } };
     }
-    if (obstacles.length) s.obstacles = obstacles.map((o) => ({ x_m: o.x, y_m: o.y, width_m: o.w, height_m: o.h }));
-    if (startMode === "start" && start) s.start = { x_m: start[0], y_m: start[1] };
-    if (startMode === "launch" && launch.length) s.launch_points = launch.map((l) => ({ name: l.name, x_m: l.x, y_m: l.y, ...(l.max ? { max_robots: Number(l.max) } : {}) }));
+    const x = (v: number) => Number((v - dx).toFixed(3));
+    const y = (v: number) => Number((v - dy).toFixed(3));
+    if (obstacles.length) s.obstacles = obstacles.map((o) => ({ x_m: x(o.x), y_m: y(o.y), width_m: o.w, height_m: o.h }));
+    if (startMode === "start" && start) s.start = { x_m: x(start[0]), y_m: y(start[1]) };
+    if (startMode === "launch" && launch.length) s.launch_points = launch.map((l) => ({ name: l.name, x_m: x(l.x), y_m: y(l.y), ...(l.max ? { max_robots: Number(l.max) } : {}) }));
     s.fleet = fleetKind === "profile" ? { profile, available: Number(available) } : { mix: mix.map((m) => ({ profile: m.profile, available: Number(m.available), cost: Number(m.cost) })), objective };
     return s;
   };
