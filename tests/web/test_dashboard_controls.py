@@ -51,12 +51,22 @@ def test_a_polygon_area_around_a_typed_origin(page: Page, open_service: Service,
     assert len(drawn) == 4, drawn
     page.get_by_role("button", name="Finish polygon").click()
     expect(page.get_by_role("button", name="Finish polygon")).to_have_count(0)
+    # A start inside the polygon: the service's frame has its origin at the polygon's bounding
+    # box's south-west corner, so the form moves the drawn start with it.
+    page.locator('[data-tool="start"]').click()
+    click_map(page, "#draw-map", 0.5, 0.5)
+    start = [float(page.locator(f'.field[data-pointer="/start/{k}_m"] input').input_value()) for k in "xy"]
     fill(page, "/area/origin/lon", "11.3426")
     fill(page, "/area/origin/lat", "44.4949")
     shot(page, artifacts, "40-polygon-drawn")
 
     _, plan, doc = plan_and_wait(page, open_service.url)
     assert plan["status"] != "infeasible" and plan["feasible"], plan["message"]
+    low = [min(float(p[k]) for p in drawn) for k in (0, 1)]
+    cell = plan["grid"]["cell_size_m"]
+    assert abs(plan["start"]["x_m"] - (start[0] - low[0])) <= cell / 2 + 0.5, (plan["start"], start, low)
+    assert abs(plan["start"]["y_m"] - (start[1] - low[1])) <= cell / 2 + 0.5, (plan["start"], start, low)
+    assert all(r["path"][0]["x_m"] == plan["start"]["x_m"] for r in plan["robots"])
     ring = plan["scenario"]["area"]["polygon"]["coordinates"][0]
     assert len(ring) == 5 and ring[0] == ring[-1]
     assert all(abs(lon - 11.3426) < 0.001 and abs(lat - 44.4949) < 0.001 for lon, lat in ring)
@@ -174,7 +184,8 @@ def test_a_running_mission_canceled_from_its_page(page: Page, open_service: Serv
     assert httpx.get(f"{open_service.url}/missions/{mission_id}").json()["status"] == "canceled"
     shot(page, artifacts, "47-mission-canceled")
     page.get_by_role("link", name="Missions").click()
-    expect(page.locator(f'tr[data-mission="{mission_id}"] .badge')).to_have_attribute("data-status", "canceled")
+    row = page.locator(f'tr[data-mission="{mission_id}"]')
+    expect(row.locator(".badge")).to_have_attribute("data-status", "canceled")
     no_trouble(page)
 
 
