@@ -260,7 +260,8 @@ def _binding(
     if energy < k:
         return "energy", True, f"the batteries pay for at most {energy} explored cells, {k} required"
     if reach < k:
-        where = f"within {n - 1} moves of the launch points"
+        start = "the start" if len(instance.launch) == 1 else "a launch point"
+        where = f"within {n - 1} moves of {start}"
         return "reach", True, f"only {reach} cells are {where}, {k} required"
     if time < k:
         return "time", True, f"one new cell per robot per epoch: at most {time} cells by TRT, {k} required"
