@@ -67,6 +67,20 @@ def _time_axis(axes: Axes, plan: Plan) -> None:
     top.tick_params(labelsize=LEGEND_PT, colors=NOTE_COLOUR)
 
 
+def _trt_line(axes: Axes, plan: Plan, colour: str, linewidth: float) -> None:
+    """The vertical TRT line (gid "trt"), under the plan's lines."""
+    trt = plan.target_response_time_s
+    axes.axvline(
+        trt,
+        gid="trt",
+        label=f"TRT {trt:g} s",
+        color=colour,
+        linestyle="-.",
+        linewidth=linewidth,
+        zorder=REFERENCE_ZORDER,
+    )
+
+
 def _robots(count: int) -> str:
     return f"{count} robot" if count == 1 else f"{count} robots"
 
@@ -138,16 +152,7 @@ def explored_figure(plan: Plan) -> Figure:
         linewidth=1.2,
         zorder=REFERENCE_ZORDER,
     )
-    trt = plan.target_response_time_s
-    axes.axvline(
-        trt,
-        gid="trt",
-        label=f"TRT {trt:g} s",
-        color=REFERENCE_COLOUR,
-        linestyle="-.",
-        linewidth=1.2,
-        zorder=REFERENCE_ZORDER,
-    )
+    _trt_line(axes, plan, REFERENCE_COLOUR, 1.2)
     reached = [p for p in plan.timeline if p.explored_cells >= plan.grid.required_cells]
     if plan.feasible and plan.completion_s is not None and reached:
         axes.plot(
@@ -250,16 +255,7 @@ def battery_figure(plan: Plan) -> Figure:
             linewidth=1.2,
             zorder=REFERENCE_ZORDER,
         )
-    trt = plan.target_response_time_s
-    axes.axvline(
-        trt,
-        gid="trt",
-        label=f"TRT {trt:g} s",
-        color=NOTE_COLOUR,
-        linestyle="-.",
-        linewidth=1.0,
-        zorder=REFERENCE_ZORDER,
-    )
+    _trt_line(axes, plan, NOTE_COLOUR, 1.0)
     axes.set_ylim(0, 1.08 * max((profiles[name].battery_j for name in shown), default=1000.0) / 1000)
     if not plan.robots:
         note(axes, NO_PLAN)
