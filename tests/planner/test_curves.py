@@ -15,7 +15,9 @@ from typing import Any
 import pytest
 
 from app.planner import InvalidScenarioError, coverage_curve, parse_scenario, plan_with_curves
-from app.planner.types.curve import CoverageCurve
+from app.planner.fleet.curves import no_fewer_with_more
+from app.planner.types.curve import CoverageCurve, CurvePoint
+from app.planner.types.paths import RobotPlan
 from tests.planner.budgets import proving
 from tests.planner.oracle_fleet import JointSearch, fleet_problem, read_fleet_scenario
 from tests.planner.test_fleet_differential import random_mixed
@@ -111,3 +113,44 @@ def test_more_robots_explore_no_fewer_cells_at_any_instant() -> None:
                     assert q.explored_cells >= p.explored_cells, seed
             for q in large.points:
                 assert q.explored_cells <= q.upper_bound_cells
+
+
+def _curve(size: int, cells: list[int], bounds: list[int], robots: int) -> CoverageCurve:
+    free = 10
+    points = [
+        CurvePoint(
+            instant=i + 1,
+            time_s=10.0 * i,
+            explored_cells=c,
+            explored_fraction=c / free,
+            upper_bound_cells=b,
+            upper_bound_fraction=b / free,
+        )
+        for i, (c, b) in enumerate(zip(cells, bounds, strict=True))
+    ]
+    robot = RobotPlan(robot_id=1, path=[], battery_j=[], energy_used_j=0.0, cells_explored=0)
+    proven = cells == bounds
+    return CoverageCurve(
+        fleet_size=size,
+        profile="p",
+        proven=proven,
+        points=points,
+        robots=[robot] * robots,
+        message="m",
+        wall_time_s=0.0,
+    )
+
+
+def test_a_larger_fleet_is_raised_to_a_smaller_ones_counts() -> None:
+    """Known answer: where 3 robots' plan found fewer cells than 2 robots' at an instant, the 2
+    robots' count is shown (a plan of 3 with one staying put); a fleet that sends fewer robots
+    than the smaller one is left as it is."""
+    small = _curve(2, [1, 3, 5], [1, 3, 6], robots=2)
+    large = _curve(3, [1, 2, 6], [1, 4, 7], robots=3)
+    out = no_fewer_with_more([large, small])
+    assert [p.explored_cells for p in out[0].points] == [1, 3, 6]
+    assert [p.upper_bound_cells for p in out[0].points] == [1, 4, 7]
+    assert out[1] == small
+    assert not out[0].proven and "plan of 2 robot(s)" in out[0].message
+    fewer_sent = _curve(3, [1, 2, 6], [1, 4, 7], robots=1)
+    assert no_fewer_with_more([small, fewer_sent])[1] == fewer_sent
