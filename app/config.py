@@ -12,11 +12,12 @@ from functools import cache
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 from pydantic.fields import FieldInfo
 from pydantic_settings import BaseSettings, EnvSettingsSource, PydanticBaseSettingsSource, SettingsConfigDict
 
 from app.planner.types.limits import PlannerLimits
+from app.services.hosts import HostSyntaxError, parse_patterns
 
 DEFAULT_DATABASE_URL = "sqlite:///./sarplan.db"
 
@@ -151,6 +152,14 @@ class Settings(BaseSettings):
     rate_limit_per_minute: int = Field(
         default=600, ge=1, description="Requests one API key may make per minute (429 beyond)."
     )
+    auth_failures_per_minute: int = Field(
+        default=30,
+        ge=1,
+        description=(
+            "Requests with a bad API key one client address may make per minute; beyond, every "
+            "request of that address needing a key is a 429 until the minute ends (no key looked up)."
+        ),
+    )
     tenant_max_active_missions: int = Field(
         default=20,
         ge=1,
@@ -170,6 +179,14 @@ class Settings(BaseSettings):
     cors_origins: list[str] = Field(
         default_factory=list,
         description='Origins browsers may call the API from, as a JSON list (["https://desk.example"]).',
+    )
+    allowed_hosts: list[str] | None = Field(
+        default=None,
+        description=(
+            'Host header values the API answers, as a JSON list (["sarplan.example", "*.ops.example", '
+            '"10.0.0.5:8000"]); others get 421. Unset: while the service runs open, localhost, '
+            "127.0.0.1, [::1] and the address it is bound to, with its port; any Host while keys are on."
+        ),
     )
     basemap_url: str | None = Field(
         default=None,
@@ -218,6 +235,17 @@ class Settings(BaseSettings):
             return data  # let the validation of ``planner`` say what is wrong with it
         rest = {key: value for key, value in data.items() if key not in flat}
         return {**rest, "planner": {**nested, **flat}}
+
+    @field_validator("allowed_hosts")
+    @classmethod
+    def _host_entries(cls, entries: list[str] | None) -> list[str] | None:
+        """Each entry is name, name:port, *.domain or *: checked here, not at the first request."""
+        if entries is not None:
+            try:
+                parse_patterns(entries)
+            except HostSyntaxError as exc:
+                raise ValueError(str(exc)) from None
+        return entries
 
     @model_validator(mode="after")
     def _ordered_time_limits(self) -> Settings:

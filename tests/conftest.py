@@ -50,6 +50,10 @@ RUN_ID = f"{_BASE_RUN_ID}_{_XDIST_WORKER}" if _XDIST_WORKER else _BASE_RUN_ID
 TEST_QUEUE = f"sarplan-test-{RUN_ID}"
 TEST_RATE = 1_000_000
 """Per-key request rate of the test apps: tests poll freely; the rate limit tests set their own."""
+TEST_HOSTS = ["testserver"]
+"""SARPLAN_ALLOWED_HOSTS of the in-process test apps: the Host Starlette's TestClient sends (an
+open service would answer only to its loopback names). tests/api/test_host_check.py tests the
+defaults."""
 # Georeference for the paper's (local-frame) scenarios, so that their plans render as GeoJSON.
 TEST_ORIGIN = {"lon": 11.3426, "lat": 44.4949}
 FINISHED = {"succeeded", "failed", "canceled"}
@@ -271,6 +275,7 @@ def broker_settings(pg_url: str, redis_url: str) -> Settings:
         task_queue=TEST_QUEUE,
         rate_limit_per_minute=TEST_RATE,
         auth_cache_s=0,
+        allowed_hosts=TEST_HOSTS,
     )
 
 
@@ -336,7 +341,13 @@ def sqlite_url(tmp_path: Path) -> str:
 @pytest.fixture
 def embedded_settings(sqlite_url: str) -> Settings:
     # auth_cache_s=0: a key created or revoked by a test counts at once (the cache has its own test).
-    return Settings(database_url=sqlite_url, broker_url=None, rate_limit_per_minute=TEST_RATE, auth_cache_s=0)
+    return Settings(
+        database_url=sqlite_url,
+        broker_url=None,
+        rate_limit_per_minute=TEST_RATE,
+        auth_cache_s=0,
+        allowed_hosts=TEST_HOSTS,
+    )
 
 
 @pytest.fixture

@@ -12,7 +12,8 @@ from starlette.concurrency import run_in_threadpool
 
 from app.config import Settings
 from app.db.models import Role
-from app.services.errors import ForbiddenError
+from app.services.auth_failures import FailedAuthentications
+from app.services.errors import ForbiddenError, InvalidKeyError
 from app.services.keys import Authenticator, Principal
 from app.services.queue import Dispatcher
 from app.services.ratelimit import RateLimiter
@@ -45,14 +46,22 @@ DispatcherDep = Annotated[Dispatcher, Depends(get_dispatcher)]
 async def _principal(request: Request) -> Principal:
     """Who the request acts as (401 without a valid key when keys are on), counted against its
     key's request rate (429 beyond it; while open, per client address). A check remembered by
-    the authenticator costs no database query (and no thread)."""
+    the authenticator costs no database query (and no thread). An address with too many failed
+    authentications this minute gets 429 for a key before the key is looked at."""
     authenticator = cast(Authenticator, request.app.state.authenticator)
+    failures = cast(FailedAuthentications, request.app.state.auth_failures)
     authorization = request.headers.get("authorization")
-    principal = authenticator.cached(authorization)
-    if principal is None:
-        principal = await run_in_threadpool(authenticator.authenticate, authorization)
-    limiter = cast(RateLimiter, request.app.state.rate_limiter)
     client = request.client.host if request.client is not None else "unknown"
+    if authorization is not None:
+        failures.check(client)
+    try:
+        principal = authenticator.cached(authorization)
+        if principal is None:
+            principal = await run_in_threadpool(authenticator.authenticate, authorization)
+    except InvalidKeyError as refusal:
+        failures.record(client, authorization, refusal)
+        raise
+    limiter = cast(RateLimiter, request.app.state.rate_limiter)
     limiter.hit(f"key:{principal.key_id}" if principal.key_id is not None else f"addr:{client}")
     return principal
 
@@ -75,3 +84,19 @@ Operator = Annotated[Principal, Depends(_requiring(Role.operator))]
 Admin = Annotated[Principal, Depends(_requiring(Role.admin))]
 """Managing the tenant's API keys."""
 AuthenticatorDep = Annotated[Authenticator, Depends(get_authenticator)]
+
+
+async def _keyed_admin(principal: Admin) -> Principal:
+    """An admin who presented a key. While the service runs open every request is the admin, a
+    web page's too (a DNS-rebinding page that passed the Host check, a script of another local
+    user): a key made over HTTP then would end open mode and lock the local user out."""
+    if principal.key_id is None:
+        raise ForbiddenError(
+            "no API key is active, so the service runs open and keys are not created over HTTP: "
+            "the first key comes from 'sarplan keys create --tenant NAME --role admin' on the server"
+        )
+    return principal
+
+
+KeyedAdmin = Annotated[Principal, Depends(_keyed_admin)]
+"""Creating keys: an admin's key, never the open principal."""

@@ -6,6 +6,8 @@ Outermost first, as :func:`install_http_middleware` stacks them:
 - :class:`SecurityHeaders`: nosniff, no-referrer, no framing, a Content-Security-Policy (the
   docs pages get one that lets them run; a route that sets its own, the dashboard's, keeps it)
   and ``Cache-Control`` on every response.
+- :class:`app.api.hosts.HostCheck`: 421 for a ``Host`` the service does not answer to (DNS
+  rebinding), 400 for a missing or malformed one.
 - :class:`app.api.cors.Cors`: CORS for ``settings.cors_origins``; state-changing requests from
   any other origin are refused.
 - :class:`HeadAsGet`: HEAD on every GET route, with GET's headers and no body.
@@ -27,6 +29,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.api.cors import Cors
 from app.api.errors import ORIGINAL_METHOD, sarplan_error_response
+from app.api.hosts import HostCheck
 from app.api.routing import Operation, Operations
 from app.api.security import SECURITY_HEADERS, cache_control, docs_csp
 from app.config import Settings
@@ -243,10 +246,14 @@ class ContentNegotiation:
         await self.app(scope, receive, send_negotiated)
 
 
-def install_http_middleware(app: FastAPI, settings: Settings) -> None:
-    """Stack the middleware of this module; the last added runs first (outermost)."""
+def install_http_middleware(
+    app: FastAPI, settings: Settings, *, port: int | None = None, bind_host: str | None = None
+) -> None:
+    """Stack the middleware of this module; the last added runs first (outermost). ``port`` and
+    ``bind_host`` are where the service listens (the Host check's defaults)."""
     app.add_middleware(ContentNegotiation)
     app.add_middleware(ConditionalGet)
     app.add_middleware(HeadAsGet)
     app.add_middleware(Cors, origins=settings.cors_origins)
+    app.add_middleware(HostCheck, allowed=settings.allowed_hosts, port=port, bind_host=bind_host)
     app.add_middleware(SecurityHeaders)

@@ -33,7 +33,7 @@ from app.api.routes import (
 )
 from app.config import Settings, get_settings
 from app.db.engine import make_engine
-from app.services.access import DESCRIPTIONS, access_mode, open_allowed, rate_limiter
+from app.services.access import DESCRIPTIONS, access_mode, failed_authentications, open_allowed, rate_limiter
 from app.services.embedded import EmbeddedDispatcher
 from app.services.keys import Authenticator
 from app.services.queue import CeleryDispatcher, Dispatcher
@@ -46,9 +46,13 @@ battery plans). POST a scenario to /missions, poll the mission, then fetch its p
 GeoJSON, MF-JSON, KML, GPX, CSV or Nav2 waypoints. Every error is an RFC 9457 problem document."""
 
 
-def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1") -> FastAPI:
-    """The app; ``bind_host`` is the address it is served on (``sarplan serve --host``): with no
-    active API key it runs open only on a loopback address, or with ``SARPLAN_AUTH=off``."""
+def create_app(
+    settings: Settings | None = None, *, bind_host: str = "127.0.0.1", port: int | None = None
+) -> FastAPI:
+    """The app; ``bind_host`` and ``port`` are where it is served (``sarplan serve --host
+    --port``): with no active API key it runs open only on a loopback address, or with
+    ``SARPLAN_AUTH=off``, and then answers only to its own names (:mod:`app.api.hosts`; without
+    ``port``, the port each request came in on)."""
     settings = settings or get_settings()
     allowed_open = open_allowed(settings, bind_host)
 
@@ -63,6 +67,7 @@ def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1"
         app.state.dispatcher = dispatcher
         app.state.open_allowed = allowed_open
         app.state.rate_limiter = rate_limiter(settings)
+        app.state.auth_failures = failed_authentications(settings)
         app.state.authenticator = Authenticator(
             engine, open_allowed=allowed_open, ttl_s=settings.auth_cache_s
         )
@@ -94,7 +99,7 @@ def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1"
         lifespan=lifespan,
     )
     install_error_handlers(app)
-    install_http_middleware(app, settings)
+    install_http_middleware(app, settings, port=port, bind_host=bind_host)
     app.include_router(missions.router)
     app.include_router(figures.router)
     app.include_router(studies.router)

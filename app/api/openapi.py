@@ -3,10 +3,11 @@
 FastAPI documents each route's declared success and a generic 422. This module adds, per
 operation, every other answer the service gives, with its media type and headers:
 
-- problems (``application/problem+json``, schema ``Problem``): 500 always; 503 wherever the
-  database is read; 401/403/429 on every operation that needs a key; 404 where a path names a
-  resource; 406 where there is content to negotiate; 400/413/415/422 where a JSON body is read;
-  422 where FastAPI validates a query or header parameter; and the domain's own (:data:`DOMAIN`);
+- problems (``application/problem+json``, schema ``Problem``): 500, and 400/421 of the Host
+  check, always; 503 wherever the database is read; 401/403/429 on every operation that needs a
+  key; 404 where a path names a resource; 406 where there is content to negotiate;
+  400/413/415/422 where a JSON body is read; 422 where FastAPI validates a query or header
+  parameter; and the domain's own (:data:`DOMAIN`);
 - headers: ``ETag`` on every 200 GET and its 304 (with ``If-None-Match``), ``Location``,
   ``Retry-After``, ``Idempotent-Replayed`` and ``Content-Disposition`` where the routes send them
   (:data:`SUCCESS_HEADERS`), ``Retry-After`` on 409/429/503, ``WWW-Authenticate`` on 401,
@@ -184,7 +185,8 @@ BEARER_AUTH = {
 }
 
 PROBLEM_DESCRIPTIONS: dict[int, str] = {
-    400: "The body is not well-formed JSON (syntax, UTF-8, nesting, number size) or a cursor is bad.",
+    400: "The body is not well-formed JSON (syntax, UTF-8, nesting, number size), a cursor is bad, "
+    "or the Host header is missing or malformed.",
     401: "No API key, or one that is malformed, unknown or revoked.",
     403: "The key's role may not do this, or a browser on a web origin that is not allowed asked.",
     404: "No such resource (for this key's tenant).",
@@ -192,6 +194,8 @@ PROBLEM_DESCRIPTIONS: dict[int, str] = {
     409: "The resource's state does not allow this now.",
     413: "The body is larger than SARPLAN_MAX_BODY_BYTES.",
     415: "The body is not application/json.",
+    421: "The Host header names a host this service does not answer to (SARPLAN_ALLOWED_HOSTS; "
+    "while open, its loopback names).",
     422: "The request is well-formed but invalid; `errors` names each bad field.",
     429: "The key's request rate or the tenant's active missions (or studies) are over their limit.",
     500: "The server failed; the error is logged.",
@@ -231,7 +235,7 @@ def problem_statuses(method: str, path: str, operation: dict[str, Any]) -> list[
     produces = any(
         r.get("content") for s, r in operation.get("responses", {}).items() if str(s).startswith("2")
     )
-    statuses = {500, *DOMAIN.get((method, path), ())}
+    statuses = {400, 421, 500, *DOMAIN.get((method, path), ())}  # 400, 421: the Host check
     if path not in NO_DATABASE_PATHS:
         statuses.add(503)
     if path not in PUBLIC_PATHS:

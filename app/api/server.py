@@ -27,5 +27,5 @@ def serve(host: str, port: int) -> None:
     finally:
         engine.dispose()
     log.warning("sarplan on %s:%s: %s", host, port, DESCRIPTIONS[mode])
-    app = create_app(settings, bind_host=host)
+    app = create_app(settings, bind_host=host, port=port)
     uvicorn.run(app, host=host, port=port, log_level=settings.log_level.lower())

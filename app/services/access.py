@@ -1,4 +1,5 @@
-"""Who may reach the service: open or keyed, the start-up rule, and the per-key rate limiter."""
+"""Who may reach the service: open or keyed, the start-up rule, the per-key rate limiter and
+the limit of failed authentications per address."""
 
 from __future__ import annotations
 
@@ -9,8 +10,9 @@ from sqlalchemy.engine import Engine
 
 from app.config import Settings
 from app.planner.types.errors import SarplanError
+from app.services.auth_failures import FailedAuthentications
 from app.services.keys import keys_active
-from app.services.ratelimit import MemoryCounter, RateLimiter, RedisCounter
+from app.services.ratelimit import Counter, MemoryCounter, RateLimiter, RedisCounter
 
 
 class AccessMode(StrEnum):
@@ -75,10 +77,19 @@ def check_startup(engine: Engine, settings: Settings, host: str) -> AccessMode:
     return mode
 
 
-def rate_limiter(settings: Settings) -> RateLimiter:
+def _counter(settings: Settings) -> Counter:
     """Counts in Redis when the service has a broker (shared by every API process), else in
     this process."""
     if settings.broker_url:
-        counter = RedisCounter(settings.broker_url, settings.task_queue)
-        return RateLimiter(counter, settings.rate_limit_per_minute)
-    return RateLimiter(MemoryCounter(), settings.rate_limit_per_minute)
+        return RedisCounter(settings.broker_url, settings.task_queue)
+    return MemoryCounter()
+
+
+def rate_limiter(settings: Settings) -> RateLimiter:
+    """Requests per key (per client address while open) and minute."""
+    return RateLimiter(_counter(settings), settings.rate_limit_per_minute)
+
+
+def failed_authentications(settings: Settings) -> FailedAuthentications:
+    """Failed authentications per client address and minute."""
+    return FailedAuthentications(RateLimiter(_counter(settings), settings.auth_failures_per_minute))

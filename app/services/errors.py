@@ -89,6 +89,19 @@ class MalformedRequestError(SarplanError):
     title = "Malformed request"
 
 
+class InvalidHostError(SarplanError):
+    """The request has no ``Host``, more than one, or one that is no host name (RFC 9112 sec. 3.2)."""
+
+    title = "Invalid Host header"
+
+
+class MisdirectedRequestError(SarplanError):
+    """The request's ``Host`` is not a name this service answers to (``SARPLAN_ALLOWED_HOSTS``;
+    while open, its loopback names): a DNS-rebinding page, or a name to be listed."""
+
+    title = "Misdirected request"
+
+
 class PayloadTooLargeError(SarplanError):
     title = "Request body too large"
 

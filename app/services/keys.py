@@ -33,6 +33,7 @@ from app.services.errors import InvalidKeyError, NotFoundError, UnauthorizedErro
 KEY_SCHEME = "sarplan_"
 PREFIX_LENGTH = 16
 TENANT_NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,63}$")
+_PREFIX = re.compile(rf"^{KEY_SCHEME}[A-Za-z0-9_-]{{{PREFIX_LENGTH - len(KEY_SCHEME)}}}$")
 
 
 @dataclass(frozen=True)
@@ -144,6 +145,19 @@ def bearer_token(authorization: str | None) -> str | None:
     if scheme.lower() != "bearer" or not token or " " in token:
         raise InvalidKeyError("the Authorization header must be 'Bearer <API key>'")
     return token
+
+
+def public_prefix(authorization: str | None) -> str | None:
+    """The prefix (the part listings show) of the key an Authorization header presents, for the
+    log; None when it presents nothing longer than a prefix that looks like a sarplan key. Never
+    more of the key, and never characters a key cannot have."""
+    try:
+        token = bearer_token(authorization)
+    except InvalidKeyError:
+        return None
+    if token is None or len(token) <= PREFIX_LENGTH or not _PREFIX.match(token[:PREFIX_LENGTH]):
+        return None
+    return token[:PREFIX_LENGTH]
 
 
 def authenticate(engine: Engine, authorization: str | None, *, open_allowed: bool) -> Principal:

@@ -29,6 +29,9 @@ class Counter(Protocol):
     def incr(self, name: str, window: int) -> int:
         """Count one more request of ``name`` in ``window``; the count so far, this one included."""
 
+    def get(self, name: str, window: int) -> int:
+        """The count of ``name`` in ``window`` so far (counting nothing)."""
+
 
 class MemoryCounter:
     def __init__(self) -> None:
@@ -43,6 +46,10 @@ class MemoryCounter:
             self._counts[name] = self._counts.get(name, 0) + 1
             return self._counts[name]
 
+    def get(self, name: str, window: int) -> int:
+        with self._lock:
+            return self._counts.get(name, 0) if window == self._window else 0
+
 
 class RedisCounter:
     def __init__(self, url: str, namespace: str) -> None:
@@ -50,8 +57,11 @@ class RedisCounter:
         self._namespace = namespace
         self._fallback = MemoryCounter()
 
+    def _key(self, name: str, window: int) -> str:
+        return f"sarplan:rate:{self._namespace}:{window}:{name}"
+
     def incr(self, name: str, window: int) -> int:
-        key = f"sarplan:rate:{self._namespace}:{window}:{name}"
+        key = self._key(name, window)
         try:
             pipe = self._client.pipeline()
             pipe.incr(key)
@@ -62,12 +72,24 @@ class RedisCounter:
             log.warning("rate limit counts kept in memory: Redis unavailable (%s)", exc)
             return self._fallback.incr(name, window)
 
+    def get(self, name: str, window: int) -> int:
+        try:
+            count = self._client.get(self._key(name, window))
+        except redis.RedisError as exc:
+            log.warning("rate limit counts read from memory: Redis unavailable (%s)", exc)
+            return self._fallback.get(name, window)
+        return int(count) if count is not None else 0
+
 
 class RateLimiter:
     def __init__(self, counter: Counter, limit: int, clock: Callable[[], float] = time.time) -> None:
         self._counter = counter
         self._limit = limit
         self._clock = clock
+
+    @property
+    def limit(self) -> int:
+        return self._limit
 
     def hit(self, name: str) -> None:
         """Count a request of ``name``; QuotaExceededError (with the seconds to the next window)
@@ -76,7 +98,22 @@ class RateLimiter:
         window = int(now // WINDOW_S)
         count = self._counter.incr(name, window)
         if count > self._limit:
-            wait_s = max(1, math.ceil((window + 1) * WINDOW_S - now))
+            wait_s = _wait_s(now, window)
             raise QuotaExceededError(
                 f"more than {self._limit} requests in a minute; wait {wait_s} s", retry_after_s=wait_s
             )
+
+    def add(self, name: str) -> int:
+        """Count one more of ``name`` in this window; the count so far, this one included."""
+        return self._counter.incr(name, int(self._clock() // WINDOW_S))
+
+    def used_up(self, name: str) -> int | None:
+        """The seconds to the next window when ``name`` has reached the limit in this one, else
+        None; counts nothing."""
+        now = self._clock()
+        window = int(now // WINDOW_S)
+        return _wait_s(now, window) if self._counter.get(name, window) >= self._limit else None
+
+
+def _wait_s(now: float, window: int) -> int:
+    return max(1, math.ceil((window + 1) * WINDOW_S - now))

@@ -12,7 +12,7 @@ from app.api.main import create_app
 from app.config import Settings
 from app.db import repository as repo
 from app.db.engine import make_engine, session_scope
-from tests.conftest import FINISHED, slow_scenario, small_scenario, wait_for_status
+from tests.conftest import FINISHED, TEST_HOSTS, slow_scenario, small_scenario, wait_for_status
 
 
 def test_a_search_over_its_budget_fails_and_keeps_its_trials(sqlite_url: str) -> None:
@@ -23,6 +23,7 @@ def test_a_search_over_its_budget_fails_and_keeps_its_trials(sqlite_url: str) ->
         task_soft_time_limit_s=10,
         task_time_limit_s=20,
         broker_visibility_timeout_s=30,
+        allowed_hosts=TEST_HOSTS,
     )
     with TestClient(create_app(settings)) as client:
         mission_id = client.post("/missions", json=slow_scenario()).json()["id"]
@@ -83,7 +84,13 @@ def test_shutdown_requeues_a_running_mission_for_the_next_start(
 def test_a_killed_planning_process_takes_only_its_own_mission_with_it(sqlite_url: str) -> None:
     """Out-of-memory kill of the embedded child: the API keeps answering, a new child starts and
     the reconciler gives the mission back once its lease expires (short settings here)."""
-    settings = Settings(database_url=sqlite_url, lease_s=4, heartbeat_interval_s=1, reconcile_interval_s=1)
+    settings = Settings(
+        database_url=sqlite_url,
+        lease_s=4,
+        heartbeat_interval_s=1,
+        reconcile_interval_s=1,
+        allowed_hosts=TEST_HOSTS,
+    )
     with TestClient(create_app(settings)) as client:
         mission_id = client.post("/missions", json=slow_scenario()).json()["id"]
         first = wait_for_status(client, mission_id, {"running"}, timeout_s=60)

@@ -9,7 +9,7 @@ from fastapi.testclient import TestClient
 from app.api.examples import SCENARIO_EXAMPLES
 from app.api.main import create_app
 from app.config import Settings
-from tests.conftest import SCENARIO_DIRS, TEST_ORIGIN
+from tests.conftest import SCENARIO_DIRS, TEST_HOSTS, TEST_ORIGIN
 
 
 def test_unknown_route_and_wrong_method_are_problems(embedded_client: TestClient) -> None:
@@ -62,7 +62,7 @@ def test_health_and_readiness_in_broker_mode(broker_client: TestClient) -> None:
 
 
 def test_not_ready_when_the_broker_is_unreachable(pg_url: str) -> None:
-    settings = Settings(database_url=pg_url, broker_url="redis://127.0.0.1:1/0")
+    settings = Settings(database_url=pg_url, broker_url="redis://127.0.0.1:1/0", allowed_hosts=TEST_HOSTS)
     with TestClient(create_app(settings)) as client:
         response = client.get("/readyz")
         assert client.get("/healthz").status_code == 200

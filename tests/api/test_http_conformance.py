@@ -35,7 +35,7 @@ from app.services.errors import (
     UnauthorizedError,
     UnsupportedMediaTypeError,
 )
-from tests.conftest import FINISHED, TEST_RATE, small_scenario, wait_for_status
+from tests.conftest import FINISHED, TEST_HOSTS, TEST_RATE, small_scenario, wait_for_status
 
 LIMIT = 64 * 1024
 DEPTH = 8
@@ -45,7 +45,9 @@ PROBLEM = "application/problem+json"
 
 
 def _settings(sqlite_url: str, **changes: Any) -> Settings:
-    return Settings(database_url=sqlite_url, rate_limit_per_minute=TEST_RATE, **changes)
+    return Settings(
+        database_url=sqlite_url, rate_limit_per_minute=TEST_RATE, allowed_hosts=TEST_HOSTS, **changes
+    )
 
 
 def _with_echo(settings: Settings) -> Any:
@@ -514,7 +516,20 @@ def test_openapi_documents_what_is_sent(embedded_client: TestClient) -> None:
     assert "Location" not in put["200"].get("headers", {})
 
     create = paths["/missions"]["post"]["responses"]
-    assert sorted(create) == ["202", "400", "401", "403", "406", "413", "415", "422", "429", "500", "503"]
+    assert sorted(create) == [
+        "202",
+        "400",
+        "401",
+        "403",
+        "406",
+        "413",
+        "415",
+        "421",
+        "422",
+        "429",
+        "500",
+        "503",
+    ]
     assert set(create["202"]["headers"]) == {"Location", "Retry-After", "Idempotent-Replayed"}
     links = create["202"]["links"]
     exports = {

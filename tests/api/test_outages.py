@@ -15,7 +15,7 @@ from app.api.main import create_app
 from app.config import Settings
 from app.db.models import DEFAULT_TENANT
 from app.services.missions import accept_mission
-from tests.conftest import TEST_QUEUE, small_scenario
+from tests.conftest import TEST_HOSTS, TEST_QUEUE, small_scenario
 from tests.fakes import Recorder
 
 # Nothing listens on port 1: connections are refused at once, as with a server that is down.
@@ -25,14 +25,18 @@ DOWN_BROKER = "redis://127.0.0.1:1/0"
 
 @pytest.fixture
 def no_database(redis_url: str) -> Iterator[TestClient]:
-    settings = Settings(database_url=DOWN_DB, broker_url=redis_url, task_queue=TEST_QUEUE)
+    settings = Settings(
+        database_url=DOWN_DB, broker_url=redis_url, task_queue=TEST_QUEUE, allowed_hosts=TEST_HOSTS
+    )
     with TestClient(create_app(settings)) as client:
         yield client
 
 
 @pytest.fixture
 def no_broker(clean_pg: Engine, pg_url: str) -> Iterator[TestClient]:
-    settings = Settings(database_url=pg_url, broker_url=DOWN_BROKER, task_queue=TEST_QUEUE)
+    settings = Settings(
+        database_url=pg_url, broker_url=DOWN_BROKER, task_queue=TEST_QUEUE, allowed_hosts=TEST_HOSTS
+    )
     with TestClient(create_app(settings)) as client:
         yield client
 

@@ -11,7 +11,7 @@ from fastapi.testclient import TestClient
 
 from app.api.main import create_app
 from app.config import Settings
-from tests.conftest import small_scenario
+from tests.conftest import TEST_HOSTS, small_scenario
 
 INVALID = "urn:sarplan:problem:invalid-scenario"
 LIMIT = "urn:sarplan:problem:limit-exceeded"
@@ -19,7 +19,9 @@ LIMIT = "urn:sarplan:problem:limit-exceeded"
 
 @pytest.fixture
 def client(sqlite_url: str) -> Iterator[TestClient]:
-    settings = Settings(database_url=sqlite_url, max_cells=30, solver_time_limit_s=60)
+    settings = Settings(
+        database_url=sqlite_url, max_cells=30, solver_time_limit_s=60, allowed_hosts=TEST_HOSTS
+    )
     with TestClient(create_app(settings)) as client:
         yield client
 

@@ -1,7 +1,8 @@
 """The tenant's API keys, for its admins: list, create (the key is shown once), revoke.
 
 The first key of a tenant comes from ``sarplan keys create`` on the server; after that a tenant
-admin manages the tenant's keys here. Another tenant's keys are unknown (404).
+admin manages the tenant's keys here. While the service runs open no key is created here (403):
+the first key always comes from the command line. Another tenant's keys are unknown (404).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from pydantic import ValidationError
 from starlette.concurrency import run_in_threadpool
 
 from app.api.body import read_json_body
-from app.api.deps import Admin, AuthenticatorDep, EngineDep, SettingsDep
+from app.api.deps import Admin, AuthenticatorDep, EngineDep, KeyedAdmin, SettingsDep
 from app.api.errors import PROBLEM_RESPONSES
 from app.api.schemas import KeyCreated, KeyPublic, KeyRequest
 from app.planner import FieldIssue, InvalidScenarioError
@@ -49,7 +50,7 @@ async def create_key(
     engine: EngineDep,
     settings: SettingsDep,
     authenticator: AuthenticatorDep,
-    principal: Admin,
+    principal: KeyedAdmin,
 ) -> KeyCreated:
     body = await read_json_body(request, settings)
     try:
