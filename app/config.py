@@ -157,7 +157,7 @@ class Settings(BaseSettings):
         ge=1,
         description=(
             "Requests with a bad API key one client address may make per minute; beyond, every "
-            "request of that address needing a key is a 429 until the minute ends (no key looked up)."
+            "request of that address presenting a key is a 429 until the minute ends (no key looked up)."
         ),
     )
     tenant_max_active_missions: int = Field(

@@ -197,7 +197,8 @@ PROBLEM_DESCRIPTIONS: dict[int, str] = {
     421: "The Host header names a host this service does not answer to (SARPLAN_ALLOWED_HOSTS; "
     "while open, its loopback names).",
     422: "The request is well-formed but invalid; `errors` names each bad field.",
-    429: "The key's request rate or the tenant's active missions (or studies) are over their limit.",
+    429: "The key's request rate, the tenant's active missions (or studies) or the client address's "
+    "failed authentications are over their limit.",
     500: "The server failed; the error is logged.",
     503: "The database (or, for POST /missions and /studies, the broker) cannot be reached now.",
 }

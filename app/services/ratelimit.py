@@ -1,4 +1,5 @@
-"""Per-key request rate: at most ``limit`` requests in each fixed minute window.
+"""Per-key request rate: at most ``limit`` requests in each fixed minute window (and, with the
+same counters, the failed authentications of :mod:`app.services.auth_failures`).
 
 A fixed window is simple and shared cheaply through Redis (one INCR per request), at the price
 of letting a client make up to twice the limit across a window boundary. With a broker the
