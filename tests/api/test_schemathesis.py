@@ -39,9 +39,12 @@ expected-statuses = ["2xx", "3xx", "400", "401", "403", "404", "409", "422", "42
 
 # Small planning limits keep the missions schemathesis creates cheap to plan; the rate limit is
 # lifted (the run sends thousands of requests a minute), the active-mission and -study quotas too;
-# a study has at most 4 points.
+# a study has at most 4 points. The auth checks probe each operation with a made-up key, so the
+# failed-authentication limit is lifted too: how many probes fall in one minute depends on the
+# machine's speed, and past the limit the run's own key would get 429s.
 SERVER_SETTINGS = {
     "SARPLAN_RATE_LIMIT_PER_MINUTE": "1000000",
+    "SARPLAN_AUTH_FAILURES_PER_MINUTE": "1000000",
     "SARPLAN_TENANT_MAX_ACTIVE_MISSIONS": "100000",
     "SARPLAN_TENANT_MAX_ACTIVE_STUDIES": "100000",
     "SARPLAN_MAX_STUDY_POINTS": "4",
