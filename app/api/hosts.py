@@ -40,6 +40,9 @@ from app.services.hosts import (
 )
 from app.services.keys import Authenticator
 
+_LONGEST_HOST = 260
+"""A DNS name (253 characters, 254 with the root's dot), a colon and a port (6): no Host is longer."""
+
 
 class HostCheck:
     def __init__(
@@ -69,6 +72,8 @@ class HostCheck:
                 return None
             return InvalidHostError("the request has no Host header (HTTP/1.1 requires one)")
         raw = values[0].decode("latin-1")
+        if len(raw) > _LONGEST_HOST:
+            return InvalidHostError(f"the Host header is longer than {_LONGEST_HOST} characters")
         try:
             host = parse_host(raw)
         except HostSyntaxError as exc:

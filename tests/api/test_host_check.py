@@ -192,7 +192,7 @@ def test_missing_repeated_and_malformed_hosts_are_400() -> None:
     assert _status([(b"host", b"desk.example")]) == 200
     assert _status([]) == 400  # HTTP/1.1 requires Host
     assert _status([(b"host", b"desk.example"), (b"host", b"desk.example")]) == 400
-    for bad in (b"desk.example:http", b"", b"desk.example/x", b"[::1", b"a b"):
+    for bad in (b"desk.example:http", b"", b"desk.example/x", b"[::1", b"a b", b"a" * 300):
         assert _status([(b"host", bad)]) == 400, bad
     assert _status([], http_version="1.0") == 200  # HTTP/1.0 had no Host (and no browser sends that)
 
