@@ -3,7 +3,9 @@
 # The API listens on 0.0.0.0 inside its container, so it needs an API key before it starts
 # (it refuses to run open there): first
 #   docker compose run --rm api sarplan keys create --tenant ops --role admin
-# and send the printed key as `Authorization: Bearer <key>`. SARPLAN_AUTH=off runs it open.
+# and send the printed key as `Authorization: Bearer <key>`. SARPLAN_AUTH=off runs it open; an open
+# service answers only to localhost:8000, 127.0.0.1:8000 and [::1]:8000 unless SARPLAN_ALLOWED_HOSTS
+# (a JSON list) names the hosts its clients use (README "Hostile input and HTTP").
 x-sarplan-env: &sarplan-env
   SARPLAN_DATABASE_URL: postgresql+psycopg://sarplan:sarplan@postgres:5432/sarplan
   SARPLAN_BROKER_URL: redis://redis:6379/0
