@@ -106,10 +106,16 @@ class HostCheck:
 
 async def _runs_open(scope: Scope) -> bool:
     """Whether a request without a key is served right now. The authenticator's remembered
-    answer costs nothing; else it asks the database (and remembers). When the answer cannot be
-    had (no authenticator yet, the database down) the service is taken to be open: the check
-    errs on the side of refusing a name."""
-    authenticator = cast(Authenticator | None, getattr(scope["app"].state, "authenticator", None))
+    answer costs nothing; else it asks the database (and remembers). A service that may never
+    run open (a non-loopback address without SARPLAN_AUTH=off) asks nothing. When the answer
+    cannot be had (no authenticator yet, the database down) a service that may run open is taken
+    to be open: the check errs on the side of refusing a name."""
+    state = scope["app"].state
+    if getattr(state, "open_allowed", True) is False:
+        # Bound to a non-loopback address without SARPLAN_AUTH=off: it never runs open, so the
+        # database need not be asked (and its outage is answered 503, not 421).
+        return False
+    authenticator = cast(Authenticator | None, getattr(state, "authenticator", None))
     if authenticator is None:
         return True
     try:

@@ -244,3 +244,17 @@ def test_a_served_open_service_refuses_a_rebinding_page(tmp_path: Path) -> None:
     assert _count(engine, "api_keys") == 0
     assert _count(engine, "missions") == 0
     engine.dispose()
+
+
+def test_a_service_that_never_runs_open_answers_any_host_while_its_database_is_down() -> None:
+    """Bound to a non-loopback address without SARPLAN_AUTH=off the service can never run open,
+    so the Host check does not depend on the database: a proxy's name gets the outage's 503 (or
+    /healthz's answer), never a 421 that blames the name."""
+    down = "postgresql+psycopg://postgres@127.0.0.1:9/sarplan_nowhere?connect_timeout=2"
+    settings = Settings(database_url=down, broker_url=None, rate_limit_per_minute=TEST_RATE, auth_cache_s=0)
+    app = create_app(settings, bind_host="0.0.0.0", port=PORT)
+    with TestClient(app, base_url="http://sarplan.example") as client:
+        for path in ("/missions", "/healthz"):
+            response = client.get(path, headers={"Host": "sarplan.example"})
+            assert response.status_code != 421, response.text
+        assert client.get("/missions").status_code == 503
