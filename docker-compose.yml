@@ -60,7 +60,9 @@ services:
 
   worker:
     build: .
-    command: ["sarplan", "worker"]
+    # Each replica's container has a hostname of its own, so this name is unique per worker
+    # (sarplan worker's default, sarplan-<pid>-<random>@<host>, is too, but cannot be pinged).
+    command: ["sarplan", "worker", "--name", "sarplan@%h"]
     environment: *sarplan-env
     depends_on:
       postgres:
@@ -71,7 +73,7 @@ services:
       api:
         condition: service_healthy
     healthcheck:
-      test: ["CMD-SHELL", "celery -A workers.celery_app inspect ping -d celery@$$HOSTNAME"]
+      test: ["CMD-SHELL", "celery -A workers.celery_app inspect ping -d sarplan@$$HOSTNAME"]
       interval: 30s
       timeout: 10s
       retries: 5

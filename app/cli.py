@@ -358,7 +358,7 @@ def _cmd_worker(args: argparse.Namespace) -> int:
     from app.services.worker_cmd import worker_argv
 
     try:
-        argv = worker_argv(get_settings(), concurrency=args.concurrency)
+        argv = worker_argv(get_settings(), concurrency=args.concurrency, nodename=args.name)
     except ValueError as exc:
         print(f"sarplan worker: {exc}", file=sys.stderr)
         return 2
@@ -423,6 +423,12 @@ def main(argv: list[str] | None = None) -> int:
         type=_positive_int,
         default=None,
         help="planning processes of this worker (default SARPLAN_WORKER_CONCURRENCY, 1)",
+    )
+    p_worker.add_argument(
+        "--name",
+        default=None,
+        help="the worker's Celery node name, unique per worker (%%h is the host's name; "
+        "default sarplan-<pid>-<random>@%%h)",
     )
     p_worker.set_defaults(func=_cmd_worker)
     p_keys = sub.add_parser("keys", help="create, list and revoke API keys (migrates the database first)")

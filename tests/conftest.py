@@ -288,10 +288,12 @@ def celery_worker(broker_settings: Settings, tmp_path_factory: pytest.TempPathFa
         "SARPLAN_BROKER_URL": str(broker_settings.broker_url),
         "SARPLAN_TASK_QUEUE": TEST_QUEUE,
     }
-    argv = worker_argv(broker_settings, concurrency=2, loglevel="INFO")
+    argv = worker_argv(
+        broker_settings, concurrency=2, loglevel="INFO", nodename=f"sarplan-test-{os.getpid()}@%h"
+    )
     with log_path.open("wb") as log:
         process = subprocess.Popen(
-            [*argv, "--hostname", f"sarplan-test-{os.getpid()}@%h", "--without-gossip"],
+            [*argv, "--without-gossip"],
             cwd=REPO,
             env=env,
             stdout=log,

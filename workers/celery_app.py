@@ -10,6 +10,7 @@ so that other workers take them over at once.
 from __future__ import annotations
 
 import logging
+import os
 import threading
 from typing import Any
 
@@ -72,26 +73,45 @@ def _start_reconciler(sender: Any = None, **_: Any) -> None:
         Reconciler(engine, dispatcher, settings), settings.reconcile_interval_s, name="sarplan-reconciler"
     )
     thread.start()
-    _main.update(engine=engine, hostname=getattr(sender, "hostname", None), reconciler=thread)
+    _main.update(
+        engine=engine, consumer=sender, hostname=getattr(sender, "hostname", None), reconciler=thread
+    )
     log.info("reconciler started (every %g s)", settings.reconcile_interval_s)
+
+
+def process_name(node: str, pid: int) -> str:
+    """The name a mission's ``worker`` column gives the process running it: "<node>:<pid>"."""
+    return f"{node}:{pid}"
+
+
+def pool_pids(consumer: Any) -> set[int]:
+    """The processes that run this worker's tasks now: the prefork pool's children, and the main
+    process itself (the solo and thread pools run tasks there)."""
+    pool = getattr(consumer, "pool", None)
+    info = getattr(pool, "info", None) if pool is not None else None
+    pids = info.get("processes", []) if isinstance(info, dict) else []
+    return {os.getpid(), *(int(pid) for pid in pids)}
 
 
 @worker_shutting_down.connect  # type: ignore[untyped-decorator]
 def _release_running_missions(sender: str | None = None, **_: Any) -> None:
-    """Runs inside the signal handler: hand the database work to a thread and return."""
+    """Runs inside the signal handler: name this worker's processes, hand the database work to
+    a thread and return. Only missions of these exact processes are released: another worker on
+    this host (another node name, or the same name given twice by mistake) keeps its own."""
     hostname = sender or _main.get("hostname")
     engine = _main.get("engine")
     if hostname is None or engine is None:
         return
+    names = {process_name(hostname, pid) for pid in pool_pids(_main.get("consumer"))}
     threading.Thread(
-        target=_request_release, args=(engine, hostname), name="sarplan-release", daemon=True
+        target=_request_release, args=(engine, names), name="sarplan-release", daemon=True
     ).start()
 
 
-def _request_release(engine: Engine, hostname: str) -> None:
+def _request_release(engine: Engine, names: set[str]) -> None:
     try:
         with session_scope(engine) as session:
-            asked = repo.request_release(session, worker_prefix=f"{hostname}:")
+            asked = repo.request_release(session, workers=names)
     except Exception:
         log.exception("could not ask running missions to give themselves back; their leases will expire")
         return

@@ -11,7 +11,7 @@ from app.config import get_settings
 from app.services.errors import DatabaseUnavailableError
 from app.services.queue import PLAN_MISSION_TASK, CeleryDispatcher
 from app.services.runner import RunOutcome, run_mission
-from workers.celery_app import celery_app, get_engine
+from workers.celery_app import celery_app, get_engine, process_name
 
 _dispatcher: CeleryDispatcher | None = None
 
@@ -29,7 +29,7 @@ def plan_mission(self: Any, mission_id: str) -> str:
             get_engine(),
             mission_id,
             settings,
-            worker=f"{self.request.hostname}:{os.getpid()}",
+            worker=process_name(self.request.hostname, os.getpid()),
             time_limit_errors=(SoftTimeLimitExceeded,),
         )
     except DatabaseUnavailableError as exc:

@@ -8,7 +8,7 @@ claim or attempt is stale therefore changes nothing.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
@@ -462,13 +462,16 @@ def release_mission(session: Session, mission_id: str, attempt: int, *, now: dat
     return True
 
 
-def request_release(session: Session, *, worker_prefix: str) -> int:
-    """Ask every mission run by processes named ``worker_prefix...`` to give itself back (their
-    worker is shutting down); the number of missions asked."""
+def request_release(session: Session, *, workers: Collection[str]) -> int:
+    """Ask every running mission whose process is exactly one of ``workers`` ("<node>:<pid>") to
+    give itself back (that worker is shutting down); the number of missions asked. Exact names,
+    never a prefix: another worker's name may begin with this one's."""
+    if not workers:
+        return 0
     return _update_mission(
         session,
         col(Mission.status) == MissionStatus.running.value,
-        col(Mission.worker).startswith(worker_prefix, autoescape=True),
+        col(Mission.worker).in_(sorted(workers)),
         release_requested=True,
     )
 

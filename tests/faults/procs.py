@@ -14,6 +14,7 @@ import contextlib
 import json
 import os
 import pwd
+import re
 import shutil
 import signal
 import socket
@@ -400,9 +401,19 @@ class ServiceProcess:
 
 
 class Worker(ServiceProcess):
-    """``sarplan worker`` (the argv of ``worker_argv``) with a hostname of its own."""
+    """``sarplan worker`` (the argv of ``worker_argv``) with a hostname of its own; with
+    ``default_name``, the ``sarplan worker`` command itself, under the name it chooses (read from
+    its log once it is ready)."""
 
-    def __init__(self, name: str, env: dict[str, str], log: Path, *, concurrency: int | None) -> None:
+    def __init__(
+        self,
+        name: str,
+        env: dict[str, str],
+        log: Path,
+        *,
+        concurrency: int | None,
+        default_name: bool = False,
+    ) -> None:
         from app.config import Settings
         from app.services.worker_cmd import worker_argv
 
@@ -411,13 +422,19 @@ class Worker(ServiceProcess):
             broker_url=env["SARPLAN_BROKER_URL"],
             task_queue=env["SARPLAN_TASK_QUEUE"],
         )
-        self.nodename = f"{name}@{HOST}"
-        argv = [
-            *worker_argv(settings, concurrency=concurrency, loglevel="INFO"),
-            "--hostname", f"{name}@%h",
-            "--without-gossip",
-            "--without-mingle",
-        ]  # fmt: skip
+        self.default_name = default_name
+        if default_name:
+            self.nodename = ""
+            argv = [sys.executable, "-m", "app.cli", "worker"]
+            if concurrency is not None:
+                argv += ["--concurrency", str(concurrency)]
+        else:
+            self.nodename = f"{name}@{HOST}"
+            argv = [
+                *worker_argv(settings, concurrency=concurrency, loglevel="INFO", nodename=f"{name}@%h"),
+                "--without-gossip",
+                "--without-mingle",
+            ]
         super().__init__(name, argv, env, log)
         self.concurrency = concurrency or settings.worker_concurrency
         self._offset = 0
@@ -434,7 +451,10 @@ class Worker(ServiceProcess):
                 raise Fatal(f"worker {self.name} exited:\n{self.log_tail()}")
             with self.log.open("rb") as f:
                 f.seek(self._offset)
-                return b" ready." in f.read()
+                found = re.search(rb"(\S+@\S+) ready\.", f.read())
+            if found and self.default_name:
+                self.nodename = found.group(1).decode()
+            return found is not None
 
         wait_until(ready, timeout_s=timeout_s, message=lambda: f"worker {self.name} ready\n{self.log_tail()}")
         wait_until(

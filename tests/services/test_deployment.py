@@ -56,7 +56,8 @@ def test_compose_commands_and_environment_match_the_settings() -> None:
     api, worker = services["api"], services["worker"]
     assert api["command"] == ["sarplan", "serve", "--host", "0.0.0.0", "--port", "8000"]
     assert api["ports"] == ["8000:8000"]
-    assert worker["command"] == ["sarplan", "worker"]
+    assert worker["command"] == ["sarplan", "worker", "--name", "sarplan@%h"]
+    assert "-d sarplan@$$HOSTNAME" in " ".join(worker["healthcheck"]["test"])
     assert api["environment"] == worker["environment"]
 
     settings = _settings_from(api["environment"])
@@ -139,3 +140,29 @@ def test_worker_concurrency_comes_from_the_settings_or_the_command_line(
             main(["worker", "--concurrency", "0"])
     finally:
         get_settings.cache_clear()
+
+
+def test_each_worker_has_a_name_of_its_own_unless_one_is_given(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Celery's default, celery@%h, is one name for every worker of a host (issue 19)."""
+    settings = Settings(broker_url="redis://127.0.0.1:6379/0")
+
+    def name(argv: list[str]) -> str:
+        assert argv.count("--hostname") == 1, argv
+        return argv[argv.index("--hostname") + 1]
+
+    names = {name(worker_argv(settings)) for _ in range(20)}
+    assert len(names) == 20, names
+    assert all(n.startswith(f"sarplan-{os.getpid()}-") and n.endswith("@%h") for n in names), names
+    assert name(worker_argv(settings, nodename="planner-a@%h")) == "planner-a@%h"
+
+    execs: list[list[str]] = []
+    monkeypatch.setattr(os, "execvp", lambda path, args: execs.append(list(args)))
+    monkeypatch.setenv("SARPLAN_BROKER_URL", "redis://127.0.0.1:6379/0")
+    get_settings.cache_clear()
+    try:
+        main(["worker", "--name", "planner-b@%h"])
+        main(["worker"])
+    finally:
+        get_settings.cache_clear()
+    assert name(execs[0]) == "planner-b@%h"
+    assert name(execs[1]).startswith("sarplan-")

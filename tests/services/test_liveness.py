@@ -239,6 +239,23 @@ def test_the_heartbeat_renews_the_lease_when_due(clean_pg: Engine, settings: Set
     assert not heart.must_stop
 
 
+def test_a_release_asks_only_the_named_processes(clean_pg: Engine, settings: Settings) -> None:
+    """A shutting-down worker names its own processes exactly: a worker whose node or pid merely
+    begins with the same characters keeps its mission."""
+    lease = utcnow() + timedelta(seconds=settings.lease_s)
+    owners = ["sarplan-1@h:5", "sarplan-1@h:50", "sarplan-12@h:5", "sarplan-1@h.example:5"]
+    missions = {}
+    for owner in owners:
+        mission_id = _accept(clean_pg, settings)
+        _claim(clean_pg, mission_id, lease_until=lease, worker=owner)
+        missions[owner] = mission_id
+    with session_scope(clean_pg) as session:
+        assert repo.request_release(session, workers={"sarplan-1@h:5", "sarplan-1@h:7"}) == 1
+        assert repo.request_release(session, workers=set()) == 0
+    asked = {owner for owner, m in missions.items() if mission_row(clean_pg, m).release_requested}
+    assert asked == {"sarplan-1@h:5"}
+
+
 def test_the_heartbeat_sees_a_cancel_a_release_and_a_takeover(clean_pg: Engine, settings: Settings) -> None:
     clock = Clock()
     mission_id, heart = _heartbeat(clean_pg, settings, clock)
@@ -249,7 +266,7 @@ def test_the_heartbeat_sees_a_cancel_a_release_and_a_takeover(clean_pg: Engine, 
 
     other_id, other = _heartbeat(clean_pg, settings, clock)
     with session_scope(clean_pg) as session:
-        assert repo.request_release(session, worker_prefix="w@host:") == 1
+        assert repo.request_release(session, workers={"w@host:1", "w@host:12"}) == 1
     other.beat()
     assert other.release_requested and not other.cancel_requested
 
