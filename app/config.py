@@ -181,7 +181,12 @@ class Settings(BaseSettings):
         default="", max_length=500, description="Attribution shown under the basemap (its licence's text)."
     )
 
-    retry_after_s: int = Field(default=2, ge=1, description="Retry-After sent while a mission is unfinished.")
+    retry_after_s: int = Field(
+        default=2,
+        ge=1,
+        description="Retry-After of every answer that cannot compute its wait: an unfinished mission "
+        "or study, and every 503 (database or broker unavailable, not ready, connection limit).",
+    )
     page_size: int = Field(default=20, ge=1, description="Default page size of GET /missions.")
     max_page_size: int = Field(default=100, ge=1, description="Largest ?limit= honoured.")
     migrations_dir: Path | None = Field(

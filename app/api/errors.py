@@ -24,6 +24,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.api.routing import allowed_methods
 from app.api.security import SECURITY_HEADERS
+from app.config import Settings
 from app.db.engine import is_unavailable
 from app.planner import (
     FieldIssue,
@@ -54,7 +55,6 @@ from app.services.errors import (
 
 log = logging.getLogger(__name__)
 
-_UNAVAILABLE_RETRY_AFTER_S = 5
 PROBLEM_JSON = "application/problem+json"
 ORIGINAL_METHOD = "sarplan.original_method"
 """Scope key under which the HEAD middleware keeps the method it rewrote to GET."""
@@ -145,11 +145,28 @@ def www_authenticate(error: UnauthorizedError) -> str:
     return 'Bearer realm="sarplan"'
 
 
-def error_headers(error: SarplanError) -> dict[str, str]:
+def retry_after_s(error: RetryLater, settings: Settings | None) -> int:
+    """The Retry-After policy (README "Retry-After"): a wait the service can compute (a quota's
+    window) is sent as computed; any other "come back later" (a dependency down, work unfinished)
+    sends ``SARPLAN_RETRY_AFTER_S``, whichever dependency or resource it is."""
+    if error.retry_after_s is not None:
+        return error.retry_after_s
+    if settings is None:
+        return int(Settings.model_fields["retry_after_s"].default)
+    return settings.retry_after_s
+
+
+def _settings_of(request: Request | None) -> Settings | None:
+    app = request.scope.get("app") if request is not None else None
+    settings = getattr(getattr(app, "state", None), "settings", None)
+    return settings if isinstance(settings, Settings) else None
+
+
+def error_headers(error: SarplanError, settings: Settings | None = None) -> dict[str, str]:
     """The headers a problem of this class is sent with (RFC 9110 and RFC 6750)."""
     headers: dict[str, str] = {}
     if isinstance(error, RetryLater):
-        headers["Retry-After"] = str(error.retry_after_s)
+        headers["Retry-After"] = str(retry_after_s(error, settings))
     if isinstance(error, UnauthorizedError):
         headers["WWW-Authenticate"] = www_authenticate(error)
     if isinstance(error, UnsupportedMediaTypeError):
@@ -159,7 +176,7 @@ def error_headers(error: SarplanError) -> dict[str, str]:
 
 def sarplan_error_response(error: SarplanError, request: Request | None = None) -> JSONResponse:
     doc = problem_document(error)
-    headers = error_headers(error)
+    headers = error_headers(error, _settings_of(request))
     errors = _issues(error.issues) if isinstance(error, InvalidScenarioError) else None
     return problem_response(
         status_of(error),
@@ -230,10 +247,7 @@ async def _on_database_error(request: Request, exc: Exception) -> JSONResponse:
     if not is_unavailable(exc):
         return await _on_unexpected(request, exc)
     log.warning("database unavailable on %s %s: %s", request.method, request.url.path, type(exc).__name__)
-    down = DatabaseUnavailableError(
-        "the database cannot be reached right now; try again shortly",
-        retry_after_s=_UNAVAILABLE_RETRY_AFTER_S,
-    )
+    down = DatabaseUnavailableError("the database cannot be reached right now; try again shortly")
     return sarplan_error_response(down, request)
 
 

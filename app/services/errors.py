@@ -21,9 +21,12 @@ class ConflictError(SarplanError):
 
 
 class RetryLater(SarplanError):
-    """Asking again after ``retry_after_s`` seconds may succeed (sent as Retry-After)."""
+    """Asking again after ``retry_after_s`` seconds may succeed (sent as Retry-After).
 
-    def __init__(self, detail: str, retry_after_s: int) -> None:
+    ``None``: the wait cannot be computed (a dependency is down, work is unfinished), so the
+    answer sends the service's one Retry-After for those, ``SARPLAN_RETRY_AFTER_S``."""
+
+    def __init__(self, detail: str, retry_after_s: int | None = None) -> None:
         super().__init__(detail)
         self.retry_after_s = retry_after_s
 
@@ -45,12 +48,9 @@ class InvalidCursorError(SarplanError):
 
 
 class ServiceUnavailableError(RetryLater):
-    """A dependency is down for now."""
+    """A dependency is down for now (sent with the service's Retry-After unless one is given)."""
 
     title = "Service unavailable"
-
-    def __init__(self, detail: str, retry_after_s: int = 5) -> None:
-        super().__init__(detail, retry_after_s)
 
 
 class DatabaseUnavailableError(ServiceUnavailableError):

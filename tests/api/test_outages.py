@@ -96,3 +96,41 @@ def test_a_scenario_asking_for_other_solver_threads_is_refused_at_submission(
     (error,) = response.json()["errors"]
     assert error["pointer"] == "/solver/threads"
     assert "1 thread(s) per solve" in error["detail"]
+
+
+def test_every_come_back_later_answer_sends_the_one_retry_after(
+    redis_url: str, clean_pg: Engine, pg_url: str
+) -> None:
+    """README "Retry-After": whichever dependency is down, and while a mission is unfinished, the
+    answer sends SARPLAN_RETRY_AFTER_S (here 7, not the default); a 429 sends its own wait."""
+    waits: dict[str, str | None] = {}
+    down_db = Settings(database_url=DOWN_DB, broker_url=redis_url, task_queue=TEST_QUEUE, retry_after_s=7)
+    with TestClient(create_app(down_db)) as client:
+        for name, response in (
+            ("database: GET /missions", client.get("/missions")),
+            ("database: cancel", client.post("/missions/00000000-0000-4000-8000-000000000000/cancel")),
+            ("database: /readyz", client.get("/readyz")),
+        ):
+            assert response.status_code == 503, (name, response.text)
+            waits[name] = response.headers.get("Retry-After")
+    down_broker = Settings(
+        database_url=pg_url, broker_url=DOWN_BROKER, task_queue=TEST_QUEUE, retry_after_s=7
+    )
+    accepted = accept_mission(
+        clean_pg, Recorder(), down_broker, DEFAULT_TENANT, small_scenario(), idempotency_key=None
+    )
+    mission_id = accepted.record.mission.id
+    with TestClient(create_app(down_broker)) as client:
+        for name, response in (
+            ("broker: POST /missions", client.post("/missions", json=small_scenario())),
+            ("broker: /readyz", client.get("/readyz")),
+        ):
+            assert response.status_code == 503, (name, response.text)
+            waits[name] = response.headers.get("Retry-After")
+        unfinished = client.get(f"/missions/{mission_id}")
+        assert unfinished.status_code == 200 and unfinished.json()["status"] == "queued"
+        waits["queued mission: GET"] = unfinished.headers.get("Retry-After")
+        not_ready = client.get(f"/missions/{mission_id}/plan")
+        assert not_ready.status_code == 409
+        waits["queued mission: GET /plan"] = not_ready.headers.get("Retry-After")
+    assert waits == dict.fromkeys(waits, "7"), waits
