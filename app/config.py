@@ -148,6 +148,21 @@ class Settings(BaseSettings):
         ge=0,
         description="How long an API process remembers a key's check (a revoked key is refused within it).",
     )
+    header_timeout_s: float = Field(
+        default=10.0,
+        gt=0,
+        description="Seconds a connection has to send a request's line and headers, from its start or "
+        "the request's first byte (408 and closed beyond; a connection that sent nothing is closed).",
+    )
+    keep_alive_timeout_s: int = Field(
+        default=5, ge=1, description="Seconds an idle keep-alive connection is kept after a response."
+    )
+    max_connections: int = Field(
+        default=1024,
+        ge=1,
+        description="Open client connections of one API process; beyond, a new connection is answered "
+        "503 and closed at once (lowered to what the open-file limit allows).",
+    )
     rate_limit_per_minute: int = Field(
         default=600, ge=1, description="Requests one API key may make per minute (429 beyond)."
     )

@@ -6,6 +6,7 @@ import logging
 
 import uvicorn
 
+from app.api.connections import connection_budget, guarded_protocol
 from app.api.main import create_app
 from app.config import get_settings
 from app.db.engine import make_engine
@@ -28,4 +29,13 @@ def serve(host: str, port: int) -> None:
         engine.dispose()
     log.warning("sarplan on %s:%s: %s", host, port, DESCRIPTIONS[mode])
     app = create_app(settings, bind_host=host)
-    uvicorn.run(app, host=host, port=port, log_level=settings.log_level.lower())
+    max_connections = connection_budget(settings.max_connections)
+    uvicorn.run(
+        app,
+        host=host,
+        port=port,
+        log_level=settings.log_level.lower(),
+        http=guarded_protocol(settings, max_connections),
+        timeout_keep_alive=settings.keep_alive_timeout_s,
+        backlog=min(2048, max_connections),
+    )
