@@ -139,12 +139,24 @@ def guarded_protocol(settings: Settings, max_connections: int) -> type[GuardedH1
     return Protocol
 
 
+def accept_backlog(max_connections: int) -> int:
+    """The listen backlog: asyncio accepts up to this many connections at a time before any of
+    them is refused, so it bounds the burst above ``max_connections`` (uvicorn's default 2048 at
+    most)."""
+    return min(2048, max_connections)
+
+
+def _descriptors(max_connections: int) -> int:
+    return max_connections + accept_backlog(max_connections) + FD_RESERVE
+
+
 def connection_budget(wanted: int) -> int:
     """Raise this process's open-file limit (soft, up to the hard one) so that ``wanted`` client
-    connections fit beside :data:`FD_RESERVE`; the connections that fit (``wanted``, or fewer
-    when the hard limit is lower, with a warning)."""
+    connections, a burst of as many being refused (:func:`accept_backlog`) and
+    :data:`FD_RESERVE` fit; the connections that fit (``wanted``, or fewer when the hard limit
+    is lower, with a warning)."""
     soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
-    needed = wanted + FD_RESERVE
+    needed = _descriptors(wanted)
     if soft != resource.RLIM_INFINITY and soft < needed:
         target = needed if hard == resource.RLIM_INFINITY else min(needed, hard)
         try:
@@ -154,7 +166,8 @@ def connection_budget(wanted: int) -> int:
             log.warning("could not raise the open-file limit from %d to %d: %s", soft, target, exc)
     if soft == resource.RLIM_INFINITY or soft >= needed:
         return wanted
-    fits = max(1, soft - FD_RESERVE)
+    spare = soft - FD_RESERVE  # for connections and the burst: fits + min(2048, fits) <= spare
+    fits = max(1, spare - 2048 if spare >= 2 * 2048 else spare // 2)
     log.warning(
         "SARPLAN_MAX_CONNECTIONS=%d does not fit the open-file limit %d; at most %d connections",
         wanted,

@@ -6,7 +6,7 @@ import logging
 
 import uvicorn
 
-from app.api.connections import connection_budget, guarded_protocol
+from app.api.connections import accept_backlog, connection_budget, guarded_protocol
 from app.api.main import create_app
 from app.config import get_settings
 from app.db.engine import make_engine
@@ -37,5 +37,5 @@ def serve(host: str, port: int) -> None:
         log_level=settings.log_level.lower(),
         http=guarded_protocol(settings, max_connections),
         timeout_keep_alive=settings.keep_alive_timeout_s,
-        backlog=min(2048, max_connections),
+        backlog=accept_backlog(max_connections),
     )

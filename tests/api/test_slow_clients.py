@@ -12,7 +12,10 @@ from __future__ import annotations
 
 import contextlib
 import json
+import resource
 import socket
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -20,7 +23,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.faults.procs import ApiServer, clean_env, wait_until
+from tests.faults.procs import REPO, ApiServer, clean_env, wait_until
 
 VERDICT_S = 30.0
 HEAD = b"GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n"
@@ -178,3 +181,24 @@ def test_connections_beyond_the_cap_are_answered_503_at_once(capped_api: ApiServ
     wait_until(
         lambda: _served(capped_api), timeout_s=VERDICT_S, message="a request once the held ones closed"
     )
+
+
+@pytest.mark.parametrize(
+    ("soft", "hard", "wanted", "fits", "soft_after"),
+    [(1024, 20000, 1024, 1024, 2304), (1024, 1024, 1024, 384, 1024), (5000, 5000, 100, 100, 5000)],
+)
+def test_the_connection_cap_fits_the_open_file_limit(
+    soft: int, hard: int, wanted: int, fits: int, soft_after: int
+) -> None:
+    """Run in a child: the open-file limit is raised (soft, up to hard) to hold the cap, a burst
+    as large being refused and a reserve, or the cap is lowered to what fits."""
+    code = (
+        "import resource\n"
+        "from app.api.connections import connection_budget\n"
+        f"resource.setrlimit(resource.RLIMIT_NOFILE, ({soft}, {hard}))\n"
+        f"print(connection_budget({wanted}), resource.getrlimit(resource.RLIMIT_NOFILE)[0])\n"
+    )
+    if resource.getrlimit(resource.RLIMIT_NOFILE)[1] < hard:
+        pytest.skip(f"this machine's hard open-file limit is below {hard}")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO)
+    assert out.stdout.split() == [str(fits), str(soft_after)], out
