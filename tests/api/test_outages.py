@@ -5,6 +5,7 @@ running servers, with missions in flight, are in tests/faults.)"""
 from __future__ import annotations
 
 from collections.abc import Iterator
+from datetime import timedelta
 
 import pytest
 import sqlalchemy as sa
@@ -13,7 +14,9 @@ from sqlalchemy.engine import Engine
 
 from app.api.main import create_app
 from app.config import Settings
-from app.db.models import DEFAULT_TENANT
+from app.db import repository as repo
+from app.db.engine import session_scope
+from app.db.models import DEFAULT_TENANT, utcnow
 from app.services.missions import accept_mission
 from tests.conftest import TEST_QUEUE, small_scenario
 from tests.fakes import Recorder
@@ -120,6 +123,12 @@ def test_every_come_back_later_answer_sends_the_one_retry_after(
         clean_pg, Recorder(), down_broker, DEFAULT_TENANT, small_scenario(), idempotency_key=None
     )
     mission_id = accepted.record.mission.id
+    # Claimed by a process of this test with a long lease: no worker of the test run plans it.
+    with session_scope(clean_pg) as session:
+        now = utcnow()
+        assert repo.claim_mission(
+            session, mission_id, now=now, lease_until=now + timedelta(hours=1), max_attempts=3, worker="t@h:1"
+        )
     with TestClient(create_app(down_broker)) as client:
         for name, response in (
             ("broker: POST /missions", client.post("/missions", json=small_scenario())),
@@ -128,9 +137,9 @@ def test_every_come_back_later_answer_sends_the_one_retry_after(
             assert response.status_code == 503, (name, response.text)
             waits[name] = response.headers.get("Retry-After")
         unfinished = client.get(f"/missions/{mission_id}")
-        assert unfinished.status_code == 200 and unfinished.json()["status"] == "queued"
-        waits["queued mission: GET"] = unfinished.headers.get("Retry-After")
+        assert unfinished.status_code == 200 and unfinished.json()["status"] == "running"
+        waits["running mission: GET"] = unfinished.headers.get("Retry-After")
         not_ready = client.get(f"/missions/{mission_id}/plan")
         assert not_ready.status_code == 409
-        waits["queued mission: GET /plan"] = not_ready.headers.get("Retry-After")
+        waits["running mission: GET /plan"] = not_ready.headers.get("Retry-After")
     assert waits == dict.fromkeys(waits, "7"), waits
