@@ -221,6 +221,8 @@ def run(args: argparse.Namespace, label: str, max_connections: int, workdir: Pat
         {
             "SARPLAN_DATABASE_URL": f"sqlite:///{workdir / label.replace(' ', '-')}.db",
             "SARPLAN_LOG_LEVEL": "WARNING",
+            # Its raw requests name the host without the port (the Host check's default wants it).
+            "SARPLAN_ALLOWED_HOSTS": '["127.0.0.1"]',
             "SARPLAN_HEADER_TIMEOUT_S": f"{args.header_timeout_s:g}",
             "SARPLAN_MAX_CONNECTIONS": str(max_connections),
         }

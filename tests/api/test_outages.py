@@ -111,7 +111,13 @@ def test_every_come_back_later_answer_sends_the_one_retry_after(
     """README "Retry-After": whichever dependency is down, and while a mission is unfinished, the
     answer sends SARPLAN_RETRY_AFTER_S (here 7, not the default); a 429 sends its own wait."""
     waits: dict[str, str | None] = {}
-    down_db = Settings(database_url=DOWN_DB, broker_url=redis_url, task_queue=TEST_QUEUE, retry_after_s=7)
+    down_db = Settings(
+        database_url=DOWN_DB,
+        broker_url=redis_url,
+        task_queue=TEST_QUEUE,
+        retry_after_s=7,
+        allowed_hosts=TEST_HOSTS,
+    )
     with TestClient(create_app(down_db)) as client:
         for name, response in (
             ("database: GET /missions", client.get("/missions")),
@@ -121,7 +127,11 @@ def test_every_come_back_later_answer_sends_the_one_retry_after(
             assert response.status_code == 503, (name, response.text)
             waits[name] = response.headers.get("Retry-After")
     down_broker = Settings(
-        database_url=pg_url, broker_url=DOWN_BROKER, task_queue=TEST_QUEUE, retry_after_s=7
+        database_url=pg_url,
+        broker_url=DOWN_BROKER,
+        task_queue=TEST_QUEUE,
+        retry_after_s=7,
+        allowed_hosts=TEST_HOSTS,
     )
     accepted = accept_mission(
         clean_pg, Recorder(), down_broker, DEFAULT_TENANT, small_scenario(), idempotency_key=None

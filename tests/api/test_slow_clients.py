@@ -34,6 +34,9 @@ def _serve(tmp_path: Path, name: str, **settings: str) -> Iterator[ApiServer]:
         {
             "SARPLAN_DATABASE_URL": f"sqlite:///{tmp_path / name}.db",
             "SARPLAN_LOG_LEVEL": "INFO",
+            # The raw requests here name the host without the port, which open mode's default
+            # Host check refuses (421); the host list admits it on any port.
+            "SARPLAN_ALLOWED_HOSTS": '["127.0.0.1"]',
             **{f"SARPLAN_{key}": value for key, value in settings.items()},
         }
     )
