@@ -6,11 +6,12 @@ import threading
 
 
 class Recorder:
-    """Remembers what it was asked to send; ``held`` plays the ids waiting in a queue."""
+    """Remembers what it was asked to send; ``in_queue`` plays the number of sends waiting in a
+    queue (its own sends never wait: they are lost, or taken at once)."""
 
-    def __init__(self, held: set[str] | None = None) -> None:
+    def __init__(self, in_queue: int | None = 0) -> None:
         self.sent: list[str] = []
-        self.held = held or set()
+        self.in_queue = in_queue
         self._lock = threading.Lock()
 
     def send(self, mission_id: str) -> None:
@@ -20,8 +21,8 @@ class Recorder:
     def ping(self) -> None:
         pass
 
-    def holding(self, mission_ids: list[str]) -> set[str]:
-        return self.held.intersection(mission_ids)
+    def waiting(self) -> int | None:
+        return self.in_queue
 
 
 class Unreachable:
@@ -33,5 +34,5 @@ class Unreachable:
     def ping(self) -> None:
         raise ConnectionError("broker down")
 
-    def holding(self, mission_ids: list[str]) -> set[str]:
+    def waiting(self) -> int | None:
         raise ConnectionError("broker down")

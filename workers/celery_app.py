@@ -27,8 +27,10 @@ from app.db import repository as repo
 from app.db.engine import make_engine, session_scope
 from app.services.queue import CeleryDispatcher, celery_config
 from app.services.reconciler import Reconciler, ReconcilerThread
+from workers import broker_log
 
 log = logging.getLogger(__name__)
+broker_log.install()
 
 celery_app = Celery("sarplan", include=["workers.tasks"])
 celery_app.conf.update(celery_config(get_settings()))

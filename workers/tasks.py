@@ -18,11 +18,12 @@ _dispatcher: CeleryDispatcher | None = None
 
 @celery_app.task(name=PLAN_MISSION_TASK, bind=True, ignore_result=True)  # type: ignore[untyped-decorator]
 def plan_mission(self: Any, mission_id: str) -> str:
-    """Plan mission ``mission_id``; a redelivery for a mission already claimed does nothing.
+    """Plan the queued mission the fair share picks now (app/db/fair_share.py); the message's
+    ``mission_id`` is a doorbell's hint, and a delivery that finds no queued mission does nothing.
 
     A database outage longer than ``db_retry_s`` while claiming puts the message back in the
     queue rather than acknowledging it; a mission given back at a shutdown is sent again at once
-    (this worker stops consuming, another one takes it)."""
+    (a doorbell: this worker stops consuming, another one takes it)."""
     settings = get_settings()
     try:
         outcome = run_mission(

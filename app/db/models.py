@@ -100,6 +100,11 @@ class Tenant(SQLModel, table=True):
 
     name: str = Field(primary_key=True, max_length=64)
     created_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
+    served_at: datetime | None = Field(
+        default=None,
+        sa_type=UTCDateTime,
+        description="When a planner last claimed one of its missions (fair share's round robin).",
+    )
 
 
 class ApiKey(SQLModel, table=True):

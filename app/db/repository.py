@@ -229,7 +229,8 @@ def claim_mission(
     """Compare-and-set ``queued`` to ``running`` for process ``worker``; the new attempt number,
     or None when the mission is not claimable (running, finished, canceled, unknown, or out of
     attempts). Only ``queued`` is claimable: a running mission whose lease expired is given back
-    to the queue by a reconciler (:func:`requeue_expired`), never taken over by a delivery."""
+    to the queue by a reconciler (:func:`requeue_expired`), never taken over by a delivery.
+    Deliveries claim through :func:`app.db.fair_share.claim_next`, which picks the mission."""
     changed = _update_mission(
         session,
         Mission.id == mission_id,
@@ -255,6 +256,8 @@ def claim_mission(
             mission_id=mission_id, attempt=mission.attempt, worker=worker, claimed_at=now, heartbeat_at=now
         )
     )
+    # The fair share's round robin (app/db/fair_share.py) serves next the tenant served longest ago.
+    session.execute(sa.update(Tenant).where(col(Tenant.name) == mission.tenant).values(served_at=now))
     session.flush()
     return mission.attempt
 
@@ -511,6 +514,14 @@ def queued_not_sent_since(session: Session, *, sent_before: datetime) -> list[tu
         .order_by(col(Mission.created_at))
     )
     return [(row[0], row[1]) for row in session.exec(query).all()]
+
+
+def count_queued(session: Session) -> int:
+    """Queued missions of every tenant (each needs one send waiting; see the reconciler)."""
+    query = (
+        select(sa.func.count()).select_from(Mission).where(col(Mission.status) == MissionStatus.queued.value)
+    )
+    return int(session.exec(query).one())
 
 
 def take_for_send(session: Session, mission_id: str, *, seen: datetime | None, now: datetime) -> bool:

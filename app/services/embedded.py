@@ -45,8 +45,9 @@ class EmbeddedDispatcher:
         self._events: multiprocessing.Queue[tuple[str, int, str]] = self._context.Queue()
         self._shutdown = self._context.Event()
         self._lock = threading.Lock()
-        self._waiting: dict[str, int] = {}  # sent, not started yet: how many sends
-        self._running: dict[int, str] = {}  # child pid -> mission it runs
+        self._draining = threading.Lock()
+        self._waiting = 0  # sends no child has taken yet
+        self._running: dict[int, str] = {}  # child pid -> the mission its delivery names
         self._children: list[SpawnProcess] = []
         self._closing = threading.Event()
         self._started = False
@@ -60,7 +61,7 @@ class EmbeddedDispatcher:
             log.info("not running mission %s: shutting down", mission_id)
             return
         with self._lock:
-            self._waiting[mission_id] = self._waiting.get(mission_id, 0) + 1
+            self._waiting += 1
             if not self._started:
                 # Started with the first mission: a process that never plans never pays for them.
                 self._started = True
@@ -73,10 +74,12 @@ class EmbeddedDispatcher:
         if self._closing.is_set():
             raise RuntimeError("the embedded planning processes are shutting down")
 
-    def holding(self, mission_ids: list[str]) -> set[str]:
+    def waiting(self) -> int:
+        """Sends in this process's queue that no child has taken (a child that takes one
+        claims the mission the fair share picks, not necessarily the one the send names)."""
+        self._drain_events()
         with self._lock:
-            held = set(self._waiting) | set(self._running.values())
-        return held.intersection(mission_ids)
+            return self._waiting
 
     # --- pool ------------------------------------------------------------------------------------
 
@@ -126,27 +129,31 @@ class EmbeddedDispatcher:
                         "planning process %s died (exit code %s)%s",
                         child.pid,
                         child.exitcode,
-                        f" running mission {lost}; it is given back once its lease expires" if lost else "",
+                        f" running the delivery for mission {lost}; its mission is given back once its "
+                        "lease expires"
+                        if lost
+                        else "",
                     )
                 if not self._closing.is_set():
                     self._spawn()
 
     def _drain_events(self) -> None:
-        while True:
-            try:
-                kind, pid, mission_id = self._events.get_nowait()
-            except queue.Empty:
-                return
-            with self._lock:
-                if kind == "start":
-                    left = self._waiting.get(mission_id, 0) - 1
-                    if left > 0:
-                        self._waiting[mission_id] = left
-                    else:
-                        self._waiting.pop(mission_id, None)
-                    self._running[pid] = mission_id
-                elif self._running.get(pid) == mission_id:
-                    del self._running[pid]
+        """Read the children's events (the supervisor and the reconciler both do, in order)."""
+        with self._draining:
+            while True:
+                try:
+                    kind, pid, mission_id = self._events.get_nowait()
+                except queue.Empty:
+                    return
+                self._record(kind, pid, mission_id)
+
+    def _record(self, kind: str, pid: int, mission_id: str) -> None:
+        with self._lock:
+            if kind == "start":
+                self._waiting = max(0, self._waiting - 1)
+                self._running[pid] = mission_id
+            elif self._running.get(pid) == mission_id:
+                del self._running[pid]
 
 
 def child_main(

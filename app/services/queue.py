@@ -21,7 +21,6 @@ PLAN_MISSION_TASK = "sarplan.plan_mission"
 
 # kombu's Redis transport: one list per priority step (the queue name, then name + sep + step).
 _PRIORITY_STEPS = (3, 6, 9)
-_MAX_INSPECTED = 10_000
 
 
 _SEND_TIMEOUT_S = 2.0
@@ -46,7 +45,17 @@ def celery_config(settings: Settings) -> dict[str, Any]:
         "accept_content": ["json"],
         "task_acks_late": True,
         "task_reject_on_worker_lost": True,
+        # A worker takes a message only when one of its planning processes is free, after a
+        # reconnect too (Celery's reduced prefetch then still lets a busy worker reserve one
+        # message more than it can run, which the reconciler cannot tell from a lost one; see
+        # CeleryDispatcher.waiting). A message is a doorbell (app/db/fair_share.py): the fair
+        # share picks the mission when a planner is free, so reserving ahead buys nothing.
         "worker_prefetch_multiplier": 1,
+        "worker_disable_prefetch": True,
+        # A broker outage leaves running missions running: the database, not the message, is
+        # their record (their lost messages' acks do nothing). Cancelling them would throw away
+        # their search and an attempt for an outage of the broker only.
+        "worker_cancel_long_running_tasks_on_connection_loss": False,
         "task_soft_time_limit": settings.task_soft_time_limit_s,
         "task_time_limit": settings.task_time_limit_s,
         # Redis redelivers an unacknowledged message after this; it must outlast the hard limit.
@@ -54,8 +63,10 @@ def celery_config(settings: Settings) -> dict[str, Any]:
         "result_backend_transport_options": transport,
         "task_default_queue": settings.task_queue,
         "task_routes": {PLAN_MISSION_TASK: {"queue": settings.task_queue}},
+        # Workers outlive broker outages, at start-up and later: reconnect for ever (the missions
+        # are in the database; a reconciler sends again what the broker lost).
         "broker_connection_retry_on_startup": True,
-        # Workers outlive broker outages: reconnect for ever (the missions are in the database).
+        "broker_connection_retry": True,
         "broker_connection_max_retries": None,
         "broker_connection_timeout": _SEND_TIMEOUT_S,
         # A send from the API fails fast when the broker is down; the reconciler sends later.
@@ -73,16 +84,20 @@ def celery_config(settings: Settings) -> dict[str, Any]:
 
 
 class Dispatcher(Protocol):
-    """Something that will, eventually, run ``run_mission`` for a committed mission."""
+    """Something that will, eventually, run ``run_mission`` once per send.
+
+    A send is a doorbell: the planner that takes it claims the queued mission the fair share
+    picks then (app/db/fair_share.py); the mission it names is a hint for the logs. Every queued
+    mission needs one send waiting, and a send too many finds nothing and does nothing."""
 
     def send(self, mission_id: str) -> None: ...
 
     def ping(self) -> None:
         """Raise if missions cannot be sent now."""
 
-    def holding(self, mission_ids: list[str]) -> set[str]:
-        """Those of ``mission_ids`` known to wait in the queue or to be delivered and not yet
-        acknowledged (empty when that cannot be told: the reconciler then sends again)."""
+    def waiting(self) -> int | None:
+        """How many sends wait for a free planner (None when that cannot be told: the
+        reconciler then sends every mission due)."""
 
 
 class CeleryDispatcher:
@@ -112,30 +127,20 @@ class CeleryDispatcher:
             connection.ensure_connection(max_retries=1, timeout=_SEND_TIMEOUT_S)
         self._last_ok = time.monotonic()
 
-    def holding(self, mission_ids: list[str]) -> set[str]:
-        """Reads the Redis transport's lists (the queue and its priority lists); task arguments
-        are in plain text in each message's headers. Messages delivered and not acknowledged are
-        not counted: their worker may have died, and a second delivery is harmless."""
-        if not mission_ids or self._redis is None:
-            return set()
-        try:
-            messages = self._messages()
-        except redis.RedisError:
-            log.warning("could not read the broker's queue; orphans are sent again")
-            return set()
-        if messages is None:
-            return set()
-        return {mission_id for mission_id in mission_ids if mission_id.encode() in messages}
-
-    def _messages(self) -> bytes | None:
-        assert self._redis is not None
-        keys = [self._queue, *(f"{self._queue}\x06\x16{p}" for p in _PRIORITY_STEPS)]
-        if sum(int(self._redis.llen(key)) for key in keys) > _MAX_INSPECTED:
+    def waiting(self) -> int | None:
+        """The messages in the Redis transport's lists (the queue and its priority lists).
+        Messages delivered and not acknowledged (kombu's ``unacked`` hash) are not counted: a
+        worker takes a message only when one of its planning processes is free (no prefetch,
+        see :func:`celery_config`), so those are the messages of running missions, or of a
+        worker that died, whose missions need a send again."""
+        if self._redis is None:
             return None
-        chunks: list[Any] = []
-        for key in keys:
-            chunks.extend(self._redis.lrange(key, 0, -1))
-        return b"\n".join(c if isinstance(c, bytes) else str(c).encode() for c in chunks)
+        keys = [self._queue, *(f"{self._queue}\x06\x16{p}" for p in _PRIORITY_STEPS)]
+        try:
+            return sum(int(self._redis.llen(key)) for key in keys)
+        except redis.RedisError as exc:
+            log.warning("could not read the broker's queue (%s); due missions are sent again", exc)
+            return None
 
     def close(self) -> None:
         self._app.close()

@@ -6,8 +6,11 @@ Every worker's main process, the embedded process and the API each run one recon
 1. running (or canceling) missions whose lease expired with no attempt left end ``failed``
    (worker-lost), expired canceling missions end ``canceled``;
 2. running missions whose lease expired with attempts left go back to ``queued``;
-3. queued missions sent longer than ``requeue_after_s`` ago (or never) and not held by the
-   dispatcher are sent again; a compare-and-set on the send time lets one reconciler send each.
+3. every queued mission needs one send waiting in the dispatcher (a send is a doorbell: the
+   planner that takes it claims the mission the fair share picks, app/db/fair_share.py). When
+   fewer sends wait than missions are queued, missions sent longer than ``requeue_after_s``
+   ago (or never) are sent again, oldest first, until the counts match; the others due have
+   their send time refreshed. A compare-and-set on the send time lets one reconciler send each.
    The first round of a process looks at every queued mission, however recently it was sent:
    one sent to a process that has since died (an embedded restart) runs at once.
 
@@ -104,30 +107,41 @@ class Reconciler:
         sent_before = now if not self._swept else now - timedelta(seconds=self._settings.requeue_after_s)
         with session_scope(self._engine) as session:
             due = repo.queued_not_sent_since(session, sent_before=sent_before)
+            queued = repo.count_queued(session) if due else 0
         self._swept = True
         if not due:
             return
         try:
-            held = self._dispatcher.holding([mission_id for mission_id, _ in due])
+            waiting = self._dispatcher.waiting()
         except Exception as exc:
-            log.warning("reconciler: cannot tell which missions the queue holds (%s)", exc)
-            held = set()
+            log.warning("reconciler: cannot tell how many sends the queue holds (%s)", exc)
+            waiting = None
+        # Sends missing: the queued missions no waiting send will reach (all due ones if unknown).
+        missing = len(due) if waiting is None else min(len(due), queued - waiting)
         for mission_id, seen in due:
             with session_scope(self._engine) as session:
                 if not repo.take_for_send(session, mission_id, seen=seen, now=now):
                     continue  # another reconciler took it
-            if mission_id in held:
-                continue  # waiting in the queue: its send time is refreshed, nothing is sent
+            if len(report.sent) >= missing:
+                continue  # a waiting send will reach it: its send time is refreshed, nothing is sent
             try:
                 self._dispatcher.send(mission_id)
-            except Exception:
-                log.exception("reconciler: mission %s could not be sent; next round retries", mission_id)
+            except Exception as exc:
+                log.warning(
+                    "reconciler: mission %s could not be sent (%s); next round retries", mission_id, exc
+                )
                 with session_scope(self._engine) as session:
                     repo.untake_for_send(session, mission_id, taken=now)
                 continue
             report.sent.append(mission_id)
         if report.sent:
-            log.info("reconciler: re-sent %d mission(s): %s", len(report.sent), ", ".join(report.sent))
+            log.info(
+                "reconciler: %d queued mission(s), %s send(s) waiting: sent %d: %s",
+                queued,
+                "unknown" if waiting is None else waiting,
+                len(report.sent),
+                ", ".join(report.sent),
+            )
 
 
 class ReconcilerThread:

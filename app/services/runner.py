@@ -1,6 +1,7 @@
 """Running one mission: the body of the Celery task and of the embedded child processes.
 
-claim (compare-and-set, waiting out a database outage) -> plan, with a heartbeat thread renewing
+claim (the mission the fair share picks, app/db/fair_share.py, by compare-and-set, waiting out
+a database outage) -> plan, with a heartbeat thread renewing
 the lease and writing progress -> plan, trials and status in one transaction (again waiting out
 an outage). Every outcome is written to the database; nothing is returned through the queue.
 """
@@ -17,6 +18,7 @@ from sqlalchemy.engine import Engine
 from sqlmodel import Session
 
 from app.config import Settings
+from app.db import fair_share
 from app.db import repository as repo
 from app.db.engine import session_scope
 from app.db.models import Mission, MissionStatus, utcnow
@@ -62,16 +64,18 @@ class ShutdownFlag(Protocol):
 
 def run_mission(
     engine: Engine,
-    mission_id: str,
+    hint: str | None,
     settings: Settings,
     *,
     worker: str,
     shutdown: ShutdownFlag | None = None,
     time_limit_errors: tuple[type[BaseException], ...] = (),
 ) -> RunOutcome:
-    """Claim mission ``mission_id`` for process ``worker`` ("<node>:<pid>") and plan it. A second
-    delivery of the same mission, while it runs or after it finished, changes nothing and
-    returns ``skipped``.
+    """Claim for process ``worker`` ("<node>:<pid>") the queued mission the fair share picks
+    (app/db/fair_share.py) and plan it. A delivery is a doorbell: ``hint``, the mission its
+    message names, is only logged, so a delivery finds the mission that should run now, whoever
+    sent it. A delivery that finds no queued mission (a second delivery of a mission already
+    claimed, whose own delivery then finds nothing) changes nothing and returns ``skipped``.
 
     ``shutdown`` set (embedded pool stopping) or a release requested through the database
     (worker shutting down) stops the search and gives the mission back to the queue;
@@ -79,15 +83,23 @@ def run_mission(
     SoftTimeLimitExceeded), reported as a planning time limit rather than an internal error.
     """
     claimed = with_db_retry(
-        lambda: _claim(engine, mission_id, settings, worker),
-        what=f"claiming mission {mission_id}",
+        lambda: _claim(engine, settings, worker),
+        what=f"claiming a mission (delivery for {hint})",
         patience_s=settings.db_retry_s,
     )
     if claimed is None:
-        log.info("mission %s is not claimable; this delivery does nothing", mission_id)
+        log.info("no mission is queued; the delivery for %s does nothing", hint)
         return RunOutcome.skipped
     attempt, mission = claimed
-    log.info("mission %s: attempt %d started by %s", mission_id, attempt, worker)
+    mission_id = mission.id
+    log.info(
+        "mission %s (tenant %s): attempt %d started by %s (delivery for %s)",
+        mission_id,
+        mission.tenant,
+        attempt,
+        worker,
+        hint,
+    )
     heart = Heartbeat(engine, mission_id, attempt, settings)
     heart.start()
     try:
@@ -106,21 +118,20 @@ def run_mission(
         heart.stop()
 
 
-def _claim(engine: Engine, mission_id: str, settings: Settings, worker: str) -> tuple[int, Mission] | None:
+def _claim(engine: Engine, settings: Settings, worker: str) -> tuple[int, Mission] | None:
     now = utcnow()
     with session_scope(engine) as session:
-        attempt = repo.claim_mission(
+        claimed = fair_share.claim_next(
             session,
-            mission_id,
             now=now,
             lease_until=now + timedelta(seconds=settings.lease_s),
             max_attempts=settings.max_attempts,
             worker=worker,
         )
-        mission = repo.get_mission(session, mission_id) if attempt is not None else None
-    if attempt is None or mission is None:
+        mission = repo.get_mission(session, claimed[0]) if claimed is not None else None
+    if claimed is None or mission is None:
         return None
-    return attempt, mission
+    return claimed[1], mission
 
 
 def capped(scenario: Scenario, settings: Settings) -> Scenario:

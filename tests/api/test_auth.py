@@ -297,16 +297,19 @@ def test_active_missions_per_tenant(embedded_settings: Settings, engine: Engine)
 
 
 class _Held:
-    """A dispatcher whose messages never reach a worker."""
+    """A dispatcher whose messages never reach a worker: they all wait in its queue."""
+
+    def __init__(self) -> None:
+        self._sends = 0
 
     def send(self, mission_id: str) -> None:
-        pass
+        self._sends += 1
 
     def ping(self) -> None:
         pass
 
-    def holding(self, mission_ids: list[str]) -> set[str]:
-        return set(mission_ids)
+    def waiting(self) -> int | None:
+        return self._sends
 
 
 def _as(client: TestClient, headers: dict[str, str]) -> TestClient:

@@ -164,7 +164,8 @@ def test_queued_missions_are_sent_again_only_once_their_send_is_stale(
     assert reconciler.run_once().sent == [mission_id]
     assert reconciler.run_once().sent == []  # its send time was refreshed
     assert recorder.sent == [mission_id, mission_id]
-    held = Reconciler(clean_pg, Recorder(held={mission_id}), settings, clock=Clock())
+    # A send still waiting in the queue reaches it: nothing is sent.
+    held = Reconciler(clean_pg, Recorder(in_queue=1), settings, clock=Clock())
     assert held.run_once().sent == []
 
 
@@ -177,7 +178,7 @@ def test_of_two_reconcilers_one_sends_and_a_held_mission_is_not_sent(
     ra.run_once()  # their first rounds, on an empty queue
     rb.run_once()
     first, second = _accept(clean_pg, settings), _accept(clean_pg, settings)
-    a.held = b.held = {second}
+    a.in_queue = b.in_queue = 1  # one send waits: one of the two missions needs one
     stale = utcnow() - timedelta(seconds=settings.requeue_after_s + 1)
     _sent_at(clean_pg, first, stale)
     _sent_at(clean_pg, second, stale)
