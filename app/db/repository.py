@@ -516,10 +516,13 @@ def queued_not_sent_since(session: Session, *, sent_before: datetime) -> list[tu
     return [(row[0], row[1]) for row in session.exec(query).all()]
 
 
-def count_queued(session: Session) -> int:
-    """Queued missions of every tenant (each needs one send waiting; see the reconciler)."""
+def count_claimable(session: Session, *, max_attempts: int) -> int:
+    """Queued missions a delivery may claim, of every tenant (each needs one send waiting; see
+    the reconciler)."""
     query = (
-        select(sa.func.count()).select_from(Mission).where(col(Mission.status) == MissionStatus.queued.value)
+        select(sa.func.count())
+        .select_from(Mission)
+        .where(col(Mission.status) == MissionStatus.queued.value, col(Mission.attempt) < max_attempts)
     )
     return int(session.exec(query).one())
 

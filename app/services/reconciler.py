@@ -107,7 +107,7 @@ class Reconciler:
         sent_before = now if not self._swept else now - timedelta(seconds=self._settings.requeue_after_s)
         with session_scope(self._engine) as session:
             due = repo.queued_not_sent_since(session, sent_before=sent_before)
-            queued = repo.count_queued(session) if due else 0
+            queued = repo.count_claimable(session, max_attempts=self._settings.max_attempts) if due else 0
         self._swept = True
         if not due:
             return

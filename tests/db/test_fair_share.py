@@ -18,7 +18,7 @@ from sqlalchemy.engine import Engine
 from app.db import fair_share
 from app.db import repository as repo
 from app.db.engine import make_engine, session_scope
-from app.db.models import Mission, MissionStatus
+from app.db.models import Mission, MissionStatus, utcnow
 
 T0 = datetime(2026, 12, 22, 9, 0, tzinfo=UTC)
 MAX_ATTEMPTS = 3
@@ -53,6 +53,7 @@ def _queue(engine: Engine, tenant: str, count: int, *, start_s: float) -> list[s
                     request_hash="0" * 64,
                     profile={},
                     created_at=T0 + timedelta(seconds=start_s + index),
+                    enqueued_at=utcnow(),  # sent, as POST does: no reconciler of the run sends it
                 ),
             )
             ids.append(mission_id)
@@ -60,10 +61,16 @@ def _queue(engine: Engine, tenant: str, count: int, *, start_s: float) -> list[s
 
 
 def _claim(engine: Engine, at_s: float, worker: str = "planner@host:1") -> str | None:
+    """A claim at T0 + 1 h + ``at_s``; its lease lasts an hour from the real clock, so that no
+    reconciler of the run (the session's Celery worker) takes the mission back meanwhile."""
     now = T0 + timedelta(hours=1, seconds=at_s)
     with session_scope(engine) as session:
         claimed = fair_share.claim_next(
-            session, now=now, lease_until=now + timedelta(hours=1), max_attempts=MAX_ATTEMPTS, worker=worker
+            session,
+            now=now,
+            lease_until=utcnow() + timedelta(hours=1),
+            max_attempts=MAX_ATTEMPTS,
+            worker=worker,
         )
     return claimed[0] if claimed is not None else None
 

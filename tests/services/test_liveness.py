@@ -204,6 +204,31 @@ def test_of_two_reconcilers_one_sends_and_a_held_mission_is_not_sent(
     assert outcomes == [True, False]
 
 
+def test_only_the_missing_sends_are_made_oldest_first(clean_pg: Engine, settings: Settings) -> None:
+    """Three queued missions, all sent long ago, one send still waiting in the queue (a send is
+    a doorbell: whichever mission it names, it claims one): two sends are missing, and the two
+    oldest missions are sent; the third's send time is refreshed. One running mission needs
+    none, and neither does a queued mission out of attempts (no delivery may claim it)."""
+    ids = [_accept(clean_pg, settings) for _ in range(4)]
+    running = _accept(clean_pg, settings)
+    _claim(clean_pg, running, lease_until=utcnow() + timedelta(hours=1))
+    stale = utcnow() - timedelta(seconds=settings.requeue_after_s + 1)
+    for mission_id in ids:
+        _sent_at(clean_pg, mission_id, stale)
+    with clean_pg.begin() as conn:
+        conn.execute(sa.text("UPDATE missions SET attempt = :n WHERE id = :m"), {"n": 3, "m": ids[3]})
+    recorder = Recorder(in_queue=1)
+    reconciler = Reconciler(clean_pg, recorder, settings, clock=Clock())
+    assert reconciler.run_once().sent == ids[:2]
+    refreshed = mission_row(clean_pg, ids[2]).enqueued_at
+    assert refreshed is not None and refreshed > stale
+    assert reconciler.run_once().sent == []
+    recorder.in_queue = 3  # as many as the claimable queued missions: nothing is missing
+    for mission_id in ids:
+        _sent_at(clean_pg, mission_id, stale)
+    assert reconciler.run_once().sent == []
+
+
 def test_a_send_that_fails_is_tried_at_the_next_round(clean_pg: Engine, settings: Settings) -> None:
     mission_id = _accept(clean_pg, settings)
     _sent_at(clean_pg, mission_id, None)
