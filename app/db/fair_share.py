@@ -13,9 +13,9 @@ necessarily the one the message names:
 So planners go round the tenants that wait, one mission each, and a tenant with many missions
 running gives way to one with none; within a tenant missions run first in, first out. Study
 points are missions of their tenant like any other. The pick is one query whose cost grows with
-the number of tenants, not of queued missions: per tenant one probe of
-``ix_missions_tenant_status_created_at``, and the running missions counted through
-``ix_missions_status_created_at``.
+the number of tenants, not of queued missions: per tenant one probe of the partial index of
+queued missions ``ix_missions_queued_tenant_created_at_id``, and its running missions counted
+in the index on tenant and status.
 
 Concurrent claimers may pick the same mission; the compare-and-set lets one of them have it and
 the others pick again. A claimer only loses when another one won, so the claims always progress
@@ -43,38 +43,43 @@ def next_mission(session: Session, *, max_attempts: int) -> str | None:
 
 
 def pick_query(*, max_attempts: int) -> SelectOfScalar[str]:
-    """The policy as one SELECT: the picked mission's id (no row when nothing is queued)."""
+    """The policy as one SELECT: the picked mission's id (no row when nothing is queued).
 
-    def queued_of_tenant() -> SelectOfScalar[str]:
-        return select(Mission.id).where(
-            col(Mission.tenant) == col(Tenant.name),
-            col(Mission.status) == MissionStatus.queued.value,
-            col(Mission.attempt) < max_attempts,
-        )
-
-    running = (
-        select(col(Mission.tenant).label("tenant"), sa.func.count().label("missions"))
-        .where(col(Mission.status).in_(_HOLDING_A_PLANNER))
-        .group_by(col(Mission.tenant))
-        .subquery("running")
-    )
+    Per tenant, its oldest queued mission is one probe of the partial index
+    ``ix_missions_queued_tenant_created_at_id`` (queued missions only, in claim order) and its
+    running missions are counted in ``ix_missions_tenant_status_created_at``: the cost grows
+    with the number of tenants and of running missions, not with the length of the queues or
+    of the tenants' history. The statuses are written into the SQL, not bound, so that SQLite
+    sees that the partial index applies."""
+    queued = col(Mission.status) == sa.literal(MissionStatus.queued.value, literal_execute=True)
     oldest = (
-        queued_of_tenant()
+        select(Mission.id)
+        .where(col(Mission.tenant) == col(Tenant.name), queued, col(Mission.attempt) < max_attempts)
         .order_by(col(Mission.created_at), col(Mission.id))
         .limit(1)
         .correlate(Tenant)
         .scalar_subquery()
     )
+    holding = col(Mission.status).in_(
+        [sa.literal(status, literal_execute=True) for status in _HOLDING_A_PLANNER]
+    )
+    running = (
+        select(sa.func.count())
+        .select_from(Mission)
+        .where(col(Mission.tenant) == col(Tenant.name), holding)
+        .correlate(Tenant)
+        .scalar_subquery()
+    )
+    waiting = select(
+        col(Tenant.name).label("tenant"),
+        col(Tenant.served_at).label("served_at"),
+        oldest.label("oldest"),
+        running.label("running"),
+    ).subquery("waiting")
     query = (
-        select(oldest)
-        .select_from(Tenant)
-        .outerjoin(running, running.c.tenant == col(Tenant.name))
-        .where(queued_of_tenant().correlate(Tenant).exists())
-        .order_by(
-            sa.func.coalesce(running.c.missions, 0),
-            col(Tenant.served_at).asc().nulls_first(),
-            col(Tenant.name),
-        )
+        select(waiting.c.oldest)
+        .where(waiting.c.oldest.is_not(None))
+        .order_by(waiting.c.running, waiting.c.served_at.asc().nulls_first(), waiting.c.tenant)
         .limit(1)
     )
     return query

@@ -180,6 +180,15 @@ class Mission(SQLModel, table=True):
         sa.Index("ix_missions_tenant_status_created_at", "tenant", "status", "created_at"),
         sa.Index("ix_missions_status_created_at", "status", "created_at"),
         sa.Index("ix_missions_status_lease_expires_at", "status", "lease_expires_at"),
+        # The fair share's pick (app/db/fair_share.py): a tenant's queued missions in claim order.
+        sa.Index(
+            "ix_missions_queued_tenant_created_at_id",
+            "tenant",
+            "created_at",
+            "id",
+            postgresql_where=sa.text("status = 'queued'"),
+            sqlite_where=sa.text("status = 'queued'"),
+        ),
     )
 
     id: str = Field(primary_key=True, max_length=36)

@@ -177,3 +177,24 @@ def test_concurrent_claimers_claim_each_mission_exactly_once(engine: Engine) -> 
         statuses = {row[0] for row in conn.execute(sa.text("SELECT DISTINCT status FROM missions")).all()}
     assert attempts == dict.fromkeys(ids, 1)
     assert statuses == {"running"}
+
+
+def test_the_pick_probes_indexes_per_tenant_and_scans_no_missions(sqlite_url: str) -> None:
+    """SQLite's plan of the pick (its EXPLAIN QUERY PLAN does not depend on the data): the
+    tenants are scanned, and per tenant its oldest queued mission is found in the partial index
+    of queued missions and its running missions in the index on tenant and status; the missions
+    table itself is never scanned, so the pick costs the same with 10 or 10,000 queued missions."""
+    engine = make_engine(sqlite_url)
+    try:
+        query = fair_share.pick_query(max_attempts=MAX_ATTEMPTS)
+        sql = str(query.compile(dialect=engine.dialect, compile_kwargs={"literal_binds": True}))
+        with engine.connect() as conn:
+            details = [str(row[3]) for row in conn.exec_driver_sql("EXPLAIN QUERY PLAN " + sql)]
+    finally:
+        engine.dispose()
+    assert not [d for d in details if d.startswith("SCAN missions")], details
+    assert "SEARCH missions USING INDEX ix_missions_queued_tenant_created_at_id (tenant=?)" in details
+    assert any(
+        d.startswith("SEARCH missions USING COVERING INDEX ix_missions_tenant_status_created_at")
+        for d in details
+    ), details
