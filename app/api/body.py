@@ -16,6 +16,11 @@ In order, each failure a problem document of its own:
    ``settings.max_json_depth`` (counted before parsing, so ``json`` never recurses deeply),
    integers of at most :data:`MAX_INTEGER_DIGITS` digits and finite numbers only (``NaN``,
    ``Infinity`` and ``1e999`` are not JSON numbers a scenario can use).
+4. Text the database can store (400, :class:`UnstorableTextError`, with a pointer to the
+   string or to the object whose member name holds it): JSON's ``\u0000`` and lone-surrogate
+   escapes (``\ud800``) decode to strings that PostgreSQL cannot store (``app.db.text``). Raw
+   NULs and surrogates cannot reach the parser (control characters must be escaped in JSON, and
+   UTF-8 has no surrogates), so only a body with such an escape is walked.
 
 What the document means (a scenario, a profile) is checked afterwards by the planner (422).
 """
@@ -30,7 +35,14 @@ from typing import Any
 from starlette.requests import Request
 
 from app.config import Settings
-from app.services.errors import MalformedRequestError, PayloadTooLargeError, UnsupportedMediaTypeError
+from app.db.text import unstorable_character
+from app.planner import FieldIssue
+from app.services.errors import (
+    MalformedRequestError,
+    PayloadTooLargeError,
+    UnstorableTextError,
+    UnsupportedMediaTypeError,
+)
 
 JSON = "application/json"
 # No field of a scenario or profile needs more than an int64 (19 digits); 100 digits keep every
@@ -39,6 +51,9 @@ MAX_INTEGER_DIGITS = 100
 
 # A JSON string (escapes included; an unterminated one runs to the end), or one bracket.
 _STRING_OR_BRACKET = re.compile(r'"(?:[^"\\]|\\.)*"?|[\[\]{}]', re.DOTALL)
+# A \u escape of NUL or of a surrogate (an escaped backslash before "u" matches too: the walk
+# that follows is the check, this only spares it for the bodies that have no such escape).
+_UNSTORABLE_ESCAPE = re.compile(r"\\u(?:0000|d[89a-f])", re.IGNORECASE)
 
 
 def check_json_media_type(content_type: str | None) -> None:
@@ -117,12 +132,41 @@ def parse_json(raw: bytes, max_depth: int) -> Any:
             f"the body nests arrays and objects deeper than the {max_depth} levels accepted"
         )
     try:
-        return json.loads(text, parse_constant=_constant, parse_float=_float, parse_int=_int)
+        document = json.loads(text, parse_constant=_constant, parse_float=_float, parse_int=_int)
     except json.JSONDecodeError as exc:
         raise MalformedRequestError(f"the body is not valid JSON: {exc}") from None
+    if _UNSTORABLE_ESCAPE.search(text):
+        check_storable(document)
+    return document
+
+
+def _unstorable(loc: tuple[str | int, ...], reason: str) -> UnstorableTextError:
+    pointer = FieldIssue(loc, reason).pointer
+    return UnstorableTextError(f"{pointer or '(the body)'}: {reason}", reason=reason, pointer=pointer)
+
+
+def check_storable(document: Any) -> None:
+    """Raise :class:`UnstorableTextError` at the first string or member name of ``document`` (in
+    document order) that the database cannot store. A member name is reported at the object that
+    holds it, so that the pointer itself is always text that can be sent back."""
+    stack: list[tuple[tuple[str | int, ...], Any]] = [((), document)]
+    while stack:
+        loc, node = stack.pop()
+        if isinstance(node, str):
+            reason = unstorable_character(node)
+            if reason is not None:
+                raise _unstorable(loc, reason)
+        elif isinstance(node, dict):
+            for name in node:
+                reason = unstorable_character(name)
+                if reason is not None:
+                    raise _unstorable(loc, f"the member name {name!r}: {reason}")
+            stack.extend(((*loc, name), value) for name, value in reversed(node.items()))
+        elif isinstance(node, list):
+            stack.extend(((*loc, i), value) for i, value in reversed(list(enumerate(node))))
 
 
 async def read_json_body(request: Request, settings: Settings) -> Any:
-    """The request's JSON body, checked in the order of the module docstring (415, 413, 400)."""
+    """The request's JSON body, checked in the order of the module docstring (415, 413, 400, 400)."""
     check_json_media_type(request.headers.get("content-type"))
     return parse_json(await read_body(request, settings.max_body_bytes), settings.max_json_depth)

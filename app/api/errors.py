@@ -37,6 +37,7 @@ from app.services.errors import (
     DatabaseUnavailableError,
     ForbiddenError,
     IdempotencyKeyReusedError,
+    InputError,
     InvalidCursorError,
     InvalidKeyError,
     MalformedRequestError,
@@ -160,7 +161,11 @@ def error_headers(error: SarplanError) -> dict[str, str]:
 def sarplan_error_response(error: SarplanError, request: Request | None = None) -> JSONResponse:
     doc = problem_document(error)
     headers = error_headers(error)
-    errors = _issues(error.issues) if isinstance(error, InvalidScenarioError) else None
+    errors: list[InvalidParam] | None = None
+    if isinstance(error, InvalidScenarioError):
+        errors = _issues(error.issues)
+    elif isinstance(error, InputError):
+        errors = [InvalidParam(pointer=error.pointer, parameter=error.parameter, detail=error.reason)]
     return problem_response(
         status_of(error),
         type_=str(doc["type"]),

@@ -31,6 +31,7 @@ from app.api.routes import (
     profiles,
     studies,
 )
+from app.api.storable import RefuseUnstorableText
 from app.config import Settings, get_settings
 from app.db.engine import make_engine
 from app.services.access import DESCRIPTIONS, access_mode, open_allowed, rate_limiter
@@ -94,6 +95,8 @@ def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1"
         lifespan=lifespan,
     )
     install_error_handlers(app)
+    # Innermost: no route (and no query) ever sees text the database cannot store.
+    app.add_middleware(RefuseUnstorableText)
     install_http_middleware(app, settings)
     app.include_router(missions.router)
     app.include_router(figures.router)

@@ -3,14 +3,18 @@
 FastAPI documents each route's declared success and a generic 422. This module adds, per
 operation, every other answer the service gives, with its media type and headers:
 
-- problems (``application/problem+json``, schema ``Problem``): 500 always; 503 wherever the
-  database is read; 401/403/429 on every operation that needs a key; 404 where a path names a
-  resource; 406 where there is content to negotiate; 400/413/415/422 where a JSON body is read;
+- problems (``application/problem+json``, schema ``Problem``): 400 and 500 always (400: text
+  the database cannot store, refused in any path, query or header by ``app.api.storable``);
+  503 wherever the database is read; 401/403/429 on every operation that needs a key; 404 where
+  a path names a resource; 406 where there is content to negotiate; 413/415/422 where a JSON
+  body is read (400 also for a body that is not well-formed);
   422 where FastAPI validates a query or header parameter; and the domain's own (:data:`DOMAIN`);
-- headers: ``ETag`` on every 200 GET and its 304 (with ``If-None-Match``), ``Location``,
+- headers: ``ETag`` on every 200 GET, ``Location``,
   ``Retry-After``, ``Idempotent-Replayed`` and ``Content-Disposition`` where the routes send them
   (:data:`SUCCESS_HEADERS`), ``Retry-After`` on 409/429/503, ``WWW-Authenticate`` on 401,
   ``Accept`` on 415;
+- the 304 of every GET that has content (with ``If-None-Match``), with the headers a 304 sends
+  (:func:`not_modified_headers`), not the 200's body metadata;
 - the 201 of a PUT that creates a profile; the ``Plan`` schema of the plan and the GeoJSON
   schema of its GeoJSON and MF-JSON exports;
 - the ``bearerAuth`` scheme (API keys), required everywhere but :data:`PUBLIC_PATHS`;
@@ -89,6 +93,16 @@ REPLAYED = _header(
 CONTENT_DISPOSITION = _header(
     'A download: `attachment; filename="<mission id>.<extension>"`.', required=True, pattern=r"^attachment; "
 )
+
+CACHE_CONTROL = _header(
+    "As the 200's: `no-cache` (keep it, revalidate first), or a figure's `private, max-age=86400, "
+    "immutable`.",
+    required=True,
+)
+VARY_ACCEPT = _header(
+    "`Accept` (the 200's media type depends on it), and `Origin` when CORS is on.", required=True
+)
+VARY_ORIGIN = _header("`Origin`, when CORS is on (SARPLAN_CORS_ORIGINS).")
 
 SUCCESS_HEADERS: dict[tuple[str, str, str], dict[str, dict[str, Any]]] = {
     ("post", "/missions", "202"): {
@@ -184,7 +198,11 @@ BEARER_AUTH = {
 }
 
 PROBLEM_DESCRIPTIONS: dict[int, str] = {
-    400: "The body is not well-formed JSON (syntax, UTF-8, nesting, number size) or a cursor is bad.",
+    400: (
+        "The body is not well-formed JSON (syntax, UTF-8, nesting, number size), a cursor is bad, "
+        "or the path, query, a header or the body holds text that cannot be stored (NUL, a lone "
+        "surrogate); `errors` names where."
+    ),
     401: "No API key, or one that is malformed, unknown or revoked.",
     403: "The key's role may not do this, or a browser on a web origin that is not allowed asked.",
     404: "No such resource (for this key's tenant).",
@@ -197,6 +215,25 @@ PROBLEM_DESCRIPTIONS: dict[int, str] = {
     500: "The server failed; the error is logged.",
     503: "The database (or, for POST /missions and /studies, the broker) cannot be reached now.",
 }
+
+
+NOT_MODIFIED_KEEPS = frozenset({"Cache-Control", "Content-Location", "Date", "ETag", "Expires", "Vary"})
+"""What a 304 sends of the 200 it stands for (RFC 9110 sec. 15.4.5): the fields that a 200
+would have sent among these, and no representation metadata (``Content-Disposition``,
+``Content-Type``), which "could mislead" a cache. ``Retry-After`` is kept too, so that a
+poller still knows when to look again (``app.api.http.ConditionalGet``)."""
+
+
+def not_modified_headers(ok: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The headers of the 304 that stands for the documented 200 ``ok``: its ETag and
+    Cache-Control (sent on every answer), ``Vary: Accept`` where the 200 has more than one
+    media type, and whichever other headers of the 200 RFC 9110 sec. 15.4.5 keeps."""
+    headers: dict[str, dict[str, Any]] = {"ETag": ETAG, "Cache-Control": CACHE_CONTROL}
+    headers["Vary"] = VARY_ACCEPT if len(ok.get("content", {})) > 1 else VARY_ORIGIN
+    for name, header in ok.get("headers", {}).items():
+        if name in NOT_MODIFIED_KEEPS | {"Retry-After"}:
+            headers.setdefault(name, header)
+    return headers
 
 
 def _problem_headers(status: int, operation_key: tuple[str, str]) -> dict[str, dict[str, Any]]:
@@ -231,7 +268,7 @@ def problem_statuses(method: str, path: str, operation: dict[str, Any]) -> list[
     produces = any(
         r.get("content") for s, r in operation.get("responses", {}).items() if str(s).startswith("2")
     )
-    statuses = {500, *DOMAIN.get((method, path), ())}
+    statuses = {400, 500, *DOMAIN.get((method, path), ())}
     if path not in NO_DATABASE_PATHS:
         statuses.add(503)
     if path not in PUBLIC_PATHS:
@@ -241,7 +278,7 @@ def problem_statuses(method: str, path: str, operation: dict[str, Any]) -> list[
     if produces:
         statuses.add(406)
     if has_body:
-        statuses |= {400, 413, 415, 422}
+        statuses |= {413, 415, 422}
     if validated:
         statuses.add(422)
     return sorted(statuses)
@@ -296,10 +333,9 @@ def _document_operation(method: str, path: str, operation: dict[str, Any], ids: 
         if links:
             response["links"] = links
     if method == "get" and responses.get("200", {}).get("content"):
-        retry_after = SUCCESS_HEADERS.get((method, path, "200"), {})
         responses["304"] = {
             "description": "Not modified: If-None-Match names the current ETag (no body).",
-            "headers": {"ETag": ETAG, **retry_after},
+            "headers": not_modified_headers(responses["200"]),
         }
         operation.setdefault("parameters", []).append(
             {

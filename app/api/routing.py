@@ -67,15 +67,25 @@ class Operations:
         templates = []
         for path, item in openapi.get("paths", {}).items():
             parts = re.split(r"\{[^}/]+\}", path)
-            regex = re.compile("[^/]+".join(re.escape(part) for part in parts) + r"\Z")
-            templates.append((len("".join(parts)), path, regex, item))
+            names = re.findall(r"\{([^}/]+)\}", path)
+            regex = re.compile("([^/]+)".join(re.escape(part) for part in parts) + r"\Z")
+            templates.append((len("".join(parts)), path, regex, item, names))
         # A literal segment wins over a parameter (as a route declared first would).
         templates.sort(key=lambda t: -t[0])
-        self._templates = [(path, regex, item) for _, path, regex, item in templates]
+        self._templates = [(path, regex, item, names) for _, path, regex, item, names in templates]
 
     def find(self, path: str, method: str) -> Operation | None:
-        for template, regex, item in self._templates:
+        for template, regex, item, _ in self._templates:
             if regex.match(path):
                 spec = item.get(method.lower())
                 return Operation(template, method.lower(), spec) if spec is not None else None
         return None
+
+    def path_parameters(self, path: str) -> dict[str, str]:
+        """The path parameters in ``path`` by the first template that matches it (whatever the
+        method); none for a path that the document does not describe."""
+        for _, regex, _, names in self._templates:
+            match = regex.match(path)
+            if match:
+                return dict(zip(names, match.groups(), strict=True))
+        return {}

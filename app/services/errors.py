@@ -40,8 +40,28 @@ class IdempotencyKeyReusedError(SarplanError):
     title = "Idempotency-Key reused with a different request"
 
 
-class InvalidCursorError(SarplanError):
+class InputError(SarplanError):
+    """An error about one input, which the problem document names in ``errors``: a field of the
+    JSON body (``pointer``, RFC 6901) or a path, query or header parameter (``parameter``)."""
+
+    def __init__(
+        self, detail: str, *, reason: str, pointer: str | None = None, parameter: str | None = None
+    ) -> None:
+        super().__init__(detail)
+        self.reason = reason
+        self.pointer = pointer
+        self.parameter = parameter
+
+
+class InvalidCursorError(InputError):
+    """A ``?cursor=`` this service did not issue (or cannot read back)."""
+
     title = "Invalid cursor"
+
+    def __init__(self, cursor: str, reason: str) -> None:
+        super().__init__(
+            f"cursor {cursor!r} is not one this service issued: {reason}", reason=reason, parameter="cursor"
+        )
 
 
 class ServiceUnavailableError(RetryLater):
@@ -87,6 +107,13 @@ class MalformedRequestError(SarplanError):
     """The body cannot be read as JSON at all (syntax, nesting too deep, a number too long)."""
 
     title = "Malformed request"
+
+
+class UnstorableTextError(InputError, MalformedRequestError):
+    """Text that the database cannot store (``app.db.text``) in the path, the query, a header or
+    the body."""
+
+    title = "Text that cannot be stored"
 
 
 class PayloadTooLargeError(SarplanError):

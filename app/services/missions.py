@@ -10,7 +10,7 @@ import logging
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
-from datetime import datetime
+from datetime import UTC, datetime
 from typing import Any
 
 from sqlalchemy.engine import Engine
@@ -21,6 +21,7 @@ from app.config import Settings
 from app.db import repository as repo
 from app.db.engine import read_scope, session_scope
 from app.db.models import Mission, MissionStatus, PlanRow, utcnow
+from app.db.text import unstorable_character
 from app.planner import (
     EXPORT_FORMATS,
     EnergyProfile,
@@ -414,15 +415,28 @@ def encode_cursor(created_at: datetime, id_: str) -> str:
 
 
 def decode_cursor(cursor: str) -> repo.PageKey:
+    """The position that a cursor of :func:`encode_cursor` names, or :class:`InvalidCursorError`
+    saying why ``cursor`` cannot be one: not the base64 JSON ``[time, id]`` of a row, a time
+    without a zone, a time with no UTC value in range (``0001-01-01T00:00:00+14:00``), or an id
+    that the database cannot store (``app.db.text``)."""
     try:
         raw = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4))
-        created_at, mission_id = json.loads(raw)
-        key = repo.PageKey(datetime.fromisoformat(created_at), str(mission_id))
-    except (binascii.Error, ValueError, TypeError) as exc:
-        raise InvalidCursorError(f"cursor {cursor!r} is not one this service issued") from exc
-    if key.created_at.tzinfo is None:
-        raise InvalidCursorError(f"cursor {cursor!r} is not one this service issued")
-    return key
+        created_at, id_ = json.loads(raw)
+        if not isinstance(created_at, str) or not isinstance(id_, str):
+            raise TypeError("not two strings")
+        at = datetime.fromisoformat(created_at)
+    except (binascii.Error, ValueError, TypeError):
+        raise InvalidCursorError(cursor, "it is not the base64 JSON [time, id] of a listed row") from None
+    if at.tzinfo is None:
+        raise InvalidCursorError(cursor, f"its time {created_at} has no time zone")
+    try:
+        utc = at.astimezone(UTC)
+    except OverflowError:
+        raise InvalidCursorError(cursor, f"its time {created_at} is out of range in UTC") from None
+    unstorable = unstorable_character(id_)
+    if unstorable is not None:
+        raise InvalidCursorError(cursor, f"its id: {unstorable}")
+    return repo.PageKey(utc, id_)
 
 
 def list_missions(

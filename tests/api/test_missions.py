@@ -174,7 +174,9 @@ def test_bad_list_parameters_are_problems(broker_client: TestClient) -> None:
     ]
     cursor = broker_client.get("/missions", params={"cursor": "not-a-cursor"})
     assert cursor.status_code == 400
-    assert cursor.json()["detail"] == "cursor 'not-a-cursor' is not one this service issued"
+    reason = "it is not the base64 JSON [time, id] of a listed row"
+    assert cursor.json()["detail"] == f"cursor 'not-a-cursor' is not one this service issued: {reason}"
+    assert cursor.json()["errors"] == [{"parameter": "cursor", "detail": reason}]
 
 
 def test_post_returns_the_paper_example_unchanged_name(broker_client: TestClient) -> None:
