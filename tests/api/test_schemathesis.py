@@ -1,11 +1,18 @@
 """The live service against its own OpenAPI document, with schemathesis (its CLI, as a subprocess).
 
-``sarplan serve`` runs embedded on a SQLite file of its own, on a free port, with API keys on: the
-run authenticates with an operator key from ``sarplan keys create`` and every schemathesis check
-is on, the authentication checks included (a request without the key must get 401). Every phase
-runs (the OpenAPI examples, coverage, fuzzing, and the stateful phase, which follows the
-document's links from a created mission or profile to the operations on it). The test fails on any
-5xx and on any answer whose status, headers, media type or body the document does not describe.
+``sarplan serve`` runs embedded on a free port, once on a SQLite file of its own and once on a
+PostgreSQL database of its own (created on the run's server and dropped at the end): text that
+PostgreSQL cannot store (a NUL) failed only there. API keys are on: the run authenticates with
+an operator key from ``sarplan keys create`` and every schemathesis check is on, the
+authentication checks included (a request without the key must get 401). Every phase runs (the
+OpenAPI examples, coverage, fuzzing, and the stateful phase, which follows the document's links
+from a created mission or profile to the operations on it). The test fails on any 5xx and on any
+answer whose status, headers, media type or body the document does not describe.
+
+Generated strings may hold NUL (``allow-x00``, schemathesis' default, said explicitly), and the
+hooks of :mod:`tests.api.schemathesis_hooks` put one into one in five generated path-parameter
+sets, query strings and bodies: left to chance, a run never sent one where it mattered, and
+missed the 500s that NUL gave on PostgreSQL.
 
 Deterministic: ``--generation-deterministic`` (which also means no example database), no
 schemathesis cache, one worker; the budget is a number of examples per operation, never a time.
@@ -18,13 +25,20 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
+import pytest
+import sqlalchemy as sa
+
+from tests.api.schemathesis_hooks import string_locations, with_nul
+from tests.conftest import PG_URL, drop_database, recreate_database
 from tests.faults.procs import ApiServer, clean_env
 
 MAX_EXAMPLES = 50
 MIN_REQUESTS = 1000
 SCHEMATHESIS = str(Path(sys.executable).with_name("schemathesis"))
+HOOKS = Path(__file__).with_name("schemathesis_hooks.py")
 
 # Statuses a request valid by the document may still get (``positive_data_acceptance``): the
 # schema cannot say everything the planner checks (a start inside the area, a profile's speeds
@@ -32,6 +46,9 @@ SCHEMATHESIS = str(Path(sys.executable).with_name("schemathesis"))
 CONFIG = """
 [cache]
 enabled = false
+
+[generation]
+allow-x00 = true
 
 [checks.positive_data_acceptance]
 expected-statuses = ["2xx", "3xx", "400", "401", "403", "404", "409", "422", "429"]
@@ -63,8 +80,24 @@ def _requests_sent(ndjson: Path) -> int:
     return sent
 
 
-def test_the_live_service_conforms_to_its_openapi_document(tmp_path: Path) -> None:
-    env = clean_env({"SARPLAN_DATABASE_URL": f"sqlite:///{tmp_path / 'sarplan.db'}", **SERVER_SETTINGS})
+@pytest.fixture(params=["sqlite", "postgresql"])
+def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str]:
+    """A database of the service's own: a SQLite file, or a PostgreSQL database beside the run's
+    test database (dropped at the end)."""
+    if request.param == "sqlite":
+        yield f"sqlite:///{tmp_path / 'sarplan.db'}"
+        return
+    url = sa.engine.make_url(PG_URL)
+    own = url.set(database=f"{url.database}_schemathesis").render_as_string(hide_password=False)
+    recreate_database(own)
+    try:
+        yield own
+    finally:
+        drop_database(own)
+
+
+def test_the_live_service_conforms_to_its_openapi_document(tmp_path: Path, database_url: str) -> None:
+    env = clean_env({"SARPLAN_DATABASE_URL": database_url, **SERVER_SETTINGS})
     created = subprocess.run(
         [sys.executable, "-m", "app.cli", "keys", "create", "--tenant", "schemathesis", "--role", "operator"],
         env=env,
@@ -74,7 +107,7 @@ def test_the_live_service_conforms_to_its_openapi_document(tmp_path: Path) -> No
     )
     key = created.stdout.strip()
     config = tmp_path / "schemathesis.toml"
-    config.write_text(CONFIG)
+    config.write_text(f"hooks = {json.dumps(str(HOOKS))}\n{CONFIG}")
     report = tmp_path / "schemathesis.ndjson"
     server = ApiServer("schemathesis-api", env, tmp_path / "serve.log")
     try:
@@ -98,3 +131,12 @@ def test_the_live_service_conforms_to_its_openapi_document(tmp_path: Path) -> No
     assert run.returncode == 0, f"{run.stdout[-30000:]}\n{run.stderr[-5000:]}\n{server.log_tail()}"
     sent = _requests_sent(report)
     assert sent >= MIN_REQUESTS, f"schemathesis sent only {sent} requests:\n{run.stdout[-5000:]}"
+
+
+def test_the_hooks_put_a_nul_into_one_string_of_a_copy() -> None:
+    document = {"a": ["x", {"b": "yz"}], "n": 1}
+    assert string_locations(document) == [("a", 0), ("a", 1, "b")]
+    assert with_nul(document, ("a", 1, "b"), 1) == {"a": ["x", {"b": "y\x00z"}], "n": 1}
+    assert with_nul(document, ("a", 0), 7) == {"a": ["x\x00", {"b": "yz"}], "n": 1}
+    assert document == {"a": ["x", {"b": "yz"}], "n": 1}
+    assert with_nul("id", (), 0) == "\x00id"
