@@ -38,6 +38,7 @@ from app.services.errors import (
     DatabaseUnavailableError,
     ForbiddenError,
     IdempotencyKeyReusedError,
+    InputError,
     InvalidCursorError,
     InvalidHostError,
     InvalidKeyError,
@@ -181,7 +182,11 @@ def error_headers(error: SarplanError, settings: Settings | None = None) -> dict
 def sarplan_error_response(error: SarplanError, request: Request | None = None) -> JSONResponse:
     doc = problem_document(error)
     headers = error_headers(error, _settings_of(request))
-    errors = _issues(error.issues) if isinstance(error, InvalidScenarioError) else None
+    errors: list[InvalidParam] | None = None
+    if isinstance(error, InvalidScenarioError):
+        errors = _issues(error.issues)
+    elif isinstance(error, InputError):
+        errors = [InvalidParam(pointer=error.pointer, parameter=error.parameter, detail=error.reason)]
     return problem_response(
         status_of(error),
         type_=str(doc["type"]),

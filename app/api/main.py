@@ -31,6 +31,7 @@ from app.api.routes import (
     profiles,
     studies,
 )
+from app.api.storable import RefuseUnstorableText
 from app.config import Settings, get_settings
 from app.db.engine import make_engine
 from app.services.access import DESCRIPTIONS, access_mode, failed_authentications, open_allowed, rate_limiter
@@ -99,6 +100,8 @@ def create_app(
         lifespan=lifespan,
     )
     install_error_handlers(app)
+    # Innermost: no route (and no query) ever sees text the database cannot store.
+    app.add_middleware(RefuseUnstorableText)
     install_http_middleware(app, settings, port=port, bind_host=bind_host)
     app.include_router(missions.router)
     app.include_router(figures.router)

@@ -43,8 +43,28 @@ class IdempotencyKeyReusedError(SarplanError):
     title = "Idempotency-Key reused with a different request"
 
 
-class InvalidCursorError(SarplanError):
+class InputError(SarplanError):
+    """An error about one input, which the problem document names in ``errors``: a field of the
+    JSON body (``pointer``, RFC 6901) or a path, query or header parameter (``parameter``)."""
+
+    def __init__(
+        self, detail: str, *, reason: str, pointer: str | None = None, parameter: str | None = None
+    ) -> None:
+        super().__init__(detail)
+        self.reason = reason
+        self.pointer = pointer
+        self.parameter = parameter
+
+
+class InvalidCursorError(InputError):
+    """A ``?cursor=`` this service did not issue (or cannot read back)."""
+
     title = "Invalid cursor"
+
+    def __init__(self, cursor: str, reason: str) -> None:
+        super().__init__(
+            f"cursor {cursor!r} is not one this service issued: {reason}", reason=reason, parameter="cursor"
+        )
 
 
 class ServiceUnavailableError(RetryLater):
@@ -100,6 +120,13 @@ class MisdirectedRequestError(SarplanError):
     while open, its loopback names): a DNS-rebinding page, or a name to be listed."""
 
     title = "Misdirected request"
+
+
+class UnstorableTextError(InputError, MalformedRequestError):
+    """Text that the database cannot store (``app.db.text``) in the path, the query, a header or
+    the body."""
+
+    title = "Text that cannot be stored"
 
 
 class PayloadTooLargeError(SarplanError):
