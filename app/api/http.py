@@ -10,7 +10,9 @@ Outermost first, as :func:`install_http_middleware` stacks them:
   any other origin are refused.
 - :class:`HeadAsGet`: HEAD on every GET route, with GET's headers and no body.
 - :class:`ConditionalGet`: a strong ``ETag`` on every 200 answer to a GET (JSON and the plan's
-  exports alike), and 304 for a matching ``If-None-Match``.
+  exports alike), and 304 for a matching ``If-None-Match``. An answer that carries its own
+  ``ETag`` (a plan's stored documents, :mod:`app.api.documents`) is left alone: its route
+  validated it without rendering or hashing anything.
 - :class:`ContentNegotiation`: 406 when ``Accept`` admits none of the media types the operation
   documents (errors are problem+json whatever ``Accept`` says, as RFC 9110 sec. 15.5.7 allows).
 """
@@ -120,6 +122,11 @@ _NOT_MODIFIED_KEEPS = frozenset(
 )
 
 
+def not_modified_headers(headers: list[tuple[bytes, bytes]]) -> list[tuple[bytes, bytes]]:
+    """The headers of a 200 answer that its 304 keeps."""
+    return [(k, v) for k, v in headers if k.decode().lower() in _NOT_MODIFIED_KEEPS]
+
+
 class ConditionalGet:
     def __init__(self, app: ASGIApp) -> None:
         self.app = app
@@ -135,7 +142,7 @@ class ConditionalGet:
         async def send_tagged(message: Message) -> None:
             nonlocal start
             if message["type"] == "http.response.start":
-                if message["status"] == 200:
+                if message["status"] == 200 and "etag" not in Headers(raw=message["headers"]):
                     start = message
                     return
             elif start is not None:
@@ -147,7 +154,7 @@ class ConditionalGet:
                 etag = entity_tag(headers.get("content-type", ""), payload)
                 headers["ETag"] = etag
                 if if_none_match is not None and none_match(if_none_match, etag):
-                    kept = [(k, v) for k, v in start["headers"] if k.decode().lower() in _NOT_MODIFIED_KEEPS]
+                    kept = not_modified_headers(start["headers"])
                     await send({"type": "http.response.start", "status": 304, "headers": kept})
                     await send({"type": "http.response.body", "body": b"", "more_body": False})
                     return

@@ -16,6 +16,7 @@ from fastapi import FastAPI
 from starlette.concurrency import run_in_threadpool
 
 from app.api.cache import STATUS_CACHE_ENTRIES, FinishedDocuments
+from app.api.documents import StoredDocuments
 from app.api.errors import install_error_handlers
 from app.api.http import install_http_middleware
 from app.api.openapi import build_openapi
@@ -38,6 +39,7 @@ from app.services.embedded import EmbeddedDispatcher
 from app.services.keys import Authenticator
 from app.services.queue import CeleryDispatcher, Dispatcher
 from app.services.reconciler import Reconciler, ReconcilerThread
+from app.services.render_process import RenderProcess
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +69,7 @@ def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1"
             engine, open_allowed=allowed_open, ttl_s=settings.auth_cache_s
         )
         app.state.status_cache = FinishedDocuments(STATUS_CACHE_ENTRIES)
+        app.state.documents = StoredDocuments(engine, settings, RenderProcess(settings))
         try:
             mode = await run_in_threadpool(access_mode, engine, allowed_open, settings)
             log.warning("sarplan API access: %s", DESCRIPTIONS[mode])
@@ -82,6 +85,7 @@ def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1"
             yield
         finally:
             await run_in_threadpool(reconciler.stop)
+            await run_in_threadpool(app.state.documents.renderer.close)
             close = getattr(dispatcher, "close", None)
             if close is not None:
                 await run_in_threadpool(close)

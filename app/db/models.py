@@ -308,3 +308,27 @@ class TrialRow(SQLModel, table=True):
     completion_s: float | None = None
     solve_time_s: float
     document: dict[str, Any] = Field(sa_type=JSONDocument)
+
+
+class RenderedDocument(SQLModel, table=True):
+    """One document of a succeeded mission's plan (the JSON plan, an export, a figure, the map)
+    as the API serves it, in one content coding: rendered once, since a finished plan never
+    changes. ``etag`` is a strong validator of these bytes, so that a conditional request is
+    answered from this row's small columns without reading ``content``."""
+
+    __tablename__ = "rendered_documents"
+    __table_args__ = (sa.CheckConstraint("coding IN ('identity', 'gzip', 'br')", name="coding"),)
+
+    mission_id: str = Field(primary_key=True, max_length=36, foreign_key="missions.id", ondelete="CASCADE")
+    name: str = Field(
+        primary_key=True,
+        max_length=64,
+        description="What the URL names: plan, plan.kml, figures/battery.png, map",
+    )
+    coding: str = Field(primary_key=True, max_length=16, description="Content-Encoding (identity: none).")
+    media_type: str = Field(max_length=100)
+    filename: str | None = Field(default=None, max_length=100, description="Content-Disposition's name.")
+    etag: str = Field(max_length=40, description='The quoted strong entity tag, "<32 hex digits>".')
+    size_bytes: int
+    content: bytes = Field(sa_type=sa.LargeBinary)
+    created_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)

@@ -26,6 +26,7 @@ from app.db.models import (
     MissionStatus,
     PlanRow,
     Profile,
+    RenderedDocument,
     Study,
     Tenant,
     TrialRow,
@@ -144,12 +145,17 @@ def get_mission(session: Session, mission_id: str) -> Mission | None:
     return session.get(Mission, mission_id, populate_existing=True)
 
 
+_SUMMARY_ONLY = (defer(Mission.scenario), defer(Mission.replan))  # type: ignore[arg-type]
+"""Status reads and listings: what their status documents show, not the documents they were planned from."""
+
+
 def get_tenant_mission(session: Session, tenant: str, mission_id: str) -> Mission | None:
-    """The tenant's mission ``mission_id`` without its scenario document (status reads)."""
+    """The tenant's mission ``mission_id`` without its scenario document or field report (status
+    reads; either is loaded when it is asked for)."""
     query = (
         select(Mission)
         .where(Mission.id == mission_id, Mission.tenant == tenant)
-        .options(defer(Mission.scenario))  # type: ignore[arg-type]
+        .options(*_SUMMARY_ONLY)
         .execution_options(populate_existing=True)
     )
     return session.exec(query).first()
@@ -198,9 +204,9 @@ def list_missions(
     study_id: str | None = None,
 ) -> Sequence[Mission]:
     """Up to ``limit`` of the tenant's missions, newest first, strictly after ``after`` (keyset
-    pagination), without their scenario documents: the points of study ``study_id``, or (None)
-    the missions that are no study's point."""
-    query = select(Mission).where(Mission.tenant == tenant).options(defer(Mission.scenario))  # type: ignore[arg-type]
+    pagination), without their scenario documents or field reports: the points of study
+    ``study_id``, or (None) the missions that are no study's point."""
+    query = select(Mission).where(Mission.tenant == tenant).options(*_SUMMARY_ONLY)
     query = query.where(col(Mission.study_id).is_(None) if study_id is None else Mission.study_id == study_id)
     if status is not None:
         query = query.where(Mission.status == status.value)
@@ -609,7 +615,7 @@ def list_replans(session: Session, tenant: str, parent_id: str) -> Sequence[Miss
     query = (
         select(Mission)
         .where(Mission.tenant == tenant, Mission.parent_id == parent_id)
-        .options(defer(Mission.scenario))  # type: ignore[arg-type]
+        .options(*_SUMMARY_ONLY)
         .order_by(col(Mission.created_at), col(Mission.id))
     )
     return session.exec(query).all()
@@ -654,6 +660,74 @@ def plan_summaries_of(session: Session, mission_ids: Sequence[str]) -> dict[str,
     return {row.mission_id: row for row in session.exec(query).all()}
 
 
+# --- rendered documents ----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RenderedTag:
+    """What a conditional request needs of a stored document: its validator and headers, no bytes."""
+
+    coding: str
+    etag: str
+    media_type: str
+    filename: str | None
+    size_bytes: int
+
+
+def rendered_tags(session: Session, tenant: str, mission_id: str, name: str) -> dict[str, RenderedTag]:
+    """The stored codings of document ``name`` of the tenant's mission, without their content
+    (empty when it is not stored yet, or the mission is another tenant's)."""
+    query = (
+        sa.select(
+            col(RenderedDocument.coding),
+            col(RenderedDocument.etag),
+            col(RenderedDocument.media_type),
+            col(RenderedDocument.filename),
+            col(RenderedDocument.size_bytes),
+        )
+        .join(Mission, col(Mission.id) == col(RenderedDocument.mission_id))
+        .where(
+            col(Mission.tenant) == tenant,
+            col(RenderedDocument.mission_id) == mission_id,
+            col(RenderedDocument.name) == name,
+        )
+    )
+    return {
+        row[0]: RenderedTag(row[0], row[1], row[2], row[3], int(row[4]))
+        for row in session.execute(query).all()
+    }
+
+
+def rendered_content(session: Session, mission_id: str, name: str, coding: str) -> bytes | None:
+    """The bytes of a stored document (the caller checked its tenant with :func:`rendered_tag`)."""
+    query = select(RenderedDocument.content).where(
+        RenderedDocument.mission_id == mission_id,
+        RenderedDocument.name == name,
+        RenderedDocument.coding == coding,
+    )
+    content = session.exec(query).first()
+    return None if content is None else bytes(content)
+
+
+def add_rendered(session: Session, documents: Sequence[RenderedDocument]) -> None:
+    """Store rendered documents; one another process stored first is kept (same plan, same
+    bytes), so two processes rendering at once are harmless."""
+    for document in documents:
+        query = select(RenderedDocument.etag).where(
+            RenderedDocument.mission_id == document.mission_id,
+            RenderedDocument.name == document.name,
+            RenderedDocument.coding == document.coding,
+        )
+        if session.exec(query).first() is not None:
+            continue
+        try:
+            with session.begin_nested():
+                session.add(document)
+        except sa.exc.IntegrityError:
+            continue  # stored by another process between the check and the insert
+    session.flush()
+
+
 # --- studies ----------------------------------------------------------------------------------
 
 
@@ -689,12 +763,21 @@ def count_active_studies(session: Session, tenant: str) -> int:
 
 
 def list_studies(session: Session, tenant: str, *, limit: int, after: PageKey | None) -> Sequence[Study]:
-    """Up to ``limit`` of the tenant's studies, newest first, strictly after ``after``."""
-    query = select(Study).where(Study.tenant == tenant)
+    """Up to ``limit`` of the tenant's studies, newest first, strictly after ``after``, without
+    their requests (a base scenario each; see :func:`studies_asking_curves`)."""
+    query = select(Study).where(Study.tenant == tenant).options(defer(Study.request))  # type: ignore[arg-type]
     if after is not None:
         query = query.where(_after(col(Study.created_at), col(Study.id), after))
     query = query.order_by(col(Study.created_at).desc(), col(Study.id).desc()).limit(limit)
     return session.exec(query).all()
+
+
+def studies_asking_curves(session: Session, study_ids: Sequence[str]) -> set[str]:
+    """Which of these studies ask for coverage curves (read inside the database, a JSON path)."""
+    if not study_ids:
+        return set()
+    query = select(col(Study.id), col(Study.request)["curves"]).where(col(Study.id).in_(list(study_ids)))
+    return {row[0] for row in session.exec(query).all() if row[1] is not None}
 
 
 def study_points(session: Session, study_id: str) -> Sequence[Mission]:

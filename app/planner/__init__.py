@@ -14,7 +14,14 @@ from app.planner.fleet.search import (
 from app.planner.output.exports import FORMATS as EXPORT_FORMATS
 from app.planner.output.exports import ExportFormat
 from app.planner.output.geojson import plan_to_geojson
-from app.planner.study.grid import Study, expand_study, figure_names, locate_issues, parse_study
+from app.planner.study.grid import (
+    Study,
+    expand_study,
+    figure_names,
+    figure_names_of,
+    locate_issues,
+    parse_study,
+)
 from app.planner.study.table import (
     PointOutcome,
     PointPlan,
@@ -89,6 +96,7 @@ __all__ = [
     "coverage_curve",
     "expand_study",
     "figure_names",
+    "figure_names_of",
     "locate_issues",
     "parse_profile",
     "parse_replan",

@@ -468,21 +468,35 @@ def cancel_mission(engine: Engine, tenant: str, mission_id: str) -> MissionRecor
         return _record(session, _load(session, tenant, mission_id))
 
 
-def _ready_plan(
-    session: Session, tenant: str, mission_id: str, settings: Settings
-) -> tuple[Mission, PlanRow]:
-    mission = _load(session, tenant, mission_id)
+def _require_plan(mission: Mission, settings: Settings) -> None:
+    """Nothing when the mission succeeded (it has its plan); else the plan's 409."""
+    mission_id = mission.id
     status = MissionStatus(mission.status)
     if status is MissionStatus.succeeded:
-        plan = repo.get_plan(session, mission_id)
-        assert plan is not None, "a succeeded mission always has its plan (same transaction)"
-        return mission, plan
+        return
     if status.finished:
         raise ConflictError(f"mission {mission_id} ended {status.value}; it has no plan")
     raise NotReadyError(
         f"mission {mission_id} is {status.value}; its plan is not ready yet",
         retry_after_s=settings.retry_after_s,
     )
+
+
+def _ready_plan(
+    session: Session, tenant: str, mission_id: str, settings: Settings
+) -> tuple[Mission, PlanRow]:
+    mission = _load(session, tenant, mission_id)
+    _require_plan(mission, settings)
+    plan = repo.get_plan(session, mission_id)
+    assert plan is not None, "a succeeded mission always has its plan (same transaction)"
+    return mission, plan
+
+
+def check_plan_ready(engine: Engine, tenant: str, mission_id: str, settings: Settings) -> None:
+    """Nothing when the tenant's mission has its plan; else what ``get_plan`` raises (404, 409,
+    409 with Retry-After), without loading any document."""
+    with read_scope(engine) as session:
+        _require_plan(_load(session, tenant, mission_id), settings)
 
 
 def get_plan(engine: Engine, tenant: str, mission_id: str, settings: Settings) -> dict[str, Any]:

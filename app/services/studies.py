@@ -39,7 +39,7 @@ from app.planner import (
     StudyStatus,
     StudyTable,
     expand_study,
-    figure_names,
+    figure_names_of,
     locate_issues,
     parse_study,
     study_curve,
@@ -322,20 +322,21 @@ class StudyPage:
 
 def list_studies(engine: Engine, tenant: str, *, limit: int, cursor: str | None) -> StudyPage:
     """The tenant's studies, newest first (``next_cursor`` None on the last page); each with its
-    points counted per status in one query, without any plan."""
+    points counted per status in one query, without any plan or study request."""
     after = decode_cursor(cursor) if cursor else None
     with read_scope(engine) as session:
         studies = list(repo.list_studies(session, tenant, limit=limit + 1, after=after))
         more = len(studies) > limit
         studies = studies[:limit]
         counts = repo.point_counts_of(session, [s.id for s in studies])
+        curved = repo.studies_asking_curves(session, [s.id for s in studies])
     items = []
     for study in studies:
         of = counts.get(study.id)
         progress = study_progress(of.by_status if of else {})
         status = study_status(progress, canceled=study.canceled_at is not None)
         finished_at = of.last_finished_at if of and progress.finished == progress.total else None
-        figures = figure_names(expand_study(stored_request(study)))
+        figures = figure_names_of(study.parameters, curves=study.id in curved)
         items.append(StudySummary(study, status, progress, finished_at, figures))
     last = studies[-1] if more else None
     return StudyPage(items, encode_cursor(last.created_at, last.id) if last is not None else None)

@@ -52,7 +52,8 @@ def test_the_four_figures_of_a_finished_mission(broker_client: TestClient) -> No
         assert (again.status_code, again.content, again.headers["etag"]) == (304, b"", etag)
         head = broker_client.head(path)
         assert (head.status_code, head.content, head.headers["etag"]) == (200, b"", etag)
-        assert head.headers["content-length"] == str(len(response.content))
+        # The client asked for gzip or brotli: the length is that of the bytes sent.
+        assert head.headers["content-length"] == response.headers["content-length"]
     svg_only = broker_client.get(
         f"/missions/{mission_id}/figures/explored.svg", headers={"Accept": "image/png"}
     )

@@ -1,6 +1,6 @@
 """Plan exports: ``GET /missions/{mission_id}/plan.{format}`` for each format of the planner's
-registry (:data:`app.planner.EXPORT_FORMATS`), thin wrappers around
-:func:`app.services.missions.get_plan_export`.
+registry (:data:`app.planner.EXPORT_FORMATS`), served as stored bytes rendered once
+(:mod:`app.api.documents`).
 
 Each format is a route of its own, so that the OpenAPI document gives each its media type and
 content negotiation works per format; a last route answers any other ``plan.{format}`` with a 404
@@ -10,33 +10,40 @@ that lists the formats. ``plan`` without a suffix stays the JSON plan (:mod:`.mi
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from typing import Any
 
-from fastapi import APIRouter, Response
+from fastapi import APIRouter, Request, Response
 from fastapi.responses import JSONResponse
 
 from app.api.deps import EngineDep, SettingsDep, Viewer
+from app.api.documents import stored_documents
 from app.api.errors import PROBLEM_RESPONSES
 from app.planner import EXPORT_FORMATS, ExportFormat
 from app.services import missions as service
+from app.services.documents import export_document
 
 router = APIRouter(prefix="/missions", tags=["missions"], responses=PROBLEM_RESPONSES)
 
 
-def _answer(export: service.PlanExport) -> Response:
-    return Response(
-        export.content,
-        media_type=export.media_type,
-        headers={"Content-Disposition": f'attachment; filename="{export.filename}"'},
+async def _answer(
+    request: Request, engine: EngineDep, settings: SettingsDep, tenant: str, mission_id: str, fmt: str
+) -> Response:
+    name = export_document(fmt)  # an unknown format is a 404 before anything is looked up
+    return await stored_documents(request).serve(
+        request,
+        tenant,
+        mission_id,
+        name,
+        lambda: service.check_plan_ready(engine, tenant, mission_id, settings),
     )
 
 
-def _endpoint(fmt: ExportFormat) -> Callable[..., Response]:
-    def get_plan_export(
-        mission_id: str, engine: EngineDep, settings: SettingsDep, principal: Viewer
+def _endpoint(fmt: ExportFormat) -> Callable[..., Awaitable[Response]]:
+    async def get_plan_export(
+        mission_id: str, request: Request, engine: EngineDep, settings: SettingsDep, principal: Viewer
     ) -> Response:
-        return _answer(service.get_plan_export(engine, principal.tenant, mission_id, settings, fmt.name))
+        return await _answer(request, engine, settings, principal.tenant, mission_id, fmt.name)
 
     # FastAPI names the operation after the function (get_plan_geojson, get_plan_mf_json, ...).
     get_plan_export.__name__ = "get_plan_" + re.sub(r"\W", "_", fmt.name)
@@ -64,8 +71,8 @@ for _fmt in EXPORT_FORMATS.values():
 
 
 @router.get("/{mission_id}/plan.{fmt}", include_in_schema=False)
-def get_plan_in_another_format(
-    mission_id: str, fmt: str, engine: EngineDep, settings: SettingsDep, principal: Viewer
+async def get_plan_in_another_format(
+    mission_id: str, fmt: str, request: Request, engine: EngineDep, settings: SettingsDep, principal: Viewer
 ) -> Response:
     """Any format the routes above do not serve: a 404 naming the formats."""
-    return _answer(service.get_plan_export(engine, principal.tenant, mission_id, settings, fmt))
+    return await _answer(request, engine, settings, principal.tenant, mission_id, fmt)

@@ -3,21 +3,24 @@
 
 Each format is a route of its own, so that the OpenAPI document gives each one media type and
 content negotiation (406) holds per URL. Any other file under ``figures/`` is a 404 that names
-the figures there are. A figure is rendered in the thread pool (these are sync routes); its
-ETag and 304 come from the HTTP middleware, as on every read (:mod:`app.api.images`).
+the figures there are. A figure is drawn once, at its first request, and then served as stored
+bytes with its stored ETag (:mod:`app.api.documents`).
 """
 
 from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Path, Response
+from fastapi import APIRouter, Path, Request, Response
 
 from app.api.deps import EngineDep, SettingsDep, Viewer
+from app.api.documents import stored_documents
 from app.api.errors import PROBLEM_RESPONSES
-from app.api.images import image, image_responses
+from app.api.images import IMMUTABLE, image_responses
 from app.planner.output.figures import FIGURE_NAMES
 from app.services import figures as service
+from app.services.documents import figure_document
+from app.services.missions import check_plan_ready
 
 router = APIRouter(prefix="/missions", tags=["missions"], responses=PROBLEM_RESPONSES)
 
@@ -30,11 +33,18 @@ DESCRIPTION = (
 FigureName = Annotated[str, Path(description="The figure.", json_schema_extra={"enum": list(FIGURE_NAMES)})]
 
 
-def _figure(
-    engine: EngineDep, settings: SettingsDep, tenant: str, mission_id: str, filename: str
+async def _figure(
+    request: Request, engine: EngineDep, settings: SettingsDep, tenant: str, mission_id: str, filename: str
 ) -> Response:
-    figure = service.get_plan_figure(engine, tenant, mission_id, filename, settings)
-    return image(figure.content, filename.rpartition(".")[2])
+    service.figure_media_type(filename)  # an unknown figure is a 404 before anything is looked up
+    return await stored_documents(request).serve(
+        request,
+        tenant,
+        mission_id,
+        figure_document(filename),
+        lambda: check_plan_ready(engine, tenant, mission_id, settings),
+        **{"Cache-Control": IMMUTABLE},
+    )
 
 
 @router.get(
@@ -44,14 +54,15 @@ def _figure(
     response_class=Response,
     responses=image_responses("svg"),
 )
-def get_figure_svg(
+async def get_figure_svg(
     mission_id: str,
+    request: Request,
     name: FigureName,
     engine: EngineDep,
     settings: SettingsDep,
     principal: Viewer,
 ) -> Response:
-    return _figure(engine, settings, principal.tenant, mission_id, f"{name}.svg")
+    return await _figure(request, engine, settings, principal.tenant, mission_id, f"{name}.svg")
 
 
 @router.get(
@@ -61,23 +72,25 @@ def get_figure_svg(
     response_class=Response,
     responses=image_responses("png"),
 )
-def get_figure_png(
+async def get_figure_png(
     mission_id: str,
+    request: Request,
     name: FigureName,
     engine: EngineDep,
     settings: SettingsDep,
     principal: Viewer,
 ) -> Response:
-    return _figure(engine, settings, principal.tenant, mission_id, f"{name}.png")
+    return await _figure(request, engine, settings, principal.tenant, mission_id, f"{name}.png")
 
 
 @router.get("/{mission_id}/figures/{filename}", include_in_schema=False)
-def get_other_figure(
+async def get_other_figure(
     mission_id: str,
+    request: Request,
     filename: str,
     engine: EngineDep,
     settings: SettingsDep,
     principal: Viewer,
 ) -> Response:
     """Any other file under figures/: a 404 naming the figures there are."""
-    return _figure(engine, settings, principal.tenant, mission_id, filename)
+    return await _figure(request, engine, settings, principal.tenant, mission_id, filename)

@@ -6,17 +6,18 @@ from __future__ import annotations
 from typing import Annotated, cast
 
 from fastapi import APIRouter, Header, Query, Request, Response
-from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
 from app.api.body import read_json_body
 from app.api.cache import FinishedDocuments
 from app.api.deps import DispatcherDep, EngineDep, Operator, SettingsDep, Viewer
+from app.api.documents import stored_documents
 from app.api.errors import PROBLEM_RESPONSES
 from app.api.examples import SCENARIO_EXAMPLES
 from app.api.schemas import MissionPage, MissionPublic
 from app.db.models import MissionStatus
 from app.services import missions as service
+from app.services.documents import PLAN
 
 router = APIRouter(prefix="/missions", tags=["missions"], responses=PROBLEM_RESPONSES)
 
@@ -196,5 +197,15 @@ def cancel_mission(
     response_model=None,
     responses={200: {"description": "The planner's Plan", "content": {"application/json": {}}}},
 )
-def get_plan(mission_id: str, engine: EngineDep, settings: SettingsDep, principal: Viewer) -> JSONResponse:
-    return JSONResponse(service.get_plan(engine, principal.tenant, mission_id, settings))
+async def get_plan(
+    mission_id: str, request: Request, engine: EngineDep, settings: SettingsDep, principal: Viewer
+) -> Response:
+    """Stored bytes, rendered once (:mod:`app.api.documents`)."""
+    tenant = principal.tenant
+    return await stored_documents(request).serve(
+        request,
+        tenant,
+        mission_id,
+        PLAN,
+        lambda: service.check_plan_ready(engine, tenant, mission_id, settings),
+    )

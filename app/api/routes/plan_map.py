@@ -1,21 +1,23 @@
-"""The map of a mission's plan (the dashboard draws it): thin wrapper around
-:mod:`app.services.plan_map`."""
+"""The map of a mission's plan (the dashboard draws it): laid out once per frame, at its first
+request, and then served as stored bytes (:mod:`app.api.documents`)."""
 
 from __future__ import annotations
 
-from fastapi import APIRouter
-from starlette.concurrency import run_in_threadpool
+from fastapi import APIRouter, Request, Response
 
 from app.api.deps import EngineDep, SettingsDep, Viewer
+from app.api.documents import stored_documents
 from app.api.errors import PROBLEM_RESPONSES
 from app.planner.output.site_map import MapFrame, PlanMap
-from app.services import plan_map as service
+from app.services.documents import map_document
+from app.services.missions import check_plan_ready
 
 router = APIRouter(prefix="/missions", tags=["missions"], responses=PROBLEM_RESPONSES)
 
 
 @router.get(
     "/{mission_id}/map",
+    response_model=PlanMap,
     summary="The plan laid out for a map: area, obstacles, cells by first explored instant, robots",
     description=(
         "frame=local: metres of the local frame (origin at the area's south-west corner); "
@@ -24,7 +26,18 @@ router = APIRouter(prefix="/missions", tags=["missions"], responses=PROBLEM_RESP
     ),
 )
 async def get_map(
-    mission_id: str, engine: EngineDep, settings: SettingsDep, principal: Viewer, frame: MapFrame = "local"
-) -> PlanMap:
+    mission_id: str,
+    request: Request,
+    engine: EngineDep,
+    settings: SettingsDep,
+    principal: Viewer,
+    frame: MapFrame = "local",
+) -> Response:
     tenant = principal.tenant
-    return await run_in_threadpool(service.get_plan_map, engine, tenant, mission_id, settings, frame)
+    return await stored_documents(request).serve(
+        request,
+        tenant,
+        mission_id,
+        map_document(frame),
+        lambda: check_plan_ready(engine, tenant, mission_id, settings),
+    )

@@ -410,8 +410,14 @@ def figure_names(study: Study) -> list[str]:
     """The study's figures: ``fleet_size-<key>`` for each varied key but the profile (which is
     drawn as one line per value; alone, it is the axis), named by a combined key's first path;
     ``curves`` when the study asks for curves."""
-    keys = [key for key in study.keys if key.name != PROFILE_KEY] or list(study.keys)
-    names = [f"fleet_size-{'.'.join(key.paths[0])}" for key in keys]
-    if study.request.curves is not None:
+    return figure_names_of([key.name for key in study.keys], curves=study.request.curves is not None)
+
+
+def figure_names_of(vary_keys: Sequence[str], *, curves: bool) -> list[str]:
+    """:func:`figure_names` from the keys of ``vary`` in order and whether curves are asked for
+    (a listing of studies knows these without reading their requests)."""
+    keys = [name for name in vary_keys if name != PROFILE_KEY] or list(vary_keys)
+    names = [f"fleet_size-{'.'.join(key_paths(name)[0])}" for name in keys]
+    if curves:
         names.append("curves")
     return names
