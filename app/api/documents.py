@@ -16,6 +16,7 @@ for (kept in a bounded in-process LRU). Nothing is rendered or hashed to answer:
 from __future__ import annotations
 
 import asyncio
+import hashlib
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -28,7 +29,7 @@ from starlette.types import Receive
 
 from app.api.cache import DOCUMENT_CACHE_BYTES, BytesLRU
 from app.api.errors import ORIGINAL_METHOD
-from app.api.http import none_match, not_modified_headers
+from app.api.http import accept_ranges, none_match, not_modified_headers, quality
 from app.config import Settings
 from app.db import repository as repo
 from app.db.engine import read_scope
@@ -37,6 +38,7 @@ from app.services.documents import Variant
 from app.services.render_process import RenderProcess
 
 TAG_CACHE_ENTRIES = 4096
+JSON = "application/json"
 CLIENT_CLOSED = 499
 """Status recorded for a request whose client went away before its answer (never sent)."""
 
@@ -122,9 +124,10 @@ class StoredDocuments:
             }
             self._remember(tenant, mission_id, name, tags)
         tag = tags[preferred_coding(request.headers.get("accept-encoding"), set(tags))]
-        response = Response(media_type=tag.media_type, headers=headers)
+        media_type, etag = _as_served(request.headers.get("accept"), tag)
+        response = Response(media_type=media_type, headers=headers)
         out = MutableHeaders(raw=response.raw_headers)
-        out["ETag"] = tag.etag
+        out["ETag"] = etag
         if len(tags) > 1:
             out.add_vary_header("Accept-Encoding")
         if tag.coding != "identity":
@@ -132,7 +135,7 @@ class StoredDocuments:
         if tag.filename is not None:
             out["Content-Disposition"] = f'attachment; filename="{tag.filename}"'
         if_none_match = request.headers.get("if-none-match")
-        if if_none_match is not None and none_match(if_none_match, tag.etag):
+        if if_none_match is not None and none_match(if_none_match, etag):
             response.status_code = 304
             response.raw_headers = not_modified_headers(response.raw_headers)
             return response
@@ -211,6 +214,19 @@ class StoredDocuments:
 
         task.add_done_callback(landed)
         return flight
+
+
+def _as_served(accept: str | None, tag: RenderedTag) -> tuple[str, str]:
+    """The media type and ETag a stored document is sent with: a JSON format (GeoJSON, ...) goes
+    as application/json to a client that prefers it (as :class:`app.api.http.ContentNegotiation`
+    decides), and another representation has another strong tag."""
+    stored = tag.media_type.split(";", 1)[0].strip()
+    if accept is None or not stored.endswith("+json"):
+        return tag.media_type, tag.etag
+    ranges = accept_ranges(accept)
+    if quality(JSON, ranges) <= quality(stored, ranges):
+        return tag.media_type, tag.etag
+    return JSON, '"' + hashlib.sha256(f"{tag.etag} {JSON}".encode()).hexdigest()[:32] + '"'
 
 
 async def _disconnected(receive: Receive) -> None:

@@ -165,7 +165,8 @@ class ConditionalGet:
         await self.app(scope, receive, send_tagged)
 
 
-def _accept_ranges(accept: str) -> list[tuple[str, float]]:
+def accept_ranges(accept: str) -> list[tuple[str, float]]:
+    """The media ranges of ``Accept`` with their q."""
     ranges = []
     for part in accept.split(","):
         media_range, *params = (p.strip() for p in part.split(";"))
@@ -227,7 +228,7 @@ class ContentNegotiation:
             await self.app(scope, receive, send)
             return
         accept = Headers(scope=scope).get("accept")
-        ranges = _accept_ranges(accept) if accept else [("*/*", 1.0)]
+        ranges = accept_ranges(accept) if accept else [("*/*", 1.0)]
         best = max(produced, key=lambda t: quality(t, ranges))  # the first of equals
         if quality(best, ranges) == 0:
             error = NotAcceptableError(

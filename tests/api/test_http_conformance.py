@@ -313,7 +313,8 @@ def test_the_plan_negotiates_geojson_and_revalidates_by_etag(embedded_client: Te
         response = embedded_client.get(path, headers={"Accept": accept} if accept else {})
         assert response.status_code == 200, accept
         assert response.headers["content-type"] == served, accept
-        assert response.headers["vary"] == "Accept"
+        # Accept-Encoding too: the stored document is also sent compressed.
+        assert "Accept" in [v.strip() for v in response.headers["vary"].split(",")]
         assert response.json()["type"] == "FeatureCollection"
         by_type.setdefault(served, set()).add(response.headers["etag"])
     # One strong tag per representation: the same bytes as JSON and as GeoJSON differ.

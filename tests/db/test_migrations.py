@@ -26,6 +26,7 @@ TABLES = {
     "missions",
     "mission_attempts",
     "plans",
+    "rendered_documents",
     "profiles",
     "studies",
     "trials",
