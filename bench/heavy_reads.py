@@ -89,6 +89,7 @@ class WrkResult:
     poll_p99_ms: float = 0.0
     poll_max_ms: float = 0.0
     polls: int = 0
+    server_cpu_ms_per_request: float = 0.0
     load_before: str = ""
     load_after: str = ""
 
@@ -211,6 +212,12 @@ def _wait(client: httpx.Client, mission_id: str, timeout_s: float) -> dict[str, 
     raise RuntimeError(f"mission {mission_id} did not finish within {timeout_s:g} s")
 
 
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` (not its children: the planner, the renderer)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def _loadavg() -> str:
     return " ".join(Path("/proc/loadavg").read_text().split()[:3])
 
@@ -285,7 +292,9 @@ def measure(source: Path | None, label: str, connections: int, duration_s: int) 
             poller = Poller(base, beta, beta_id)
             load_before = _loadavg()
             poller.start()
+            cpu_before = _cpu_s(server.pid)
             figures = _wrk(base + path, {**auth, **headers}, connections, duration_s)
+            cpu_s = _cpu_s(server.pid) - cpu_before
             poller.stop.set()
             poller.join()
             polls = sorted(poller.latencies)
@@ -297,6 +306,9 @@ def measure(source: Path | None, label: str, connections: int, duration_s: int) 
                     poll_p99_ms=round(1000 * _percentile(polls, 0.99), 1),
                     poll_max_ms=round(1000 * polls[-1], 1),
                     polls=len(polls),
+                    server_cpu_ms_per_request=round(
+                        1000 * cpu_s / max(1, figures["requests"] + len(polls)), 2
+                    ),
                     load_before=load_before,
                     load_after=_loadavg(),
                 )
@@ -314,13 +326,14 @@ def measure(source: Path | None, label: str, connections: int, duration_s: int) 
 def _table(run: Run) -> list[str]:
     rows = [
         "| case | req/s | p50 ms | p90 ms | p99 ms | max ms | non-2xx/3xx | timeouts | MB/s "
-        "| other tenant's poll p50 / p99 / max ms (polls) | load avg before -> after |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| server CPU ms/request | other tenant's poll p50 / p99 / max ms (polls) "
+        "| load avg before -> after |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in run.results:
         rows.append(
             f"| {r.case} | {r.req_per_s:g} | {r.p50_ms:g} | {r.p90_ms:g} | {r.p99_ms:g} | {r.max_ms:g} | "
-            f"{r.non_2xx_3xx} | {r.timeouts} | {r.transfer_mb_per_s:g} | "
+            f"{r.non_2xx_3xx} | {r.timeouts} | {r.transfer_mb_per_s:g} | {r.server_cpu_ms_per_request:g} | "
             f"{r.poll_p50_ms:g} / {r.poll_p99_ms:g} / {r.poll_max_ms:g} ({r.polls}) | "
             f"{r.load_before} -> {r.load_after} |"
         )
@@ -357,7 +370,10 @@ def main() -> None:
         f"status every {POLL_INTERVAL_S * 1000:g} ms. The machine has {os.cpu_count()} cores "
         f"({platform.python_implementation()} {platform.python_version()}), shared by the server, "
         "its planning process, wrk, the poller and other engineers' test runs: the load average "
-        "columns say how busy it was. wrk's p99 is over the requests that finished; timeouts did not.",
+        "columns say how busy it was, and the server's own CPU time per request (user + system of the "
+        "`sarplan serve` process, its planning and rendering children left out; wrk's requests and "
+        "the poller's) is what a request costs whatever the machine's load. wrk's percentiles are "
+        "over the requests that finished within the case; timeouts did not.",
         "",
     ]
     for run in runs:
