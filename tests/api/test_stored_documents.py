@@ -78,6 +78,13 @@ def _fresh_renders(engine: Engine, settings: Settings, mission_id: str) -> dict[
     return out
 
 
+def _stored_tags(engine: Engine, mission_id: str, doc: str) -> dict[str, str]:
+    name = doc.replace("?frame=local", "").replace("?frame=", ".")
+    with engine.connect() as conn:
+        query = "SELECT coding, etag FROM rendered_documents WHERE mission_id = :m AND name = :n"
+        return {row[0]: row[1] for row in conn.execute(sa.text(query), {"m": mission_id, "n": name})}
+
+
 def test_every_document_is_the_fresh_render_in_every_coding(
     broker_client: TestClient, broker_settings: Settings, clean_pg: Engine
 ) -> None:
@@ -103,6 +110,8 @@ def test_every_document_is_the_fresh_render_in_every_coding(
                 assert "accept-encoding" in sent["vary"].lower()
                 tags[coding] = sent["etag"]
             assert len(set(tags.values())) == 3, (doc, tags)  # a strong ETag per coding
+        # Sent with the tags stored beside the bytes, not tags hashed again from the body.
+        assert tags == _stored_tags(clean_pg, mission_id, doc), doc
         for coding, etag in tags.items():
             assert etag.startswith('"') and not etag.startswith("W/")
             status, not_modified, body = _raw(broker_client, path, coding, **{"If-None-Match": etag})
