@@ -22,9 +22,7 @@ from app.db import repository as repo
 from app.db.engine import read_scope, session_scope
 from app.db.models import Mission, MissionStatus, PlanRow, utcnow
 from app.planner import (
-    EXPORT_FORMATS,
     EnergyProfile,
-    ExportFormat,
     InvalidScenarioError,
     LimitExceededError,
     MixedFleet,
@@ -482,57 +480,8 @@ def _require_plan(mission: Mission, settings: Settings) -> None:
     )
 
 
-def _ready_plan(
-    session: Session, tenant: str, mission_id: str, settings: Settings
-) -> tuple[Mission, PlanRow]:
-    mission = _load(session, tenant, mission_id)
-    _require_plan(mission, settings)
-    plan = repo.get_plan(session, mission_id)
-    assert plan is not None, "a succeeded mission always has its plan (same transaction)"
-    return mission, plan
-
-
 def check_plan_ready(engine: Engine, tenant: str, mission_id: str, settings: Settings) -> None:
-    """Nothing when the tenant's mission has its plan; else what ``get_plan`` raises (404, 409,
-    409 with Retry-After), without loading any document."""
+    """Nothing when the tenant's mission has its plan; else 404 (unknown, or another tenant's),
+    409 (it ended without a plan) or 409 with Retry-After (not yet), without loading any document."""
     with read_scope(engine) as session:
         _require_plan(_load(session, tenant, mission_id), settings)
-
-
-def get_plan(engine: Engine, tenant: str, mission_id: str, settings: Settings) -> dict[str, Any]:
-    with read_scope(engine) as session:
-        _, plan = _ready_plan(session, tenant, mission_id, settings)
-        return plan.document
-
-
-@dataclass(frozen=True)
-class PlanExport:
-    """A plan rendered in one of the export formats."""
-
-    content: str
-    media_type: str
-    filename: str
-    """``<mission id>.<the format's extension>``."""
-
-
-def export_format(fmt: str) -> ExportFormat:
-    """The export format named ``fmt`` (NotFoundError listing the formats)."""
-    found = EXPORT_FORMATS.get(fmt)
-    if found is None:
-        names = ", ".join(EXPORT_FORMATS)
-        raise NotFoundError(f"no plan format {fmt!r}; the formats are {names}")
-    return found
-
-
-def get_plan_export(engine: Engine, tenant: str, mission_id: str, settings: Settings, fmt: str) -> PlanExport:
-    """The plan in the export format ``fmt``, from the mission's stored scenario (409 while the
-    plan is not ready, as ``get_plan``; GeoreferenceError where the format needs lon/lat and the
-    scenario has none)."""
-    export = export_format(fmt)
-    with read_scope(engine) as session:
-        mission, plan = _ready_plan(session, tenant, mission_id, settings)
-        scenario = parse_scenario(mission.scenario, settings.planner_limits)  # status reads defer it
-        document = plan.document
-        filename = f"{mission.id}.{export.extension}"
-    content = export.render(Plan.model_validate(document), scenario)
-    return PlanExport(content=content, media_type=export.media_type, filename=filename)
