@@ -47,6 +47,7 @@ class RenderProcess:
         """Renders sent to a child (the tests count them)."""
         self.killed = 0
         """Renders stopped because nobody waited for them any more."""
+        self._closed = False
 
     def render(self, mission_id: str, name: str, canceled: threading.Event) -> list[Variant]:
         with self._lock:
@@ -71,6 +72,8 @@ class RenderProcess:
         raise RuntimeError(f"rendering {name} of mission {mission_id} failed: {value}")
 
     def _connection(self) -> Connection:
+        if self._closed:
+            raise RuntimeError("the rendering process is closed: the service is shutting down")
         if self._child is None or not self._child.is_alive() or self._conn is None:
             self._stop()
             parent_end, child_end = self._context.Pipe()
@@ -96,6 +99,12 @@ class RenderProcess:
             child.join()
 
     def close(self) -> None:
+        """Kill the child now, even mid-render (that render's request gets an error): a shutdown
+        does not wait for a drawing."""
+        self._closed = True
+        child = self._child
+        if child is not None and child.is_alive():
+            child.kill()
         with self._lock:
             self._stop()
 
