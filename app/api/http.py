@@ -12,7 +12,9 @@ Outermost first, as :func:`install_http_middleware` stacks them:
   any other origin are refused.
 - :class:`HeadAsGet`: HEAD on every GET route, with GET's headers and no body.
 - :class:`ConditionalGet`: a strong ``ETag`` on every 200 answer to a GET (JSON and the plan's
-  exports alike), and 304 for a matching ``If-None-Match``.
+  exports alike), and 304 for a matching ``If-None-Match``. An answer that carries its own
+  ``ETag`` (a plan's stored documents, :mod:`app.api.documents`) is left alone: its route
+  validated it without rendering or hashing anything.
 - :class:`ContentNegotiation`: 406 when ``Accept`` admits none of the media types the operation
   documents (errors are problem+json whatever ``Accept`` says, as RFC 9110 sec. 15.5.7 allows).
 """
@@ -123,6 +125,11 @@ _NOT_MODIFIED_KEEPS = frozenset(
 )
 
 
+def not_modified_headers(headers: list[tuple[bytes, bytes]]) -> list[tuple[bytes, bytes]]:
+    """The headers of a 200 answer that its 304 keeps."""
+    return [(k, v) for k, v in headers if k.decode().lower() in _NOT_MODIFIED_KEEPS]
+
+
 class ConditionalGet:
     def __init__(self, app: ASGIApp) -> None:
         self.app = app
@@ -138,7 +145,7 @@ class ConditionalGet:
         async def send_tagged(message: Message) -> None:
             nonlocal start
             if message["type"] == "http.response.start":
-                if message["status"] == 200:
+                if message["status"] == 200 and "etag" not in Headers(raw=message["headers"]):
                     start = message
                     return
             elif start is not None:
@@ -150,7 +157,7 @@ class ConditionalGet:
                 etag = entity_tag(headers.get("content-type", ""), payload)
                 headers["ETag"] = etag
                 if if_none_match is not None and none_match(if_none_match, etag):
-                    kept = [(k, v) for k, v in start["headers"] if k.decode().lower() in _NOT_MODIFIED_KEEPS]
+                    kept = not_modified_headers(start["headers"])
                     await send({"type": "http.response.start", "status": 304, "headers": kept})
                     await send({"type": "http.response.body", "body": b"", "more_body": False})
                     return
@@ -161,7 +168,8 @@ class ConditionalGet:
         await self.app(scope, receive, send_tagged)
 
 
-def _accept_ranges(accept: str) -> list[tuple[str, float]]:
+def accept_ranges(accept: str) -> list[tuple[str, float]]:
+    """The media ranges of ``Accept`` with their q."""
     ranges = []
     for part in accept.split(","):
         media_range, *params = (p.strip() for p in part.split(";"))
@@ -223,7 +231,7 @@ class ContentNegotiation:
             await self.app(scope, receive, send)
             return
         accept = Headers(scope=scope).get("accept")
-        ranges = _accept_ranges(accept) if accept else [("*/*", 1.0)]
+        ranges = accept_ranges(accept) if accept else [("*/*", 1.0)]
         best = max(produced, key=lambda t: quality(t, ranges))  # the first of equals
         if quality(best, ranges) == 0:
             error = NotAcceptableError(
