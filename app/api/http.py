@@ -241,7 +241,12 @@ class ContentNegotiation:
             return
 
         async def send_negotiated(message: Message) -> None:
-            if message["type"] == "http.response.start" and 200 <= message["status"] < 300:
+            if message["type"] == "http.response.start" and message["status"] == 304:
+                # A 304 sends the Vary its 200 would have (RFC 9110 sec. 15.4.5), also when the
+                # route answered it from a stored ETag without a body.
+                if len(produced) > 1:
+                    MutableHeaders(scope=message).add_vary_header("Accept")
+            elif message["type"] == "http.response.start" and 200 <= message["status"] < 300:
                 headers = MutableHeaders(scope=message)
                 if len(produced) > 1:
                     headers.add_vary_header("Accept")
