@@ -26,6 +26,7 @@ from sqlalchemy.engine import Engine
 
 from app.config import Settings
 from app.db.engine import make_engine
+from app.services.parent_watch import die_with_parent
 from app.services.runner import run_mission
 
 log = logging.getLogger(__name__)
@@ -158,12 +159,13 @@ def child_main(
     """A planning process: run missions from ``tasks`` until told to stop or due for recycling."""
     # Ctrl-C in a terminal reaches the whole process group; the API process decides, not us.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = multiprocessing.parent_process()
+    die_with_parent(parent.pid if parent is not None else None)
     settings = Settings.model_validate(settings_data)
     logging.basicConfig(level=settings.log_level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     engine = make_engine(settings.database_url)
     pid = os.getpid()
     worker = f"embedded@{socket.gethostname()}:{pid}"
-    parent = multiprocessing.parent_process()
     runs = 0
     try:
         while not shutdown.is_set():

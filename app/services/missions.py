@@ -82,7 +82,7 @@ def request_hash(body: object) -> str:
 
 def check_service_limits(scenario: Scenario, settings: Settings) -> None:
     """Limits of this service that the planner does not know about. A scenario that leaves
-    ``solver.time_limit_s`` unset gets the service's limit (see ``runner.capped``); one that
+    ``solver.time_limit_s`` unset gets the service's limit (see ``solver_job.capped``); one that
     asks for more than the limit is rejected."""
     asked = scenario.solver.model_fields_set
     if "time_limit_s" in asked and scenario.solver.time_limit_s > settings.solver_time_limit_s:

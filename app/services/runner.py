@@ -20,20 +20,7 @@ from app.config import Settings
 from app.db import repository as repo
 from app.db.engine import session_scope
 from app.db.models import Mission, MissionStatus, utcnow
-from app.planner import (
-    Plan,
-    PlanningCanceled,
-    PlanningTimeLimit,
-    SarplanError,
-    Scenario,
-    Trial,
-    parse_profile,
-    parse_replan,
-    parse_scenario,
-    plan_mission,
-    plan_with_curves,
-    replan_mission,
-)
+from app.planner import Plan, PlanningCanceled, PlanningTimeLimit, SarplanError, Trial
 from app.services.db_retry import with_db_retry
 from app.services.errors import (
     InternalError,
@@ -41,6 +28,8 @@ from app.services.errors import (
     problem_document,
 )
 from app.services.heartbeat import Heartbeat
+from app.services.solver_job import PlanJob
+from app.services.solver_supervisor import solver_pool
 
 log = logging.getLogger(__name__)
 
@@ -123,14 +112,6 @@ def _claim(engine: Engine, mission_id: str, settings: Settings, worker: str) -> 
     return attempt, mission
 
 
-def capped(scenario: Scenario, settings: Settings) -> Scenario:
-    """The scenario with its per-trial solver limit at most the service's, and the service's
-    HiGHS thread count (fixed per process; see ``check_service_limits``)."""
-    limit = min(scenario.solver.time_limit_s, settings.solver_time_limit_s)
-    solver = scenario.solver.model_copy(update={"time_limit_s": limit, "threads": settings.solver_threads})
-    return scenario.model_copy(update={"solver": solver})
-
-
 _Result = Plan | SarplanError
 
 
@@ -149,56 +130,46 @@ def _plan(
     time_limit_errors: tuple[type[BaseException], ...],
     parent: Plan | None = None,
 ) -> _Result:
-    """The plan, or the error that ended the search (never raised: the caller records it)."""
+    """The plan, or the error that ended the search (never raised: the caller records it).
+
+    The planner runs in a solver process (app.services.solver_supervisor), which a stop, the
+    deadline or the soft time limit ends within a grace, killing it if need be."""
 
     def should_stop() -> bool:
         return heart.must_stop or (shutdown is not None and shutdown.is_set())
 
+    if mission.replan is not None and parent is None:
+        return InternalError(f"the plan of mission {mission.parent_id} this replan continues is gone")
     # The budget covers everything from here on: parsing, model builds, solves.
-    deadline = time.monotonic() + settings.mission_time_limit_s
+    job = PlanJob(
+        scenario=mission.scenario,
+        profiles=mission.profiles or [mission.profile],
+        limits=settings.planner_limits,
+        solver_time_limit_s=settings.solver_time_limit_s,
+        solver_threads=settings.solver_threads,
+        deadline=time.monotonic() + settings.mission_time_limit_s,
+        replan=mission.replan,
+        parent=parent,
+        curve_fleet_sizes=mission.curve_fleet_sizes,
+    )
+    pool = solver_pool(
+        max_jobs=settings.worker_max_tasks_per_child,
+        max_memory_mb=settings.worker_max_memory_mb,
+        log_level=settings.log_level,
+    )
     try:
-        scenario = capped(parse_scenario(mission.scenario, settings.planner_limits), settings)
-        stored = [parse_profile(doc) for doc in mission.profiles or [mission.profile]]
-        if mission.replan is not None:
-            if parent is None:
-                return InternalError(f"the plan of mission {mission.parent_id} this replan continues is gone")
-            return replan_mission(
-                scenario,
-                parent,
-                parse_replan(mission.replan),
-                profiles={profile.name: profile for profile in stored},
-                limits=settings.planner_limits,
-                on_progress=heart.record_progress,
-                should_stop=should_stop,
-                deadline=deadline,
-            )
-        if mission.curve_fleet_sizes:  # a study's point with coverage curves
-            return plan_with_curves(
-                scenario,
-                mission.curve_fleet_sizes,
-                profiles={profile.name: profile for profile in stored},
-                limits=settings.planner_limits,
-                on_progress=heart.record_progress,
-                should_stop=should_stop,
-                deadline=deadline,
-            )
-        return plan_mission(
-            scenario,
-            profiles={profile.name: profile for profile in stored},
-            limits=settings.planner_limits,
-            on_progress=heart.record_progress,
-            should_stop=should_stop,
-            deadline=deadline,
-        )
+        with pool.acquire() as solver:
+            result = solver.run(job, should_stop=should_stop, on_progress=heart.record_progress)
     except time_limit_errors:
         return PlanningTimeLimitError(
             f"the task's soft time limit ({settings.task_soft_time_limit_s:g} s) was reached"
         )
-    except SarplanError as exc:
-        return exc
     except Exception as exc:
         log.exception("mission %s: planning crashed", mission.id)
         return InternalError(f"planning failed unexpectedly ({type(exc).__name__})")
+    if isinstance(result, InternalError):
+        log.error("mission %s: %s", mission.id, result.detail)
+    return result
 
 
 def _record_result(engine: Engine, mission_id: str, attempt: int, result: _Result) -> RunOutcome:
