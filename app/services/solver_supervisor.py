@@ -51,6 +51,8 @@ _IDLE_WAIT_S = 5.0
 left to do: the planner waited for its HiGHS runs), or is replaced."""
 _POLL_S = 0.05
 """How often the stop request and the deadline are looked at while the planner works."""
+SOLVER_MODULE = "app.services.solver_process"
+"""What ``python -m`` runs (bench/stop_latency.py runs it under a phase probe)."""
 
 PlanOutcome = Plan | SarplanError
 
@@ -78,7 +80,7 @@ class SolverProcess:
         argv = [
             sys.executable,
             "-m",
-            "app.services.solver_process",
+            SOLVER_MODULE,
             str(theirs.fileno()),
             str(os.getpid()),
             log_level,
