@@ -2,8 +2,8 @@
 10): missions posted to either are each planned exactly once; when one process is killed with
 SIGKILL mid-solve, its missions are finished by the other.
 
-- SIGKILL of the API process alone: its planning children are orphans; every mission it had is
-  finished exactly once (by an orphan or by the other process), and the orphans exit.
+- SIGKILL of the API process alone: its planning children exit (they watch their parent, issue
+  19); every mission it had is finished exactly once, by the other process.
 - SIGKILL of the API process and its children (its whole process group, as a container kill
   does): the running mission is taken over by the other process within lease + reconcile + slack.
 """
@@ -45,8 +45,7 @@ def test_two_embedded_processes_on_one_sqlite_file(embedded_harness: Harness) ->
         assert [x["outcome"] for x in harness.ledger.attempts(mission_id)] == ["succeeded"]
 
     # SIGKILL of the API process alone while its planning process solves a mission and another
-    # mission waits for it: both are finished exactly once (by the orphan or by b), and the
-    # orphan exits.
+    # mission waits for it: the planning process exits, and b finishes both exactly once.
     running = harness.submit(a, long_scenario("a-running"))
     row = harness.wait_running(running, timeout_s=60)
     assert _owner([a], worker_pid(row["worker"])) is a, row

@@ -26,16 +26,20 @@ from tests.faults.procs import wait_until, worker_node, worker_pid
 
 pytestmark = pytest.mark.faults
 
-STOP_S = 30.0
-"""The stop is given this long to stop the CPU (it takes about 2 s: bench/results/stop_latency.md)."""
+STOP_S = 10.0
+"""Once the mission is ``canceled``, the CPU has this long to stop (the solver process is then
+already gone: bench/results/stop_latency.md). The presolve would go on for a minute and more."""
 FLAT_S = 2.0
 FLAT_CPU_S = 0.2
 """Stopped: the processes used less than this CPU over FLAT_S (HiGHS uses FLAT_S of it)."""
 
 
 def presolve_scenario() -> dict[str, Any]:
-    """The paper formulation on 12x12 cells and 100 instants: its first HiGHS trial spends
-    minutes in presolve (measured: WHAT), where HiGHS calls no callback."""
+    """The paper formulation on 12x12 cells and 100 instants: the counting bound rules out one
+    robot, and the MILP of two (35,000 binaries, 2.0 million terms, just under the default
+    max_model_terms) spends a minute and more in presolve, where HiGHS calls no callback
+    (measured on a busy 2-core machine: 59 s of build, then still presolving when a 60 s time
+    limit ended it)."""
     blocked = _blocked(12, 12, 0.1, seed=3)
     return {
         "name": "long-presolve",
@@ -47,7 +51,7 @@ def presolve_scenario() -> dict[str, Any]:
         "blocked_cells": blocked,
         "exploration_rate": 0.9,
         "target_response_time_s": 1000,
-        "fleet": {"profile": "wheeled", "available": 3},
+        "fleet": {"profile": "wheeled", "available": 2},
         "solver": {"formulation": "paper"},
     }
 
@@ -105,12 +109,11 @@ def _highs_running(pid: int) -> bool:
     return any(after[key] - before.get(key, after[key]) > 0.5 for key in after)
 
 
-def _cpu_flat(pid: int) -> bool:
-    """The process and all it started used less than FLAT_CPU_S over FLAT_S (or are gone)."""
-    processes = _tree(pid)
+def _cpu_flat(processes: list[psutil.Process]) -> bool:
+    """Those of ``processes`` still there used less than FLAT_CPU_S over FLAT_S."""
     before = _cpu_s(processes)
     time.sleep(FLAT_S)
-    return _cpu_s(_tree(pid)) - before < FLAT_CPU_S if _tree(pid) else True
+    return _cpu_s(processes) - before < FLAT_CPU_S
 
 
 def test_a_cancel_during_presolve_stops_the_cpu(harness: Harness) -> None:
@@ -135,15 +138,18 @@ def test_a_cancel_during_presolve_stops_the_cpu(harness: Harness) -> None:
         message=lambda: f"HiGHS to run for mission {mission_id}: {harness.mission(mission_id)}",
     )
     time.sleep(2.0)  # well inside the presolve
+    # The processes that work on the mission now (a solver process started after the cancel
+    # to replace a killed one is not working on it).
+    working = _tree(pid)
     response = client.post(f"/missions/{mission_id}/cancel")
     assert response.status_code == 202, response.text
     harness.wait_status(mission_id, FINISHED, timeout_s=1.0 + SLACK_S, what="the canceled mission")
     assert harness.mission(mission_id)["status"] == "canceled"
     wait_until(
-        lambda: _cpu_flat(pid),
+        lambda: _cpu_flat(working),
         timeout_s=STOP_S,
         interval_s=0,
-        message=lambda: f"the CPU of process {pid} and its children to stop: {_tree(pid)}",
+        message=lambda: f"the CPU of process {pid} and its children to stop: {working}",
     )
 
     # The planning process is the same one, and it plans the next mission.
