@@ -9,7 +9,9 @@ Phases, by the innermost planner frame: the greedy (``heuristics/greedy.py``), t
 (``exact/state_search.py``), a model build (``exact/flow_model.py`` or ``exact/robot_model.py``),
 the translation to HiGHS (``_translate`` in ``exact/solver.py``) and the solve (``_run_highs``).
 In the service a worker's heartbeat polls the cancel every second (SARPLAN_HEARTBEAT_POLL), so a
-user's cancel takes up to about one second more than measured here.
+user's cancel takes up to about one second more than measured here. This measures when the
+planner returns, not when the CPU stops (a HiGHS run goes on in its thread until its next
+callback): bench/stop_latency.py measures that, through the service's solver process.
 """
 
 from __future__ import annotations

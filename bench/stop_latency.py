@@ -16,7 +16,8 @@ phase asked for, the bench gives the stop signal:
   start in the cancel run of the same case).
 
 The latency is from the signal to the solver process's CPU stopping: the process gone, or its
-CPU time (user + system) growing by less than 20 ms over the next 0.5 s. Then:
+CPU time (user + system) growing by less than 20 ms over 0.5 s, counted from the last sample at
+which it still grew. Then:
 
 - the next mission in the same process after a cancel in presolve, against the same mission in
   a process where nothing was canceled; and the same through the planner in the planning
@@ -144,7 +145,9 @@ def cpu_stopped(pid: int, since: float, timeout_s: float = WAIT_S) -> tuple[floa
         samples.append((now, cpu))
         window = [s for s in samples if s[0] >= now - FLAT_S]
         if now - samples[0][0] >= FLAT_S and cpu - window[0][1] < FLAT_CPU_S:
-            return max(0.0, window[0][0] - since), False
+            # Stopped: since the last sample at which its CPU time still grew (10 ms ticks).
+            last = next(s for s in samples if s[1] >= cpu - 0.005)
+            return max(0.0, last[0] - since), False
         time.sleep(0.02)
     return float("inf"), False
 
@@ -254,6 +257,7 @@ def stop_run(
             return {**row, "outcome": "no calibration"}
         budget = offsets[(case, phase)] + (INTO_PRESOLVE_S if phase == "presolve" else 0.5)
         settings = world.settings(mission_time_limit_s=budget, solver_time_limit_s=budget)
+        scenario = {**scenario, "solver": {**scenario.get("solver", {}), "time_limit_s": budget}}
     else:
         settings = world.settings()
     mission_id = world.accept(scenario, settings)
@@ -530,7 +534,10 @@ def main() -> None:
         runs = PHASE_RUNS if signal == "cancel" else [(p, c) for p, c in PHASE_RUNS if c == PRESOLVE_CASE]
         for phase, case in runs:
             for _ in range(args.repeat if signal == "cancel" else 1):
-                row = stop_run(world, case, cases[case], phase, signal, offsets)
+                try:
+                    row = stop_run(world, case, cases[case], phase, signal, offsets)
+                except Exception as exc:  # one failed run does not lose the others
+                    row = {"case": case, "phase": phase, "signal": signal, "outcome": repr(exc)}
                 stops.append(row)
                 sys.stderr.write(json.dumps(row) + "\n")
     presolve_cpu = _presolve_cpu(world, cases)
@@ -554,7 +561,8 @@ def main() -> None:
         "Each mission runs through `run_mission` (claim, heartbeat, the planner in a solver process, the "
         "outcome recorded) on SQLite. Latency: from the signal (the cancel written to the database, "
         "another attempt taking the mission over, the mission's deadline) to the solver process gone or "
-        f"its CPU time growing by less than {FLAT_CPU_S * 1000:g} ms over {FLAT_S:g} s. A cancel and a lost "
+        f"the last growth of its CPU time (then less than {FLAT_CPU_S * 1000:g} ms over {FLAT_S:g} s). A "
+        "cancel and a lost "
         "lease include the heartbeat's poll (up to 1 s); then the solver process has 0.75 s to answer "
         "before it is killed (1.5 s past a deadline).",
         "",
