@@ -9,7 +9,8 @@ in a solver process it supervises, so that a stop always stops the CPU:
 - at the mission's deadline the planner ends by itself (the plan so far, or PlanningTimeLimit);
   it has ``DEADLINE_GRACE_S`` past the deadline to do so;
 - an exception raised in this process meanwhile (Celery's SoftTimeLimitExceeded at the soft time
-  limit) stops the solver process the same way and is raised again.
+  limit, perhaps in the middle of reading a message) kills the solver process at once and is
+  raised again.
 
 A solver process that has not answered in time is killed (SIGKILL), and the outcome is made from
 the last progress it reported: PlanningCanceled, or PlanningTimeLimit, with its trials. Solver
@@ -122,10 +123,9 @@ class SolverProcess:
             while not (run.idle or run.gone):
                 self._step(run, job, should_stop, on_progress)
         except BaseException:
-            # Raised in this thread (a soft time limit): stop the solver before passing it on.
-            self._stop(run, "stop", STOP_GRACE_S)
-            while not (run.idle or run.gone):
-                self._step(run, job, lambda: False, lambda _: None)
+            # Raised in this thread (a soft time limit), maybe in the middle of reading a
+            # message: the connection cannot be trusted any more, the solver process is killed.
+            self.kill()
             raise
         if run.gone:
             self.usable = False

@@ -154,3 +154,19 @@ def test_a_solver_process_dies_with_its_parent(where: str) -> None:
         time.sleep(0.1)
     alive = psutil.pid_exists(pid) and psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
     assert not alive, f"solver process {pid} outlived its parent"
+
+
+def test_an_exception_in_the_planning_process_kills_the_solver_process(solver: SolverProcess) -> None:
+    """Celery's soft time limit raises SoftTimeLimitExceeded wherever the planning process is,
+    perhaps in the middle of reading a message: the solver process is killed, the error goes on."""
+
+    class SoftLimit(Exception):
+        pass
+
+    def progress(_: Any) -> None:
+        raise SoftLimit
+
+    with pytest.raises(SoftLimit):
+        solver.run(_job(slow_scenario()), should_stop=lambda: False, on_progress=progress)
+    assert not solver.alive()
+    assert not psutil.pid_exists(solver.pid) or psutil.Process(solver.pid).status() == psutil.STATUS_ZOMBIE
