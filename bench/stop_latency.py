@@ -66,6 +66,7 @@ def _cases() -> dict[str, dict[str, Any]]:
     t1 = {c.name: c.scenario for c in family_t1()}
     t2 = {c.name: c.scenario for c in family_t2()}
     return {
+        NEXT_CASE: suite_cases[NEXT_CASE],
         "100x100-10pct-wheeled": suite_cases["100x100-10pct-wheeled"],
         "t1-08-6x4-c8-err90-R6-n16-quadruped": t1["t1-08-6x4-c8-err90-R6-n16-quadruped"],
         "t2-13-10pct-corner-c4-err90-R9-wheeled": t2["t2-13-10pct-corner-c4-err90-R9-wheeled"],
@@ -86,7 +87,8 @@ def _cases() -> dict[str, dict[str, Any]]:
 
 
 PRESOLVE_CASE = "paper-10x10-10pct-small-battery-40"
-NEXT_CASE = "t2-13-10pct-corner-c4-err90-R9-wheeled"
+NEXT_CASE = "50x50-10pct-quadruped-err20"
+"""About 4.4 s alone (bench/results/results.md): the greedy and the coverage stage, no MILP."""
 
 PHASE_RUNS = [
     ("greedy", "100x100-10pct-wheeled"),
@@ -519,6 +521,11 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--skip-http", action="store_true")
+    parser.add_argument(
+        "--parts",
+        default="stops,next,http",
+        help="what to measure (stops, next, http); the stop rows of the last run are kept otherwise",
+    )
     parser.add_argument("--inprocess-child", action="store_true")
     args = parser.parse_args()
     if args.inprocess_child:
@@ -529,8 +536,14 @@ def main() -> None:
     world = World(workdir)
     cases = _cases()
     offsets: dict[tuple[str, str], float] = {}
+    parts = set(args.parts.split(","))
     stops: list[dict[str, Any]] = []
-    for signal in ("cancel", "lost", "deadline"):
+    stored = RESULTS / "stop_latency.json"
+    stops_at = started
+    if "stops" not in parts and stored.exists():
+        previous = json.loads(stored.read_text())
+        stops, stops_at = previous.get("stops", []), previous.get("stops_at", "an earlier run")
+    for signal in ("cancel", "lost", "deadline") if "stops" in parts else ():
         runs = PHASE_RUNS if signal == "cancel" else [(p, c) for p, c in PHASE_RUNS if c == PRESOLVE_CASE]
         for phase, case in runs:
             for _ in range(args.repeat if signal == "cancel" else 1):
@@ -540,14 +553,15 @@ def main() -> None:
                     row = {"case": case, "phase": phase, "signal": signal, "outcome": repr(exc)}
                 stops.append(row)
                 sys.stderr.write(json.dumps(row) + "\n")
-    presolve_cpu = _presolve_cpu(world, cases)
-    nexts = next_mission(world, args.repeat) + inprocess(args.repeat)
+    nexts = next_mission(world, args.repeat) + inprocess(args.repeat) if "next" in parts else []
     for row in nexts:
         sys.stderr.write(json.dumps(row) + "\n")
-    https = [] if args.skip_http else http_cancel(workdir, args.repeat, presolve_cpu)
+    https = []
+    if "http" in parts and not args.skip_http:
+        https = http_cancel(workdir, args.repeat, _presolve_cpu(world, cases))
     for row in https:
         sys.stderr.write(json.dumps(row) + "\n")
-    report = {"stops": stops, "next_mission": nexts, "http_cancel": https, "presolve_cpu_s": presolve_cpu}
+    report = {"stops": stops, "stops_at": stops_at, "next_mission": nexts, "http_cancel": https}
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "stop_latency.json").write_text(json.dumps(report, indent=2) + "\n")
     worst = _worst(stops, lambda r: f"{r['signal']} in {r.get('phase_at_signal', r['phase'])}")
@@ -556,7 +570,8 @@ def main() -> None:
         "",
         f"Machine: {platform.machine()}, {os.cpu_count()} CPUs (shared with other work), Python "
         f"{platform.python_version()}, run at {started}. "
-        f"`python -m bench.stop_latency --repeat {args.repeat}`.",
+        f"`python -m bench.stop_latency --repeat {args.repeat} --parts {args.parts}`"
+        + (f" (the stop rows: the run at {stops_at})." if stops_at != started else "."),
         "",
         "Each mission runs through `run_mission` (claim, heartbeat, the planner in a solver process, the "
         "outcome recorded) on SQLite. Latency: from the signal (the cancel written to the database, "
@@ -589,7 +604,9 @@ def main() -> None:
         f"`{NEXT_CASE}` right after a cancel 1 s into the presolve of `{PRESOLVE_CASE}`, against the same "
         'mission with nothing canceled before. "in the planning process (before)": the planner in a thread '
         "of the process (as before issue 19; the stopped HiGHS run goes on in its thread); "
-        "`cpu_busy_after_next_s` is how long that process kept using CPU after the next mission ended.",
+        "`cpu_busy_after_next_s` is how long that process kept using CPU after the next mission ended. "
+        "The solver-process rows time `run_mission` (claim and storing the plan included), the others the "
+        "planner alone, and the two ran minutes apart on a shared machine: compare the runs of one path.",
         "",
         *_table(
             nexts,
