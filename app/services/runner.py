@@ -1,8 +1,9 @@
 """Running one mission: the body of the Celery task and of the embedded child processes.
 
-claim (compare-and-set, waiting out a database outage) -> plan, with a heartbeat thread renewing
-the lease and writing progress -> plan, trials and status in one transaction (again waiting out
-an outage). Every outcome is written to the database; nothing is returned through the queue.
+claim (compare-and-set, waiting out a database outage) -> plan in this process's solver process
+(app.services.solver_supervisor), with a heartbeat thread renewing the lease and writing progress
+-> plan, trials and status in one transaction (again waiting out an outage). Every outcome is
+written to the database; nothing is returned through the queue.
 """
 
 from __future__ import annotations
