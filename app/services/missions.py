@@ -437,6 +437,45 @@ def decode_cursor(cursor: str) -> repo.PageKey:
     return repo.PageKey(utc, id_)
 
 
+def list_mission_rows(
+    engine: Engine,
+    tenant: str,
+    *,
+    status: MissionStatus | None,
+    limit: int,
+    cursor: str | None,
+    study_id: str | None = None,
+) -> tuple[list[Mission], str | None]:
+    """A page of the tenant's missions, newest first, without their trials or plans, and the
+    cursor of the next page (None on the last). Study points are listed only with ``study_id``
+    (then only that study's)."""
+    after = decode_cursor(cursor) if cursor else None
+    with read_scope(engine) as session:
+        missions = list(
+            repo.list_missions(
+                session, tenant, status=status, limit=limit + 1, after=after, study_id=study_id
+            )
+        )
+    more = len(missions) > limit
+    missions = missions[:limit]
+    return missions, encode_cursor(missions[-1].created_at, missions[-1].id) if more else None
+
+
+def records_of(engine: Engine, missions: list[Mission]) -> list[MissionRecord]:
+    """The records of ``missions`` (rows of :func:`list_mission_rows`): their trials and plan
+    summaries, in two queries whatever their number."""
+    if not missions:
+        return []
+    ids = [m.id for m in missions]
+    with read_scope(engine) as session:
+        trials = repo.list_trials_of(session, ids)
+        plans = repo.plan_summaries_of(session, ids)
+    return [
+        MissionRecord(m, [Trial.model_validate(t.document) for t in trials[m.id]], plans.get(m.id))
+        for m in missions
+    ]
+
+
 def list_missions(
     engine: Engine,
     tenant: str,
@@ -446,25 +485,12 @@ def list_missions(
     cursor: str | None,
     study_id: str | None = None,
 ) -> MissionPage:
-    """The tenant's missions, newest first; ``next_cursor`` is None on the last page. Study points
-    are listed only with ``study_id`` (then only that study's)."""
-    after = decode_cursor(cursor) if cursor else None
-    with read_scope(engine) as session:
-        missions = list(
-            repo.list_missions(
-                session, tenant, status=status, limit=limit + 1, after=after, study_id=study_id
-            )
-        )
-        more = len(missions) > limit
-        missions = missions[:limit]
-        ids = [m.id for m in missions]
-        trials = repo.list_trials_of(session, ids)
-        plans = repo.plan_summaries_of(session, ids)
-        records = [
-            MissionRecord(m, [Trial.model_validate(t.document) for t in trials[m.id]], plans.get(m.id))
-            for m in missions
-        ]
-    return MissionPage(records, encode_cursor(missions[-1].created_at, missions[-1].id) if more else None)
+    """The tenant's missions, newest first, with what the API shows of each; ``next_cursor`` is
+    None on the last page."""
+    missions, next_cursor = list_mission_rows(
+        engine, tenant, status=status, limit=limit, cursor=cursor, study_id=study_id
+    )
+    return MissionPage(records_of(engine, missions), next_cursor)
 
 
 def cancel_mission(engine: Engine, tenant: str, mission_id: str) -> MissionRecord:

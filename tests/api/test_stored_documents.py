@@ -22,6 +22,7 @@ import sqlalchemy as sa
 from fastapi.testclient import TestClient
 from sqlalchemy.engine import Engine
 
+from app.api.cache import STATUS_CACHE_ENTRIES, FinishedDocuments
 from app.api.documents import StoredDocuments, preferred_coding
 from app.config import Settings
 from app.db import repository as repo
@@ -361,3 +362,28 @@ def test_listings_load_no_plan_scenario_or_study_request(
     for column in ("plans.document", "missions.scenario", "missions.replan", "studies.request"):
         assert _selects(statements, column) == [], column
     assert _selects(statements, "missions.status")  # the listings did read missions
+
+
+def test_a_page_of_finished_missions_is_their_status_documents_read_once(
+    broker_client: TestClient, statements: list[str]
+) -> None:
+    """Each item of ``GET /missions`` is the mission's status document as ``GET /missions/{id}``
+    sends it; once a finished mission's is rendered (by either), a page holding it reads neither
+    its trials nor its plan summary again, only the page's rows."""
+    first, second = _finished(broker_client), _finished(broker_client, name="second")
+    # Their polls kept their documents; a fresh process's cache has none.
+    broker_client.app.state.status_cache = FinishedDocuments(STATUS_CACHE_ENTRIES)  # type: ignore[attr-defined]
+    statements.clear()
+    page = broker_client.get("/missions?limit=100")
+    assert page.status_code == 200
+    assert _selects(statements, "trials.document")  # rendered now: the trials were read
+    items = page.json()["items"]
+    assert [item["id"] for item in items] == [second, first]
+    for item in items:
+        assert item == broker_client.get(f"/missions/{item['id']}").json()
+    statements.clear()
+    again = broker_client.get("/missions?limit=100")
+    assert again.content == page.content
+    assert _selects(statements, "trials.document") == []
+    assert _selects(statements, "plans.fleet_size") == []
+    assert _selects(statements, "missions.status")  # the page's rows were read

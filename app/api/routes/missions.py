@@ -3,6 +3,7 @@ are in :mod:`.exports`)."""
 
 from __future__ import annotations
 
+import json
 from typing import Annotated, cast
 
 from fastapi import APIRouter, Header, Query, Request, Response
@@ -132,8 +133,13 @@ def list_replans(mission_id: str, engine: EngineDep, principal: Viewer) -> list[
     return [MissionPublic.of(r) for r in service.list_replans(engine, principal.tenant, mission_id)]
 
 
-@router.get("", summary="Missions, newest first (a study's points only with ?study_id=)")
-def list_missions(
+@router.get(
+    "",
+    summary="Missions, newest first (a study's points only with ?study_id=)",
+    response_model=MissionPage,
+)
+async def list_missions(
+    request: Request,
     engine: EngineDep,
     settings: SettingsDep,
     principal: Viewer,
@@ -146,12 +152,33 @@ def list_missions(
             max_length=36, description="List this study's points (without it, study points are not listed)."
         ),
     ] = None,
-) -> MissionPage:
+) -> Response:
+    """Each item is the mission's status document (as ``GET /missions/{id}`` sends it): a
+    finished mission's comes from the same per-process cache, so a page of finished missions
+    costs one query of its rows and no rendering; only the others' trials are read."""
     size = min(limit or settings.page_size, settings.max_page_size)
-    page = service.list_missions(
-        engine, principal.tenant, status=status, limit=size, cursor=cursor, study_id=study_id
-    )
-    return MissionPage(items=[MissionPublic.of(r) for r in page.records], next_cursor=page.next_cursor)
+    cache = cast(FinishedDocuments, request.app.state.status_cache)
+
+    def page() -> bytes:
+        missions, next_cursor = service.list_mission_rows(
+            engine, principal.tenant, status=status, limit=size, cursor=cursor, study_id=study_id
+        )
+        documents = {m.id: cache.get(principal.tenant, m.id) for m in missions}
+        for record in service.records_of(engine, [m for m in missions if documents[m.id] is None]):
+            documents[record.mission.id] = _status_document(cache, principal.tenant, record)
+        items = b",".join(documents[m.id] or b"" for m in missions)
+        return b'{"items":[' + items + b'],"next_cursor":' + json.dumps(next_cursor).encode() + b"}"
+
+    return Response(await run_in_threadpool(page), media_type="application/json")
+
+
+def _status_document(cache: FinishedDocuments, tenant: str, record: service.MissionRecord) -> bytes:
+    """A mission's status document; a finished mission's is kept (it never changes)."""
+    mission = MissionPublic.of(record)
+    document = mission.model_dump_json().encode()
+    if mission.status.finished:
+        cache.put(tenant, record.mission.id, document)
+    return document
 
 
 @router.get(
@@ -169,11 +196,8 @@ async def get_mission(
     headers: dict[str, str] = {}
     if document is None:
         record = await run_in_threadpool(service.get_mission, engine, principal.tenant, mission_id)
-        mission = MissionPublic.of(record)
-        document = mission.model_dump_json().encode()
-        if mission.status.finished:
-            cache.put(principal.tenant, mission_id, document)
-        else:
+        document = _status_document(cache, principal.tenant, record)
+        if not record.status.finished:
             headers["Retry-After"] = str(settings.retry_after_s)
     return Response(document, media_type="application/json", headers=headers)
 
