@@ -72,7 +72,8 @@ def tx_power_w(
     P_TX * (max(d, d0) / d0) ** n = P_TX * (max(d^2, d0^2) / d0^2) ** (n / 2).
 
     Exact when n is even (the squared distance of exact positions is exact); otherwise the
-    power of the exact squared ratio is taken in floating point."""
+    power of the exact squared ratio is taken in floating point. The definition, one cell at a
+    time; :func:`tx_ratios` computes the same for every cell at once."""
     tx = exact(profile.tx_w)
     if base_station_m is None:
         return tx
@@ -86,37 +87,69 @@ def tx_power_w(
     return tx * exact(math.pow(float(ratio_sq), float(half)))
 
 
+@dataclass(frozen=True)
+class TxRatios:
+    """(max(d, d0) / d0) ** n of every free cell, exact, as integers: cell c's ratio is
+    ``numerators[c] / denominators[c]`` (the factor of P_TX in :func:`tx_power_w`)."""
+
+    numerators: list[int]
+    denominators: list[int]
+
+
+def tx_ratios(
+    grid: Grid, base_station_m: tuple[float, float], reference_distance_m: float, path_loss_exponent: float
+) -> TxRatios:
+    """The ratios of :func:`tx_power_w` for every free cell, once for every fleet entry.
+
+    The same exact values in integer arithmetic: every coordinate is a multiple of 1 / L, L the
+    least common denominator of the cell size, the base station's position and d0, so squared
+    distances are integers over one denominator L^2 and an even n's ratio is an integer over
+    one denominator. (Fractions cell by cell took about 50 us a cell, 4 s for 10,000 cells and
+    8 fleet entries.)"""
+    s = exact(grid.cell_size_m)
+    bx, by = (exact(v) for v in base_station_m)
+    d0 = exact(reference_distance_m)
+    scale = math.lcm(2 * s.denominator, bx.denominator, by.denominator, d0.denominator)
+
+    def scaled(value: Fraction) -> int:
+        return value.numerator * (scale // value.denominator)
+
+    # Centre (i + 1/2) s of column or row i, less the station's coordinate, times L.
+    step, bxs, bys = scaled(s / 2), scaled(bx), scaled(by)
+    dx2 = {c: ((2 * c + 1) * step - bxs) ** 2 for c in {c for c, _ in grid.cells}}
+    dy2 = {r: ((2 * r + 1) * step - bys) ** 2 for r in {r for _, r in grid.cells}}
+    d0_2 = scaled(d0) ** 2
+    half = exact(path_loss_exponent) / 2
+    if half.denominator == 1:
+        k = int(half)
+        denominator = d0_2**k
+        numerators = [max(dx2[c] + dy2[r], d0_2) ** k for c, r in grid.cells]
+        return TxRatios(numerators, [denominator] * len(numerators))
+    powers = [exact(math.pow(max(dx2[c] + dy2[r], d0_2) / d0_2, float(half))) for c, r in grid.cells]
+    return TxRatios([p.numerator for p in powers], [p.denominator for p in powers])
+
+
 def build_energy_model(
     profile: EnergyProfile,
     grid: Grid,
     speed_mps: float,
     epoch: Fraction,
-    base_station_m: tuple[float, float] | None,
-    reference_distance_m: float = 50.0,
-    path_loss_exponent: float = 2.0,
+    ratios: TxRatios | None,
 ) -> EnergyModel:
-    """Per-epoch energies [J] from Table I's powers [W] and the exact epoch (each rounded once)."""
-    sensing = exact(profile.sensing_w)
-    s = exact(grid.cell_size_m)
-    half = Fraction(1, 2)
-    if base_station_m is None:
-        explore = [float((sensing + exact(profile.tx_w)) * epoch)] * grid.free_count
+    """Per-epoch energies [J] from Table I's powers [W] and the exact epoch (each rounded once).
+
+    Entering cell c costs (P_SEN + P_TX * ratio_c) * epoch_s = a + b * ratio_c, with a and b
+    exact and ratio_c from ``ratios`` (None: no base station, ratio 1); the sum is exact and
+    rounded once (Python's int / int is correctly rounded, as ``float(Fraction)`` is)."""
+    a = exact(profile.sensing_w) * epoch
+    b = exact(profile.tx_w) * epoch
+    if ratios is None:
+        explore = [float(a + b)] * grid.free_count
     else:
+        an, ad, bn, bd = a.numerator, a.denominator, b.numerator, b.denominator
         explore = [
-            float(
-                (
-                    sensing
-                    + tx_power_w(
-                        profile,
-                        ((c + half) * s, (r + half) * s),
-                        base_station_m,
-                        reference_distance_m,
-                        path_loss_exponent,
-                    )
-                )
-                * epoch
-            )
-            for c, r in grid.cells
+            (an * bd * den + bn * ad * num) / (ad * bd * den)
+            for num, den in zip(ratios.numerators, ratios.denominators, strict=True)
         ]
     return EnergyModel(
         battery_j=profile.battery_j,

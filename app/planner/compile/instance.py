@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 
-from app.planner.compile.energy import EnergyModel, build_energy_model
+from app.planner.compile.energy import EnergyModel, build_energy_model, tx_ratios
 from app.planner.compile.grid import Grid, build_grid, locate_point, point_cell, start_cell
 from app.planner.compile.robots import Composition, LaunchPoint, Robot, RobotKind
 from app.planner.types.errors import FieldIssue, InvalidScenarioError, LimitExceededError, PlannerError
@@ -255,18 +255,14 @@ def build_instance(
         base_m = locate_point(
             grid, StartPoint(x_m=bs.x_m, y_m=bs.y_m, lon=bs.lon, lat=bs.lat), ("base_station",)
         )
+    # The base station's factor of P_TX per cell is the same for every fleet entry.
+    ratios = None
+    if bs is not None and base_m is not None:
+        ratios = tx_ratios(grid, base_m, bs.reference_distance_m, bs.path_loss_exponent)
     kinds = tuple(
         RobotKind(
             profile=entry.profile,
-            energy=build_energy_model(
-                entry.profile,
-                grid,
-                scenario.speed_mps,
-                epoch,
-                base_m,
-                bs.reference_distance_m if bs else 50.0,
-                bs.path_loss_exponent if bs else 2.0,
-            ),
+            energy=build_energy_model(entry.profile, grid, scenario.speed_mps, epoch, ratios),
             available=entry.available,
             cost=entry.cost,
             loc=entry.loc,
