@@ -19,13 +19,12 @@ from pydantic import JsonValue
 from app.planner import (
     FieldIssue,
     InvalidScenarioError,
-    InvalidStudyError,
     Plan,
     PointOutcome,
     SarplanError,
     Study,
     StudyTable,
-    locate_issues,
+    check_points,
     parse_scenario,
     parse_study,
     plan_mission,
@@ -64,16 +63,10 @@ def _print_issues(source: str, issues: list[FieldIssue]) -> None:
 
 
 def _validated(data: Any) -> Study:
-    """The study, every point validated as a mission is (the built-in profiles)."""
+    """The study, every point validated as a mission is (the built-in profiles), stopping after
+    the first few failing points."""
     study = parse_study(data)
-    failures: dict[int, list[FieldIssue]] = {}
-    for point in study.points:
-        try:
-            validate_scenario(study.scenario(point))
-        except InvalidScenarioError as exc:
-            failures[point.index] = exc.issues
-    if failures:
-        raise InvalidStudyError(locate_issues(study, failures))
+    check_points(study, lambda point: validate_scenario(study.scenario(point)))
     return study
 
 

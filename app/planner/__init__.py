@@ -14,7 +14,16 @@ from app.planner.fleet.search import (
 from app.planner.output.exports import FORMATS as EXPORT_FORMATS
 from app.planner.output.exports import ExportFormat
 from app.planner.output.geojson import plan_to_geojson
-from app.planner.study.grid import Study, expand_study, figure_names, locate_issues, parse_study
+from app.planner.study.grid import (
+    MAX_FAILING_POINTS,
+    Study,
+    StudyPoint,
+    check_points,
+    expand_study,
+    figure_names,
+    locate_issues,
+    parse_study,
+)
 from app.planner.study.table import (
     PointOutcome,
     PointPlan,
@@ -53,6 +62,7 @@ from app.planner.types.study import (
 
 __all__ = [
     "EXPORT_FORMATS",
+    "MAX_FAILING_POINTS",
     "BestSoFar",
     "CoverageCurve",
     "CurvePoint",
@@ -79,6 +89,7 @@ __all__ = [
     "SearchProgress",
     "SolverFailure",
     "Study",
+    "StudyPoint",
     "StudyProgress",
     "StudyRequest",
     "StudyRow",
@@ -86,6 +97,7 @@ __all__ = [
     "StudyTable",
     "Trial",
     "builtin_profiles",
+    "check_points",
     "coverage_curve",
     "expand_study",
     "figure_names",

@@ -28,16 +28,17 @@ from app.db.models import Mission, MissionStatus, Study, utcnow
 from app.planner import (
     CoverageCurve,
     FieldIssue,
-    InvalidScenarioError,
     InvalidStudyError,
     PointError,
     PointOutcome,
     PointPlan,
     PointStatus,
+    StudyPoint,
     StudyProgress,
     StudyRequest,
     StudyStatus,
     StudyTable,
+    check_points,
     expand_study,
     figure_names,
     locate_issues,
@@ -167,21 +168,16 @@ def _resolve_points(
     engine: Engine, settings: Settings, tenant: str, study: StudyGrid
 ) -> list[ResolvedProfiles]:
     """Every point validated as ``accept_mission`` validates a mission (this service's limits,
-    the profiles the tenant sees), each problem located in the study request; each point's
-    profiles as they are now."""
+    the profiles the tenant sees), each problem located in the study request, stopping after the
+    first few failing points (``check_points``); each point's profiles as they are now."""
     stored = stored_profiles(engine, tenant)
-    resolved: list[ResolvedProfiles] = []
-    failures: dict[int, Sequence[FieldIssue]] = {}
-    for point in study.points:
+
+    def resolve(point: StudyPoint) -> ResolvedProfiles:
         scenario = study.scenario(point)
-        try:
-            check_service_limits(scenario, settings)
-            resolved.append(resolve_profiles(scenario, stored, settings))
-        except InvalidScenarioError as exc:
-            failures[point.index] = exc.issues
-    if failures:
-        raise InvalidStudyError(locate_issues(study, failures))
-    return resolved
+        check_service_limits(scenario, settings)
+        return resolve_profiles(scenario, stored, settings)
+
+    return check_points(study, resolve)
 
 
 def _point_missions(

@@ -28,6 +28,7 @@ from shapely.geometry import Polygon, box
 from shapely.geometry.base import BaseGeometry
 
 from app.planner.compile.geo import LocalFrame
+from app.planner.compile.work import ValidationWork, check_validation_work, validation_work
 from app.planner.types.errors import FieldIssue, InvalidScenarioError, LimitExceededError
 from app.planner.types.limits import PlannerLimits
 from app.planner.types.scenario import (
@@ -181,7 +182,8 @@ def raster_work(obstacles: list[BaseGeometry], s: float, cols: int, rows: int) -
 def check_raster_limits(
     scenario: Scenario, cols: int, rows: int, obstacles: list[BaseGeometry], limits: PlannerLimits
 ) -> None:
-    """The grid's size and the rasterisation's work against the limits (before rasterising)."""
+    """The grid's size, the rasterisation's work and the whole validation's work against the
+    limits (before rasterising)."""
     s = scenario.cell_size_m
     check_grid_cells(cols, rows, s, limits)
     work = raster_work(obstacles, s, cols, rows)
@@ -191,6 +193,17 @@ def check_raster_limits(
             "rasterise (use fewer or smaller obstacles, or larger cells)"
         )
         raise LimitExceededError.of(("obstacles",), what, limits.max_raster_work, "max_raster_work")
+    check_validation_work(validation_work(scenario, cols, rows, work, limits), scenario, limits)
+
+
+def scenario_work(scenario: Scenario, limits: PlannerLimits) -> ValidationWork:
+    """The validation work of ``scenario`` (:mod:`app.planner.compile.work`) from its extents:
+    a polygon area and its obstacles are projected, nothing is rasterised (InvalidScenarioError
+    when the polygon is not valid)."""
+    area_local, obstacles, _ = local_geometry(scenario)
+    s = scenario.cell_size_m
+    cols, rows = grid_shape(area_local, s)
+    return validation_work(scenario, cols, rows, raster_work(obstacles, s, cols, rows), limits)
 
 
 def _centres(cols: range, rows: range, s: float) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:

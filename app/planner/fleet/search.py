@@ -80,9 +80,11 @@ def validate_scenario(
     profiles: Mapping[str, EnergyProfile] | None = None,
     limits: PlannerLimits | None = None,
 ) -> None:
-    """Every check that needs more than one field (raises InvalidScenarioError)."""
+    """Every check that needs more than one field (raises InvalidScenarioError), the limits the
+    search would refuse the scenario for included (its compositions, a paper model's size)."""
     limits = limits or PlannerLimits()
     instance = build_instance(scenario, profiles=profiles, limits=limits)
+    check_compositions(instance, limits.max_compositions)
     if scenario.solver.formulation == "paper":
         check_model_size(instance, limits)
 

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 from pydantic import JsonValue, ValidationError
 
+from app.planner.compile.grid import scenario_work
 from app.planner.types.errors import FieldIssue, InvalidScenarioError
 from app.planner.types.limits import PlannerLimits
 from app.planner.types.scenario import MixedFleet, Scenario, parse_scenario
@@ -28,6 +29,11 @@ from app.planner.types.study import (
 )
 
 Path = tuple[str, ...]
+T = TypeVar("T")
+
+MAX_FAILING_POINTS = 5
+"""Validation of a study's points stops after this many failing points: the answer reports
+their problems and how many points were not checked."""
 
 
 @dataclass(frozen=True)
@@ -300,7 +306,9 @@ def _describe(point: StudyPoint) -> str:
     return f"point {point.index} ({values})"
 
 
-def locate_issues(study: Study, failures: Mapping[int, Sequence[FieldIssue]]) -> list[FieldIssue]:
+def locate_issues(
+    study: Study, failures: Mapping[int, Sequence[FieldIssue]], checked: Sequence[int] | None = None
+) -> list[FieldIssue]:
     """Where in the study request each problem of a point's scenario lies.
 
     ``failures`` maps a point's index to the issues of its scenario (locations inside the
@@ -309,7 +317,12 @@ def locate_issues(study: Study, failures: Mapping[int, Sequence[FieldIssue]]) ->
     (``/scenario/...``) when every point has it; else, when the points that have it are exactly
     those with some values of one key, those values' (``/vary/<key>/<i>``, the field named in the
     message); else the combination's (``/vary``, the message naming each point and its values).
+
+    ``checked``: the indices of the points validated, when validation stopped early (None: every
+    point). The rules above then read "every point checked", and one more issue at ``/vary`` says
+    how many points were not checked.
     """
+    examined = [study.points[i] for i in checked] if checked is not None else list(study.points)
     by_path = {path: (k, j) for k, key in enumerate(study.keys) for j, path in enumerate(key.paths)}
     located: list[FieldIssue] = []
     elsewhere: dict[tuple[tuple[str | int, ...], str], list[int]] = {}
@@ -326,17 +339,16 @@ def locate_issues(study: Study, failures: Mapping[int, Sequence[FieldIssue]]) ->
             if len(key.paths) > 1:
                 loc = (*loc, j)
             located.append(FieldIssue(loc, _with_field(issue, path)))
-    total = len(study.points)
     for (loc, message), indices in elsewhere.items():
         issue = FieldIssue(loc, message)
-        if len(indices) == total:
+        if len(indices) == len(examined):
             located.append(FieldIssue(("scenario", *loc), message))
             continue
         having = set(indices)
         explained = False
         for k, key in enumerate(study.keys):
             values = sorted({study.points[i].choice[k] for i in having})
-            if all(p.index in having for p in study.points if p.choice[k] in values):
+            if all(p.index in having for p in examined if p.choice[k] in values):
                 located += [FieldIssue(("vary", key.name, v), f"{issue.field}: {message}") for v in values]
                 explained = True
                 break
@@ -345,7 +357,38 @@ def locate_issues(study: Study, failures: Mapping[int, Sequence[FieldIssue]]) ->
                 FieldIssue(("vary",), f"{_describe(study.points[i])}: {issue.field}: {message}")
                 for i in indices
             ]
+    unchecked = len(study.points) - len(examined)
+    if unchecked:
+        located.append(
+            FieldIssue(
+                ("vary",),
+                f"{unchecked} more point(s) were not checked: validation stops after the first "
+                f"{len(failures)} failing points",
+            )
+        )
     return _dedupe(located)
+
+
+def check_points(study: Study, check: Callable[[StudyPoint], T]) -> list[T]:
+    """``check(point)`` of every point in order (it raises InvalidScenarioError for a bad one),
+    stopping after :data:`MAX_FAILING_POINTS` failing points; InvalidStudyError locating the
+    problems found (:func:`locate_issues`), else every point's result."""
+    results: list[T] = []
+    failures: dict[int, Sequence[FieldIssue]] = {}
+    checked: list[int] = []
+    for point in study.points:
+        checked.append(point.index)
+        try:
+            results.append(check(point))
+        except InvalidStudyError:
+            raise  # the study's own problem (its limits), not the point's
+        except InvalidScenarioError as exc:
+            failures[point.index] = exc.issues
+            if len(failures) == MAX_FAILING_POINTS:
+                break
+    if failures:
+        raise InvalidStudyError(locate_issues(study, failures, checked))
+    return results
 
 
 def _with_field(issue: FieldIssue, path: Path) -> str:
@@ -365,11 +408,38 @@ def _dedupe(issues: list[FieldIssue]) -> list[FieldIssue]:
     return out
 
 
+@dataclass
+class _StudyWork:
+    """The validation work of a study's points so far, against ``max_validation_work``."""
+
+    limits: PlannerLimits
+    points: int
+    total: int = 0
+
+    def add(self, point: StudyPoint, work: int) -> None:
+        self.total += work
+        limit = self.limits.max_validation_work
+        if self.total > limit:
+            counted = point.index + 1
+            what = (
+                f"the first {counted} of the study's {self.points} points take {self.total} units of "
+                f"validation work together (point {point.index} alone {work}: rasterising, free cells, "
+                "positions, blocked cells and obstacles); use fewer points, larger cells or "
+                "smaller areas"
+            )
+            raise InvalidStudyError(
+                [FieldIssue(("vary",), f"{what}; this service's limit is {limit} (max_validation_work)")]
+            )
+
+
 def parse_study(data: object, limits: PlannerLimits | None = None) -> Study:
     """Validate a study request and expand its grid: every point's scenario is validated with
     :func:`parse_scenario`. Raise :class:`InvalidStudyError` naming each bad field of the
     request (see :func:`locate_issues`); the request-level problems (keys, limits, curve sizes)
-    are reported before any point is built."""
+    are reported before any point is built. The points' validation work
+    (:func:`app.planner.compile.grid.scenario_work`) is added up as they are parsed, and the
+    study is refused as soon as it exceeds ``max_validation_work``, before any is rasterised;
+    parsing stops after :data:`MAX_FAILING_POINTS` failing points."""
     limits = limits or PlannerLimits()
     request = _request_of(data)
     keys = _keys_of(request)
@@ -377,18 +447,14 @@ def parse_study(data: object, limits: PlannerLimits | None = None) -> Study:
     if issues:
         raise InvalidStudyError(issues)
     study = expand_study(request)
-    failures: dict[int, list[FieldIssue]] = {}
-    points = []
-    for point in study.points:
-        try:
-            scenario = parse_scenario(study.document(point), limits)
-        except InvalidScenarioError as exc:
-            failures[point.index] = exc.issues
-            points.append(point)
-            continue
-        points.append(StudyPoint(point.index, point.choice, point.parameters, point.profile, scenario))
-    if failures:
-        raise InvalidStudyError(locate_issues(study, failures))
+    work = _StudyWork(limits, len(study.points))
+
+    def parsed(point: StudyPoint) -> StudyPoint:
+        scenario = parse_scenario(study.document(point), limits)
+        work.add(point, scenario_work(scenario, limits).total)
+        return StudyPoint(point.index, point.choice, point.parameters, point.profile, scenario)
+
+    points = check_points(study, parsed)
     study = Study(request, keys, tuple(points))
     if request.curves is not None:
         mixed = [p for p in study.points if isinstance(study.scenario(p).fleet, MixedFleet)]

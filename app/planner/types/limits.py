@@ -77,6 +77,20 @@ class PlannerLimits(BaseModel):
     box (is it in the obstacle?). Checked from the extents before rasterising. About 0.3 us a test here
     (shapely, prepared geometries), so at most about 0.6 s: a 500 x 500 grid with 7 obstacles
     covering it, the worst input this admits, validated in 0.65 s."""
+    max_validation_work: int = Field(
+        default=10_000_000,
+        ge=1,
+        description=(
+            "Most validation work of one request (a study's points together), in point tests: "
+            "rasterising plus the free cells, positions, blocked cells and obstacles, each weighted."
+        ),
+    )
+    """Most work of validating one request, counted before rasterising
+    (:mod:`app.planner.compile.work`): a mission's, or the sum of a study's points (a study is
+    refused before any point is rasterised, and its points are counted as they are parsed, so a
+    study far above it stops early). Every scenario within the other limits counts under about
+    4.3 million; this default is about 1 s of CPU of the worst cases here
+    (``bench/results/validation_cost.md``)."""
     max_model_binaries: int = Field(
         default=100_000,
         ge=1,

@@ -1,0 +1,100 @@
+"""The work of validating a scenario, counted from its input before anything expensive runs.
+
+Validating a mission compiles it (:func:`app.planner.compile.instance.build_instance`): the
+document is parsed, a polygon area projected, the area rasterised, and every free cell given its
+neighbours, distances and, per fleet entry, its energies. The count here is in units of one point
+test of the rasterisation (one cell centre tested against one prepared geometry), the cost that
+``PlannerLimits.max_raster_work`` already counts; every other step is counted by its cost relative
+to a point test, measured on the benchmark machine (``bench/validation_cost.py``: CPU per item of
+the worst cases, 2 cores):
+
+- rasterising: :func:`app.planner.compile.grid.raster_work` units (grid cells plus each obstacle's
+  window), about 0.1 us each;
+- each free cell (at most the grid's cells and ``max_cells``, as free cells are known only after
+  rasterising): :data:`CELL_UNITS` (the grid's index and neighbours, distances: about 3 us);
+- with a base station, each free cell of each fleet entry: :data:`ENTRY_CELL_UNITS` (its exact
+  transmission energy: about 1 us);
+- each GeoJSON position: :data:`POSITION_UNITS` (parsing, projection, validity: about 2 us);
+- each blocked cell: :data:`BLOCKED_CELL_UNITS`; each obstacle: :data:`OBSTACLE_UNITS`.
+
+``PlannerLimits.max_validation_work`` bounds one request: a mission's count, or the sum over a
+study's points (each point is validated as a mission). Like every limit here it is a count, so
+the same request gets the same answer on any machine, loaded or not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from app.planner.types.errors import LimitExceededError
+from app.planner.types.limits import PlannerLimits
+from app.planner.types.scenario import GeoJSONPolygon, MixedFleet, PolygonArea, Scenario
+
+CELL_UNITS = 30
+ENTRY_CELL_UNITS = 10
+POSITION_UNITS = 20
+BLOCKED_CELL_UNITS = 8
+OBSTACLE_UNITS = 30
+
+
+@dataclass(frozen=True)
+class ValidationWork:
+    """One scenario's validation work, by what it is spent on (units of one point test)."""
+
+    raster: int
+    """Point tests of rasterising (grid cells plus obstacle windows)."""
+    cells: int
+    """The free cells' grid, distance and energy work (with a base station, per fleet entry)."""
+    positions: int
+    """Parsing and projecting the GeoJSON positions."""
+    listed: int
+    """Parsing the blocked cells and obstacles."""
+
+    @property
+    def total(self) -> int:
+        return self.raster + self.cells + self.positions + self.listed
+
+    def describe(self) -> str:
+        return (
+            f"rasterising {self.raster}, free cells {self.cells}, positions {self.positions}, "
+            f"blocked cells and obstacles {self.listed}"
+        )
+
+
+def _positions(scenario: Scenario) -> int:
+    rings = list(scenario.area.polygon.coordinates) if isinstance(scenario.area, PolygonArea) else []
+    rings += [ring for o in scenario.obstacles if isinstance(o, GeoJSONPolygon) for ring in o.coordinates]
+    return sum(len(ring) for ring in rings)
+
+
+def validation_work(
+    scenario: Scenario, cols: int, rows: int, raster: int, limits: PlannerLimits
+) -> ValidationWork:
+    """The work of compiling ``scenario`` onto a ``cols`` x ``rows`` grid that takes ``raster``
+    point tests to rasterise (:func:`app.planner.compile.grid.scenario_work` finds them from the
+    scenario's extents)."""
+    cells = min(cols * rows, limits.max_cells)
+    entries = len(scenario.fleet.mix) if isinstance(scenario.fleet, MixedFleet) else 1
+    per_cell = CELL_UNITS + (ENTRY_CELL_UNITS * entries if scenario.base_station is not None else 0)
+    return ValidationWork(
+        raster=raster,
+        cells=cells * per_cell,
+        positions=POSITION_UNITS * _positions(scenario),
+        listed=BLOCKED_CELL_UNITS * len(scenario.blocked_cells) + OBSTACLE_UNITS * len(scenario.obstacles),
+    )
+
+
+def check_validation_work(work: ValidationWork, scenario: Scenario, limits: PlannerLimits) -> None:
+    """A scenario's validation work against ``max_validation_work`` (LimitExceededError naming
+    the field that costs the most)."""
+    if work.total <= limits.max_validation_work:
+        return
+    # The field to change: larger cells cut the grid's work, the rest is the input's own size.
+    parts: list[tuple[int, tuple[str | int, ...]]] = [
+        (work.raster + work.cells, ("cell_size_m",)),
+        (work.positions, ("area",)),
+        (work.listed, ("blocked_cells",) if scenario.blocked_cells else ("obstacles",)),
+    ]
+    loc = max(parts, key=lambda part: part[0])[1]
+    what = f"validating this scenario takes {work.total} work units ({work.describe()})"
+    raise LimitExceededError.of(loc, what, limits.max_validation_work, "max_validation_work")
