@@ -164,6 +164,17 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(
         default=1_048_576, ge=1024, description="Largest request body accepted (413 beyond)."
     )
+    validation_concurrency: int = Field(
+        default=1,
+        ge=1,
+        description=(
+            "Request bodies (missions, studies, replans) validated at once per API process; the "
+            "others wait for a slot (503 with Retry-After after validation_wait_s)."
+        ),
+    )
+    validation_wait_s: float = Field(
+        default=30.0, gt=0, description="Longest a request waits for a validation slot (then 503)."
+    )
     max_json_depth: int = Field(
         default=32, ge=4, description="Deepest nesting of arrays and objects in a request body (400 beyond)."
     )

@@ -10,6 +10,7 @@ from fastapi import Depends, Request
 from sqlalchemy.engine import Engine
 from starlette.concurrency import run_in_threadpool
 
+from app.api.validation_gate import ValidationGate
 from app.config import Settings
 from app.db.models import Role
 from app.services.errors import ForbiddenError
@@ -37,9 +38,15 @@ async def get_authenticator(request: Request) -> Authenticator:
     return cast(Authenticator, request.app.state.authenticator)
 
 
+async def get_validation_gate(request: Request) -> ValidationGate:
+    return cast(ValidationGate, request.app.state.validation_gate)
+
+
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 EngineDep = Annotated[Engine, Depends(get_engine)]
 DispatcherDep = Annotated[Dispatcher, Depends(get_dispatcher)]
+ValidationGateDep = Annotated[ValidationGate, Depends(get_validation_gate)]
+"""Where a route runs the validation of a request body (``app.api.validation_gate``)."""
 
 
 async def _principal(request: Request) -> Principal:

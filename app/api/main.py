@@ -31,6 +31,7 @@ from app.api.routes import (
     profiles,
     studies,
 )
+from app.api.validation_gate import ValidationGate
 from app.config import Settings, get_settings
 from app.db.engine import make_engine
 from app.services.access import DESCRIPTIONS, access_mode, open_allowed, rate_limiter
@@ -67,6 +68,9 @@ def create_app(settings: Settings | None = None, *, bind_host: str = "127.0.0.1"
             engine, open_allowed=allowed_open, ttl_s=settings.auth_cache_s
         )
         app.state.status_cache = FinishedDocuments(STATUS_CACHE_ENTRIES)
+        app.state.validation_gate = ValidationGate(
+            settings.validation_concurrency, settings.validation_wait_s, settings.retry_after_s
+        )
         try:
             mode = await run_in_threadpool(access_mode, engine, allowed_open, settings)
             log.warning("sarplan API access: %s", DESCRIPTIONS[mode])

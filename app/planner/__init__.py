@@ -3,6 +3,8 @@
 No web, queue or database code lives here (enforced by import-linter contracts).
 """
 
+from app.planner.compile.grid import scenario_work
+from app.planner.compile.work import ValidationWork, check_replan_work
 from app.planner.fleet.curves import coverage_curve, plan_with_curves
 from app.planner.fleet.search import (
     SearchProgress,
@@ -96,8 +98,10 @@ __all__ = [
     "StudyStatus",
     "StudyTable",
     "Trial",
+    "ValidationWork",
     "builtin_profiles",
     "check_points",
+    "check_replan_work",
     "coverage_curve",
     "expand_study",
     "figure_names",
@@ -110,6 +114,7 @@ __all__ = [
     "plan_to_geojson",
     "plan_with_curves",
     "replan_mission",
+    "scenario_work",
     "study_curve",
     "study_progress",
     "study_status",

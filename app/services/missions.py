@@ -31,9 +31,11 @@ from app.planner import (
     Plan,
     Scenario,
     Trial,
+    check_replan_work,
     parse_profile,
     parse_replan,
     parse_scenario,
+    scenario_work,
     validate_replan,
     validate_scenario,
 )
@@ -198,10 +200,20 @@ def accept_replan(
             raise InvalidScenarioError.single(
                 ("robots",), f"mission {parent_id} is {parent.status}: it has no plan to replan"
             )
-        plan = Plan.model_validate(row.document)
+        plan_document = row.document
         scenario_doc = parent.scenario
-        profiles = [parse_profile(doc) for doc in parent.profiles or [parent.profile]]
+        profile_docs = parent.profiles or [parent.profile]
+    # Outside the transaction: the parent plan is counted before it is read (validated).
     scenario = parse_scenario(scenario_doc, settings.planner_limits)
+    explored = 0 if request.explored_cells == "as_planned" else len(request.explored_cells)
+    check_replan_work(
+        scenario_work(scenario, settings.planner_limits),
+        _path_points(plan_document),
+        explored,
+        settings.planner_limits,
+    )
+    plan = Plan.model_validate(plan_document)
+    profiles = [parse_profile(doc) for doc in profile_docs]
     check_service_limits(scenario, settings)
     validate_replan(
         scenario, plan, request, profiles={p.name: p for p in profiles}, limits=settings.planner_limits
@@ -231,6 +243,14 @@ def accept_replan(
         )
 
     return _insert_and_send(engine, dispatcher, settings, tenant, idempotency_key, digest, build)
+
+
+def _path_points(plan_document: dict[str, Any]) -> int:
+    """Points of every robot's path in a stored plan document, counted without reading it."""
+    robots = plan_document.get("robots")
+    if not isinstance(robots, list):
+        return 0
+    return sum(len(r["path"]) for r in robots if isinstance(r, dict) and isinstance(r.get("path"), list))
 
 
 def _replayed(engine: Engine, tenant: str, idempotency_key: str | None, digest: str) -> Accepted | None:

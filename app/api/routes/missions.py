@@ -11,7 +11,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app.api.body import read_json_body
 from app.api.cache import FinishedDocuments
-from app.api.deps import DispatcherDep, EngineDep, Operator, SettingsDep, Viewer
+from app.api.deps import DispatcherDep, EngineDep, Operator, SettingsDep, ValidationGateDep, Viewer
 from app.api.errors import PROBLEM_RESPONSES
 from app.api.examples import SCENARIO_EXAMPLES
 from app.api.schemas import MissionPage, MissionPublic
@@ -75,10 +75,11 @@ async def create_mission(
     dispatcher: DispatcherDep,
     settings: SettingsDep,
     principal: Operator,
+    gate: ValidationGateDep,
     idempotency_key: IdempotencyKey = None,
 ) -> MissionPublic:
     body = await read_json_body(request, settings)
-    accepted = await run_in_threadpool(
+    accepted = await gate.run(
         service.accept_mission,
         engine,
         dispatcher,
@@ -110,10 +111,11 @@ async def create_replan(
     dispatcher: DispatcherDep,
     settings: SettingsDep,
     principal: Operator,
+    gate: ValidationGateDep,
     idempotency_key: IdempotencyKey = None,
 ) -> MissionPublic:
     body = await read_json_body(request, settings)
-    accepted = await run_in_threadpool(
+    accepted = await gate.run(
         service.accept_replan,
         engine,
         dispatcher,

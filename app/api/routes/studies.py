@@ -14,7 +14,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app.api.body import read_json_body
 from app.api.cache import FinishedDocuments
-from app.api.deps import DispatcherDep, EngineDep, Operator, SettingsDep, Viewer
+from app.api.deps import DispatcherDep, EngineDep, Operator, SettingsDep, ValidationGateDep, Viewer
 from app.api.errors import PROBLEM_RESPONSES
 from app.api.images import image, image_responses
 from app.api.routes.missions import IdempotencyKey
@@ -66,10 +66,11 @@ async def create_study(
     dispatcher: DispatcherDep,
     settings: SettingsDep,
     principal: Operator,
+    gate: ValidationGateDep,
     idempotency_key: IdempotencyKey = None,
 ) -> StudyPublic:
     body = await read_json_body(request, settings)
-    accepted = await run_in_threadpool(
+    accepted = await gate.run(
         service.accept_study,
         engine,
         dispatcher,

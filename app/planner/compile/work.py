@@ -35,6 +35,11 @@ ENTRY_CELL_UNITS = 10
 POSITION_UNITS = 20
 BLOCKED_CELL_UNITS = 8
 OBSTACLE_UNITS = 30
+PATH_POINT_UNITS = 80
+"""A replan reads its parent's plan: each point of a robot's path costs about 8 us to read and
+validate (a plan of 100 robots over 5,000 instants, 47 MB, took 4 s)."""
+REPORTED_CELL_UNITS = BLOCKED_CELL_UNITS
+"""A replan's reported explored cell is parsed as a blocked cell is."""
 
 
 @dataclass(frozen=True)
@@ -98,3 +103,21 @@ def check_validation_work(work: ValidationWork, scenario: Scenario, limits: Plan
     loc = max(parts, key=lambda part: part[0])[1]
     what = f"validating this scenario takes {work.total} work units ({work.describe()})"
     raise LimitExceededError.of(loc, what, limits.max_validation_work, "max_validation_work")
+
+
+def check_replan_work(
+    scenario_work: ValidationWork, path_points: int, explored_cells: int, limits: PlannerLimits
+) -> int:
+    """A replan's validation work: its parent's scenario compiled again, the parent plan's
+    ``path_points`` read, the report's ``explored_cells`` parsed; LimitExceededError (at
+    ``robots``, the parent plan's) above ``max_validation_work``. The total, when within it."""
+    plan_units = PATH_POINT_UNITS * path_points
+    total = scenario_work.total + plan_units + REPORTED_CELL_UNITS * explored_cells
+    if total > limits.max_validation_work:
+        what = (
+            f"replanning takes {total} work units: the parent plan's {path_points} path points "
+            f"{plan_units}, its scenario {scenario_work.total}, the explored cells reported "
+            f"{REPORTED_CELL_UNITS * explored_cells}"
+        )
+        raise LimitExceededError.of(("robots",), what, limits.max_validation_work, "max_validation_work")
+    return total
