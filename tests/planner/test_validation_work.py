@@ -92,7 +92,9 @@ def test_a_mission_over_the_budget_is_refused_before_rasterising(
     validate_scenario(parse_scenario(base_scenario), limits=PlannerLimits(max_validation_work=BASE_WORK))
     rectangle = Calls(monkeypatch, grid_module, "_rectangle_free")
     with pytest.raises(LimitExceededError) as info:
-        validate_scenario(parse_scenario(base_scenario), limits=PlannerLimits(max_validation_work=BASE_WORK - 1))
+        validate_scenario(
+            parse_scenario(base_scenario), limits=PlannerLimits(max_validation_work=BASE_WORK - 1)
+        )
     assert rectangle.count == 0
     [issue] = info.value.issues
     assert issue.pointer == "/cell_size_m"
@@ -205,7 +207,9 @@ def test_a_valid_study_parses_to_the_same_points_as_without_a_budget(base_scenar
 
 
 def test_a_mix_with_too_many_compositions_is_refused_at_validation(base_scenario: dict[str, Any]) -> None:
-    base_scenario["fleet"] = {"mix": [{"profile": "wheeled", "available": 9}, {"profile": "quadruped", "available": 9}]}
+    base_scenario["fleet"] = {
+        "mix": [{"profile": "wheeled", "available": 9}, {"profile": "quadruped", "available": 9}]
+    }
     validate_scenario(parse_scenario(base_scenario), limits=PlannerLimits(max_compositions=99))
     with pytest.raises(LimitExceededError) as info:
         validate_scenario(parse_scenario(base_scenario), limits=PlannerLimits(max_compositions=98))
