@@ -284,3 +284,41 @@ def test_the_worst_case_study_of_the_bench_is_refused_by_its_count() -> None:
     assert issue.pointer == "/vary"
     assert "(max_validation_work)" in issue.message
     assert "of the study's 100 points" in issue.message
+
+
+def test_the_base_stations_energies_cost_no_exact_arithmetic_per_cell_and_entry(
+    base_scenario: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A mix of 8 entries with a base station: the exact decimals the energy model reads are the
+    same few for 9 cells and for 900 with an even path-loss exponent, and one more per cell (its
+    floating-point power), not per cell and entry, with an odd one. They were 5 per cell and
+    entry: 4 s of CPU for 10,000 cells and 8 entries."""
+    from app.planner.compile import energy as energy_module
+
+    def exact_calls(side_cells: int, exponent: float) -> int:
+        calls = Calls(monkeypatch, energy_module, "exact")
+        data = copy.deepcopy(base_scenario)
+        data.update(
+            area={"width_m": 10 * side_cells, "height_m": 10 * side_cells},
+            base_station={
+                "x_m": 3.3,
+                "y_m": 7.7,
+                "reference_distance_m": 1.3,
+                "path_loss_exponent": exponent,
+            },
+            fleet={
+                "mix": [
+                    {
+                        "profile": {**builtin_profiles()["wheeled"].model_dump(), "name": f"w{i}"},
+                        "available": 1,
+                    }
+                    for i in range(8)
+                ]
+            },
+        )
+        build_instance(parse_scenario(data))
+        monkeypatch.undo()
+        return calls.count
+
+    assert exact_calls(3, 2) == exact_calls(30, 2)
+    assert exact_calls(30, 3) - exact_calls(3, 3) == 900 - 9
