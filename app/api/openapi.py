@@ -195,7 +195,10 @@ PROBLEM_DESCRIPTIONS: dict[int, str] = {
     422: "The request is well-formed but invalid; `errors` names each bad field.",
     429: "The key's request rate or the tenant's active missions (or studies) are over their limit.",
     500: "The server failed; the error is logged.",
-    503: "The database (or, for POST /missions and /studies, the broker) cannot be reached now.",
+    503: (
+        "The database (or, for POST /missions and /studies, the broker) cannot be reached now, or "
+        "(a mission, study or replan) every validation slot stayed taken for SARPLAN_VALIDATION_WAIT_S."
+    ),
 }
 
 

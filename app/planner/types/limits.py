@@ -26,7 +26,7 @@ class PlannerLimits(BaseModel):
         default=100, ge=1, description="Most points of a study (the product of its varied values' counts)."
     )
     """Most points of a study: each is a mission of its own, validated when the study is accepted
-    (rasterising its area included), so this bounds the work of one POST /studies."""
+    (rasterising its area included); their work together is bounded by ``max_validation_work``."""
     max_curve_fleet_sizes: int = Field(
         default=10, ge=1, description="Most fleet sizes a study's coverage curves may list."
     )
