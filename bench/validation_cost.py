@@ -30,9 +30,9 @@ Then ``--concurrent`` copies of ``study-100`` and then of ``study-at-budget`` ar
 while another client polls a finished mission's status back to back (``GET /missions/{id}``):
 its latency before (idle) and during, and each study's wall time. ``--before COMMIT`` also runs
 everything on the service at COMMIT (``git archive``, served from there with this virtualenv).
-The service as it is now runs twice: with its default ``SARPLAN_VALIDATION_CONCURRENCY`` and with
-as many slots as concurrent requests (no waiting), to show what the slots do. Writes
-``bench/results/validation_cost.md`` and ``.json``.
+``--slots`` lists the
+``SARPLAN_VALIDATION_CONCURRENCY`` values to run the service as it is now with (``default``: its
+own). Writes ``bench/results/validation_cost.md`` and ``.json``.
 """
 
 from __future__ import annotations
@@ -428,6 +428,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--before", help="also measure the service at this commit")
     parser.add_argument("--concurrent", type=int, default=8, help="studies sent at once")
+    parser.add_argument(
+        "--slots",
+        default="default,1,8",
+        help="SARPLAN_VALIDATION_CONCURRENCY values to run the service as it is now with, comma-separated",
+    )
     args = parser.parse_args()
     points = _budget_points()
     runs: list[tuple[str, dict[str, Any]]] = []
@@ -438,22 +443,18 @@ def main() -> None:
                 measure(checkout(args.before), args.concurrent, None, points),
             )
         )
-    runs.append(
-        (
-            f"now: `{_commit('HEAD')}` (and the working tree), default slots",
-            measure(None, args.concurrent, None, points),
+    for value in args.slots.split(","):
+        slots = None if value == "default" else int(value)
+        label = f"now: `{_commit('HEAD')}` (and the working tree), " + (
+            "default SARPLAN_VALIDATION_CONCURRENCY"
+            if slots is None
+            else f"SARPLAN_VALIDATION_CONCURRENCY={slots}"
         )
-    )
-    runs.append(
-        (
-            f"now, SARPLAN_VALIDATION_CONCURRENCY={args.concurrent} (a slot per request)",
-            measure(None, args.concurrent, args.concurrent, points),
-        )
-    )
+        runs.append((label, measure(None, args.concurrent, slots, points)))
     lines = [
         "# Validation cost: API CPU per request, and another client's poll",
         "",
-        f"`python -m bench.validation_cost --concurrent {args.concurrent}"
+        f"`python -m bench.validation_cost --concurrent {args.concurrent} --slots {args.slots}"
         + (f" --before {args.before}`" if args.before else "`"),
         "",
         f"{os.cpu_count()} cores, {platform.python_implementation()} {platform.python_version()}; "

@@ -18,8 +18,8 @@ from app.planner.compile import grid as grid_module
 from app.services import missions as missions_service
 from tests.conftest import FINISHED, TEST_ORIGIN, TEST_RATE, small_scenario, wait_for_status
 
-# small_scenario: 3 x 3 cells, no obstacles, one profile: 9 point tests and 9 cells of 30 units.
-POINT_WORK = 9 + 9 * 30
+# small_scenario: 3 x 3 cells, no obstacles, one profile: 9 point tests and 9 cells of 40 units.
+POINT_WORK = 9 + 9 * 40
 
 
 class Calls:
@@ -113,7 +113,7 @@ def test_a_mix_with_too_many_compositions_is_a_422_at_once(few_compositions: Tes
 
 
 def corridor() -> dict[str, Any]:
-    """6 x 1 cells, 6 instants, one robot explores it all: 6 + 6 x 30 = 186 units to validate."""
+    """6 x 1 cells, 6 instants, one robot explores it all: 6 + 6 x 40 = 246 units to validate."""
     return small_scenario(
         area={"width_m": 60, "height_m": 10, "origin": dict(TEST_ORIGIN)},
         exploration_rate=1.0,
@@ -139,11 +139,11 @@ def _report(plan: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-@pytest.mark.parametrize(("limit", "accepted"), [(186 + 6 * 80, True), (186 + 6 * 80 - 1, False)])
+@pytest.mark.parametrize(("limit", "accepted"), [(246 + 6 * 115, True), (246 + 6 * 115 - 1, False)])
 def test_a_replan_counts_its_parent_plan_before_reading_it(
     sqlite_url: str, monkeypatch: pytest.MonkeyPatch, limit: int, accepted: bool
 ) -> None:
-    """The parent plan's 6 path points cost 80 units each: at the limit the replan is accepted,
+    """The parent plan's 6 path points cost 115 units each: at the limit the replan is accepted,
     one unit below it is refused naming /robots, and the plan is never validated."""
     with _client(sqlite_url, max_validation_work=limit) as client:
         mission_id = client.post("/missions", json=corridor()).json()["id"]
@@ -160,8 +160,8 @@ def test_a_replan_counts_its_parent_plan_before_reading_it(
         assert _errors(response) == [
             (
                 "/robots",
-                "replanning takes 666 work units: the parent plan's 6 path points 480, its scenario "
-                f"186, the explored cells reported 0; this service's limit is {limit} (max_validation_work)",
+                "replanning takes 936 work units: the parent plan's 6 path points 690, its scenario "
+                f"246, the explored cells reported 0; this service's limit is {limit} (max_validation_work)",
             )
         ]
 

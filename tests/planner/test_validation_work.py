@@ -99,7 +99,7 @@ def test_a_mission_over_the_budget_is_refused_before_rasterising(
     [issue] = info.value.issues
     assert issue.pointer == "/cell_size_m"
     assert issue.message == (
-        f"validating this scenario takes {BASE_WORK} work units (rasterising 9, free cells 270, "
+        f"validating this scenario takes {BASE_WORK} work units (rasterising 9, free cells 360, "
         "positions 0, blocked cells and obstacles 0); this service's limit is "
         f"{BASE_WORK - 1} (max_validation_work)"
     )

@@ -5,17 +5,19 @@ document is parsed, a polygon area projected, the area rasterised, and every fre
 neighbours, distances and, per fleet entry, its energies. The count here is in units of one point
 test of the rasterisation (one cell centre tested against one prepared geometry), the cost that
 ``PlannerLimits.max_raster_work`` already counts; every other step is counted by its cost relative
-to a point test, measured on the benchmark machine (``bench/validation_cost.py``: CPU per item of
-the worst cases, 2 cores):
+to a point test, measured on the benchmark machine (CPU of validating the worst cases of
+``bench/validation_cost.py`` with one term changed at a time, 2 cores):
 
 - rasterising: :func:`app.planner.compile.grid.raster_work` units (grid cells plus each obstacle's
-  window), about 0.1 us each;
+  window), about 0.07 us each;
 - each free cell (at most the grid's cells and ``max_cells``, as free cells are known only after
-  rasterising): :data:`CELL_UNITS` (the grid's index and neighbours, distances: about 3 us);
+  rasterising): :data:`CELL_UNITS` (parsing, the grid's index and neighbours, distances: 2.6 us);
 - with a base station, each free cell of each fleet entry: :data:`ENTRY_CELL_UNITS` (its exact
-  transmission energy: about 1 us);
-- each GeoJSON position: :data:`POSITION_UNITS` (parsing, projection, validity: about 2 us);
-- each blocked cell: :data:`BLOCKED_CELL_UNITS`; each obstacle: :data:`OBSTACLE_UNITS`.
+  transmission energy: 1.05 us);
+- each GeoJSON position: :data:`POSITION_UNITS` (parsing, projection, validity, the point tests
+  against a longer ring: 9.7 us);
+- each blocked cell: :data:`BLOCKED_CELL_UNITS` (1 us); each obstacle: :data:`OBSTACLE_UNITS`
+  (its model, box and window, not measured alone: a generous 14 us).
 
 ``PlannerLimits.max_validation_work`` bounds one request: a mission's count, or the sum over a
 study's points (each point is validated as a mission). Like every limit here it is a count, so
@@ -30,12 +32,12 @@ from app.planner.types.errors import LimitExceededError
 from app.planner.types.limits import PlannerLimits
 from app.planner.types.scenario import GeoJSONPolygon, MixedFleet, PolygonArea, Scenario
 
-CELL_UNITS = 30
-ENTRY_CELL_UNITS = 10
-POSITION_UNITS = 20
-BLOCKED_CELL_UNITS = 8
-OBSTACLE_UNITS = 30
-PATH_POINT_UNITS = 80
+CELL_UNITS = 40
+ENTRY_CELL_UNITS = 15
+POSITION_UNITS = 140
+BLOCKED_CELL_UNITS = 15
+OBSTACLE_UNITS = 200
+PATH_POINT_UNITS = 115
 """A replan reads its parent's plan: each point of a robot's path costs about 8 us to read and
 validate (a plan of 100 robots over 5,000 instants, 47 MB, took 4 s)."""
 REPORTED_CELL_UNITS = BLOCKED_CELL_UNITS

@@ -78,7 +78,7 @@ class PlannerLimits(BaseModel):
     (shapely, prepared geometries), so at most about 0.6 s: a 500 x 500 grid with 7 obstacles
     covering it, the worst input this admits, validated in 0.65 s."""
     max_validation_work: int = Field(
-        default=10_000_000,
+        default=12_000_000,
         ge=1,
         description=(
             "Most validation work of one request (a study's points together), in point tests: "
@@ -89,7 +89,8 @@ class PlannerLimits(BaseModel):
     (:mod:`app.planner.compile.work`): a mission's, or the sum of a study's points (a study is
     refused before any point is rasterised, and its points are counted as they are parsed, so a
     study far above it stops early). Every scenario within the other limits counts under about
-    4.3 million; this default is about 1 s of CPU of the worst cases here
+    8.1 million (at about 0.07 us a unit, 0.6 s), so no mission the other limits admit is refused
+    by it; this default admits a study of two of the worst such points, about 1 s of CPU here
     (``bench/results/validation_cost.md``)."""
     max_model_binaries: int = Field(
         default=100_000,
