@@ -165,7 +165,7 @@ class Settings(BaseSettings):
         default=1_048_576, ge=1024, description="Largest request body accepted (413 beyond)."
     )
     validation_concurrency: int = Field(
-        default=2,
+        default=1,
         ge=1,
         description=(
             "Request bodies (missions, studies, replans) validated at once per API process; the "

@@ -52,6 +52,7 @@ from typing import Any
 import httpx
 import psutil
 
+from app.config import Settings
 from bench.api_polling import _commit, checkout
 from tests.faults.procs import ApiServer, clean_env
 
@@ -430,7 +431,7 @@ def main() -> None:
     parser.add_argument("--concurrent", type=int, default=8, help="studies sent at once")
     parser.add_argument(
         "--slots",
-        default="default,1,8",
+        default="1,2,8",
         help="SARPLAN_VALIDATION_CONCURRENCY values to run the service as it is now with, comma-separated",
     )
     args = parser.parse_args()
@@ -443,14 +444,16 @@ def main() -> None:
                 measure(checkout(args.before), args.concurrent, None, points),
             )
         )
+    default = Settings.model_fields["validation_concurrency"].get_default()
     for value in args.slots.split(","):
-        slots = None if value == "default" else int(value)
-        label = f"now: `{_commit('HEAD')}` (and the working tree), " + (
-            "default SARPLAN_VALIDATION_CONCURRENCY"
-            if slots is None
-            else f"SARPLAN_VALIDATION_CONCURRENCY={slots}"
+        slots = default if value == "default" else int(value)
+        label = f"now: `{_commit('HEAD')}` (and the working tree), SARPLAN_VALIDATION_CONCURRENCY={slots}"
+        runs.append(
+            (
+                label + (" (the default)" if slots == default else ""),
+                measure(None, args.concurrent, slots, points),
+            )
         )
-        runs.append((label, measure(None, args.concurrent, slots, points)))
     lines = [
         "# Validation cost: API CPU per request, and another client's poll",
         "",
