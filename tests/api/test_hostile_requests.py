@@ -4,14 +4,27 @@ clients nor fail a mission that is planning (embedded mode, SQLite, real plannin
 from __future__ import annotations
 
 import threading
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
 
+from app.api.main import create_app
+from app.config import Settings
 from app.services import missions as mission_service
 from tests.conftest import slow_scenario, small_scenario, wait_for_status
+
+
+@pytest.fixture
+def embedded_client(embedded_settings: Settings) -> Iterator[TestClient]:
+    """The embedded app with two validation slots: these tests are about locks, so a held
+    validation leaves a slot to another POST (with one, it would wait for the slot:
+    tests/api/test_validation_work.py)."""
+    settings = embedded_settings.model_copy(update={"validation_concurrency": 2})
+    with TestClient(create_app(settings)) as client:
+        yield client
 
 
 def test_a_slow_validation_blocks_no_one_and_fails_no_mission(
