@@ -8,7 +8,7 @@ import hashlib
 import json
 import logging
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
@@ -372,14 +372,34 @@ class ResolvedProfiles:
     mixed: bool
 
 
-def stored_profiles(engine: Engine, tenant: str) -> dict[str, EnergyProfile]:
+class StoredProfiles(Mapping[str, EnergyProfile]):
+    """The profiles a tenant sees, by name, each parsed when a scenario first names it: a tenant
+    with many large stored profiles costs a request only the ones it names."""
+
+    def __init__(self, documents: dict[str, dict[str, Any]]) -> None:
+        self._documents = documents
+        self._parsed: dict[str, EnergyProfile] = {}
+
+    def __getitem__(self, name: str) -> EnergyProfile:
+        if name not in self._parsed:
+            self._parsed[name] = parse_profile(self._documents[name])
+        return self._parsed[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._documents)
+
+    def __len__(self) -> int:
+        return len(self._documents)
+
+
+def stored_profiles(engine: Engine, tenant: str) -> StoredProfiles:
     """Every profile the tenant sees (the built-in ones and its own), by name."""
     with read_scope(engine) as session:
-        return {row.name: parse_profile(row.document) for row in repo.list_profiles(session, tenant)}
+        return StoredProfiles({row.name: row.document for row in repo.list_profiles(session, tenant)})
 
 
 def resolve_profiles(
-    scenario: Scenario, stored: dict[str, EnergyProfile], settings: Settings
+    scenario: Scenario, stored: Mapping[str, EnergyProfile], settings: Settings
 ) -> ResolvedProfiles:
     """Validate the scenario against the profiles the tenant sees (``stored``), outside any
     transaction; the mission's profiles as they are now (they are stored with the mission, so a

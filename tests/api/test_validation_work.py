@@ -202,3 +202,18 @@ def test_validations_take_turns_for_a_slot_and_a_waiting_one_is_refused_with_ret
         assert first["response"].status_code == 202, first["response"].text
         assert [m["name"] for m in client.get("/missions").json()["items"]] == ["held"]
         assert client.post("/missions", json=small_scenario(name="waits")).status_code == 202
+
+
+def test_a_mission_reads_only_the_stored_profiles_it_names(
+    client: TestClient, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A tenant's many stored profiles cost a request only the one it names (they were all
+    parsed on every POST)."""
+    base = client.get("/profiles/wheeled").json()
+    for i in range(5):
+        profile = {k: v for k, v in base.items() if k not in ("read_only", "links")} | {"name": f"mine-{i}"}
+        assert client.put(f"/profiles/mine-{i}", json=profile).status_code == 201, profile
+    parsed = Calls(monkeypatch, missions_service, "parse_profile")
+    fleet = {"profile": "mine-3", "available": 2}
+    assert client.post("/missions", json=small_scenario(fleet=fleet)).status_code == 202
+    assert parsed.count == 1

@@ -100,7 +100,7 @@ def test_a_mission_over_the_budget_is_refused_before_rasterising(
     assert issue.pointer == "/cell_size_m"
     assert issue.message == (
         f"validating this scenario takes {BASE_WORK} work units (rasterising 9, free cells 360, "
-        "positions 0, blocked cells and obstacles 0); this service's limit is "
+        "positions 0, blocked cells, obstacles and profile items 0); this service's limit is "
         f"{BASE_WORK - 1} (max_validation_work)"
     )
 
@@ -322,3 +322,15 @@ def test_the_base_stations_energies_cost_no_exact_arithmetic_per_cell_and_entry(
 
     assert exact_calls(3, 2) == exact_calls(30, 2)
     assert exact_calls(30, 3) - exact_calls(3, 3) == 900 - 9
+
+
+def test_an_inline_profiles_motion_points_and_components_count(base_scenario: dict[str, Any]) -> None:
+    profile = builtin_profiles()["wheeled"].model_dump()
+    profile.update(
+        name="many-points",
+        motion_w_at_mps=[[0.01 * (i + 1), 7.4] for i in range(150)],
+        sensing_components_w={"lidar": 1.0, "camera": 2.0},
+    )
+    base_scenario["fleet"] = {"profile": profile, "available": 2}
+    work = scenario_work(parse_scenario(base_scenario), PlannerLimits())
+    assert work.listed == (150 + 2) * work_module.PROFILE_ITEM_UNITS

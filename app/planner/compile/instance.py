@@ -109,24 +109,22 @@ class Instance:
         )
 
 
-def _known_profiles(profiles: Mapping[str, EnergyProfile] | None) -> dict[str, EnergyProfile]:
-    known = dict(builtin_profiles())
-    if profiles is not None:
-        known.update(profiles)
-    return known
-
-
 def _resolve(
-    ref: str | EnergyProfile, known: dict[str, EnergyProfile], loc: tuple[str | int, ...]
+    ref: str | EnergyProfile, profiles: Mapping[str, EnergyProfile], loc: tuple[str | int, ...]
 ) -> EnergyProfile:
+    """An inline profile, or the one named: ``profiles`` first, then the built-in ones. Looked up
+    by name only, so a lazy mapping of a tenant's stored profiles reads just the ones named."""
     if isinstance(ref, EnergyProfile):
         return ref
-    if ref not in known:
+    if ref in profiles:
+        return profiles[ref]
+    builtin = builtin_profiles()
+    if ref not in builtin:
+        known = sorted(set(profiles) | set(builtin))
         raise InvalidScenarioError.single(
-            (*loc, "profile"),
-            f"unknown energy profile {ref!r}; known profiles: {', '.join(sorted(known))}",
+            (*loc, "profile"), f"unknown energy profile {ref!r}; known profiles: {', '.join(known)}"
         )
-    return known[ref]
+    return builtin[ref]
 
 
 @dataclass(frozen=True)
@@ -139,7 +137,7 @@ class _Entry:
 
 def fleet_entries(scenario: Scenario, profiles: Mapping[str, EnergyProfile] | None) -> list[_Entry]:
     """The fleet's entries with their profiles resolved (one for the single-profile form)."""
-    known = _known_profiles(profiles)
+    known: Mapping[str, EnergyProfile] = profiles if profiles is not None else {}
     fleet = scenario.fleet
     if isinstance(fleet, MixedFleet):
         return [

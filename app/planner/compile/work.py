@@ -17,7 +17,8 @@ to a point test, measured on the benchmark machine (CPU of validating the worst 
 - each GeoJSON position: :data:`POSITION_UNITS` (parsing, projection, validity, the point tests
   against a longer ring: 9.7 us);
 - each blocked cell: :data:`BLOCKED_CELL_UNITS` (1 us); each obstacle: :data:`OBSTACLE_UNITS`
-  (its model, box and window, not measured alone: a generous 14 us).
+  (its model, box and window, not measured alone: a generous 14 us); each motion point or
+  component of an inline profile: :data:`PROFILE_ITEM_UNITS` (0.4 us).
 
 ``PlannerLimits.max_validation_work`` bounds one request: a mission's count, or the sum over a
 study's points (each point is validated as a mission). Like every limit here it is a count, so
@@ -30,6 +31,7 @@ from dataclasses import dataclass
 
 from app.planner.types.errors import LimitExceededError
 from app.planner.types.limits import PlannerLimits
+from app.planner.types.profiles import EnergyProfile
 from app.planner.types.scenario import GeoJSONPolygon, MixedFleet, PolygonArea, Scenario
 
 CELL_UNITS = 40
@@ -37,6 +39,7 @@ ENTRY_CELL_UNITS = 15
 POSITION_UNITS = 140
 BLOCKED_CELL_UNITS = 15
 OBSTACLE_UNITS = 200
+PROFILE_ITEM_UNITS = 6
 PATH_POINT_UNITS = 115
 """A replan reads its parent's plan: each point of a robot's path costs about 8 us to read and
 validate (a plan of 100 robots over 5,000 instants, 47 MB, took 4 s)."""
@@ -55,7 +58,7 @@ class ValidationWork:
     positions: int
     """Parsing and projecting the GeoJSON positions."""
     listed: int
-    """Parsing the blocked cells and obstacles."""
+    """Parsing the blocked cells, obstacles and inline profiles' items."""
 
     @property
     def total(self) -> int:
@@ -64,8 +67,19 @@ class ValidationWork:
     def describe(self) -> str:
         return (
             f"rasterising {self.raster}, free cells {self.cells}, positions {self.positions}, "
-            f"blocked cells and obstacles {self.listed}"
+            f"blocked cells, obstacles and profile items {self.listed}"
         )
+
+
+def _profile_items(scenario: Scenario) -> int:
+    """Motion points and components of the fleet's inline profiles."""
+    fleet = scenario.fleet
+    refs = [e.profile for e in fleet.mix] if isinstance(fleet, MixedFleet) else [fleet.profile]
+    return sum(
+        len(p.motion_w_at_mps) + len(p.sensing_components_w or {}) + len(p.optional_components_w or {})
+        for p in refs
+        if isinstance(p, EnergyProfile)
+    )
 
 
 def _positions(scenario: Scenario) -> int:
@@ -87,7 +101,9 @@ def validation_work(
         raster=raster,
         cells=cells * per_cell,
         positions=POSITION_UNITS * _positions(scenario),
-        listed=BLOCKED_CELL_UNITS * len(scenario.blocked_cells) + OBSTACLE_UNITS * len(scenario.obstacles),
+        listed=BLOCKED_CELL_UNITS * len(scenario.blocked_cells)
+        + OBSTACLE_UNITS * len(scenario.obstacles)
+        + PROFILE_ITEM_UNITS * _profile_items(scenario),
     )
 
 
