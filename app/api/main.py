@@ -33,6 +33,7 @@ from app.api.routes import (
     studies,
 )
 from app.api.storable import RefuseUnstorableText
+from app.api.validation_gate import ValidationGate
 from app.config import Settings, get_settings
 from app.db.engine import make_engine
 from app.services.access import DESCRIPTIONS, access_mode, failed_authentications, open_allowed, rate_limiter
@@ -76,6 +77,9 @@ def create_app(
         )
         app.state.status_cache = FinishedDocuments(STATUS_CACHE_ENTRIES)
         app.state.documents = StoredDocuments(engine, settings, RenderProcess(settings))
+        app.state.validation_gate = ValidationGate(
+            settings.validation_concurrency, settings.validation_wait_s, settings.retry_after_s
+        )
         try:
             mode = await run_in_threadpool(access_mode, engine, allowed_open, settings)
             log.warning("sarplan API access: %s", DESCRIPTIONS[mode])

@@ -217,7 +217,10 @@ PROBLEM_DESCRIPTIONS: dict[int, str] = {
     429: "The key's request rate, the tenant's active missions (or studies) or the client address's "
     "failed authentications are over their limit.",
     500: "The server failed; the error is logged.",
-    503: "The database (or, for POST /missions and /studies, the broker) cannot be reached now.",
+    503: (
+        "The database (or, for POST /missions and /studies, the broker) cannot be reached now, or "
+        "(a mission, study or replan) every validation slot stayed taken for SARPLAN_VALIDATION_WAIT_S."
+    ),
 }
 
 

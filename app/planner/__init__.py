@@ -3,6 +3,8 @@
 No web, queue or database code lives here (enforced by import-linter contracts).
 """
 
+from app.planner.compile.grid import scenario_work
+from app.planner.compile.work import ValidationWork, check_replan_work
 from app.planner.fleet.curves import coverage_curve, plan_with_curves
 from app.planner.fleet.search import (
     SearchProgress,
@@ -15,7 +17,10 @@ from app.planner.output.exports import FORMATS as EXPORT_FORMATS
 from app.planner.output.exports import ExportFormat
 from app.planner.output.geojson import plan_to_geojson
 from app.planner.study.grid import (
+    MAX_FAILING_POINTS,
     Study,
+    StudyPoint,
+    check_points,
     expand_study,
     figure_names,
     figure_names_of,
@@ -60,6 +65,7 @@ from app.planner.types.study import (
 
 __all__ = [
     "EXPORT_FORMATS",
+    "MAX_FAILING_POINTS",
     "BestSoFar",
     "CoverageCurve",
     "CurvePoint",
@@ -86,13 +92,17 @@ __all__ = [
     "SearchProgress",
     "SolverFailure",
     "Study",
+    "StudyPoint",
     "StudyProgress",
     "StudyRequest",
     "StudyRow",
     "StudyStatus",
     "StudyTable",
     "Trial",
+    "ValidationWork",
     "builtin_profiles",
+    "check_points",
+    "check_replan_work",
     "coverage_curve",
     "expand_study",
     "figure_names",
@@ -106,6 +116,7 @@ __all__ = [
     "plan_to_geojson",
     "plan_with_curves",
     "replan_mission",
+    "scenario_work",
     "study_curve",
     "study_progress",
     "study_status",

@@ -8,7 +8,7 @@ import hashlib
 import json
 import logging
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
@@ -30,9 +30,11 @@ from app.planner import (
     Plan,
     Scenario,
     Trial,
+    check_replan_work,
     parse_profile,
     parse_replan,
     parse_scenario,
+    scenario_work,
     validate_replan,
     validate_scenario,
 )
@@ -197,10 +199,20 @@ def accept_replan(
             raise InvalidScenarioError.single(
                 ("robots",), f"mission {parent_id} is {parent.status}: it has no plan to replan"
             )
-        plan = Plan.model_validate(row.document)
+        plan_document = row.document
         scenario_doc = parent.scenario
-        profiles = [parse_profile(doc) for doc in parent.profiles or [parent.profile]]
+        profile_docs = parent.profiles or [parent.profile]
+    # Outside the transaction: the parent plan is counted before it is read (validated).
     scenario = parse_scenario(scenario_doc, settings.planner_limits)
+    explored = 0 if request.explored_cells == "as_planned" else len(request.explored_cells)
+    check_replan_work(
+        scenario_work(scenario, settings.planner_limits),
+        _path_points(plan_document),
+        explored,
+        settings.planner_limits,
+    )
+    plan = Plan.model_validate(plan_document)
+    profiles = [parse_profile(doc) for doc in profile_docs]
     check_service_limits(scenario, settings)
     validate_replan(
         scenario, plan, request, profiles={p.name: p for p in profiles}, limits=settings.planner_limits
@@ -230,6 +242,14 @@ def accept_replan(
         )
 
     return _insert_and_send(engine, dispatcher, settings, tenant, idempotency_key, digest, build)
+
+
+def _path_points(plan_document: dict[str, Any]) -> int:
+    """Points of every robot's path in a stored plan document, counted without reading it."""
+    robots = plan_document.get("robots")
+    if not isinstance(robots, list):
+        return 0
+    return sum(len(r["path"]) for r in robots if isinstance(r, dict) and isinstance(r.get("path"), list))
 
 
 def _replayed(engine: Engine, tenant: str, idempotency_key: str | None, digest: str) -> Accepted | None:
@@ -351,14 +371,34 @@ class ResolvedProfiles:
     mixed: bool
 
 
-def stored_profiles(engine: Engine, tenant: str) -> dict[str, EnergyProfile]:
+class StoredProfiles(Mapping[str, EnergyProfile]):
+    """The profiles a tenant sees, by name, each parsed when a scenario first names it: a tenant
+    with many large stored profiles costs a request only the ones it names."""
+
+    def __init__(self, documents: dict[str, dict[str, Any]]) -> None:
+        self._documents = documents
+        self._parsed: dict[str, EnergyProfile] = {}
+
+    def __getitem__(self, name: str) -> EnergyProfile:
+        if name not in self._parsed:
+            self._parsed[name] = parse_profile(self._documents[name])
+        return self._parsed[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._documents)
+
+    def __len__(self) -> int:
+        return len(self._documents)
+
+
+def stored_profiles(engine: Engine, tenant: str) -> StoredProfiles:
     """Every profile the tenant sees (the built-in ones and its own), by name."""
     with read_scope(engine) as session:
-        return {row.name: parse_profile(row.document) for row in repo.list_profiles(session, tenant)}
+        return StoredProfiles({row.name: row.document for row in repo.list_profiles(session, tenant)})
 
 
 def resolve_profiles(
-    scenario: Scenario, stored: dict[str, EnergyProfile], settings: Settings
+    scenario: Scenario, stored: Mapping[str, EnergyProfile], settings: Settings
 ) -> ResolvedProfiles:
     """Validate the scenario against the profiles the tenant sees (``stored``), outside any
     transaction; the mission's profiles as they are now (they are stored with the mission, so a

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 
-from app.planner.compile.energy import EnergyModel, build_energy_model
+from app.planner.compile.energy import EnergyModel, build_energy_model, tx_ratios
 from app.planner.compile.grid import Grid, build_grid, locate_point, point_cell, start_cell
 from app.planner.compile.robots import Composition, LaunchPoint, Robot, RobotKind
 from app.planner.types.errors import FieldIssue, InvalidScenarioError, LimitExceededError, PlannerError
@@ -109,24 +109,22 @@ class Instance:
         )
 
 
-def _known_profiles(profiles: Mapping[str, EnergyProfile] | None) -> dict[str, EnergyProfile]:
-    known = dict(builtin_profiles())
-    if profiles is not None:
-        known.update(profiles)
-    return known
-
-
 def _resolve(
-    ref: str | EnergyProfile, known: dict[str, EnergyProfile], loc: tuple[str | int, ...]
+    ref: str | EnergyProfile, profiles: Mapping[str, EnergyProfile], loc: tuple[str | int, ...]
 ) -> EnergyProfile:
+    """An inline profile, or the one named: ``profiles`` first, then the built-in ones. Looked up
+    by name only, so a lazy mapping of a tenant's stored profiles reads just the ones named."""
     if isinstance(ref, EnergyProfile):
         return ref
-    if ref not in known:
+    if ref in profiles:
+        return profiles[ref]
+    builtin = builtin_profiles()
+    if ref not in builtin:
+        known = sorted(set(profiles) | set(builtin))
         raise InvalidScenarioError.single(
-            (*loc, "profile"),
-            f"unknown energy profile {ref!r}; known profiles: {', '.join(sorted(known))}",
+            (*loc, "profile"), f"unknown energy profile {ref!r}; known profiles: {', '.join(known)}"
         )
-    return known[ref]
+    return builtin[ref]
 
 
 @dataclass(frozen=True)
@@ -139,7 +137,7 @@ class _Entry:
 
 def fleet_entries(scenario: Scenario, profiles: Mapping[str, EnergyProfile] | None) -> list[_Entry]:
     """The fleet's entries with their profiles resolved (one for the single-profile form)."""
-    known = _known_profiles(profiles)
+    known: Mapping[str, EnergyProfile] = profiles if profiles is not None else {}
     fleet = scenario.fleet
     if isinstance(fleet, MixedFleet):
         return [
@@ -255,18 +253,14 @@ def build_instance(
         base_m = locate_point(
             grid, StartPoint(x_m=bs.x_m, y_m=bs.y_m, lon=bs.lon, lat=bs.lat), ("base_station",)
         )
+    # The base station's factor of P_TX per cell is the same for every fleet entry.
+    ratios = None
+    if bs is not None and base_m is not None:
+        ratios = tx_ratios(grid, base_m, bs.reference_distance_m, bs.path_loss_exponent)
     kinds = tuple(
         RobotKind(
             profile=entry.profile,
-            energy=build_energy_model(
-                entry.profile,
-                grid,
-                scenario.speed_mps,
-                epoch,
-                base_m,
-                bs.reference_distance_m if bs else 50.0,
-                bs.path_loss_exponent if bs else 2.0,
-            ),
+            energy=build_energy_model(entry.profile, grid, scenario.speed_mps, epoch, ratios),
             available=entry.available,
             cost=entry.cost,
             loc=entry.loc,

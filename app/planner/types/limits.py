@@ -26,7 +26,7 @@ class PlannerLimits(BaseModel):
         default=100, ge=1, description="Most points of a study (the product of its varied values' counts)."
     )
     """Most points of a study: each is a mission of its own, validated when the study is accepted
-    (rasterising its area included), so this bounds the work of one POST /studies."""
+    (rasterising its area included); their work together is bounded by ``max_validation_work``."""
     max_curve_fleet_sizes: int = Field(
         default=10, ge=1, description="Most fleet sizes a study's coverage curves may list."
     )
@@ -77,6 +77,21 @@ class PlannerLimits(BaseModel):
     box (is it in the obstacle?). Checked from the extents before rasterising. About 0.3 us a test here
     (shapely, prepared geometries), so at most about 0.6 s: a 500 x 500 grid with 7 obstacles
     covering it, the worst input this admits, validated in 0.65 s."""
+    max_validation_work: int = Field(
+        default=12_000_000,
+        ge=1,
+        description=(
+            "Most validation work of one request (a study's points together), in point tests: "
+            "rasterising plus the free cells, positions, blocked cells and obstacles, each weighted."
+        ),
+    )
+    """Most work of validating one request, counted before rasterising
+    (:mod:`app.planner.compile.work`): a mission's, or the sum of a study's points (a study is
+    refused before any point is rasterised, and its points are counted as they are parsed, so a
+    study far above it stops early). Every scenario within the other limits counts under about
+    8.1 million (at about 0.07 us a unit, 0.6 s), so no mission the other limits admit is refused
+    by it; this default admits a study of two of the worst such points, about 1 s of CPU here
+    (``bench/results/validation_cost.md``)."""
     max_model_binaries: int = Field(
         default=100_000,
         ge=1,
