@@ -16,7 +16,7 @@ from app.api.main import create_app
 from app.config import Settings
 from app.planner.compile import grid as grid_module
 from app.services import missions as missions_service
-from tests.conftest import FINISHED, TEST_ORIGIN, TEST_RATE, small_scenario, wait_for_status
+from tests.conftest import FINISHED, TEST_HOSTS, TEST_ORIGIN, TEST_RATE, small_scenario, wait_for_status
 
 # small_scenario: 3 x 3 cells, no obstacles, one profile: 9 point tests and 9 cells of 40 units.
 POINT_WORK = 9 + 9 * 40
@@ -37,7 +37,13 @@ class Calls:
 def _client(sqlite_url: str, **settings: Any) -> TestClient:
     return TestClient(
         create_app(
-            Settings(database_url=sqlite_url, rate_limit_per_minute=TEST_RATE, auth_cache_s=0, **settings)
+            Settings(
+                database_url=sqlite_url,
+                rate_limit_per_minute=TEST_RATE,
+                auth_cache_s=0,
+                allowed_hosts=TEST_HOSTS,
+                **settings,
+            )
         )
     )
 
