@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import random
 import sys
 import threading
 import time
@@ -127,6 +128,44 @@ def long_scenario(name: str = "long", fleet: int = 6) -> dict[str, Any]:
     data["name"] = name
     data["fleet"]["available"] = fleet
     return data
+
+
+UNLIMITED_PLANNING: dict[str, float | str] = {
+    "SOLVER_TIME_LIMIT_S": 900,
+    "MISSION_TIME_LIMIT_S": 900,
+    "TASK_SOFT_TIME_LIMIT_S": 950,
+    "TASK_TIME_LIMIT_S": 1000,
+    "BROKER_VISIBILITY_TIMEOUT_S": 1100,
+}
+"""Worker settings under which a trial and a mission may run as long as they like (15 minutes):
+with :func:`presolve_scenario` the worker stays busy until the test cancels the mission."""
+
+
+def presolve_scenario() -> dict[str, Any]:
+    """The paper formulation on 12x12 cells and 100 instants: the counting bound rules out one
+    robot, and the MILP of two (35,000 binaries, 2.0 million terms, just under the default
+    max_model_terms) spends a minute and more in presolve, where HiGHS calls no callback
+    (measured on a busy 2-core machine: 59 s of build, then still presolving when a 60 s time
+    limit ended it)."""
+    blocked = _random_blocked(12, 12, 0.1, seed=3)
+    return {
+        "name": "long-presolve",
+        "area": {"width_m": 120, "height_m": 120},
+        "cell_size_m": 10,
+        "speed_mps": 1.0,
+        "epoch_s": 10,
+        "start": {"x_m": 5, "y_m": 5},
+        "blocked_cells": blocked,
+        "exploration_rate": 0.9,
+        "target_response_time_s": 1000,
+        "fleet": {"profile": "wheeled", "available": 2},
+        "solver": {"formulation": "paper"},
+    }
+
+
+def _random_blocked(cols: int, rows: int, fraction: float, seed: int) -> list[list[int]]:
+    rng = random.Random(seed)
+    return [[c, r] for r in range(rows) for c in range(cols) if (c, r) != (0, 0) and rng.random() < fraction]
 
 
 # --- a record of what the missions went through -----------------------------------------------

@@ -5,8 +5,9 @@ busy with its one planning process, must not reserve that message (Celery's redu
 after a reconnect used to let it take one more than it can run, which the reconciler could not
 see, so it sent the mission again at every requeue interval). The sends are counted from the
 "sent mission ... to the broker" lines every sending process logs, over several requeue
-intervals while the long mission still plans; both missions then succeed exactly once, and the
-outage is one WARNING line in the worker's log, never an ERROR with a traceback.
+intervals while the long mission still plans (until the test cancels it); the waiting one then
+succeeds exactly once, and the outage is one WARNING line in the worker's log, never an ERROR
+with a traceback.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import time
 
 import pytest
 
-from tests.faults.harness import FINISHED, Harness, long_scenario, quick_scenario
+from tests.faults.harness import FINISHED, UNLIMITED_PLANNING, Harness, presolve_scenario, quick_scenario
 from tests.faults.procs import PgCluster, RedisServer, wait_until
 
 pytestmark = pytest.mark.faults
@@ -41,10 +42,13 @@ def test_a_redis_restart_costs_one_send_per_lost_message(
     harness = own_harness
     _, server = own_servers
     bounds = harness.bounds
-    (worker,), api = harness.start_with_api("w1", concurrency=1)
+    # The first mission keeps the worker's one planning process busy until the test cancels it
+    # (a MILP whose build and presolve take minutes, with no time limit to end it), so the watch
+    # below does not depend on how fast this machine plans.
+    (worker,), api = harness.start_with_api("w1", concurrency=1, **UNLIMITED_PLANNING)
 
-    running = harness.submit(api, long_scenario("running-through-the-restart", fleet=16))
-    harness.wait_running(running, timeout_s=60, min_trials=1)
+    running = harness.submit(api, presolve_scenario())
+    harness.wait_running(running, timeout_s=60)
     queued = harness.submit(api, quick_scenario("queued-through-the-restart"))
     client = server.client()
     # At least its message: a reconciler that looked while the first mission's message was on its
@@ -66,19 +70,21 @@ def test_a_redis_restart_costs_one_send_per_lost_message(
     )
     watched_until = time.monotonic() + INTERVALS * (bounds.requeue_after_s + bounds.reconcile_s)
     while time.monotonic() < watched_until:
-        assert harness.ledger.status(running) == "running", (
-            "the long mission ended before the requeue intervals were watched (a longer scenario is needed)"
-        )
+        assert harness.ledger.status(running) == "running", harness.mission(running)
         time.sleep(0.5)
     assert _sends(harness, queued) == 2, (
         f"mission {queued} was sent {_sends(harness, queued)} times (once at its POST, once after "
         f"the restart expected):\n{harness.logs(60)}"
     )
 
+    assert harness.client(api).post(f"/missions/{running}/cancel").status_code == 202
     done = harness.wait_status([running, queued], FINISHED, timeout_s=300)
-    assert {row["status"] for row in done.values()} == {"succeeded"}, done
-    for mission_id in (running, queued):
-        assert [a["outcome"] for a in harness.ledger.attempts(mission_id)] == ["succeeded"]
+    assert {mission_id: row["status"] for mission_id, row in done.items()} == {
+        running: "canceled",
+        queued: "succeeded",
+    }, done
+    for mission_id, outcome in ((running, "canceled"), (queued, "succeeded")):
+        assert [a["outcome"] for a in harness.ledger.attempts(mission_id)] == [outcome]
     harness.check_ledger()
 
     with worker.log.open("rb") as log:

@@ -16,12 +16,19 @@ from __future__ import annotations
 import os
 import signal
 import time
-from typing import Any
 
 import psutil
 import pytest
 
-from tests.faults.harness import FINISHED, SLACK_S, Harness, long_scenario, quick_scenario
+from tests.faults.harness import (
+    FINISHED,
+    SLACK_S,
+    UNLIMITED_PLANNING,
+    Harness,
+    long_scenario,
+    presolve_scenario,
+    quick_scenario,
+)
 from tests.faults.procs import wait_until, worker_node, worker_pid
 
 pytestmark = pytest.mark.faults
@@ -32,35 +39,6 @@ already gone: bench/results/stop_latency.md). The presolve would go on for a min
 FLAT_S = 2.0
 FLAT_CPU_S = 0.2
 """Stopped: the processes used less than this CPU over FLAT_S (HiGHS uses FLAT_S of it)."""
-
-
-def presolve_scenario() -> dict[str, Any]:
-    """The paper formulation on 12x12 cells and 100 instants: the counting bound rules out one
-    robot, and the MILP of two (35,000 binaries, 2.0 million terms, just under the default
-    max_model_terms) spends a minute and more in presolve, where HiGHS calls no callback
-    (measured on a busy 2-core machine: 59 s of build, then still presolving when a 60 s time
-    limit ended it)."""
-    blocked = _blocked(12, 12, 0.1, seed=3)
-    return {
-        "name": "long-presolve",
-        "area": {"width_m": 120, "height_m": 120},
-        "cell_size_m": 10,
-        "speed_mps": 1.0,
-        "epoch_s": 10,
-        "start": {"x_m": 5, "y_m": 5},
-        "blocked_cells": blocked,
-        "exploration_rate": 0.9,
-        "target_response_time_s": 1000,
-        "fleet": {"profile": "wheeled", "available": 2},
-        "solver": {"formulation": "paper"},
-    }
-
-
-def _blocked(cols: int, rows: int, fraction: float, seed: int) -> list[list[int]]:
-    import random
-
-    rng = random.Random(seed)
-    return [[c, r] for r in range(rows) for c in range(cols) if (c, r) != (0, 0) and rng.random() < fraction]
 
 
 # --- CPU of a process tree ------------------------------------------------------------------------
@@ -118,14 +96,7 @@ def _cpu_flat(processes: list[psutil.Process]) -> bool:
 
 def test_a_cancel_during_presolve_stops_the_cpu(harness: Harness) -> None:
     # The trial and the mission may run as long as they like: only the cancel stops them.
-    limits: dict[str, float | str] = {
-        "SOLVER_TIME_LIMIT_S": 900,
-        "MISSION_TIME_LIMIT_S": 900,
-        "TASK_SOFT_TIME_LIMIT_S": 950,
-        "TASK_TIME_LIMIT_S": 1000,
-        "BROKER_VISIBILITY_TIMEOUT_S": 1100,
-    }
-    (worker,), api = harness.start_with_api("w1", concurrency=1, **limits)
+    (worker,), api = harness.start_with_api("w1", concurrency=1, **UNLIMITED_PLANNING)
     client = harness.client(api)
 
     mission_id = harness.submit(api, presolve_scenario())
