@@ -122,6 +122,13 @@ class Settings(BaseSettings):
         ge=64,
         description="A planning process left above this resident memory after a mission is replaced.",
     )
+    planner_nice: int = Field(
+        default=10,
+        ge=0,
+        le=19,
+        description="CPU priority (nice) of the solver and rendering processes: above 0 they give "
+        "way to the API's answers on a shared host.",
+    )
     solver_threads: int = Field(
         default=1,
         ge=1,

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import os
 import pickle
 import signal
 import threading
@@ -124,6 +125,8 @@ def child_main(settings_data: dict[str, Any], conn: Connection) -> None:
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the API process decides, not a Ctrl-C
     settings = Settings.model_validate(settings_data)
+    if settings.planner_nice > 0:
+        os.nice(settings.planner_nice)  # a render gives way to the API's answers
     engine = make_engine(settings.database_url)
     parent = multiprocessing.parent_process()
     try:

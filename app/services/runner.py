@@ -168,6 +168,7 @@ def _plan(
         max_jobs=settings.worker_max_tasks_per_child,
         max_memory_mb=settings.worker_max_memory_mb,
         log_level=settings.log_level,
+        nice=settings.planner_nice,
     )
     try:
         with pool.acquire() as solver:

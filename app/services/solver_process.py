@@ -139,6 +139,9 @@ def serve(conn: Connection, parent_pid: int) -> None:
 
 def main(argv: list[str]) -> None:
     fd, parent_pid, level, pdeathsig = int(argv[0]), int(argv[1]), argv[2], argv[3] == "1"
+    niceness = int(argv[4]) if len(argv) > 4 else 0
+    if niceness > 0:
+        os.nice(niceness)  # SARPLAN_PLANNER_NICE: the API's answers come first on a shared host
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     _die_with_parent(parent_pid, pdeathsig)

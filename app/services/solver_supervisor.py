@@ -75,7 +75,7 @@ class _Run:
 class SolverProcess:
     """One solver process, started at construction, for one job at a time."""
 
-    def __init__(self, log_level: str) -> None:
+    def __init__(self, log_level: str, nice: int = 0) -> None:
         ours, theirs = multiprocessing.Pipe(duplex=True)
         main = threading.current_thread() is threading.main_thread()
         argv = [
@@ -88,6 +88,7 @@ class SolverProcess:
             # The kernel sends a parent-death signal when the *thread* that started the child
             # ends: only the main thread lives as long as the process.
             "1" if main else "0",
+            str(nice),
         ]
         self._proc = subprocess.Popen(argv, pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL)
         theirs.close()
@@ -249,10 +250,11 @@ class SolverPool:
     """This process's solver processes: one per job running at once (one, in a planning
     process), kept between jobs."""
 
-    def __init__(self, *, max_jobs: int, max_memory_mb: int, log_level: str) -> None:
+    def __init__(self, *, max_jobs: int, max_memory_mb: int, log_level: str, nice: int = 0) -> None:
         self.max_jobs = max_jobs
         self.max_memory_mb = max_memory_mb
         self.log_level = log_level
+        self.nice = nice
         self._idle: list[SolverProcess] = []
         self._lock = threading.Lock()
         self._owner = os.getpid()
@@ -285,7 +287,7 @@ class SolverPool:
                 solver = self._idle.pop()
                 if solver.alive():
                     return solver
-        return SolverProcess(self.log_level)
+        return SolverProcess(self.log_level, self.nice)
 
     def _give_back(self, solver: SolverProcess) -> None:
         if solver.alive() and solver.jobs >= self.max_jobs:
@@ -296,7 +298,7 @@ class SolverPool:
             solver.close()
         if not solver.alive():
             # Its replacement imports the planner now, while this mission's outcome is recorded.
-            solver = SolverProcess(self.log_level)
+            solver = SolverProcess(self.log_level, self.nice)
         with self._lock:
             self._idle.append(solver)
 
@@ -305,15 +307,16 @@ _pools: dict[int, SolverPool] = {}
 _pools_lock = threading.Lock()
 
 
-def solver_pool(*, max_jobs: int, max_memory_mb: int, log_level: str) -> SolverPool:
+def solver_pool(*, max_jobs: int, max_memory_mb: int, log_level: str, nice: int = 0) -> SolverPool:
     """This process's pool (a forked process makes its own: processes are not inherited)."""
     with _pools_lock:
         pool = _pools.get(os.getpid())
         if pool is None:
             pool = _pools[os.getpid()] = SolverPool(
-                max_jobs=max_jobs, max_memory_mb=max_memory_mb, log_level=log_level
+                max_jobs=max_jobs, max_memory_mb=max_memory_mb, log_level=log_level, nice=nice
             )
         pool.max_jobs, pool.max_memory_mb, pool.log_level = max_jobs, max_memory_mb, log_level
+        pool.nice = nice
         return pool
 
 

@@ -170,3 +170,19 @@ def test_an_exception_in_the_planning_process_kills_the_solver_process(solver: S
         solver.run(_job(slow_scenario()), should_stop=lambda: False, on_progress=progress)
     assert not solver.alive()
     assert not psutil.pid_exists(solver.pid) or psutil.Process(solver.pid).status() == psutil.STATUS_ZOMBIE
+
+
+def test_the_solver_process_runs_at_the_planner_nice_level() -> None:
+    """SARPLAN_PLANNER_NICE: the solver process gives way to the API's answers on a shared host
+    (its niceness is the setting's above this process's own); the pool passes it on."""
+    own = psutil.Process().nice()
+    pool = SolverPool(max_jobs=5, max_memory_mb=100_000, log_level="WARNING", nice=7)
+    try:
+        with pool.acquire() as solver:
+            pid = solver.pid
+            assert solver.run(_job(small_scenario()), should_stop=lambda: False, on_progress=lambda _: None)
+            # The process sets its niceness first thing; it has once it answered a job.
+            assert psutil.Process(pid).nice() == min(19, own + 7)
+    finally:
+        pool.close()
+    assert Settings().planner_nice == 10
