@@ -29,7 +29,7 @@ from starlette.types import Receive
 
 from app.api.cache import DOCUMENT_CACHE_BYTES, BytesLRU
 from app.api.errors import ORIGINAL_METHOD
-from app.api.http import accept_ranges, none_match, not_modified_headers, quality
+from app.api.http import accept_ranges, none_match, not_modified_headers, quality, weighted
 from app.config import Settings
 from app.db import repository as repo
 from app.db.engine import read_scope
@@ -49,19 +49,7 @@ def preferred_coding(accept_encoding: str | None, offered: set[str]) -> str:
     a download would help nobody)."""
     if not accept_encoding or len(offered) == 1:
         return "identity"
-    qs: dict[str, float] = {}
-    for part in accept_encoding.split(","):
-        coding, *params = (p.strip() for p in part.split(";"))
-        q = 1.0
-        for param in params:
-            key, _, value = param.partition("=")
-            if key.strip().lower() == "q":
-                try:
-                    q = float(value)
-                except ValueError:
-                    q = 0.0
-        if coding:
-            qs[coding.lower()] = q
+    qs = dict(weighted(accept_encoding))
     star = qs.get("*")
 
     def q_of(coding: str) -> float:

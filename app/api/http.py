@@ -168,11 +168,12 @@ class ConditionalGet:
         await self.app(scope, receive, send_tagged)
 
 
-def accept_ranges(accept: str) -> list[tuple[str, float]]:
-    """The media ranges of ``Accept`` with their q."""
-    ranges = []
-    for part in accept.split(","):
-        media_range, *params = (p.strip() for p in part.split(";"))
+def weighted(header: str) -> list[tuple[str, float]]:
+    """The members of an ``Accept``-style header with their q (RFC 9110 sec. 12.4.2), lower
+    case; 1 where no q is given, 0 for a q that is not a number."""
+    members = []
+    for part in header.split(","):
+        token, *params = (p.strip() for p in part.split(";"))
         q = 1.0
         for param in params:
             name, _, value = param.partition("=")
@@ -181,9 +182,14 @@ def accept_ranges(accept: str) -> list[tuple[str, float]]:
                     q = float(value)
                 except ValueError:
                     q = 0.0
-        if "/" in media_range:
-            ranges.append((media_range.lower(), q))
-    return ranges
+        if token:
+            members.append((token.lower(), q))
+    return members
+
+
+def accept_ranges(accept: str) -> list[tuple[str, float]]:
+    """The media ranges of ``Accept`` with their q."""
+    return [(media_range, q) for media_range, q in weighted(accept) if "/" in media_range]
 
 
 def quality(media_type: str, ranges: Sequence[tuple[str, float]]) -> float:
