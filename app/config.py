@@ -123,11 +123,11 @@ class Settings(BaseSettings):
         description="A planning process left above this resident memory after a mission is replaced.",
     )
     planner_nice: int = Field(
-        default=10,
+        default=0,
         ge=0,
         le=19,
         description="CPU priority (nice) of the solver and rendering processes: above 0 they give "
-        "way to the API's answers on a shared host.",
+        "way to the API's answers, and to any other process, on a shared host.",
     )
     solver_threads: int = Field(
         default=1,

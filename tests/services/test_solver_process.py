@@ -185,4 +185,4 @@ def test_the_solver_process_runs_at_the_planner_nice_level() -> None:
             assert psutil.Process(pid).nice() == min(19, own + 7)
     finally:
         pool.close()
-    assert Settings().planner_nice == 10
+    assert Settings().planner_nice == 0  # opt-in: a niced planner starves beside busy work
