@@ -18,7 +18,9 @@ from sqlalchemy.engine import Engine
 from app.db import fair_share
 from app.db import repository as repo
 from app.db.engine import make_engine, session_scope
+from app.db.migrate import upgrade
 from app.db.models import Mission, MissionStatus, utcnow
+from tests.conftest import PG_URL, drop_database, recreate_database
 
 T0 = datetime(2026, 12, 22, 9, 0, tzinfo=UTC)
 MAX_ATTEMPTS = 3
@@ -27,8 +29,16 @@ MAX_ATTEMPTS = 3
 @pytest.fixture(params=["postgresql", "sqlite"])
 def engine(request: pytest.FixtureRequest) -> Iterator[Engine]:
     if request.param == "postgresql":
-        pg: Engine = request.getfixturevalue("clean_pg")
+        # A database of its own: the run's database is watched by the run's Celery worker, whose
+        # deliveries (doorbells) would claim these missions too, the fair share picking them.
+        url = sa.engine.make_url(PG_URL)
+        url = url.set(database=f"{url.database}_fair_share")
+        own_url = recreate_database(url.render_as_string(hide_password=False))
+        upgrade(own_url)
+        pg = make_engine(own_url)
         yield pg
+        pg.dispose()
+        drop_database(own_url)
         return
     sqlite = make_engine(request.getfixturevalue("sqlite_url"))
     yield sqlite
