@@ -30,7 +30,6 @@ from starlette.types import Receive
 from app.api.cache import DOCUMENT_CACHE_BYTES, BytesLRU
 from app.api.errors import ORIGINAL_METHOD
 from app.api.http import accept_ranges, none_match, not_modified_headers, quality, weighted
-from app.config import Settings
 from app.db import repository as repo
 from app.db.engine import read_scope
 from app.db.repository import RenderedTag
@@ -76,7 +75,6 @@ class StoredDocuments:
     flight, and what it remembers of documents already stored."""
 
     engine: Engine
-    settings: Settings
     renderer: RenderProcess
     contents: BytesLRU = field(default_factory=lambda: BytesLRU(DOCUMENT_CACHE_BYTES))
     _flights: dict[tuple[str, str], _Flight] = field(default_factory=dict)

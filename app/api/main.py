@@ -76,7 +76,7 @@ def create_app(
             engine, open_allowed=allowed_open, ttl_s=settings.auth_cache_s
         )
         app.state.status_cache = FinishedDocuments(STATUS_CACHE_ENTRIES)
-        app.state.documents = StoredDocuments(engine, settings, RenderProcess(settings))
+        app.state.documents = StoredDocuments(engine, RenderProcess(settings))
         app.state.validation_gate = ValidationGate(
             settings.validation_concurrency, settings.validation_wait_s, settings.retry_after_s
         )

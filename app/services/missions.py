@@ -440,12 +440,6 @@ def get_mission(engine: Engine, tenant: str, mission_id: str) -> MissionRecord:
         return _record(session, _load(session, tenant, mission_id))
 
 
-@dataclass(frozen=True)
-class MissionPage:
-    records: list[MissionRecord]
-    next_cursor: str | None
-
-
 def encode_cursor(created_at: datetime, id_: str) -> str:
     """The cursor of the page after the row (created_at, id) in newest-first order."""
     raw = json.dumps([created_at.isoformat(), id_]).encode()
@@ -514,23 +508,6 @@ def records_of(engine: Engine, missions: list[Mission]) -> list[MissionRecord]:
         MissionRecord(m, [Trial.model_validate(t.document) for t in trials[m.id]], plans.get(m.id))
         for m in missions
     ]
-
-
-def list_missions(
-    engine: Engine,
-    tenant: str,
-    *,
-    status: MissionStatus | None,
-    limit: int,
-    cursor: str | None,
-    study_id: str | None = None,
-) -> MissionPage:
-    """The tenant's missions, newest first, with what the API shows of each; ``next_cursor`` is
-    None on the last page."""
-    missions, next_cursor = list_mission_rows(
-        engine, tenant, status=status, limit=limit, cursor=cursor, study_id=study_id
-    )
-    return MissionPage(records_of(engine, missions), next_cursor)
 
 
 def cancel_mission(engine: Engine, tenant: str, mission_id: str) -> MissionRecord:

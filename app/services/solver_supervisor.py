@@ -69,7 +69,6 @@ class _Run:
     kill_at: float | None = None
     idle: bool = False
     gone: bool = False
-    killed: bool = False
 
 
 class SolverProcess:
@@ -130,7 +129,7 @@ class SolverProcess:
             raise
         if run.gone:
             self.usable = False
-        return self._result(run, job)
+        return self._result(run)
 
     def close(self) -> None:
         """Let the process go (it exits at the end of its control connection) and reap it."""
@@ -163,7 +162,7 @@ class SolverProcess:
         now = time.monotonic()
         if run.outcome is None and run.stopped is None:
             if should_stop():
-                self._stop(run, "stop", STOP_GRACE_S)
+                self._stop(run)
             elif now >= job.deadline:
                 run.stopped = "deadline"
                 run.kill_at = job.deadline + DEADLINE_GRACE_S
@@ -174,7 +173,7 @@ class SolverProcess:
                 "stop" if run.outcome is None else "end its HiGHS run",
             )
             self.kill()
-            run.killed = run.gone = True
+            run.gone = True
             return
         wait_s = _POLL_S if run.kill_at is None else max(0.0, min(_POLL_S, run.kill_at - now))
         message = self._receive(wait_s)
@@ -184,7 +183,7 @@ class SolverProcess:
             run.gone = True
             return
         kind, number, *rest = message
-        if number != run.number:
+        if kind == "ready" or number != run.number:  # ("ready", pid): the planner is imported
             return
         if kind == "progress":
             run.last = rest[0]
@@ -196,12 +195,12 @@ class SolverProcess:
             if run.kill_at is None:
                 run.kill_at = time.monotonic() + _IDLE_WAIT_S
 
-    def _stop(self, run: _Run, why: str, grace_s: float) -> None:
-        run.stopped = why
-        run.kill_at = time.monotonic() + grace_s
+    def _stop(self, run: _Run) -> None:
+        run.stopped = "stop"
+        run.kill_at = time.monotonic() + STOP_GRACE_S
         self._send(("stop", run.number))
 
-    def _result(self, run: _Run, job: PlanJob) -> PlanOutcome:
+    def _result(self, run: _Run) -> PlanOutcome:
         if run.outcome is not None:
             return run.outcome
         trials = list(run.last.trials) if run.last is not None else []
@@ -276,10 +275,6 @@ class SolverPool:
             idle, self._idle = self._idle, []
         for solver in idle:
             solver.close()
-
-    def idle_pids(self) -> list[int]:
-        with self._lock:
-            return [solver.pid for solver in self._idle]
 
     def _take(self) -> SolverProcess:
         with self._lock:
