@@ -28,6 +28,7 @@ from app.config import Settings
 from app.db.engine import make_engine
 from app.services.parent_watch import die_with_parent
 from app.services.runner import run_mission
+from app.services.solver_supervisor import resident_mb
 
 log = logging.getLogger(__name__)
 
@@ -204,13 +205,3 @@ def child_main(
                 return
     finally:
         engine.dispose()
-
-
-def resident_mb() -> float:
-    """This process's resident memory (Linux /proc; 0 where it cannot be read)."""
-    try:
-        with open("/proc/self/statm") as statm:
-            pages = int(statm.read().split()[1])
-    except (OSError, ValueError, IndexError):
-        return 0.0
-    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20

@@ -164,12 +164,7 @@ def _plan(
         parent=parent,
         curve_fleet_sizes=mission.curve_fleet_sizes,
     )
-    pool = solver_pool(
-        max_jobs=settings.worker_max_tasks_per_child,
-        max_memory_mb=settings.worker_max_memory_mb,
-        log_level=settings.log_level,
-        nice=settings.planner_nice,
-    )
+    pool = solver_pool(settings)
     try:
         with pool.acquire() as solver:
             result = solver.run(job, should_stop=should_stop, on_progress=heart.record_progress)

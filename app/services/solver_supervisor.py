@@ -15,9 +15,10 @@ in a solver process it supervises, so that a stop always stops the CPU:
 A solver process that has not answered in time is killed (SIGKILL), and the outcome is made from
 the last progress it reported: PlanningCanceled, or PlanningTimeLimit, with its trials. Solver
 processes are started on first use and kept between missions (the planner's import costs about
-a second); one that was killed, ran ``worker_max_tasks_per_child`` missions or is left above
-``worker_max_memory_mb`` of resident memory is replaced at once, so the next mission finds a
-ready one. With the heartbeat's 1 s poll (app.services.heartbeat.POLL_S), a cancel stops the
+a second); one that was killed or is left above ``worker_max_memory_mb`` of resident memory is
+replaced at once, so the next mission finds a ready one (it goes with its planning process when
+that is recycled after ``worker_max_tasks_per_child`` missions). With the heartbeat's 1 s poll
+(app.services.heartbeat.POLL_S), a cancel stops the
 CPU within POLL_S + STOP_GRACE_S of being asked (bench/results/stop_latency.md).
 """
 
@@ -37,6 +38,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any
 
+from app.config import Settings
 from app.planner import Plan, PlanningCanceled, PlanningTimeLimit, SarplanError, SearchProgress
 from app.services.errors import InternalError
 from app.services.solver_job import PlanJob
@@ -249,8 +251,10 @@ class SolverPool:
     """This process's solver processes: one per job running at once (one, in a planning
     process), kept between jobs."""
 
-    def __init__(self, *, max_jobs: int, max_memory_mb: int, log_level: str, nice: int = 0) -> None:
+    def __init__(self, *, max_jobs: int | None, max_memory_mb: int, log_level: str, nice: int = 0) -> None:
         self.max_jobs = max_jobs
+        """Jobs after which a solver process is replaced; None: never for its count (it goes
+        with its planning process, which is recycled itself)."""
         self.max_memory_mb = max_memory_mb
         self.log_level = log_level
         self.nice = nice
@@ -285,7 +289,7 @@ class SolverPool:
         return SolverProcess(self.log_level, self.nice)
 
     def _give_back(self, solver: SolverProcess) -> None:
-        if solver.alive() and solver.jobs >= self.max_jobs:
+        if solver.alive() and self.max_jobs is not None and solver.jobs >= self.max_jobs:
             log.info("solver process %s replaced after %d mission(s)", solver.pid, solver.jobs)
             solver.close()
         elif solver.alive() and solver.resident_mb() > self.max_memory_mb:
@@ -302,16 +306,22 @@ _pools: dict[int, SolverPool] = {}
 _pools_lock = threading.Lock()
 
 
-def solver_pool(*, max_jobs: int, max_memory_mb: int, log_level: str, nice: int = 0) -> SolverPool:
-    """This process's pool (a forked process makes its own: processes are not inherited)."""
+def solver_pool(settings: Settings) -> SolverPool:
+    """This process's pool (a forked process makes its own: processes are not inherited).
+
+    Its solver process is not replaced after a count of missions: the planning process it
+    belongs to is (``worker_max_tasks_per_child``), and the solver process dies with it; a
+    replacement started at the same count would be killed at once. It is replaced when a
+    mission leaves it above ``worker_max_memory_mb``: the planner's memory lives there."""
     with _pools_lock:
         pool = _pools.get(os.getpid())
         if pool is None:
             pool = _pools[os.getpid()] = SolverPool(
-                max_jobs=max_jobs, max_memory_mb=max_memory_mb, log_level=log_level, nice=nice
+                max_jobs=None,
+                max_memory_mb=settings.worker_max_memory_mb,
+                log_level=settings.log_level,
+                nice=settings.planner_nice,
             )
-        pool.max_jobs, pool.max_memory_mb, pool.log_level = max_jobs, max_memory_mb, log_level
-        pool.nice = nice
         return pool
 
 
