@@ -45,7 +45,7 @@ from typing import Any
 
 import httpx
 
-from bench.api_polling import _commit, _percentile, checkout
+from bench.api_polling import _commit, _percentile, _wait, checkout
 from bench.instances import grid_scenario
 from tests.faults.procs import ApiServer, clean_env
 
@@ -200,16 +200,6 @@ def _keys(env: dict[str, str]) -> tuple[str, str]:
         return out.split()[0]
 
     return create("alpha"), create("beta")
-
-
-def _wait(client: httpx.Client, mission_id: str, timeout_s: float) -> dict[str, Any]:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        body: dict[str, Any] = client.get(f"/missions/{mission_id}").json()
-        if body["status"] in ("succeeded", "failed", "canceled"):
-            return body
-        time.sleep(0.5)
-    raise RuntimeError(f"mission {mission_id} did not finish within {timeout_s:g} s")
 
 
 def _cpu_s(pid: int) -> float:

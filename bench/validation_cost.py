@@ -53,7 +53,7 @@ import httpx
 import psutil
 
 from app.config import Settings
-from bench.api_polling import _commit, checkout
+from bench.api_polling import _commit, _percentile, _wait, checkout
 from tests.faults.procs import ApiServer, clean_env
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -271,27 +271,12 @@ def measure_one(
     return result
 
 
-def _wait(client: httpx.Client, mission_id: str, timeout_s: float) -> dict[str, Any]:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        body: dict[str, Any] = client.get(f"/missions/{mission_id}").json()
-        if body["status"] in ("succeeded", "failed", "canceled"):
-            return body
-        time.sleep(0.5)
-    raise RuntimeError(f"mission {mission_id} did not finish within {timeout_s:g} s")
-
-
-def _percentile(values: list[float], q: float) -> float:
-    ordered = sorted(values)
-    return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
-
-
 def _poll_stats(latencies: list[float]) -> dict[str, float]:
     ms = [1000 * v for v in latencies]
     return {
         "polls": len(ms),
         "p50_ms": round(statistics.median(ms), 1),
-        "p99_ms": round(_percentile(ms, 0.99), 1),
+        "p99_ms": round(_percentile(sorted(ms), 0.99), 1),
         "max_ms": round(max(ms), 1),
     }
 
