@@ -127,16 +127,7 @@ def measure(
 ) -> tuple[list[Result], dict[str, Any]]:
     """Run every case against a fresh server (serving the code at ``source``, else this tree)."""
     workdir = Path(tempfile.mkdtemp(prefix="sarplan-polling-"))
-    extra = {
-        "SARPLAN_DATABASE_URL": f"sqlite:///{workdir / 'sarplan.db'}",
-        "SARPLAN_RATE_LIMIT_PER_MINUTE": "100000000",
-        "SARPLAN_TENANT_MAX_ACTIVE_MISSIONS": "1000",
-        "SARPLAN_LOG_LEVEL": "WARNING",
-    }
-    if source is not None:
-        # Import that tree's app, not this one (-P: the working directory is not on sys.path).
-        extra |= {"PYTHONPATH": str(source), "PYTHONSAFEPATH": "1"}
-    server = ApiServer("polling", clean_env(extra), workdir / "serve.log")
+    server = ApiServer("polling", serve_env(workdir, source), workdir / "serve.log")
     try:
         server.start()
         with server.client(timeout_s=60) as client:
@@ -177,6 +168,23 @@ def checkout(commit: str) -> Path:
     with tarfile.open(fileobj=BytesIO(archive)) as tar:
         tar.extractall(folder, filter="data")
     return folder
+
+
+def serve_env(workdir: Path, source: Path | None, **extra: str) -> dict[str, str]:
+    """The environment of a bench's ``sarplan serve``: a SQLite file in ``workdir``, the request
+    rate and the tenant's active missions raised, warnings only, then ``extra``; serving the code
+    at ``source`` (a ``checkout``) if given, else this tree."""
+    env = {
+        "SARPLAN_DATABASE_URL": f"sqlite:///{workdir / 'sarplan.db'}",
+        "SARPLAN_RATE_LIMIT_PER_MINUTE": "100000000",
+        "SARPLAN_TENANT_MAX_ACTIVE_MISSIONS": "1000",
+        "SARPLAN_LOG_LEVEL": "WARNING",
+        **extra,
+    }
+    if source is not None:
+        # Import that tree's app, not this one (-P: the working directory is not on sys.path).
+        env |= {"PYTHONPATH": str(source), "PYTHONSAFEPATH": "1"}
+    return clean_env(env)
 
 
 def _commit(ref: str) -> str:

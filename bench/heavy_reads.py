@@ -45,9 +45,9 @@ from typing import Any
 
 import httpx
 
-from bench.api_polling import _commit, _percentile, _wait, checkout
+from bench.api_polling import _commit, _percentile, _wait, checkout, serve_env
 from bench.instances import grid_scenario
-from tests.faults.procs import ApiServer, clean_env
+from tests.faults.procs import ApiServer
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SMALL_MISSIONS = 20
@@ -214,15 +214,7 @@ def _loadavg() -> str:
 
 def measure(source: Path | None, label: str, connections: int, duration_s: int) -> Run:
     workdir = Path(tempfile.mkdtemp(prefix="sarplan-heavy-"))
-    extra = {
-        "SARPLAN_DATABASE_URL": f"sqlite:///{workdir / 'sarplan.db'}",
-        "SARPLAN_RATE_LIMIT_PER_MINUTE": "100000000",
-        "SARPLAN_TENANT_MAX_ACTIVE_MISSIONS": "1000",
-        "SARPLAN_LOG_LEVEL": "WARNING",
-    }
-    if source is not None:
-        extra |= {"PYTHONPATH": str(source), "PYTHONSAFEPATH": "1"}
-    env = clean_env(extra)
+    env = serve_env(workdir, source)
     alpha, beta = _keys(env)
     server = ApiServer("heavy", env, workdir / "serve.log")
     run = Run(label, {})

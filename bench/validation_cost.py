@@ -53,8 +53,8 @@ import httpx
 import psutil
 
 from app.config import Settings
-from bench.api_polling import _commit, _percentile, _wait, checkout
-from tests.faults.procs import ApiServer, clean_env
+from bench.api_polling import _commit, _percentile, _wait, checkout, serve_env
+from tests.faults.procs import ApiServer
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -328,18 +328,10 @@ def concurrent(server: ApiServer, mission_id: str, body: dict[str, Any], copies:
 def measure(source: Path | None, copies: int, slots: int | None, budget_points: int) -> dict[str, Any]:
     workdir = Path(os.environ.get("TMPDIR", "/tmp")) / f"sarplan-validation-{os.getpid()}-{time.time_ns()}"
     workdir.mkdir(parents=True)
-    extra = {
-        "SARPLAN_DATABASE_URL": f"sqlite:///{workdir / 'sarplan.db'}",
-        "SARPLAN_RATE_LIMIT_PER_MINUTE": "100000000",
-        "SARPLAN_TENANT_MAX_ACTIVE_MISSIONS": "1000",
-        "SARPLAN_TENANT_MAX_ACTIVE_STUDIES": "1000",
-        "SARPLAN_LOG_LEVEL": "WARNING",
-    }
+    extra = {"SARPLAN_TENANT_MAX_ACTIVE_STUDIES": "1000"}
     if slots is not None:
         extra["SARPLAN_VALIDATION_CONCURRENCY"] = str(slots)
-    if source is not None:
-        extra |= {"PYTHONPATH": str(source), "PYTHONSAFEPATH": "1"}
-    server = ApiServer("validation", clean_env(extra), workdir / "serve.log")
+    server = ApiServer("validation", serve_env(workdir, source, **extra), workdir / "serve.log")
     cases: list[dict[str, Any]] = []
     try:
         server.start()
