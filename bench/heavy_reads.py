@@ -45,9 +45,9 @@ from typing import Any
 
 import httpx
 
-from bench.api_polling import _commit, _percentile, checkout
+from bench.api_polling import _commit, _percentile, _wait, checkout, serve_env
 from bench.instances import grid_scenario
-from tests.faults.procs import ApiServer, clean_env
+from tests.faults.procs import ApiServer
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SMALL_MISSIONS = 20
@@ -202,16 +202,6 @@ def _keys(env: dict[str, str]) -> tuple[str, str]:
     return create("alpha"), create("beta")
 
 
-def _wait(client: httpx.Client, mission_id: str, timeout_s: float) -> dict[str, Any]:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        body: dict[str, Any] = client.get(f"/missions/{mission_id}").json()
-        if body["status"] in ("succeeded", "failed", "canceled"):
-            return body
-        time.sleep(0.5)
-    raise RuntimeError(f"mission {mission_id} did not finish within {timeout_s:g} s")
-
-
 def _cpu_s(pid: int) -> float:
     """User + system CPU seconds of process ``pid`` (not its children: the planner, the renderer)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
@@ -224,15 +214,7 @@ def _loadavg() -> str:
 
 def measure(source: Path | None, label: str, connections: int, duration_s: int) -> Run:
     workdir = Path(tempfile.mkdtemp(prefix="sarplan-heavy-"))
-    extra = {
-        "SARPLAN_DATABASE_URL": f"sqlite:///{workdir / 'sarplan.db'}",
-        "SARPLAN_RATE_LIMIT_PER_MINUTE": "100000000",
-        "SARPLAN_TENANT_MAX_ACTIVE_MISSIONS": "1000",
-        "SARPLAN_LOG_LEVEL": "WARNING",
-    }
-    if source is not None:
-        extra |= {"PYTHONPATH": str(source), "PYTHONSAFEPATH": "1"}
-    env = clean_env(extra)
+    env = serve_env(workdir, source)
     alpha, beta = _keys(env)
     server = ApiServer("heavy", env, workdir / "serve.log")
     run = Run(label, {})
