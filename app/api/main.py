@@ -78,7 +78,7 @@ def create_app(
         app.state.status_cache = FinishedDocuments(STATUS_CACHE_ENTRIES)
         app.state.documents = StoredDocuments(engine, RenderProcess(settings))
         app.state.validation_gate = ValidationGate(
-            settings.validation_concurrency, settings.validation_wait_s, settings.retry_after_s
+            settings.validation_concurrency, settings.validation_wait_s
         )
         try:
             mode = await run_in_threadpool(access_mode, engine, allowed_open, settings)

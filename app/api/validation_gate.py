@@ -34,10 +34,9 @@ class ValidationBusyError(ServiceUnavailableError):
 class ValidationGate:
     """The validation slots of one API process (made in its event loop, on startup)."""
 
-    def __init__(self, slots: int, wait_s: float, retry_after_s: int) -> None:
+    def __init__(self, slots: int, wait_s: float) -> None:
         self._limiter = anyio.CapacityLimiter(slots)
         self._wait_s = wait_s
-        self._retry_after_s = retry_after_s
 
     async def run(self, func: Callable[P, T], *args: P.args, **kwargs: P.kwargs) -> T:
         """``func(*args, **kwargs)`` in a worker thread once a slot is free."""
@@ -48,8 +47,7 @@ class ValidationGate:
         if not acquired:
             raise ValidationBusyError(
                 f"{self._limiter.total_tokens:g} validation(s) already running here kept every slot "
-                f"for {self._wait_s:g} s; nothing was stored, try again shortly",
-                retry_after_s=self._retry_after_s,
+                f"for {self._wait_s:g} s; nothing was stored, try again shortly"
             )
         try:
             return await run_in_threadpool(func, *args, **kwargs)

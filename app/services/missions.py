@@ -123,7 +123,7 @@ def accept_mission(
     earlier = _replayed(engine, tenant, idempotency_key, digest)
     if earlier is not None:
         return earlier
-    require_dispatcher(dispatcher, settings)
+    require_dispatcher(dispatcher)
     resolved = resolve_profiles(scenario, stored_profiles(engine, tenant), settings)
 
     def build(session: Session) -> Mission:
@@ -221,7 +221,7 @@ def accept_replan(
     earlier = _replayed(engine, tenant, idempotency_key, digest)
     if earlier is not None:
         return earlier
-    require_dispatcher(dispatcher, settings)
+    require_dispatcher(dispatcher)
 
     def build(session: Session) -> Mission:
         return Mission(
@@ -315,7 +315,7 @@ def _check_active_quota(session: Session, tenant: str, settings: Settings) -> No
         )
 
 
-def require_dispatcher(dispatcher: Dispatcher, settings: Settings) -> None:
+def require_dispatcher(dispatcher: Dispatcher) -> None:
     """Refuse a mission (nothing stored) while nothing could run it: the broker is down."""
     try:
         dispatcher.ping()
@@ -323,8 +323,7 @@ def require_dispatcher(dispatcher: Dispatcher, settings: Settings) -> None:
         log.warning("refusing a mission: the dispatcher is unavailable (%s)", exc)
         raise BrokerUnavailableError(
             "the task broker cannot be reached right now, so the mission was not accepted (nothing "
-            "was stored); try again shortly",
-            retry_after_s=settings.retry_after_s,
+            "was stored); try again shortly"
         ) from exc
 
 
@@ -523,7 +522,7 @@ def cancel_mission(engine: Engine, tenant: str, mission_id: str) -> MissionRecor
         return _record(session, _load(session, tenant, mission_id))
 
 
-def _require_plan(mission: Mission, settings: Settings) -> None:
+def _require_plan(mission: Mission) -> None:
     """Nothing when the mission succeeded (it has its plan); else the plan's 409."""
     mission_id = mission.id
     status = MissionStatus(mission.status)
@@ -531,14 +530,11 @@ def _require_plan(mission: Mission, settings: Settings) -> None:
         return
     if status.finished:
         raise ConflictError(f"mission {mission_id} ended {status.value}; it has no plan")
-    raise NotReadyError(
-        f"mission {mission_id} is {status.value}; its plan is not ready yet",
-        retry_after_s=settings.retry_after_s,
-    )
+    raise NotReadyError(f"mission {mission_id} is {status.value}; its plan is not ready yet")
 
 
-def check_plan_ready(engine: Engine, tenant: str, mission_id: str, settings: Settings) -> None:
+def check_plan_ready(engine: Engine, tenant: str, mission_id: str) -> None:
     """Nothing when the tenant's mission has its plan; else 404 (unknown, or another tenant's),
     409 (it ended without a plan) or 409 with Retry-After (not yet), without loading any document."""
     with read_scope(engine) as session:
-        _require_plan(_load(session, tenant, mission_id), settings)
+        _require_plan(_load(session, tenant, mission_id))

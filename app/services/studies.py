@@ -134,7 +134,7 @@ def accept_study(
         earlier = _replay(engine, tenant, idempotency_key, digest)
         if earlier is not None:
             return AcceptedStudy(earlier, replayed=True)
-    require_dispatcher(dispatcher, settings)
+    require_dispatcher(dispatcher)
     row = Study(
         id=str(uuid.uuid4()),
         tenant=tenant,
@@ -359,9 +359,7 @@ class RenderedFigure:
     media_type: str
 
 
-def figure(
-    engine: Engine, tenant: str, study_id: str, name: str, fmt: str, settings: Settings
-) -> RenderedFigure:
+def figure(engine: Engine, tenant: str, study_id: str, name: str, fmt: str) -> RenderedFigure:
     """The study's figure ``name`` as ``fmt`` ("svg" or "png"). Figures are drawn once every
     point has finished (then they never change): before, 409 with Retry-After."""
     record = get_study(engine, tenant, study_id)
@@ -373,8 +371,7 @@ def figure(
         progress = record.table.progress
         raise NotReadyError(
             f"study {study_id} has {progress.total - progress.finished} of {progress.total} points "
-            "unfinished; its figures are drawn once every point has finished",
-            retry_after_s=settings.retry_after_s,
+            "unfinished; its figures are drawn once every point has finished"
         )
     # matplotlib is imported by the first figure drawn, not by every process that serves the API.
     from app.planner.output.study_figures import FIGURE_FORMATS, render, study_figure

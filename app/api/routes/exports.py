@@ -16,7 +16,7 @@ from typing import Any
 from fastapi import APIRouter, Request, Response
 from fastapi.responses import JSONResponse
 
-from app.api.deps import EngineDep, SettingsDep, Viewer
+from app.api.deps import EngineDep, Viewer
 from app.api.documents import stored_documents
 from app.api.errors import PROBLEM_RESPONSES
 from app.planner import EXPORT_FORMATS, ExportFormat
@@ -26,24 +26,22 @@ from app.services.documents import export_document
 router = APIRouter(prefix="/missions", tags=["missions"], responses=PROBLEM_RESPONSES)
 
 
-async def _answer(
-    request: Request, engine: EngineDep, settings: SettingsDep, tenant: str, mission_id: str, fmt: str
-) -> Response:
+async def _answer(request: Request, engine: EngineDep, tenant: str, mission_id: str, fmt: str) -> Response:
     name = export_document(fmt)  # an unknown format is a 404 before anything is looked up
     return await stored_documents(request).serve(
         request,
         tenant,
         mission_id,
         name,
-        lambda: service.check_plan_ready(engine, tenant, mission_id, settings),
+        lambda: service.check_plan_ready(engine, tenant, mission_id),
     )
 
 
 def _endpoint(fmt: ExportFormat) -> Callable[..., Awaitable[Response]]:
     async def get_plan_export(
-        mission_id: str, request: Request, engine: EngineDep, settings: SettingsDep, principal: Viewer
+        mission_id: str, request: Request, engine: EngineDep, principal: Viewer
     ) -> Response:
-        return await _answer(request, engine, settings, principal.tenant, mission_id, fmt.name)
+        return await _answer(request, engine, principal.tenant, mission_id, fmt.name)
 
     # FastAPI names the operation after the function (get_plan_geojson, get_plan_mf_json, ...).
     get_plan_export.__name__ = "get_plan_" + re.sub(r"\W", "_", fmt.name)
@@ -72,7 +70,7 @@ for _fmt in EXPORT_FORMATS.values():
 
 @router.get("/{mission_id}/plan.{fmt}", include_in_schema=False)
 async def get_plan_in_another_format(
-    mission_id: str, fmt: str, request: Request, engine: EngineDep, settings: SettingsDep, principal: Viewer
+    mission_id: str, fmt: str, request: Request, engine: EngineDep, principal: Viewer
 ) -> Response:
     """Any format the routes above do not serve: a 404 naming the formats."""
-    return await _answer(request, engine, settings, principal.tenant, mission_id, fmt)
+    return await _answer(request, engine, principal.tenant, mission_id, fmt)

@@ -13,7 +13,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Path, Request, Response
 
-from app.api.deps import EngineDep, SettingsDep, Viewer
+from app.api.deps import EngineDep, Viewer
 from app.api.documents import stored_documents
 from app.api.errors import PROBLEM_RESPONSES
 from app.api.images import IMMUTABLE, image_responses
@@ -34,7 +34,7 @@ FigureName = Annotated[str, Path(description="The figure.", json_schema_extra={"
 
 
 async def _figure(
-    request: Request, engine: EngineDep, settings: SettingsDep, tenant: str, mission_id: str, filename: str
+    request: Request, engine: EngineDep, tenant: str, mission_id: str, filename: str
 ) -> Response:
     service.figure_media_type(filename)  # an unknown figure is a 404 before anything is looked up
     return await stored_documents(request).serve(
@@ -42,7 +42,7 @@ async def _figure(
         tenant,
         mission_id,
         figure_document(filename),
-        lambda: check_plan_ready(engine, tenant, mission_id, settings),
+        lambda: check_plan_ready(engine, tenant, mission_id),
         **{"Cache-Control": IMMUTABLE},
     )
 
@@ -59,10 +59,9 @@ async def get_figure_svg(
     request: Request,
     name: FigureName,
     engine: EngineDep,
-    settings: SettingsDep,
     principal: Viewer,
 ) -> Response:
-    return await _figure(request, engine, settings, principal.tenant, mission_id, f"{name}.svg")
+    return await _figure(request, engine, principal.tenant, mission_id, f"{name}.svg")
 
 
 @router.get(
@@ -77,10 +76,9 @@ async def get_figure_png(
     request: Request,
     name: FigureName,
     engine: EngineDep,
-    settings: SettingsDep,
     principal: Viewer,
 ) -> Response:
-    return await _figure(request, engine, settings, principal.tenant, mission_id, f"{name}.png")
+    return await _figure(request, engine, principal.tenant, mission_id, f"{name}.png")
 
 
 @router.get("/{mission_id}/figures/{filename}", include_in_schema=False)
@@ -89,8 +87,7 @@ async def get_other_figure(
     request: Request,
     filename: str,
     engine: EngineDep,
-    settings: SettingsDep,
     principal: Viewer,
 ) -> Response:
     """Any other file under figures/: a 404 naming the figures there are."""
-    return await _figure(request, engine, settings, principal.tenant, mission_id, filename)
+    return await _figure(request, engine, principal.tenant, mission_id, filename)

@@ -223,9 +223,7 @@ def cancel_mission(
     response_model=None,
     responses={200: {"description": "The planner's Plan", "content": {"application/json": {}}}},
 )
-async def get_plan(
-    mission_id: str, request: Request, engine: EngineDep, settings: SettingsDep, principal: Viewer
-) -> Response:
+async def get_plan(mission_id: str, request: Request, engine: EngineDep, principal: Viewer) -> Response:
     """Stored bytes, rendered once (:mod:`app.api.documents`)."""
     tenant = principal.tenant
     return await stored_documents(request).serve(
@@ -233,5 +231,5 @@ async def get_plan(
         tenant,
         mission_id,
         PLAN,
-        lambda: service.check_plan_ready(engine, tenant, mission_id, settings),
+        lambda: service.check_plan_ready(engine, tenant, mission_id),
     )

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request, Response
 
-from app.api.deps import EngineDep, SettingsDep, Viewer
+from app.api.deps import EngineDep, Viewer
 from app.api.documents import stored_documents
 from app.api.errors import PROBLEM_RESPONSES
 from app.planner.output.site_map import MapFrame, PlanMap
@@ -29,7 +29,6 @@ async def get_map(
     mission_id: str,
     request: Request,
     engine: EngineDep,
-    settings: SettingsDep,
     principal: Viewer,
     frame: MapFrame = "local",
 ) -> Response:
@@ -39,5 +38,5 @@ async def get_map(
         tenant,
         mission_id,
         map_document(frame),
-        lambda: check_plan_ready(engine, tenant, mission_id, settings),
+        lambda: check_plan_ready(engine, tenant, mission_id),
     )

@@ -147,7 +147,7 @@ def _figure(
     key = f"{study_id}/{name}.{fmt}"
     content = _figures.get(tenant, key)
     if content is None:
-        content = service.figure(engine, tenant, study_id, name, fmt, settings).content
+        content = service.figure(engine, tenant, study_id, name, fmt).content
         _figures.put(tenant, key, content)
     return image(content, fmt)
 
