@@ -32,7 +32,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from app.api.cors import Cors
 from app.api.errors import ORIGINAL_METHOD, sarplan_error_response
 from app.api.hosts import HostCheck
-from app.api.routing import Operation, Operations
+from app.api.routing import Operation, operations_of, route_path
 from app.api.security import SECURITY_HEADERS, cache_control, docs_csp
 from app.config import Settings
 from app.services.errors import NotAcceptableError
@@ -212,23 +212,14 @@ def documented_media_types(operation: Operation) -> list[str]:
     return types
 
 
-def _route_path(scope: Scope) -> str:
-    path: str = scope["path"]
-    root: str = scope.get("root_path", "")
-    return path[len(root) :] if root and path.startswith(root) else path
-
-
 class ContentNegotiation:
     def __init__(self, app: ASGIApp) -> None:
         self.app = app
-        self._operations: Operations | None = None
 
     def _produced(self, scope: Scope) -> list[str]:
         if scope["type"] != "http":
             return []
-        if self._operations is None:
-            self._operations = Operations(scope["app"].openapi())
-        operation = self._operations.find(_route_path(scope), scope["method"])
+        operation = operations_of(scope).find(route_path(scope), scope["method"])
         return documented_media_types(operation) if operation is not None else []
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:

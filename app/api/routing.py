@@ -10,6 +10,7 @@ kind of route (FastAPI's included routers too) without reading their internals.
 from __future__ import annotations
 
 import re
+import weakref
 from dataclasses import dataclass
 from typing import Any
 
@@ -89,3 +90,22 @@ class Operations:
             if match:
                 return dict(zip(names, match.groups(), strict=True))
         return {}
+
+
+_OPERATIONS: weakref.WeakKeyDictionary[Any, Operations] = weakref.WeakKeyDictionary()
+
+
+def operations_of(scope: Scope) -> Operations:
+    """The operations of the request's app, from its OpenAPI document; built once per app."""
+    app = scope["app"]
+    operations = _OPERATIONS.get(app)
+    if operations is None:
+        operations = _OPERATIONS[app] = Operations(app.openapi())
+    return operations
+
+
+def route_path(scope: Scope) -> str:
+    """The request's path below the app's root path (what the OpenAPI document's paths name)."""
+    path: str = scope["path"]
+    root: str = scope.get("root_path", "")
+    return path[len(root) :] if root and path.startswith(root) else path

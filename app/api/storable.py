@@ -16,7 +16,7 @@ from starlette.requests import Request
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from app.api.errors import sarplan_error_response
-from app.api.routing import Operations
+from app.api.routing import operations_of, route_path
 from app.db.text import unstorable_character
 from app.services.errors import UnstorableTextError
 
@@ -24,12 +24,9 @@ from app.services.errors import UnstorableTextError
 def _path_parameters(scope: Scope) -> dict[str, str]:
     """The path parameters of the request's path by the OpenAPI document (asked only for
     a path that holds such text)."""
-    app = scope.get("app")
-    path: str = scope["path"]
-    root: str = scope.get("root_path", "")
-    if root and path.startswith(root):
-        path = path[len(root) :]
-    return Operations(app.openapi()).path_parameters(path) if app is not None else {}
+    if scope.get("app") is None:
+        return {}
+    return operations_of(scope).path_parameters(route_path(scope))
 
 
 def _in_path(scope: Scope) -> UnstorableTextError | None:

@@ -16,6 +16,7 @@ every ``Host`` (for a proxy in front that checks it). Pure: no web framework, no
 from __future__ import annotations
 
 import contextlib
+import functools
 import ipaddress
 import re
 from collections.abc import Iterable
@@ -122,9 +123,11 @@ def parse_patterns(entries: Iterable[str]) -> tuple[HostPattern, ...]:
     return tuple(HostPattern.parse(entry) for entry in entries)
 
 
+@functools.cache
 def loopback_patterns(port: int, bind_host: str | None = None) -> tuple[HostPattern, ...]:
     """What an open service admits by default: its loopback names with its port and, when it
-    is bound to one particular address or name (not every interface), that one too."""
+    is bound to one particular address or name (not every interface), that one too. Asked on
+    every request of an open service, made once per (port, address)."""
     names = list(LOOPBACK_NAMES)
     if bind_host is not None and bind_host.strip() not in WILDCARD_BINDS:
         bound = bind_host.strip()
