@@ -27,7 +27,7 @@ from starlette.concurrency import run_in_threadpool
 from starlette.datastructures import MutableHeaders
 from starlette.types import Receive
 
-from app.api.cache import DOCUMENT_CACHE_BYTES, BytesLRU
+from app.api.cache import DOCUMENT_CACHE_BYTES, LRU, bytes_lru
 from app.api.errors import ORIGINAL_METHOD
 from app.api.http import accept_ranges, none_match, not_modified_headers, quality, weighted
 from app.db import repository as repo
@@ -76,9 +76,11 @@ class StoredDocuments:
 
     engine: Engine
     renderer: RenderProcess
-    contents: BytesLRU = field(default_factory=lambda: BytesLRU(DOCUMENT_CACHE_BYTES))
+    contents: LRU[tuple[str, ...], bytes] = field(default_factory=lambda: bytes_lru(DOCUMENT_CACHE_BYTES))
     _flights: dict[tuple[str, str], _Flight] = field(default_factory=dict)
-    _tag_map: dict[tuple[str, str, str], dict[str, RenderedTag]] = field(default_factory=dict)
+    _tag_map: LRU[tuple[str, str, str], dict[str, RenderedTag]] = field(
+        default_factory=lambda: LRU(TAG_CACHE_ENTRIES)
+    )
 
     def waiting(self, mission_id: str, name: str) -> int:
         """Requests waiting for the render of this document now (the tests look)."""
@@ -146,9 +148,7 @@ class StoredDocuments:
         return tags
 
     def _remember(self, tenant: str, mission_id: str, name: str, tags: dict[str, RenderedTag]) -> None:
-        if len(self._tag_map) >= TAG_CACHE_ENTRIES:
-            self._tag_map.pop(next(iter(self._tag_map)))
-        self._tag_map[(tenant, mission_id, name)] = tags
+        self._tag_map.put((tenant, mission_id, name), tags)
 
     async def _content(self, mission_id: str, name: str, coding: str) -> bytes:
         key = (mission_id, name, coding)
