@@ -180,14 +180,8 @@ def child_main(
             try:
                 mission_id = tasks.get(timeout=_CHILD_POLL_S)
             except queue.Empty:
-                if parent is not None and not parent.is_alive():
-                    return
                 continue
             if mission_id is None:
-                return
-            if parent is not None and not parent.is_alive():
-                # The API process died: whatever it queued here is queued in the database too,
-                # and a live process (or the next start) runs it.
                 return
             events.put(("start", pid, mission_id))
             try:

@@ -25,12 +25,12 @@ from typing import Any
 from app.config import Settings
 from app.planner import SarplanError
 from app.services.documents import Variant
+from app.services.parent_watch import die_with_parent
 
 log = logging.getLogger(__name__)
 
 _POLL_S = 0.05
-"""How often a waiting render looks whether it was canceled (and the child whether its parent lives)."""
-_PARENT_POLL_S = 1.0
+"""How often a waiting render looks whether it was canceled."""
 
 
 class RenderCanceled(Exception):
@@ -127,14 +127,12 @@ def child_main(settings_data: dict[str, Any], conn: Connection) -> None:
     settings = Settings.model_validate(settings_data)
     if settings.planner_nice > 0:
         os.nice(settings.planner_nice)  # a render gives way to the API's answers
-    engine = make_engine(settings.database_url)
     parent = multiprocessing.parent_process()
+    # Started from a request's thread: the parent's death ends it even in the middle of a render.
+    die_with_parent(parent.pid if parent is not None else None)
+    engine = make_engine(settings.database_url)
     try:
         while True:
-            if not conn.poll(_PARENT_POLL_S):
-                if parent is not None and not parent.is_alive():
-                    return
-                continue
             try:
                 mission_id, name = conn.recv()
             except EOFError:
