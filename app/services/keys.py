@@ -192,7 +192,13 @@ def authenticate(engine: Engine, authorization: str | None, *, open_allowed: boo
 class Authenticator:
     """:func:`authenticate` with its answers remembered for ``ttl_s`` seconds, so that a poll
     costs no database query. A key revoked elsewhere (the CLI, another API process) is refused
-    within ``ttl_s``; one revoked through this process at once (:meth:`forget`)."""
+    within ``ttl_s``; one revoked through this process at once (:meth:`forget`).
+
+    One lookup per header at a time: from half the TTL on, the first request that sees an answer
+    ageing renews it while the others are still given the remembered one; only a request that
+    finds it expired waits, for the one lookup under way. Without this every request in flight
+    when an answer expired asked the database at once (50 polling clients: 50 lookups, and the
+    connection pool overflowing, every ``ttl_s``)."""
 
     def __init__(
         self, engine: Engine, *, open_allowed: bool, ttl_s: float, clock: Callable[[], float] = time.monotonic
@@ -203,39 +209,81 @@ class Authenticator:
         self._clock = clock
         self._lock = threading.Lock()
         self._answers: dict[str | None, tuple[float, Principal | UnauthorizedError]] = {}
+        self._lookups: dict[str | None, threading.Event] = {}
+        self._generation = 0  # bumped by forget: a lookup begun before it is not remembered
+
+    def _fresh(self, authorization: str | None, now: float) -> Principal | UnauthorizedError | None:
+        entry = self._answers.get(authorization)
+        if entry is None or now - entry[0] >= self._ttl_s:
+            return None
+        return entry[1]
+
+    def _young(self, authorization: str | None, now: float) -> bool:
+        """Whether the remembered answer is younger than half the TTL (not yet to be renewed)."""
+        entry = self._answers.get(authorization)
+        return entry is not None and now - entry[0] < self._ttl_s / 2
 
     def cached(self, authorization: str | None) -> Principal | None:
         """The remembered principal of this header; raises the remembered refusal; None when
-        nothing fresh is remembered."""
+        nothing fresh is remembered, or when this caller is the one to renew an ageing answer
+        (then it calls :meth:`authenticate`)."""
+        now = self._clock()
         with self._lock:
-            entry = self._answers.get(authorization)
-        if entry is None or self._clock() - entry[0] >= self._ttl_s:
-            return None
-        if isinstance(entry[1], UnauthorizedError):
-            raise entry[1]
-        return entry[1]
+            answer = self._fresh(authorization, now)
+            if answer is None or (not self._young(authorization, now) and authorization not in self._lookups):
+                return None
+        return _given(answer)
 
     def authenticate(self, authorization: str | None) -> Principal:
-        """Authenticate from the database and remember the answer."""
-        now = self._clock()
-        try:
-            answer: Principal | UnauthorizedError = authenticate(
-                self._engine, authorization, open_allowed=self._open_allowed
-            )
-        except UnauthorizedError as exc:
-            answer = exc
-        if self._ttl_s > 0:
+        """Authenticate from the database and remember the answer; while another thread looks
+        this header up, the remembered answer if it is still fresh, else that lookup's."""
+        if self._ttl_s <= 0:  # nothing is remembered, so nothing is shared
+            return authenticate(self._engine, authorization, open_allowed=self._open_allowed)
+        while True:
             with self._lock:
-                if len(self._answers) >= _MAX_REMEMBERED:
-                    self._answers.clear()
-                self._answers[authorization] = (now, answer)
-        if isinstance(answer, UnauthorizedError):
-            raise answer
-        return answer
+                now = self._clock()
+                lookup = self._lookups.get(authorization)
+                if lookup is None:
+                    if self._young(authorization, now):  # renewed since the caller looked
+                        return _given(self._answers[authorization][1])
+                    lookup = self._lookups[authorization] = threading.Event()
+                    generation = self._generation
+                    break
+                remembered = self._fresh(authorization, now)
+            if remembered is not None:
+                return _given(remembered)
+            # Wait for that lookup; then its answer is young, or (the database failed it) none is
+            # remembered and this thread looks up itself.
+            lookup.wait()
+        try:
+            answer = self._from_database(authorization)
+            with self._lock:
+                if generation == self._generation:  # no forget() since the lookup began
+                    if len(self._answers) >= _MAX_REMEMBERED:
+                        self._answers.clear()
+                    self._answers[authorization] = (now, answer)
+        finally:
+            with self._lock:
+                del self._lookups[authorization]
+            lookup.set()
+        return _given(answer)
+
+    def _from_database(self, authorization: str | None) -> Principal | UnauthorizedError:
+        try:
+            return authenticate(self._engine, authorization, open_allowed=self._open_allowed)
+        except UnauthorizedError as exc:
+            return exc
 
     def forget(self) -> None:
         with self._lock:
             self._answers.clear()
+            self._generation += 1
+
+
+def _given(answer: Principal | UnauthorizedError) -> Principal:
+    if isinstance(answer, UnauthorizedError):
+        raise answer
+    return answer
 
 
 _MAX_REMEMBERED = 10_000

@@ -2,17 +2,20 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import sqlalchemy as sa
 from sqlalchemy.engine import Engine
 
 from app.api.cache import FinishedDocuments
 from app.db.engine import make_engine
 from app.db.migrate import upgrade
+from app.services import keys
 from app.services.errors import InvalidKeyError, UnauthorizedError
-from app.services.keys import Authenticator, create_key, revoke_key
+from app.services.keys import Authenticator, Principal, create_key, revoke_key
 
 
 @pytest.fixture
@@ -31,7 +34,7 @@ def test_answers_are_remembered_for_the_ttl_only(engine: Engine) -> None:
     assert auth.authenticate(None).key_id is None  # open: no key is active
     created = create_key(engine, tenant="alpha", role="viewer")
     header = f"Bearer {created.key}"
-    now[0] = 1.9
+    now[0] = 0.9
     assert auth.cached(None) is not None  # still open for this process, within the TTL
     now[0] = 2.0
     assert auth.cached(None) is None
@@ -46,6 +49,105 @@ def test_answers_are_remembered_for_the_ttl_only(engine: Engine) -> None:
     assert auth.cached(header) is None
     with pytest.raises(InvalidKeyError, match="revoked"):
         auth.authenticate(header)
+
+
+def _key_lookups(engine: Engine) -> list[str]:
+    """The statements that read api_keys, as they are run."""
+    statements: list[str] = []
+
+    @sa.event.listens_for(engine, "before_cursor_execute")
+    def _count(_conn: object, _cursor: object, statement: str, *_args: object) -> None:
+        if "api_keys" in statement:
+            statements.append(statement)
+
+    return statements
+
+
+def test_an_ageing_answer_is_renewed_by_one_request_while_the_others_keep_it(
+    engine: Engine, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    now = [0.0]
+    auth = Authenticator(engine, open_allowed=True, ttl_s=2.0, clock=lambda: now[0])
+    lookups = _key_lookups(engine)
+    auth.authenticate(None)
+    assert len(lookups) == 1
+    now[0] = 1.0  # half the TTL: the first caller is told to renew it...
+    assert auth.cached(None) is None
+    release = threading.Event()
+    started = threading.Event()
+    real = keys.authenticate
+
+    def slow(*args: object, **kwargs: object) -> Principal:
+        started.set()
+        release.wait(10)
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(keys, "authenticate", slow)
+    try:
+        renewal = threading.Thread(target=auth.authenticate, args=(None,))
+        renewal.start()
+        assert started.wait(10)
+        # ...and while it renews, everyone else is answered from memory, without a lookup.
+        assert auth.cached(None) is not None
+        assert auth.authenticate(None).key_id is None
+        release.set()
+        renewal.join(10)
+    finally:
+        monkeypatch.undo()
+    assert not renewal.is_alive()
+    now[0] = 1.5
+    assert auth.cached(None) is not None  # renewed at 1.0
+
+
+def test_an_expired_answer_is_looked_up_once_however_many_ask(engine: Engine) -> None:
+    now = [0.0]
+    auth = Authenticator(engine, open_allowed=True, ttl_s=2.0, clock=lambda: now[0])
+    created = create_key(engine, tenant="alpha", role="viewer")
+    header = f"Bearer {created.key}"
+    lookups = _key_lookups(engine)
+    auth.authenticate(header)
+    now[0] = 5.0  # expired
+    gate = threading.Barrier(20)
+    answers: list[str] = []
+
+    def ask() -> None:  # as the API asks: the remembered answer, else a lookup
+        gate.wait(10)
+        answers.append((auth.cached(header) or auth.authenticate(header)).tenant)
+
+    threads = [threading.Thread(target=ask) for _ in range(20)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(10)
+    assert answers == ["alpha"] * 20
+    # One lookup before and one after: the others waited for it, or found its answer remembered.
+    assert len(lookups) == 2, lookups
+
+
+def test_a_lookup_begun_before_forget_is_not_remembered(
+    engine: Engine, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    auth = Authenticator(engine, open_allowed=True, ttl_s=60.0)
+    release = threading.Event()
+    started = threading.Event()
+    real = keys.authenticate
+
+    def slow(*args: object, **kwargs: object) -> Principal:
+        started.set()
+        release.wait(10)
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(keys, "authenticate", slow)
+    try:
+        lookup = threading.Thread(target=auth.authenticate, args=(None,))
+        lookup.start()
+        assert started.wait(10)
+        auth.forget()  # a key was revoked through this process meanwhile
+        release.set()
+        lookup.join(10)
+    finally:
+        monkeypatch.undo()
+    assert auth.cached(None) is None
 
 
 def test_forget_and_a_zero_ttl(engine: Engine) -> None:
