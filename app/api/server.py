@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import logging
 
 import uvicorn
@@ -29,6 +30,7 @@ def serve(host: str, port: int) -> None:
         engine.dispose()
     log.warning("sarplan on %s:%s: %s", host, port, DESCRIPTIONS[mode])
     app = create_app(settings, bind_host=host, port=port)
+    quiet_collector()
     max_connections = connection_budget(settings.max_connections)
     uvicorn.run(
         app,
@@ -39,3 +41,15 @@ def serve(host: str, port: int) -> None:
         timeout_keep_alive=settings.keep_alive_timeout_s,
         backlog=accept_backlog(max_connections),
     )
+
+
+def quiet_collector() -> None:
+    """Keep the cyclic garbage collector off what lives as long as the process.
+
+    Everything imported and built so far (the modules, the app, its routes and schemas: a few
+    hundred thousand objects) is moved out of the collector's generations (``gc.freeze``), so a
+    full collection walks only what requests made since, instead of stopping the event loop for
+    50-150 ms on this machine in the middle of a burst of polls (the status poll's p99 tail,
+    ``bench/results/heavy_reads.md``). Garbage made before is collected first."""
+    gc.collect()
+    gc.freeze()
