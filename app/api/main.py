@@ -12,6 +12,7 @@ import logging
 from collections.abc import AsyncIterator
 from typing import Any
 
+import anyio
 from fastapi import FastAPI
 from starlette.concurrency import run_in_threadpool
 
@@ -45,6 +46,11 @@ from app.services.render_process import RenderProcess
 
 log = logging.getLogger(__name__)
 
+PAGE_THREADS = 2
+"""Request threads that build pages of ``GET /missions`` at once (the others wait their turn off
+the GIL). A page of 100 costs a few ms of CPU; 40 of them in 40 threads took the GIL from the
+event loop for hundreds of ms, so that every other client's poll waited behind them."""
+
 DESCRIPTION = """Mission planning for search-and-rescue robot fleets (minimum fleet size, paths,
 battery plans). POST a scenario to /missions, poll the mission, then fetch its plan as JSON,
 GeoJSON, MF-JSON, KML, GPX, CSV or Nav2 waypoints. Every error is an RFC 9457 problem document."""
@@ -76,6 +82,7 @@ def create_app(
             engine, open_allowed=allowed_open, ttl_s=settings.auth_cache_s
         )
         app.state.status_cache = FinishedDocuments(STATUS_CACHE_ENTRIES)
+        app.state.page_threads = anyio.CapacityLimiter(PAGE_THREADS)
         app.state.documents = StoredDocuments(engine, RenderProcess(settings))
         app.state.validation_gate = ValidationGate(
             settings.validation_concurrency, settings.validation_wait_s

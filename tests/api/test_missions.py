@@ -3,10 +3,16 @@ plans before they are ready, pagination."""
 
 from __future__ import annotations
 
+import threading
+from typing import Any
+
 import pytest
 from fastapi.testclient import TestClient
 
+from app.api.main import PAGE_THREADS
+from app.api.routes import missions as missions_route
 from tests.conftest import FINISHED, load_scenario, slow_scenario, small_scenario, wait_for_status
+from tests.faults.procs import wait_until
 
 UNKNOWN = "00000000-0000-4000-8000-000000000000"
 
@@ -184,3 +190,46 @@ def test_post_returns_the_paper_example_unchanged_name(broker_client: TestClient
     assert response.json()["name"] == "paper-50x50-quadruped"
     assert response.json()["profile"] == "quadruped"
     wait_for_status(broker_client, response.json()["id"], FINISHED)
+
+
+def test_list_pages_are_built_two_at_a_time(
+    broker_client: TestClient, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Six clients list at once: two pages are built (in request threads), the other four wait
+    their turn off the GIL instead of taking it from every other request (PAGE_THREADS)."""
+    inside: list[int] = []
+    peak = [0]
+    lock = threading.Lock()
+    release = threading.Event()
+    real = missions_route.service.list_mission_rows
+
+    def held(*args: Any, **kwargs: Any) -> Any:
+        with lock:
+            inside.append(1)
+            peak[0] = max(peak[0], len(inside))
+        release.wait(30)
+        with lock:
+            inside.pop()
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(missions_route.service, "list_mission_rows", held)
+    limiter = broker_client.app.state.page_threads  # type: ignore[attr-defined]
+    answers: list[int] = []
+    threads = [
+        threading.Thread(target=lambda: answers.append(broker_client.get("/missions").status_code))
+        for _ in range(6)
+    ]
+    for thread in threads:
+        thread.start()
+    try:
+        wait_until(
+            lambda: len(inside) == PAGE_THREADS and limiter.statistics().tasks_waiting == 6 - PAGE_THREADS,
+            timeout_s=30,
+            message="two pages being built and four waiting",
+        )
+    finally:
+        release.set()
+    for thread in threads:
+        thread.join(30)
+    assert answers == [200] * 6
+    assert peak[0] == PAGE_THREADS == 2

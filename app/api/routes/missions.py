@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from typing import Annotated, cast
 
+import anyio.to_thread
 from fastapi import APIRouter, Header, Query, Request, Response
 from starlette.concurrency import run_in_threadpool
 
@@ -171,7 +172,8 @@ async def list_missions(
         items = b",".join(documents[m.id] or b"" for m in missions)
         return b'{"items":[' + items + b'],"next_cursor":' + json.dumps(next_cursor).encode() + b"}"
 
-    return Response(await run_in_threadpool(page), media_type="application/json")
+    limiter = cast(anyio.CapacityLimiter, request.app.state.page_threads)
+    return Response(await anyio.to_thread.run_sync(page, limiter=limiter), media_type="application/json")
 
 
 def _status_document(cache: FinishedDocuments, tenant: str, record: service.MissionRecord) -> bytes:
