@@ -212,9 +212,11 @@ def _loadavg() -> str:
     return " ".join(Path("/proc/loadavg").read_text().split()[:3])
 
 
-def measure(source: Path | None, label: str, connections: int, duration_s: int) -> Run:
+def measure(
+    source: Path | None, label: str, connections: int, duration_s: int, planner_nice: int, only: list[str]
+) -> Run:
     workdir = Path(tempfile.mkdtemp(prefix="sarplan-heavy-"))
-    env = serve_env(workdir, source)
+    env = serve_env(workdir, source, SARPLAN_PLANNER_NICE=str(planner_nice))
     alpha, beta = _keys(env)
     server = ApiServer("heavy", env, workdir / "serve.log")
     run = Run(label, {})
@@ -266,6 +268,7 @@ def measure(source: Path | None, label: str, connections: int, duration_s: int) 
             ("GET /missions?limit=100", "/missions?limit=100", {"Accept-Encoding": "identity"}),
             ("GET /missions/{id} (status)", mission, {}),
         ]
+        cases = [case for case in cases if not only or any(word in case[0] for word in only)]
         background = Background(base, alpha)
         background.start()
         if not background.running.wait(300):
@@ -327,24 +330,26 @@ def main() -> None:
     parser.add_argument("--connections", type=int, default=50)
     parser.add_argument("--duration-s", type=int, default=15)
     parser.add_argument("--before", help="also measure the service at this commit")
+    parser.add_argument(
+        "--planner-nice", type=int, default=0, help="SARPLAN_PLANNER_NICE of the served service (default 0)"
+    )
+    parser.add_argument("--cases", nargs="*", default=[], help="only the cases whose name holds one of these")
     args = parser.parse_args()
+    options = (args.connections, args.duration_s, args.planner_nice, args.cases)
     if shutil.which("wrk") is None:
         raise SystemExit("wrk is missing: apt-get install -y wrk")
     runs: list[Run] = []
     if args.before:
-        runs.append(
-            measure(
-                checkout(args.before), f"before: `{_commit(args.before)}`", args.connections, args.duration_s
-            )
-        )
-    runs.append(
-        measure(None, f"now: `{_commit('HEAD')}` (and the working tree)", args.connections, args.duration_s)
-    )
+        runs.append(measure(checkout(args.before), f"before: `{_commit(args.before)}`", *options))
+    runs.append(measure(None, f"now: `{_commit('HEAD')}` (and the working tree)", *options))
     lines = [
         "# Heavy reads beside a running mission, embedded mode",
         "",
         f"`python -m bench.heavy_reads --connections {args.connections} --duration-s {args.duration_s}"
-        + (f" --before {args.before}`" if args.before else "`"),
+        + (f" --before {args.before}" if args.before else "")
+        + (f" --planner-nice {args.planner_nice}" if args.planner_nice else "")
+        + (" --cases " + " ".join(repr(c) for c in args.cases) if args.cases else "")
+        + "`",
         "",
         f"wrk (2 threads, {args.connections} connections, {args.duration_s} s per case, 15 s timeout) "
         "against one `sarplan serve` (SQLite, embedded planner), while tenant alpha's planner plans "
