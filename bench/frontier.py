@@ -8,7 +8,7 @@ Each instance runs in a fresh subprocess (``python -m bench.frontier --child``: 
 stdin, one JSON line out) with a hard timeout of its budget plus a margin, so one slow case cannot
 hang the run. The child plans with ``PlannerLimits()`` defaults and
 ``plan_mission(..., deadline=time.monotonic() + budget_s)`` (budget 30 s for T1 and T2, 60 s for
-T3 and T4, unless ``--budget-s``), and measures:
+T3, T4 and TT, unless ``--budget-s``), and measures:
 
 - ``cpu_s``: user + system CPU of the whole child process (every thread, HiGHS's included:
   ``getrusage(RUSAGE_SELF)``) from just before ``parse_scenario`` to the plan; interpreter start
@@ -319,6 +319,9 @@ def met_target(family: str, r: dict[str, Any]) -> bool:
             fleet_ok = bool(r.get("proven_minimal")) or within_one
             completion_ok = completion is not None and clb is not None and completion <= 1.05 * clb
         return fleet_ok and completion_ok and r["wall_s"] < 60.0
+    if family == "TT":
+        planned = status in ("optimal", "feasible") and r.get("fleet_size") is not None
+        return planned and r["fleet_size"] <= r["available"] and r["wall_s"] < 60.0
     raise ValueError(family)
 
 

@@ -1,6 +1,6 @@
 """The frontier benchmark of issue 9: scenario documents generated from fixed seeds.
 
-Four families, each with its own target (checked by ``bench/frontier.py``, never by a test):
+Five families, each with its own target (checked by ``bench/frontier.py``, never by a test):
 
 - T1 "small": 40 random instances with at most 40 free cells and at most 20 instants.
 - T2 "10x10": 20 instances of 10 x 10 cells and 20 instants.
@@ -8,6 +8,8 @@ Four families, each with its own target (checked by ``bench/frontier.py``, never
 - T4 "energy-bound": 8 instances of 50 x 50 cells of 10 m and 180 instants (TRT 1800 s at 1 m/s,
   ``epoch_s`` left to its default cell / speed = 10 s), quadrupeds or small batteries; among them
   the issue's own 500 x 500 m quadruped case, with and without obstacles.
+- TT "tight fleets" (issue 20): every T3 and T4 instance with a solution, ``available`` set to
+  the smallest fleet known to work (:data:`KNOWN_FLEETS`, with where each size is known from).
 
 Every instance is a scenario document like ``bench.instances.grid_scenario``: a rectangle area of
 10 m cells, obstacles as ``blocked_cells`` (the start cell is never blocked), the start cell given.
@@ -70,6 +72,12 @@ FAMILIES: dict[str, Family] = {
         "energy-bound",
         60.0,
         "fleet proven minimal or <= its lower bound + 1; completion <= 1.05 x its lower bound; wall < 60 s",
+    ),
+    "TT": Family(
+        "TT",
+        "tight fleets",
+        60.0,
+        "a feasible plan within 60 s when exactly the smallest fleet known to work is available",
     ),
 }
 
@@ -340,5 +348,42 @@ def family_t4() -> list[Case]:
     return cases
 
 
+KNOWN_FLEETS: dict[str, tuple[int, str]] = {
+    # T3/T4 instance: (the smallest fleet known to work, where that is known from). "proven": the
+    # frontier run of 2026-12-17 proved it minimal; "found": the fewest robots any plan of that run
+    # used (its lower bound is smaller, so fewer may work); t4-0's is the issue 20 report's.
+    "t3-0-50x50-0pct-wheeled-R20": (8, "proven"),
+    "t3-1-50x50-10pct-wheeled-R20": (7, "proven"),
+    "t3-2-50x50-20pct-wheeled-R20": (6, "proven"),
+    "t3-3-50x50-0pct-quadruped-err20-R30": (19, "found (bound 17)"),
+    "t3-4-50x50-10pct-quadruped-err20-R30": (18, "found (bound 16)"),
+    "t3-6-50x50-0pct-40kJ-R30": (17, "found (bound 16)"),
+    "t3-7-50x50-20pct-40kJ-R30": (14, "found (bound 13)"),
+    "t4-0-500m-10pct-quadruped-err70": (19, "an independent heuristic's plan; also its bound (issue 20)"),
+    "t4-1-500m-0pct-quadruped-err70": (22, "found (bound 21)"),
+    "t4-2-500m-10pct-quadruped-err20": (6, "proven"),
+    "t4-3-500m-0pct-quadruped-err20": (6, "proven"),
+    "t4-4-500m-10pct-40kJ-err70": (13, "found (bound 12)"),
+    "t4-5-500m-0pct-40kJ-err70": (14, "proven"),
+    "t4-6-500m-10pct-20kJ-err70": (37, "found (bound 33)"),
+    "t4-7-500m-0pct-20kJ-err20": (11, "proven"),
+}
+"""t3-5 is left out: no fleet of at most its 20 available robots works (proven)."""
+
+
+def family_tight() -> list[Case]:
+    """Every T3 and T4 instance with ``available`` set to the smallest fleet known to work
+    (issue 20, target 1): the user who has exactly the minimum fleet."""
+    tight = []
+    for case in family_t3() + family_t4():
+        if case.name not in KNOWN_FLEETS:
+            continue
+        size, known = KNOWN_FLEETS[case.name]
+        doc = {**case.scenario, "fleet": {**case.scenario["fleet"], "available": size}}
+        doc["name"] = f"tt-{case.name}-avail{size}"
+        tight.append(Case("TT", doc["name"], doc, f"available {size}: {known}"))
+    return tight
+
+
 def cases() -> list[Case]:
-    return family_t1() + family_t2() + family_t3() + family_t4()
+    return family_t1() + family_t2() + family_t3() + family_t4() + family_tight()
