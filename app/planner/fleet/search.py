@@ -51,6 +51,7 @@ from app.planner.fleet.strategies import (
     who,
 )
 from app.planner.heuristics.greedy import greedy_once
+from app.planner.heuristics.improve import Improved, improve
 from app.planner.output.assemble import assemble_plan, every_composition_ruled_out
 from app.planner.types.errors import PlanningCanceled, PlanningTimeLimit
 from app.planner.types.limits import PlannerLimits
@@ -298,6 +299,99 @@ class _Search:
                 break
         return self.answer.solution if self.answer is not None else None
 
+    def improve_answer(self) -> None:
+        """After Algorithm 1, spend ``PlannerLimits.improve_work`` on the answer (issue 20): first
+        fewer robots, then an earlier completion, each by re-routing robots
+        (:mod:`app.planner.heuristics.improve`); a plan found replaces the answer only when its
+        replay holds. Work limits decide, so the same input gives the same plan anywhere."""
+        if self.answer is None or self.limits.improve_work <= 0:
+            return
+        if len(self.instance.kinds) == 1 and not self.instance.replanning:
+            while self._one_robot_fewer():
+                pass
+        self._earlier_completion()
+
+    def _one_robot_fewer(self) -> bool:
+        """The answer's plan less its robot that explores least, re-routed until it reaches K:
+        then it is the answer at one robot fewer (whose trial had ended with neither a plan nor a
+        proof). False when that size is ruled out, was not tried, or stays short of K."""
+        answer = self.answer
+        assert answer is not None
+        below = (answer.counts[0] - 1,)
+        index = next((i for i, t in enumerate(self.trials) if self._trial_counts(t) == below), None)
+        if index is None or self.trials[index].outcome != "unknown" or self.stop.expired():
+            return False
+        plan = answer.solution
+        drop = min(range(len(plan.paths)), key=lambda r: (plan.replay.first_explorations[r], r))
+        team = tuple(robot for r, robot in enumerate(plan.robots) if r != drop)
+        paths = [path for r, path in enumerate(plan.paths) if r != drop]
+        lb = self.bound.completion_lower_bound(team, self.instance.required_cells) or 0
+        clock = time.perf_counter()
+        improved = self._improve(team, paths, lb)
+        if improved.solution.replay.explored_by_instant[-1] < self.instance.required_cells:
+            return False
+        how = (
+            f"the plan of {answer.counts[0]} robots less the one exploring least, re-routed "
+            f"({improved.improvements} improvements in {improved.moves} re-routings)"
+        )
+        trial = feasible_trial(
+            self.instance, team, improved.solution, lb, time.perf_counter() - clock, None, how
+        )
+        # The search ends at the first feasible size: the trials after it go.
+        self.trials = [*self.trials[:index], trial]
+        self.answer = _Answer(below, improved.solution, trial)
+        self.undecided = self._undecided_before(below)
+        self.offer(team, improved.solution, lb)
+        self.report(None)
+        return True
+
+    def _earlier_completion(self) -> None:
+        """The answer's plan re-routed toward an earlier completion, down to its lower bound."""
+        answer = self.answer
+        assert answer is not None
+        lb = answer.trial.completion_lower_bound_epochs or 0
+        if answer.solution.completion_epochs <= lb or self.stop.expired():
+            return
+        clock = time.perf_counter()
+        team = answer.solution.robots
+        improved = self._improve(team, answer.solution.paths, lb)
+        if improved.solution.completion_epochs >= answer.solution.completion_epochs:
+            return
+        how = (
+            f"the trial's plan of {answer.solution.completion_epochs} epochs re-routed "
+            f"({improved.improvements} improvements in {improved.moves} re-routings)"
+        )
+        elapsed = (answer.trial.solve_time_s or 0.0) + time.perf_counter() - clock
+        trial = feasible_trial(self.instance, team, improved.solution, lb, elapsed, answer.trial.solver, how)
+        self.trials = [trial if t is answer.trial else t for t in self.trials]
+        self.answer = _Answer(answer.counts, improved.solution, trial)
+        self.offer(team, improved.solution, lb)
+        self.report(None)
+
+    def _improve(self, team: tuple[Robot, ...], paths: list[list[int]], lb: int) -> Improved:
+        return improve(
+            self.instance,
+            team,
+            paths,
+            seed=self.instance.scenario.solver.seed,
+            max_work=self.limits.improve_work,
+            completion_lower_bound=lb,
+            stop=self.stop,
+        )
+
+    def _undecided_before(self, counts: Composition) -> bool:
+        """Some composition before ``counts`` (in the search's order) is neither ruled out nor
+        proven infeasible."""
+        decided = {
+            self._trial_counts(t) for t in self.trials if t.outcome in ("infeasible", "infeasible_by_bound")
+        }
+        key = composition_key(self.instance, counts)
+        return any(
+            c not in decided and self.ruled_out_by_bound(c) is None
+            for c in self.order
+            if composition_key(self.instance, c) < key
+        )
+
     def _dominated(self, counts: Composition) -> str | None:
         """A reason when a composition proven infeasible has at least as many of every kind
         (feasibility is monotone: see :mod:`app.planner.compile.compositions`)."""
@@ -411,6 +505,9 @@ def _plan(
         if instance.scenario.solver.formulation != "paper":
             run.quick_upper_bound()
         answer = run.fleet_sizes()
+        if answer is not None and instance.scenario.solver.formulation != "paper":
+            run.improve_answer()
+            answer = run.answer.solution if run.answer is not None else answer
         if answer is None and stop.reached:
             answer = run.time_limit_answer()
         if answer is None and stop.reached:

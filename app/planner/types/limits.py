@@ -143,6 +143,15 @@ class PlannerLimits(BaseModel):
     benchmark machine (2 cores) does 0.5-1 million a second; one run on 100x100 cells, 600
     instants and 35 robots uses about 300,000, so this default gives it about 13 runs, and every
     50x50-cell case of the suite its 64."""
+    improve_work: int = Field(
+        default=30_000_000,
+        ge=0,
+        description="Work units of re-routing a fleet size's plan when its exact model is too large.",
+    )
+    """Work units of :mod:`app.planner.heuristics.improve` for one fleet size whose exact model is
+    not built: one per cell looked at while re-routing a robot and one per robot transition
+    replayed. The benchmark machine does about 3 million a second (a 50 x 50-cell, 180-instant
+    trial of 19 robots: about 10 s); 0 keeps the constructive plan as it is."""
     exhaustive_max_cells: int = Field(
         default=30, ge=0, description="Most free cells of a scenario the exact state search is tried on."
     )
