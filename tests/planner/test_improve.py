@@ -158,3 +158,16 @@ def test_the_answer_is_re_routed_to_its_lower_bound() -> None:
     assert after.completion_epochs < before.completion_epochs
     assert after.completion_epochs == after.trials[-1].completion_lower_bound_epochs
     assert "re-routed" in after.trials[-1].reason
+
+
+def test_no_plan_is_not_the_answer_when_re_routing_finds_one() -> None:
+    """The same 8 x 8 cells with exactly 4 robots available: one greedy run of 4 misses K, so
+    the search alone ends with no plan; re-routing that run reaches K with the 4."""
+    data = grid_scenario("s5", 8, 8, 14, obstacle_fraction=0.1, seed=5, exploration_rate=0.9, available=4)
+    scenario = parse_scenario(data)
+    before = plan_mission(scenario, limits=PlannerLimits(**BEYOND_EXACT, improve_work=0))
+    assert before.fleet_size is None and before.trials[-1].outcome == "unknown"
+    after = plan_mission(scenario, limits=PlannerLimits(**BEYOND_EXACT, improve_work=1_000_000))
+    check_plan(after, data)
+    assert after.fleet_size == 4 and after.status in ("optimal", "feasible")
+    assert "re-routed" in after.trials[-1].reason

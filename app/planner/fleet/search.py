@@ -50,7 +50,7 @@ from app.planner.fleet.strategies import (
     paper_trial,
     who,
 )
-from app.planner.heuristics.greedy import greedy_once
+from app.planner.heuristics.greedy import construct, greedy_once
 from app.planner.heuristics.improve import Improved, improve
 from app.planner.output.assemble import assemble_plan, every_composition_ruled_out
 from app.planner.types.errors import PlanningCanceled, PlanningTimeLimit
@@ -299,6 +299,47 @@ class _Search:
                 break
         return self.answer.solution if self.answer is not None else None
 
+    def improve_unanswered(self) -> None:
+        """No fleet size met the target, but the largest one tried ended with neither a plan nor
+        a proof (its constructive plan misses K): re-route that plan toward K
+        (:mod:`app.planner.heuristics.improve`), so that a user with exactly the minimum fleet
+        is not told "no plan" while the work limit allows more. A plan found is the answer."""
+        instance = self.instance
+        if self.answer is not None or self.limits.improve_work <= 0:
+            return
+        if len(instance.kinds) > 1 or instance.replanning:
+            return
+        unknown = [i for i, t in enumerate(self.trials) if t.outcome == "unknown"]
+        if not unknown or self.stop.expired():
+            return
+        index = max(unknown, key=lambda i: self.trials[i].fleet_size)
+        counts = self._trial_counts(self.trials[index])
+        team = self.robots_of(counts)
+        lb = self.bound.completion_lower_bound(team, instance.required_cells) or 0
+        clock = time.perf_counter()
+        built = construct(
+            instance,
+            team,
+            seed=instance.scenario.solver.seed,
+            max_restarts=self.limits.construct_restarts,
+            max_work=self.limits.construct_work,
+            target_completion=lb,
+            stop=self.stop,
+        )
+        improved = self._improve(team, built.paths, lb)
+        if improved.solution.replay.explored_by_instant[-1] < instance.required_cells:
+            return
+        how = (
+            f"its constructive plan re-routed ({improved.improvements} improvements in "
+            f"{improved.moves} re-routings)"
+        )
+        trial = feasible_trial(instance, team, improved.solution, lb, time.perf_counter() - clock, None, how)
+        self.trials = [*self.trials[:index], trial]
+        self.answer = _Answer(counts, improved.solution, trial)
+        self.undecided = self._undecided_before(counts)
+        self.offer(team, improved.solution, lb)
+        self.report(None)
+
     def improve_answer(self) -> None:
         """After Algorithm 1, spend ``PlannerLimits.improve_work`` on the answer (issue 20): first
         fewer robots, then an earlier completion, each by re-routing robots
@@ -505,12 +546,17 @@ def _plan(
         if instance.scenario.solver.formulation != "paper":
             run.quick_upper_bound()
         answer = run.fleet_sizes()
-        if answer is not None and instance.scenario.solver.formulation != "paper":
-            run.improve_answer()
-            answer = run.answer.solution if run.answer is not None else answer
-        if answer is None and stop.reached:
+        # Whether the deadline ended the fleet search (not the improvement after it).
+        cut_short = stop.reached
+        if instance.scenario.solver.formulation != "paper" and not cut_short:
+            if answer is None:
+                run.improve_unanswered()
+            if run.answer is not None:
+                run.improve_answer()
+                answer = run.answer.solution
+        if answer is None and cut_short:
             answer = run.time_limit_answer()
-        if answer is None and stop.reached:
+        if answer is None and cut_short:
             raise PlanningTimeLimit(
                 "the time budget of the search was reached before any plan was found", trials=run.trials
             )

@@ -146,12 +146,13 @@ class PlannerLimits(BaseModel):
     improve_work: int = Field(
         default=30_000_000,
         ge=0,
-        description="Work units of re-routing a fleet size's plan when its exact model is too large.",
+        description="Work units of each step of the improvement phase after the fleet search (0: off).",
     )
-    """Work units of :mod:`app.planner.heuristics.improve` for one fleet size whose exact model is
-    not built: one per cell looked at while re-routing a robot and one per robot transition
-    replayed. The benchmark machine does about 3 million a second (a 50 x 50-cell, 180-instant
-    trial of 19 robots: about 10 s); 0 keeps the constructive plan as it is."""
+    """Work units of each step of the improvement phase (:meth:`_Search.improve_answer` and
+    ``improve_unanswered`` in :mod:`app.planner.fleet.search`, by :mod:`app.planner.heuristics.improve`):
+    one per cell looked at while re-routing a robot and one per robot transition replayed. The
+    benchmark machine does about 3 million a second (50 x 50 cells, 180 instants, 19 robots:
+    about 10 s a step); 0 turns the phase off."""
     exhaustive_max_cells: int = Field(
         default=30, ge=0, description="Most free cells of a scenario the exact state search is tried on."
     )
