@@ -16,23 +16,9 @@ from app.planner.compile.solution import Solution
 from app.planner.heuristics.greedy import greedy_once
 from app.planner.heuristics.improve import improve
 from app.planner.types.limits import PlannerLimits
-from bench.instances import SMALL_BATTERY, grid_scenario
+from bench.instances import grid_scenario
 from tests.planner.invariants import check_plan, check_trials_monotone
-
-CASES = [
-    grid_scenario("open-wheeled", 12, 9, 40, available=6),
-    grid_scenario("obstacles-quadruped", 12, 12, 60, profile="quadruped", obstacle_fraction=0.2, seed=3),
-    grid_scenario("small-battery", 15, 15, 80, profile=SMALL_BATTERY, obstacle_fraction=0.1, seed=4),
-    grid_scenario(
-        "40kJ-binding",
-        20,
-        20,
-        150,
-        profile={**SMALL_BATTERY, "name": "w40", "battery_j": 15000.0},
-        obstacle_fraction=0.15,
-        seed=5,
-    ),
-]
+from tests.planner.test_construct import CASES
 
 
 def _rank(instance: Instance, plan: Solution) -> tuple[int, int]:

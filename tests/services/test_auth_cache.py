@@ -63,6 +63,20 @@ def _key_lookups(engine: Engine) -> list[str]:
     return statements
 
 
+def _held_lookups(monkeypatch: pytest.MonkeyPatch) -> tuple[threading.Event, threading.Event]:
+    """Database lookups that wait for the second event once they have set the first."""
+    started, release = threading.Event(), threading.Event()
+    real = keys.authenticate
+
+    def held(*args: object, **kwargs: object) -> Principal:
+        started.set()
+        release.wait(10)
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(keys, "authenticate", held)
+    return started, release
+
+
 def test_an_ageing_answer_is_renewed_by_one_request_while_the_others_keep_it(
     engine: Engine, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -73,16 +87,7 @@ def test_an_ageing_answer_is_renewed_by_one_request_while_the_others_keep_it(
     assert len(lookups) == 1
     now[0] = 1.0  # half the TTL: the first caller is told to renew it...
     assert auth.cached(None) is None
-    release = threading.Event()
-    started = threading.Event()
-    real = keys.authenticate
-
-    def slow(*args: object, **kwargs: object) -> Principal:
-        started.set()
-        release.wait(10)
-        return real(*args, **kwargs)  # type: ignore[arg-type]
-
-    monkeypatch.setattr(keys, "authenticate", slow)
+    started, release = _held_lookups(monkeypatch)
     try:
         renewal = threading.Thread(target=auth.authenticate, args=(None,))
         renewal.start()
@@ -128,16 +133,7 @@ def test_a_lookup_begun_before_forget_is_not_remembered(
     engine: Engine, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     auth = Authenticator(engine, open_allowed=True, ttl_s=60.0)
-    release = threading.Event()
-    started = threading.Event()
-    real = keys.authenticate
-
-    def slow(*args: object, **kwargs: object) -> Principal:
-        started.set()
-        release.wait(10)
-        return real(*args, **kwargs)  # type: ignore[arg-type]
-
-    monkeypatch.setattr(keys, "authenticate", slow)
+    started, release = _held_lookups(monkeypatch)
     try:
         lookup = threading.Thread(target=auth.authenticate, args=(None,))
         lookup.start()
