@@ -334,11 +334,7 @@ class _Search:
             f"{improved.moves} re-routings)"
         )
         trial = feasible_trial(instance, team, improved.solution, lb, time.perf_counter() - clock, None, how)
-        self.trials = [*self.trials[:index], trial]
-        self.answer = _Answer(counts, improved.solution, trial)
-        self.undecided = self._undecided_before(counts)
-        self.offer(team, improved.solution, lb)
-        self.report(None)
+        self._adopt(index, counts, improved.solution, trial)
 
     def improve_answer(self) -> None:
         """After Algorithm 1, spend ``PlannerLimits.improve_work`` on the answer (issue 20): first
@@ -378,13 +374,17 @@ class _Search:
         trial = feasible_trial(
             self.instance, team, improved.solution, lb, time.perf_counter() - clock, None, how
         )
-        # The search ends at the first feasible size: the trials after it go.
-        self.trials = [*self.trials[:index], trial]
-        self.answer = _Answer(below, improved.solution, trial)
-        self.undecided = self._undecided_before(below)
-        self.offer(team, improved.solution, lb)
-        self.report(None)
+        self._adopt(index, below, improved.solution, trial)
         return True
+
+    def _adopt(self, index: int, counts: Composition, plan: Solution, trial: Trial) -> None:
+        """``trial`` (its plan ``plan``, of composition ``counts``) replaces trial ``index`` and
+        is the answer: the search ends at the first feasible size, so the trials after it go."""
+        self.trials = [*self.trials[:index], trial]
+        self.answer = _Answer(counts, plan, trial)
+        self.undecided = self._undecided_before(counts)
+        self.offer(plan.robots, plan, trial.completion_lower_bound_epochs or 0)
+        self.report(None)
 
     def _earlier_completion(self) -> None:
         """The answer's plan re-routed toward an earlier completion, down to its lower bound."""
