@@ -122,12 +122,29 @@ def check_plan(doc: dict[str, Any], plan: dict[str, Any]) -> list[str]:
     motion = _motion_w(profile["motion_w_at_mps"], float(doc["speed_mps"])) * e
     sensing = (profile["sensing_w"] + profile["tx_w"]) * e
     battery = [float(profile["battery_j"])] * len(paths)
+    # The energy horizon (README "Energy horizon"): the fixed draw is paid on every transition
+    # ("trt"), before the completion instant tau ("completion"), or before each robot's last
+    # move ("last_move"); with the last two nobody moves after tau.
+    horizon = doc.get("energy_horizon", "trt")
+    explored_at: list[int] = []
+    seen: set[tuple[int, int]] = set()
+    for t in range(n):
+        seen.update(path[t] for path in paths)
+        explored_at.append(len(seen))
+    tau = next((t for t, c in enumerate(explored_at) if c >= k), n - 1)
+    charged = [n - 1] * len(paths)
+    if horizon != "trt":
+        for i, path in enumerate(paths):
+            if any(path[t] != path[tau] for t in range(tau, n)):
+                problems.append(f"robot {i + 1} moves after completion under {horizon!r}")
+            moves = [t for t in range(tau) if path[t + 1] != path[t]]
+            charged[i] = tau if horizon == "completion" else (moves[-1] + 1 if moves else 0)
     explored = {start}
     counts = [1]
     for t in range(n - 1):
         for i, path in enumerate(paths):
             a, b = path[t], path[t + 1]
-            cost = fixed
+            cost = fixed if t < charged[i] else 0.0
             if a != b:
                 cost += motion * (math.sqrt(2) if a[0] != b[0] and a[1] != b[1] else 1.0)
             if b not in explored:
@@ -319,6 +336,10 @@ def met_target(family: str, r: dict[str, Any]) -> bool:
             fleet_ok = bool(r.get("proven_minimal")) or within_one
             completion_ok = completion is not None and clb is not None and completion <= 1.05 * clb
         return fleet_ok and completion_ok and r["wall_s"] < 60.0
+    if family == "EH":
+        # A plan under the energy horizon, within the budget, its fleet within 1 of its bound.
+        planned = status in ("optimal", "feasible") and fleet is not None and lb is not None
+        return planned and fleet <= lb + 1 and r["wall_s"] < 60.0
     if family == "TT":
         planned = status in ("optimal", "feasible") and r.get("fleet_size") is not None
         return planned and r["fleet_size"] <= r["available"] and r["wall_s"] < 60.0

@@ -79,6 +79,12 @@ FAMILIES: dict[str, Family] = {
         60.0,
         "a feasible plan within 60 s when exactly the smallest fleet known to work is available",
     ),
+    "EH": Family(
+        "EH",
+        "energy horizons",
+        60.0,
+        "under energy_horizon completion or last_move: a plan within 60 s, its fleet within 1 of its bound",
+    ),
 }
 
 
@@ -385,5 +391,32 @@ def family_tight() -> list[Case]:
     return tight
 
 
+EH_SOURCES = ("t4-0-", "t4-4-", "t4-6-")
+"""The energy-bound T4 instances the EH family plans under the other energy horizons."""
+
+
+def family_energy_horizon() -> list[Case]:
+    """T4's energy-bound instances (quadrupeds, 40 kJ and 20 kJ wheeled, 10 % obstacles) with
+    robots recalled at completion or powered down after their last move (issue 20's energy
+    horizon), at their TRT of 1800 s and, for the quadrupeds, at 3600 s, where the paper's
+    convention leaves no plan for any fleet."""
+    out = []
+    for case in family_t4():
+        if not case.name.startswith(EH_SOURCES):
+            continue
+        trts = (1800, 3600) if case.name.startswith("t4-0-") else (1800,)
+        for trt in trts:
+            for horizon in ("completion", "last_move"):
+                name = f"eh-{case.name}-trt{trt}-{horizon}"
+                doc = {
+                    **case.scenario,
+                    "name": name,
+                    "target_response_time_s": trt,
+                    "energy_horizon": horizon,
+                }
+                out.append(Case("EH", name, doc, f"{case.name} at TRT {trt} s, energy_horizon {horizon}"))
+    return out
+
+
 def cases() -> list[Case]:
-    return family_t1() + family_t2() + family_t3() + family_t4() + family_tight()
+    return family_t1() + family_t2() + family_t3() + family_t4() + family_tight() + family_energy_horizon()

@@ -1,6 +1,8 @@
-"""OpenAPI examples: the paper's 50x50 m scenarios (Sec. VI-B, Fig. 3), georeferenced.
+"""OpenAPI examples: the paper's 50x50 m scenarios (Sec. VI-B, Fig. 3), georeferenced, and a
+mission whose robots are recalled at completion (``energy_horizon``).
 
-``tests/api/test_openapi.py`` checks that they equal ``../shared/scenarios`` plus the origin.
+``tests/api/test_http.py`` checks that they equal ``examples/`` or ``../shared/scenarios`` plus
+the origin.
 """
 
 from __future__ import annotations
@@ -40,6 +42,27 @@ SCENARIO_EXAMPLES: dict[str, dict[str, Any]] = {
             "quadruped",
             "Paper Sec. VI-B, Fig. 3b: as above with quadrupeds. Paper result: 3 robots.",
         ),
+    },
+}
+
+SCENARIO_EXAMPLES["quadrupeds-recalled-at-completion"] = {
+    "summary": "Robots recalled once the target is met (energy_horizon: completion; answer: 1)",
+    "value": {
+        "name": "quadrupeds-recalled-at-completion",
+        "description": (
+            "100x100 m, 10 quadrupeds available, ERR 70%, TRT 3600 s, 1 m/s, 10 s epochs, robots "
+            'recalled once the target is met (energy_horizon "completion"). Under the paper\'s '
+            'convention ("trt") the fixed draw to TRT, 345 kJ of 350 kJ, makes it infeasible for '
+            "any fleet; recalled at completion, 1 robot explores the 70 cells in 69 epochs."
+        ),
+        "area": {"width_m": 100, "height_m": 100, "origin": EXAMPLE_ORIGIN},
+        "cell_size_m": 10,
+        "speed_mps": 1.0,
+        "start": {"x_m": 5.0, "y_m": 5.0},
+        "exploration_rate": 0.7,
+        "target_response_time_s": 3600,
+        "fleet": {"profile": "quadruped", "available": 10},
+        "energy_horizon": "completion",
     },
 }
 

@@ -134,6 +134,10 @@ export interface Infeasibility {
   largest_err_proven: boolean;
   trt_search_limit_s?: number | null;
 }
+/** Until when a robot draws its fixed power (P_RX + P_idle): "trt" the paper's eq. 8 (to the
+ * last instant of TRT), "completion" (recalled once the target is met), "last_move" (each robot
+ * powered down after its own last move). */
+export type EnergyHorizon = "trt" | "completion" | "last_move";
 export interface Plan {
   scenario_name: string;
   status: string;
@@ -151,6 +155,8 @@ export interface Plan {
   grid: { cols: number; rows: number; cell_size_m: number; free_cells: number; required_cells: number; instants: number; epoch_s: number; horizon_s: number };
   exploration_rate: number;
   target_response_time_s: number;
+  /** Until when the batteries pay the fixed draw (the scenario's energy_horizon; "trt" when absent). */
+  energy_horizon?: EnergyHorizon;
   completion_epochs: number | null;
   completion_s: number | null;
   explored_fraction: number;

@@ -7,12 +7,16 @@ The grid, the horizon, the target and the energy model come from :mod:`tests.pla
 cell that was unexplored at the previous instant, i.e. the transitions in which it paid sensing.
 Two robots entering the same unexplored cell in the same transition both paid, so that cell counts
 for both; the start cell, explored at t_1 without sensing, counts for no robot.
+
+Batteries are recomputed from the paths under the scenario's ``energy_horizon`` (the rules are in
+:mod:`tests.planner.oracle`'s docstring, see :func:`battery_series`); with ``"completion"`` and
+``"last_move"`` the paths must also stand still from the completion instant on.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime, timedelta
 from fractions import Fraction
 from itertools import pairwise
@@ -20,7 +24,7 @@ from typing import Any
 
 from app.planner.types.plan import Plan, RobotPlan
 from app.planner.types.scenario import MixedFleet, Scenario, parse_scenario
-from tests.planner.oracle import Cell, Spec, SpecEnergy, build_spec
+from tests.planner.oracle import Cell, EnergyHorizon, Spec, SpecEnergy, build_spec
 from tests.planner.oracle_fleet import FleetSetup, read_fleet_scenario
 
 _REL_TOL = 1e-6
@@ -107,27 +111,96 @@ def _check_path(robot: RobotPlan, spec: Spec, starts: set[Cell]) -> list[Cell]:
     return cells
 
 
+def completion_index(paths: Sequence[Sequence[Cell]], required: int) -> int:
+    """0-based position of the completion instant t_c: the first instant with ``>= required``
+    cells explored by the union of the paths, the last instant when there is none."""
+    seen: set[Cell] = set()
+    for i, cells in enumerate(zip(*paths, strict=True)):
+        seen.update(cells)
+        if len(seen) >= required:
+            return i
+    return len(paths[0]) - 1
+
+
+def battery_series(
+    energies: Sequence[SpecEnergy],
+    paths: Sequence[Sequence[Cell]],
+    required: int,
+    horizon: EnergyHorizon,
+) -> list[list[float]]:
+    """Each robot's battery at every instant, from its path by eq. 8 under the energy horizon.
+
+    With ``c`` the completion position (:func:`completion_index`), the transition ``i -> i + 1``
+    (0-based positions) of robot ``r`` draws the fixed ``(P_RX + P_idle) * epoch_s`` for every
+    ``i`` ("trt"), for ``i < c`` ("completion"), for ``i < e_r`` ("last_move", ``e_r`` = 1 + the
+    last ``i < c`` at which ``r`` moves, 0 when it never does); motion when ``r`` moves (times
+    sqrt(2) diagonally) and sensing when it enters a cell unexplored at ``i``, except after ``c``
+    in "completion" (nothing is drawn there).
+    """
+    n = len(paths[0])
+    c = completion_index(paths, required)
+    ends: list[int] = []
+    for path in paths:
+        if horizon == "trt":
+            ends.append(n - 1)
+        elif horizon == "completion":
+            ends.append(c)
+        else:
+            ends.append(1 + max((i for i in range(c) if path[i + 1] != path[i]), default=-1))
+    explored: set[Cell] = {path[0] for path in paths}
+    series = [[energy.battery_j] for energy in energies]
+    for i in range(n - 1):
+        for r, (energy, path) in enumerate(zip(energies, paths, strict=True)):
+            src, dst = path[i], path[i + 1]
+            drawn = energy.fixed_j if i < ends[r] else 0.0
+            if horizon != "completion" or i < c:
+                if dst != src:
+                    drawn += energy.move_cost(src[0] != dst[0] and src[1] != dst[1])
+                if dst not in explored:
+                    drawn += energy.sense_j[dst]
+            series[r].append(series[r][-1] - drawn)
+        explored.update(path[i + 1] for path in paths)
+    return series
+
+
+def _check_mission_end(plan: Plan, spec: Spec, paths: list[list[Cell]]) -> None:
+    """With "completion" and "last_move" the mission ends when the target is met: no robot moves
+    after the completion instant (the last instant when the target is never met)."""
+    if spec.energy_horizon == "trt":
+        return
+    c = completion_index(paths, spec.required_cells)
+    for robot, path in zip(plan.robots, paths, strict=True):
+        moved = [i + 1 for i in range(c, len(path)) if path[i] != path[c]]
+        assert not moved, (
+            f"robot {robot.robot_id}: moves after the completion instant {c + 1} "
+            f"(energy_horizon {spec.energy_horizon!r}), at instants {moved}"
+        )
+
+
+def _sensing_paid(paths: list[list[Cell]]) -> list[int]:
+    """Per robot, the transitions in which it entered a cell unexplored at the previous instant."""
+    explored: set[Cell] = {path[0] for path in paths}
+    paid = [0 for _ in paths]
+    for i in range(1, len(paths[0])):
+        for r, path in enumerate(paths):
+            paid[r] += int(path[i] not in explored)
+        explored.update(path[i] for path in paths)
+    return paid
+
+
 def _check_batteries(plan: Plan, spec: Spec, paths: list[list[Cell]], setup: FleetSetup) -> None:
     energies = [_energy_of(robot, setup) for robot in plan.robots]
     scale = max(e.battery_j for e in energies)
-    explored: set[Cell] = {path[0] for path in paths}
-    series = [[energy.battery_j] for energy in energies]
-    paid = [0 for _ in paths]
-    for t in range(1, spec.instants):
-        entering = [path[t] for path in paths]
-        for r, path in enumerate(paths):
-            dst = path[t]
-            fresh = dst not in explored
-            series[r].append(series[r][-1] - energies[r].transition_j(path[t - 1], dst, not fresh))
-            paid[r] += int(fresh)
-        explored.update(entering)
-    for robot, want, want_paid in zip(plan.robots, series, paid, strict=True):
+    mode = spec.energy_horizon
+    series = battery_series(energies, paths, spec.required_cells, mode)
+    for robot, want, want_paid in zip(plan.robots, series, _sensing_paid(paths), strict=True):
         rid = robot.robot_id
         got = robot.battery_j
         assert len(got) == spec.instants, f"robot {rid}: {len(got)} battery values, N={spec.instants}"
         for i, (g, w) in enumerate(zip(got, want, strict=True), start=1):
             assert _close(g, w, scale), (
-                f"robot {rid} instant {i}: battery {g!r} J, energy model gives {w!r} J"
+                f"robot {rid} instant {i}: battery {g!r} J, energy model gives {w!r} J "
+                f"(energy_horizon {mode!r})"
             )
             assert g >= -_NEG_TOL, f"robot {rid} instant {i}: battery {g} J < 0"
         used = got[0] - got[-1]
@@ -224,6 +297,8 @@ def check_plan(plan: Plan, scenario: Scenario | Mapping[str, Any]) -> None:
     assert plan.total_fleet_size == tfs, f"total_fleet_size {plan.total_fleet_size} != the fleet's {tfs}"
     assert _close(plan.exploration_rate, sc.exploration_rate), "exploration_rate differs"
     assert _close(plan.target_response_time_s, sc.target_response_time_s), "TRT differs"
+    horizon = getattr(plan, "energy_horizon", "trt")  # getattr: Plan.energy_horizon is landing now
+    assert horizon == spec.energy_horizon, f"energy_horizon {horizon!r} != the scenario's"
     _check_clock(plan, sc)
 
     ids = [r.robot_id for r in plan.robots]
@@ -232,6 +307,7 @@ def check_plan(plan: Plan, scenario: Scenario | Mapping[str, Any]) -> None:
     paths = [_check_path(robot, spec, starts) for robot in plan.robots]
     _check_fleet(plan, sc, setup, paths)
     if paths:
+        _check_mission_end(plan, spec, paths)
         _check_batteries(plan, spec, paths, setup)
         counts = _explored_counts(spec, paths)
         assert len(plan.timeline) == n, f"timeline has {len(plan.timeline)} points, N={n}"

@@ -28,16 +28,48 @@ Conventions (the specification's, restated):
   ``P_motion(speed) * epoch_s``, times ``sqrt(2)`` for a diagonal move; when ``c'`` was not explored
   at ``t`` also ``(P_SEN + P_TX(c')) * epoch_s`` (two robots entering the same unexplored cell in the
   same transition both pay). The battery starts full and stays ``>= 0`` at every instant.
-- Fleet search (Algorithm 1): the smallest ``R`` in ``1..TFS`` with a feasible plan, then the
-  smallest completion at that ``R``; if none, the most cells all ``TFS`` robots can explore by ``t_N``.
+- Energy horizon (the scenario's ``energy_horizon``, default ``"trt"``): which transitions are
+  charged. Let ``t_c`` be the completion instant, the first instant with ``>= K`` cells explored
+  (``t_N`` when there is none), so that completion is ``c - 1`` epochs.
+
+  - ``"trt"`` (eq. 8 as the paper writes it): every robot pays every transition ``t_1 -> t_N``.
+  - ``"completion"``: the robots are recalled once the target is met. Transitions ``t_i -> t_{i+1}``
+    with ``i < c`` are charged in full; after ``t_c`` the paths and the batteries are constant.
+  - ``"last_move"``: each robot powers down after its own last move. The paths are constant after
+    ``t_c``; robot ``r``'s end ``t_{e_r}`` is the instant after its last move (``e_r = 1`` when it
+    never moves). It pays the fixed draw on the transitions ``t_i -> t_{i+1}`` with ``i < e_r`` and
+    motion and sensing on its moves, nothing after ``t_{e_r}``.
+
+  The modes are nested: a ``"trt"`` plan stopped at ``t_c`` is a ``"completion"`` plan, and a
+  ``"completion"`` plan is a ``"last_move"`` plan, each charged at most as much as before.
+- Fleet search (Algorithm 1): the smallest ``R`` in ``1..TFS`` with a feasible plan (``>= K`` cells
+  at some instant, under the mode's charging), then the smallest completion at that ``R``; if none,
+  the most cells all ``TFS`` robots can explore by ``t_N`` under the mode's charging, the target
+  never being met (so ``"completion"`` gives ``"trt"``'s figure, and ``"last_move"`` lets robots
+  power down early).
 
 Search: a breadth-first sweep over instants of states ``(explored set, multiset of robot cells)``
 keeping, per state, only the Pareto-maximal battery vectors. Robots are identical, so robot order is
 irrelevant (a multiset; batteries of robots on the same cell are sorted). Two exact prunings:
 a state whose battery cannot pay the fixed draw ``(P_RX + P_idle) * epoch_s`` of the remaining
-transitions (the cheapest possible transition is to stay) is dropped, and so is a state that cannot
-reach ``K`` cells even if every robot explored a new cell on every remaining transition its battery
-still allows.
+charged transitions (the cheapest possible transition is to stay) is dropped, and so is a state that
+cannot reach ``K`` cells even if every robot explored a new cell on every remaining transition its
+battery still allows. Per mode, for "``K`` cells by ``t_D``" (:meth:`_Search.reaches_by`):
+
+- ``"trt"``: the fixed draw is reserved to ``t_N``.
+- ``"completion"``: a plan with ``K`` cells at ``t_D`` and charged to ``t_D`` is a ``"trt"`` plan on
+  the horizon ``t_1..t_D``, so the fixed draw is reserved to ``t_D``. Such a plan stopped at its
+  completion instant ``t_c <= t_D`` is a ``"completion"`` plan (less is charged), and a
+  ``"completion"`` plan with ``t_c = t_D`` is such a plan; so the first ``D`` that succeeds, trying
+  ``D = 1, 2, ...``, is the minimal completion instant.
+- ``"last_move"``: at each transition an active robot may power down instead of moving or staying;
+  from then on it stays and draws nothing. A plan's robots powering down at their ends ``t_{e_r}``
+  is such a search path; conversely a robot of a search path that powers down at ``t_p`` moves only
+  before ``t_p``, so ``e_r <= p`` and the specification charges it at most as the search did. The
+  reserve is 0 (powering down is always possible), and each new cell costs at least the fixed draw
+  too, since the robot entering it is active. A powered-down robot's cell is already explored and
+  its battery and cell never matter again, so it leaves the state: the state keeps the active
+  robots only (that is its active flag), and the Pareto fronts compare the active robots' batteries.
 """
 
 from __future__ import annotations
@@ -48,12 +80,15 @@ from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
 from itertools import combinations_with_replacement, pairwise, product
-from typing import Any
+from typing import Any, Literal, get_args
 
 from app.planner.types.profiles import EnergyProfile, builtin_profiles
 from app.planner.types.scenario import RectangleArea, RectangleObstacle, Scenario, parse_scenario
 
 Cell = tuple[int, int]  # (col, row)
+
+EnergyHorizon = Literal["trt", "completion", "last_move"]
+ENERGY_HORIZONS: tuple[EnergyHorizon, ...] = get_args(EnergyHorizon)
 
 # Floating tolerance of the energy model only (the counts are exact, see ``dec``): sums of float
 # energies are not exact, so a battery within 1e-9 * capacity below zero counts as zero.
@@ -142,6 +177,7 @@ class Spec:
     profile: EnergyProfile
     total_fleet_size: int
     epoch_exact: Fraction  # epoch_s as an exact fraction (epoch_s is its nearest float)
+    energy_horizon: EnergyHorizon = "trt"  # which transitions are charged (module docstring)
 
     @property
     def battery_eps(self) -> float:
@@ -180,6 +216,17 @@ def resolve_profile(scenario: Scenario) -> EnergyProfile:
     if isinstance(profile, EnergyProfile):
         return profile
     return builtin_profiles()[profile]
+
+
+def read_energy_horizon(scenario: Scenario) -> EnergyHorizon:
+    """The scenario's ``energy_horizon`` ("trt" when the field is absent or unset)."""
+    value = getattr(scenario, "energy_horizon", None)
+    if value is None:
+        return "trt"
+    for mode in ENERGY_HORIZONS:
+        if value == mode:
+            return mode
+    raise ValueError(f"energy_horizon: one of {ENERGY_HORIZONS}, got {value!r}")
 
 
 def build_grid(scenario: Scenario) -> SpecGrid:
@@ -266,15 +313,21 @@ def build_spec(scenario_in: Scenario | Mapping[str, Any]) -> Spec:
         profile=profile,
         total_fleet_size=scenario.fleet.available,
         epoch_exact=epoch_exact,
+        energy_horizon=read_energy_horizon(scenario),
     )
 
 
 # --- the exhaustive search --------------------------------------------------------------------
 
-# A state's key: (explored bitmask, robot cell indices sorted). Its value: the Pareto-maximal battery
-# vectors, each aligned with the sorted cells and descending among robots on the same cell.
+# A state's key: (explored bitmask, cell indices of the robots still drawing power, sorted). Its
+# value: the Pareto-maximal battery vectors, each aligned with the sorted cells and descending among
+# robots on the same cell. Only "last_move" ever drops a robot from the key (it powered down).
 _Key = tuple[int, tuple[int, ...]]
 _Bats = tuple[float, ...]
+# One robot's choice for one transition: (destination index or _OFF, battery left, upper bound on
+# the new cells it adds from here on, this transition's included).
+_Option = tuple[int, float, int]
+_OFF = -1  # "last_move": the robot powers down (it stays where it is and draws nothing from now on)
 
 
 def _dominates(a: _Bats, b: _Bats) -> bool:
@@ -293,6 +346,7 @@ class _Search:
     def __init__(self, spec: Spec, robots: int) -> None:
         self.spec = spec
         self.robots = robots
+        self.mode = spec.energy_horizon
         grid = spec.grid
         self.cells = list(grid.free)
         self.index = {c: i for i, c in enumerate(self.cells)}
@@ -310,34 +364,46 @@ class _Search:
                     )
                 )
             self.options.append(opts)
+        # The least one new cell costs beyond the reserve: the exploring move's motion (a straight
+        # move is the cheapest) and sensing. In "last_move" the reserve is 0, and the robot making
+        # the move is active in that transition, so it pays that transition's fixed draw as well.
         self.min_explore_j = energy.move_j + min(energy.sense_j.values())
+        if self.mode == "last_move":
+            self.min_explore_j += energy.fixed_j
         self.eps = spec.battery_eps
 
-    def _reserve(self, instant: int) -> float:
-        """Battery needed at ``instant`` to stay put until t_N (staying is the cheapest move)."""
-        return (self.spec.instants - instant) * self.spec.energy.fixed_j
+    def _reserve(self, instant: int, deadline: int) -> float:
+        """Battery a robot needs at ``instant`` for the fixed draw no plan avoids: staying (the
+        cheapest transition) until t_N ("trt"); until ``deadline`` ("completion": the mission, and
+        its charging, ends there at the latest); nothing ("last_move": it can power down now)."""
+        fixed = self.spec.energy.fixed_j
+        if self.mode == "trt":
+            return (self.spec.instants - instant) * fixed
+        if self.mode == "completion":
+            return (deadline - instant) * fixed
+        return 0.0
 
     def _cap(self, bat: float, instant: int, deadline: int) -> int:
         """Most new cells one robot with battery ``bat`` at ``instant`` can still explore by
-        ``deadline``: at most one per transition, and each exploring move costs at least
-        ``P_motion + min(P_SEN + P_TX)`` (times epoch_s) beyond the fixed draw reserved to t_N."""
-        spare = bat - self._reserve(instant) + self.eps
+        ``deadline``: at most one per transition, and each costs at least ``min_explore_j`` beyond
+        the reserve."""
+        spare = bat - self._reserve(instant, deadline) + self.eps
         return min(deadline - instant, max(0, math.floor(spare / self.min_explore_j)))
 
     def _successors(
         self, key: _Key, bats: _Bats, instant: int, target: int, deadline: int
     ) -> Iterator[tuple[_Key, _Bats]]:
         explored, positions = key
-        need = self._reserve(instant + 1) - self.eps
+        need = self._reserve(instant + 1, deadline) - self.eps
         missing = target - explored.bit_count()
         # Robots on the same cell with the same battery are interchangeable: choose a multiset.
         groups: dict[tuple[int, float], int] = {}
         for pos, bat in zip(positions, bats, strict=True):
             groups[(pos, bat)] = groups.get((pos, bat), 0) + 1
-        # Per option: (dst, battery left, upper bound on the new cells this robot adds from here).
-        scored: list[tuple[int, list[tuple[int, float, int]]]] = []
+        scored: list[tuple[int, list[_Option]]] = []
         for (pos, bat), count in groups.items():
-            opts: list[tuple[int, float, int]] = []
+            # Powering down adds no cell and leaves the battery where it is (>= 0): always allowed.
+            opts: list[_Option] = [(_OFF, bat, 0)] if self.mode == "last_move" else []
             for dst, move_j, sense_j in self.options[pos]:
                 fresh = not explored >> dst & 1
                 left = bat - (move_j + sense_j if fresh else move_j)
@@ -352,13 +418,16 @@ class _Search:
         total_best = sum(count * b for (count, _), b in zip(scored, best, strict=True))
         if total_best < missing:
             return
-        per_group: list[list[tuple[tuple[int, float, int], ...]]] = []
+        per_group: list[list[tuple[_Option, ...]]] = []
         for (count, opts), b in zip(scored, best, strict=True):
             floor_u = missing - (total_best - b)
             kept = [o for o in opts if o[2] >= floor_u]
             per_group.append(list(combinations_with_replacement(kept, count)))
         for combo in product(*per_group):
-            robots = sorted((r for group in combo for r in group), key=lambda r: (r[0], -r[1]))
+            # A powered-down robot leaves the state (module docstring): its cell is explored
+            # already, and neither its cell nor its battery can matter again.
+            active = (r for group in combo for r in group if r[0] != _OFF)
+            robots = sorted(active, key=lambda r: (r[0], -r[1]))
             new_explored = explored
             for r in robots:
                 new_explored |= 1 << r[0]
@@ -368,11 +437,13 @@ class _Search:
             )
 
     def reaches_by(self, target: int, deadline: int) -> bool:
-        """Whether some joint plan, battery feasible until t_N, has ``target`` cells explored at
-        instant ``deadline``."""
+        """Whether some joint plan has ``target`` cells explored at instant ``deadline``, its
+        batteries ``>= 0`` throughout under the mode's charging, the mission ending at ``deadline``
+        at the latest: every transition to t_N ("trt"), every transition to ``deadline``
+        ("completion"), each robot's transitions until it powers down ("last_move")."""
         start = self.index[self.spec.grid.start]
         battery = self.spec.energy.battery_j
-        if battery < self._reserve(1) - self.eps:
+        if battery < self._reserve(1, deadline) - self.eps:
             return False
         if target <= 1:
             return True
@@ -383,6 +454,9 @@ class _Search:
                 for bats in fronts:
                     for new_key, new_bats in self._successors(key, bats, instant, target, deadline):
                         have = new_key[0].bit_count()
+                        # "trt", "last_move": reached before the deadline, the plan goes on staying
+                        # (the reserve pays for it) or powered down. "completion": it is charged to
+                        # the deadline, which is more than stopping now charges.
                         if have >= target:
                             return True
                         bound = sum(self._cap(b, instant + 1, deadline) for b in new_bats)
@@ -394,9 +468,10 @@ class _Search:
         return False
 
     def first_instant_reaching(self, target: int) -> int | None:
-        """Smallest instant j at which some joint plan, battery feasible until t_N, has
-        ``target`` cells explored (None if none by t_N). Deadlines are tried in increasing order
-        so that the counting bound prunes hard."""
+        """Smallest instant j at which some joint plan has ``target`` cells explored, under the
+        mode's charging (None if none by t_N). Deadlines are tried in increasing order so that the
+        counting bound prunes hard; in "completion" the order also makes the first success the
+        minimal completion instant (module docstring)."""
         earliest = 1 + math.ceil(max(0, target - 1) / self.robots)
         for deadline in range(earliest, self.spec.instants + 1):
             if self.reaches_by(target, deadline):
@@ -405,7 +480,8 @@ class _Search:
 
 
 def solve_exhaustively(scenario: Scenario | Mapping[str, Any]) -> OracleAnswer:
-    """Algorithm 1 by exhaustive search: the minimal fleet size, then the minimal completion."""
+    """Algorithm 1 by exhaustive search, under the scenario's energy horizon: the minimal fleet
+    size, then the minimal completion."""
     spec = build_spec(scenario)
     target = spec.required_cells
     free = len(spec.grid.free)
@@ -431,8 +507,11 @@ def solve_exhaustively(scenario: Scenario | Mapping[str, Any]) -> OracleAnswer:
 
 
 def max_explored_cells(spec: Spec, robots: int) -> int:
-    """Most cells ``robots`` robots can have explored at t_N, battery feasible throughout (0 when
-    the battery cannot even pay the horizon's fixed draw)."""
+    """Most cells ``robots`` robots can have explored at t_N when meeting the target does not end
+    the mission (as when it is never met: the figure the fleet search reports), under the mode's
+    charging: "completion" then charges every transition, as "trt" does; "last_move" lets each
+    robot power down after its last move. 0 when the battery cannot even pay the horizon's fixed
+    draw ("trt" and "completion"; a "last_move" robot can always power down at t_1)."""
     search = _Search(spec, robots)
     for target in range(len(spec.grid.free), 0, -1):
         if search.reaches_by(target, spec.instants):

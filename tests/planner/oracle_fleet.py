@@ -60,7 +60,7 @@ from itertools import combinations_with_replacement, groupby, product
 from typing import Any, Literal
 
 from app.planner.types.profiles import builtin_profiles
-from tests.planner.oracle import Cell, SpecEnergy, SpecGrid, _dominates, build_spec, dec
+from tests.planner.oracle import Cell, EnergyHorizon, SpecEnergy, SpecGrid, _dominates, build_spec, dec
 
 Objective = Literal["robots", "cost"]
 Composition = tuple[int, ...]
@@ -326,6 +326,7 @@ class FleetSetup:
     required_cells: int  # K
     epoch_exact: Fraction
     target_response_time_s: Fraction
+    energy_horizon: EnergyHorizon = "trt"
 
     @property
     def kinds(self) -> tuple[RobotKind, ...]:
@@ -442,7 +443,16 @@ def read_fleet_scenario(doc: Mapping[str, Any]) -> FleetSetup:
         required_cells=spec.required_cells,
         epoch_exact=spec.epoch_exact,
         target_response_time_s=dec(_number(doc["target_response_time_s"], "target_response_time_s")),
+        energy_horizon=spec.energy_horizon,
     )
+
+
+def _charged_to_t_n(setup: FleetSetup) -> None:
+    """The joint search charges every transition to t_N: the "trt" energy horizon only (the other
+    horizons are in :mod:`tests.planner.oracle`, for one profile and one start)."""
+    if setup.energy_horizon != "trt":
+        mode = setup.energy_horizon
+        raise NotImplementedError(f"the fleet oracle handles energy_horizon 'trt' only, not {mode!r}")
 
 
 def _launched(setup: FleetSetup, counts: Composition) -> list[Robot]:
@@ -475,6 +485,7 @@ class FleetAnswer:
 
 
 def fleet_problem(setup: FleetSetup, counts: Composition) -> JointProblem:
+    _charged_to_t_n(setup)
     return JointProblem(
         grid=setup.grid,
         kinds=setup.kinds,
@@ -628,6 +639,7 @@ def read_replan(
 
 
 def replan_problem(rs: ReplanSetup, added: Composition) -> JointProblem:
+    _charged_to_t_n(rs.fleet)
     return JointProblem(
         grid=rs.fleet.grid,
         kinds=rs.fleet.kinds,

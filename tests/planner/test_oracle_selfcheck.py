@@ -13,12 +13,15 @@ from __future__ import annotations
 
 import math
 import random
+from functools import cache
 from itertools import product
 from typing import Any
 
 import pytest
 
 from tests.planner.oracle import (
+    ENERGY_HORIZONS,
+    EnergyHorizon,
     OracleAnswer,
     Spec,
     _Search,
@@ -297,40 +300,72 @@ def test_min_completion_with_more_robots_than_needed() -> None:
 
 
 def naive(spec: Spec, robots: int) -> tuple[int | None, int]:
-    """(minimal completion or None, most cells explored at t_N) by enumerating every joint path."""
+    """(minimal completion or None, most cells explored at t_N when meeting the target does not end
+    the mission) by enumerating every joint path (no symmetry, no dominance), under the energy
+    horizon. A branch is cut only when some robot has already been charged more than its battery:
+    charges are never refunded, and batteries only fall.
+
+    Charging, by the oracle's docstring: "trt" and "completion" charge every transition in full
+    ("completion" stops at the completion instant: its plan is the walk up to there, standing still
+    after). "last_move" charges moves at once and the fixed draw of a stay only when the robot moves
+    again later (``pending``): a robot pays the fixed draw up to its last move and nothing after.
+    """
     grid, energy, n, k = spec.grid, spec.energy, spec.instants, spec.required_cells
-    eps = spec.battery_eps
+    mode = spec.energy_horizon
+    budget = energy.battery_j + spec.battery_eps
     moves = {c: [c, *(o for o, _ in grid.neighbours(c))] for c in grid.free}
     best_completion: int | None = None
     best_cells = -1
 
     def walk(
-        t: int, cells: tuple[Any, ...], bats: tuple[float, ...], seen: frozenset[Any], hit: int | None
+        t: int,
+        cells: tuple[Any, ...],
+        spent: tuple[float, ...],
+        pending: tuple[float, ...],
+        seen: frozenset[Any],
+        hit: int | None,
     ) -> None:
         nonlocal best_completion, best_cells
+        # The target met at t_t ends a "completion" or "last_move" mission here, having drawn
+        # ``spent`` (within the batteries); a "trt" plan has to last to t_N.
+        ends = t == n or (mode != "trt" and hit == t - 1)
+        if ends and hit is not None and (best_completion is None or hit < best_completion):
+            best_completion = hit
         if t == n:
             best_cells = max(best_cells, len(seen))
-            if hit is not None and (best_completion is None or hit < best_completion):
-                best_completion = hit
             return
         for nxt in product(*(moves[c] for c in cells)):
-            new_bats = tuple(
-                b - energy.transition_j(c, d, d in seen) for b, c, d in zip(bats, cells, nxt, strict=True)
-            )
-            if min(new_bats) < -eps:
+            steps = [energy.transition_j(c, d, d in seen) for c, d in zip(cells, nxt, strict=True)]
+            if mode == "last_move":
+                moved = [d != c for c, d in zip(cells, nxt, strict=True)]
+                charged = zip(spent, pending, steps, moved, strict=True)
+                new_spent = tuple(s + p + x if m else s for s, p, x, m in charged)
+                waiting = zip(pending, steps, moved, strict=True)
+                new_pending = tuple(0.0 if m else p + x for p, x, m in waiting)
+            else:
+                new_spent = tuple(s + x for s, x in zip(spent, steps, strict=True))
+                new_pending = pending
+            if max(new_spent) > budget:
                 continue
             new_seen = seen | set(nxt)
             new_hit = hit if hit is not None or len(new_seen) < k else t
-            walk(t + 1, nxt, new_bats, new_seen, new_hit)
+            walk(t + 1, nxt, new_spent, new_pending, new_seen, new_hit)
 
     start = grid.start
-    battery = energy.battery_j
-    seen0 = frozenset({start})
-    walk(1, (start,) * robots, (battery,) * robots, seen0, 0 if k <= 1 else None)
+    zeros = (0.0,) * robots
+    walk(1, (start,) * robots, zeros, zeros, frozenset({start}), 0 if k <= 1 else None)
     return best_completion, max(best_cells, 0)
 
 
-def random_instance(seed: int) -> tuple[dict[str, Any], int]:
+# Batteries of the random instances. TIGHT_BATTERIES has as many values, so an instance drawn with
+# them is the same instance but for its battery (``rng.choice`` draws the same index): small enough
+# that what the energy horizon leaves uncharged decides feasibility more often.
+BATTERIES = (100, 140, 160, 180, 200, 230, 260, 300, 350, 1000)
+TIGHT_BATTERIES = (60, 80, 100, 120, 140, 150, 160, 180, 200, 220)
+FAMILIES = {"drawn": BATTERIES, "tight": TIGHT_BATTERIES}
+
+
+def random_instance(seed: int, batteries: tuple[int, ...] = BATTERIES) -> tuple[dict[str, Any], int]:
     """A random tiny instance small enough for :func:`naive` (at most ~50k joint paths)."""
     rng = random.Random(seed)
     robots, n, cols, rows = rng.choice(
@@ -345,7 +380,7 @@ def random_instance(seed: int) -> tuple[dict[str, Any], int]:
     )
     cells = [(c, r) for r in range(rows) for c in range(cols)]
     blocked = [list(c) for c in cells[1:] if rng.random() < 0.2]
-    battery = float(rng.choice([100, 140, 160, 180, 200, 230, 260, 300, 350, 1000]))
+    battery = float(rng.choice(batteries))
     data = scenario(
         cols * 10,
         rows * 10,
@@ -361,12 +396,37 @@ def random_instance(seed: int) -> tuple[dict[str, Any], int]:
     return data, robots
 
 
+@cache
+def naive_answer(seed: int, family: str, horizon: EnergyHorizon) -> tuple[int | None, int]:
+    data, robots = random_instance(seed, FAMILIES[family])
+    return naive(build_spec({**data, "energy_horizon": horizon}), robots)
+
+
+@pytest.mark.parametrize("horizon", ENERGY_HORIZONS)
+@pytest.mark.parametrize("family", FAMILIES)
 @pytest.mark.parametrize("seed", range(500))
-def test_oracle_matches_naive_enumeration(seed: int) -> None:
-    data, robots = random_instance(seed)
-    spec = build_spec(data)
-    want_completion, want_cells = naive(spec, robots)
+def test_oracle_matches_naive_enumeration(seed: int, family: str, horizon: EnergyHorizon) -> None:
+    data, robots = random_instance(seed, FAMILIES[family])
+    spec = build_spec({**data, "energy_horizon": horizon})
     search = _Search(spec, robots)
     instant = search.first_instant_reaching(spec.required_cells)
     got_completion = None if instant is None else instant - 1
-    assert (got_completion, max_explored_cells(spec, robots)) == (want_completion, want_cells)
+    want = naive_answer(seed, family, horizon)
+    assert (got_completion, max_explored_cells(spec, robots)) == want, f"{family} seed {seed}, {horizon}"
+
+
+def test_random_instances_tell_the_energy_horizons_apart() -> None:
+    """The naive check above has teeth for the new horizons: on enough instances "completion"
+    changes trt's minimal completion (or makes it feasible), and "last_move" changes completion's
+    answer or most cells; and the answers are ordered as the modes are nested."""
+    changed = {"completion": 0, "last_move": 0}
+    for family in FAMILIES:
+        for seed in range(500):
+            trt, completion, last_move = (naive_answer(seed, family, h) for h in ENERGY_HORIZONS)
+            changed["completion"] += completion != trt
+            changed["last_move"] += last_move != completion
+            where = f"{family} seed {seed}"
+            steps = [(a if a is not None else math.inf) for a, _ in (trt, completion, last_move)]
+            assert steps == sorted(steps, reverse=True), f"{where}: completions {steps}"
+            assert last_move[1] >= completion[1], f"{where}: most cells {completion}, {last_move}"
+    assert changed["completion"] >= 30 and changed["last_move"] >= 100, changed

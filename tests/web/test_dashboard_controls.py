@@ -1,11 +1,13 @@
 """The dashboard's other controls in a real browser against a real ``sarplan serve``: a polygon
 area drawn around a typed origin, two launch points (one taking at most one robot), a mixed
-fleet, a running mission canceled from its page, and an infeasible mission with its explanation
-("What would meet the target"). Every step is a screenshot in the ``artifacts`` folder.
+fleet, the energy horizon chosen in the form, a running mission canceled from its page, and an
+infeasible mission with its explanation ("What would meet the target"). Every step is a
+screenshot in the ``artifacts`` folder.
 """
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 from typing import Any
@@ -165,6 +167,38 @@ def test_a_mixed_fleet_chosen_in_the_form(page: Page, open_service: Service, art
     expect(summary).to_contain_text(f"1 wheeled + {composition['quadruped']} quadruped")
     expect(summary).to_contain_text(f"cost {plan['total_cost']:g}")
     shot(page, artifacts, "45-mixed-fleet-plan")
+    no_trouble(page)
+
+
+def test_the_energy_horizon_chosen_in_the_form(page: Page, open_service: Service, artifacts: Path) -> None:
+    new_mission_form(page, open_service.url)
+    fill(page, "/name", "recalled at completion")
+    horizon = page.get_by_label("Energy horizon")
+    # The paper's convention (eq. 8: the fixed draw to the last instant of TRT) is the default.
+    expect(horizon).to_have_value("trt")
+    expect(horizon.locator("option")).to_have_text(
+        ["To TRT (paper)", "To completion (recalled)", "To each robot's last move"]
+    )
+    horizon.select_option(label="To completion (recalled)")
+    expect(horizon).to_have_value("completion")
+    shot(page, artifacts, "49-energy-horizon-form")
+
+    with page.expect_request(lambda r: r.method == "POST" and r.url.endswith("/missions")) as posted:
+        mission_id, plan, _ = plan_and_wait(page, open_service.url)
+    sent = posted.value.post_data_json
+    assert sent["energy_horizon"] == "completion" and sent["connectivity"] == 8, sent
+    # The stored mission's scenario and its plan say so too.
+    assert plan["scenario"]["energy_horizon"] == "completion", plan["scenario"]
+    assert plan["energy_horizon"] == "completion"
+    assert plan["feasible"], plan["message"]
+    expect(page.locator(".summary [data-summary='energy-horizon']")).to_contain_text("Energy to completion")
+    shot(page, artifacts, "50-energy-horizon-plan")
+
+    # The form always sends the horizon, the default "trt" too: the JSON mode starts from it.
+    new_mission_form(page, open_service.url)
+    page.get_by_role("button", name="Paste scenario JSON").click()
+    assert json.loads(page.locator("#scenario-json").input_value())["energy_horizon"] == "trt"
+    assert mission_id in {m["id"] for m in httpx.get(f"{open_service.url}/missions").json()["items"]}
     no_trouble(page)
 
 

@@ -54,10 +54,23 @@ Several launch points, several kinds (the same proof, with these changes):
 - Robots of different kinds have different caps e_r(f). Slot i of (b) may hold any robot, so
   c_i(t) uses the largest e_r(g_i) of the trial's robots; and the sum over all robots is also
   at most sum_r min(t, e_r(1)), each robot's own energy bound.
+
+Energy horizons (:mod:`app.planner.compile.horizon`), the same proof with what each robot is
+sure to pay in (a):
+
+- "completion": every robot pays the fixed draw up to tau. For a bound at instant t <= tau, the
+  robot has paid fixed * t plus the moves and cells it made by t, so its cells by t are at most
+  e_t(f), the cap of the budget B - fixed * t. That bounds explored(t) for t <= tau only; past
+  tau the robots stay, so :meth:`ExplorationBound.explored_upper_bounds` returns the running
+  maximum, and once some robot cannot pay fixed * t no plan lasts to t.
+- "last_move": a robot is powered down after its last move, so it pays the fixed draw on every
+  transition with a move at least: each of its f - 1 + k moves costs fixed + straight, from the
+  whole battery.
 """
 
 from __future__ import annotations
 
+import bisect
 import itertools
 from dataclasses import dataclass, field
 
@@ -90,8 +103,8 @@ class _TeamParts:
     """g_1 <= ... <= g_R (:meth:`ExplorationBound.first_distances`)."""
     classes: list[_ClassCaps]
     """e(f) of each robot class of the team."""
-    own_caps: list[int]
-    """e_r(1) of each robot."""
+    own_caps: list[_ClassCaps]
+    """The caps of each robot's class (its e_r(1))."""
 
 
 def _team_key(team: tuple[Robot, ...]) -> _TeamKey:
@@ -145,6 +158,10 @@ class ExplorationBound:
         return all(self._survives(r.kind, r.battery_j) for r in self.team(robots))
 
     def _survives(self, kind: int, battery_j: float) -> bool:
+        """The robot can pay the fixed draw it owes when the mission lasts to t_N (the target
+        not met): to t_N, except under "last_move", where a robot is powered down at no cost."""
+        if self.instance.energy_horizon == "last_move":
+            return True
         energy = self.instance.kinds[kind].energy
         n = self.instance.instants
         return battery_j - energy.fixed_j * (n - 1) >= -battery_tolerance_j(energy)
@@ -226,8 +243,10 @@ class ExplorationBound:
             return used
         if gs is None:
             gs = parts.gs
-        caps = [0 if g is None or g > t else min(t - g + 1, max(e(g) for e in parts.classes)) for g in gs]
-        own = sum(min(t, cap) for cap in parts.own_caps)
+        caps = [
+            0 if g is None or g > t else min(t - g + 1, max(e.at(g, t) for e in parts.classes)) for g in gs
+        ]
+        own = sum(min(t, e.at(1, t)) for e in parts.own_caps)
         best = min(sum(caps), own)
         # C_t(f) + sum_{g_i < f} c_i(t): between two distinct g values the sum is constant and
         # C_t(f) falls with f, so only f = each g_i <= t, and f = t, need checking.
@@ -253,7 +272,7 @@ class ExplorationBound:
                 starts=starts,
                 gs=self._first_distances(len(team), starts.cum),
                 classes=[self._class_caps(k, b, starts.fixed) for k, b in classes],
-                own_caps=[self._class_caps(r.kind, r.battery_j, starts.fixed)(1) for r in team],
+                own_caps=[self._class_caps(r.kind, r.battery_j, starts.fixed) for r in team],
             )
             self._parts_cache[key] = parts
         return parts
@@ -270,7 +289,13 @@ class ExplorationBound:
         E(0) = L0,  E(t) = min(E(t-1) + R, U(t)),
 
         U the transit bound of the module docstring (which includes the reach, time and energy
-        bounds). All zero when some robot cannot pay the fixed draw up to t_N."""
+        bounds). All zero when some robot cannot pay the fixed draw up to t_N ("trt").
+
+        Under "completion" U(t) has the budget a robot has left at t (it pays the fixed draw up
+        to tau), so E(t) bounds explored(t) for t <= tau, and no plan has tau >= t once some
+        robot cannot pay the draw to t. Past tau the robots stay: explored(t) = explored(tau).
+        So the bound returned is the running maximum of E over the instants the robots last,
+        valid at every instant."""
         team = self.team(robots)
         key = _team_key(team)
         if key in self._cache:
@@ -279,12 +304,18 @@ class ExplorationBound:
         if not team:
             # Nobody in the field and nobody sent (a replan): what was explored before stays.
             bounds = [self._starts(team).base] * n
-        elif not self.team_survives(team):
+        elif not self.team_survives(team) and self.instance.energy_horizon != "completion":
             bounds = [0] * n
         else:
             bounds = [self.transit_bound(team, 0)]
+            caps = self._parts(team).own_caps
             for t in range(1, n):
+                if not all(e.lasts(t) for e in caps):
+                    bounds.extend([max(bounds)] * (n - t))
+                    break
                 bounds.append(min(bounds[-1] + len(team), self.transit_bound(team, t)))
+            if self.instance.energy_horizon == "completion":
+                bounds = list(itertools.accumulate(bounds, max))
         self._cache[key] = bounds
         return bounds
 
@@ -303,8 +334,16 @@ class ExplorationBound:
 class _ClassCaps:
     """e(f) for one robot class (kind and first battery): the most cells at distance >= f a
     robot can be the explorer of, after f - 1 transit moves, within the battery left above the
-    fixed draw (and at most one per transition). Computed once per f. The candidates are the
-    cells not explored at instant 0 for sure (``fixed``), each at distance max(1, d)."""
+    fixed draw (and at most one per transition). The candidates are the cells not explored at
+    instant 0 for sure (``fixed``), each at distance max(1, d).
+
+    The fixed draw depends on the energy horizon (:mod:`app.planner.compile.horizon`):
+    "trt" pays it on all N - 1 transitions, so the budget is B - fixed (N - 1); "completion" on
+    the transitions up to the completion instant tau, so a bound at instant t <= tau has the
+    budget B - fixed t (``at(f, t)``); "last_move" at least on every transition with a move
+    (a robot is powered down only after its last one), so each of the f - 1 + k moves costs
+    fixed + straight and the budget is B. For each f the cheapest cells' cumulative costs are
+    computed once; a cap is then one bisection."""
 
     def __init__(
         self,
@@ -316,26 +355,60 @@ class _ClassCaps:
     ) -> None:
         n = instance.instants
         self.instants = n
-        self.energy = energy
-        self.budget_j = battery_j - energy.fixed_j * (n - 1) + battery_tolerance_j(energy)
+        self.horizon = instance.energy_horizon
+        self.fixed_j = energy.fixed_j
+        self.step_j = energy.move_straight_j + (energy.fixed_j if self.horizon == "last_move" else 0.0)
+        tolerance = battery_tolerance_j(energy)
+        self.battery_j = battery_j + tolerance
+        if self.horizon == "trt":
+            self.budget_j = battery_j - energy.fixed_j * (n - 1) + tolerance
+        else:
+            self.budget_j = self.battery_j
         self.by_cost = sorted(
             (energy.explore_j[c], max(1, d)) for c, d in enumerate(dist) if 0 <= d <= n - 1 and c not in fixed
         )
         self.known: dict[int, int] = {}
+        self._sums: dict[int, list[float]] = {}
+
+    def _totals(self, f: int) -> list[float]:
+        """The energy of f - 1 transit moves and then the k + 1 cheapest cells at distance >= f
+        entered, for each k (non-decreasing)."""
+        totals = self._sums.get(f)
+        if totals is None:
+            step = self.step_j
+            spent = step * (f - 1)
+            totals = []
+            for cost, d in self.by_cost:
+                if d >= f:
+                    totals.append(spent + step + cost)
+                    spent += step + cost
+            self._sums[f] = totals
+        return totals
+
+    def _cap(self, f: int, budget_j: float) -> int:
+        return max(0, min(self.instants - f, bisect.bisect_right(self._totals(f), budget_j)))
 
     def __call__(self, f: int) -> int:
+        """e(f) over the whole horizon (for "completion", the most over every instant)."""
         if f not in self.known:
-            step = self.energy.move_straight_j
-            spent = step * (f - 1)
-            k = 0
-            for cost, d in self.by_cost:
-                if k >= self.instants - f or spent + step + cost > self.budget_j:
-                    break
-                if d >= f:
-                    spent += step + cost
-                    k += 1
-            self.known[f] = k
+            if self.horizon == "completion":
+                times = range(f, self.instants)
+                self.known[f] = max((min(t - f + 1, self.at(f, t)) for t in times), default=0)
+            else:
+                self.known[f] = self._cap(f, self.budget_j)
         return self.known[f]
+
+    def at(self, f: int, t: int) -> int:
+        """e(f) for the cells a robot explores by instant t <= tau (what its battery pays by
+        then; the time cap t - f + 1 is the caller's)."""
+        if self.horizon != "completion":
+            return self(f)
+        return self._cap(f, self.battery_j - self.fixed_j * t)
+
+    def lasts(self, t: int) -> bool:
+        """Whether the robot can pay the fixed draw it owes by instant t (for "completion", every
+        robot pays it up to the completion instant)."""
+        return self.horizon != "completion" or self.battery_j - self.fixed_j * t >= 0
 
 
 def exploration_bound(instance: Instance) -> ExplorationBound:
@@ -354,7 +427,7 @@ def describe_infeasibility(bound: ExplorationBound, instance: Instance, robots: 
     n, k = instance.instants, instance.required_cells
     count = len(team)
     for robot in team:
-        if not bound.team_survives((robot,)):
+        if instance.energy_horizon == "trt" and not bound.team_survives((robot,)):
             e = instance.kinds[robot.kind].energy
             whose = f" of profile {instance.kinds[robot.kind].name!r}" if len(instance.kinds) > 1 else ""
             return (

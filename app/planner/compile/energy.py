@@ -46,11 +46,12 @@ class EnergyModel:
             return 0.0
         return self.move_diagonal_j if grid.is_diagonal(i, j) else self.move_straight_j
 
-    def transition_j(self, grid: Grid, i: int, j: int, explores: bool) -> float:
+    def transition_j(self, grid: Grid, i: int, j: int, explores: bool, fixed: bool = True) -> float:
         """Eq. 8: the energy of one transition from cell i to cell j, which ``explores`` (j was
-        not explored at the previous instant): the fixed draw, the motion, the sensing and
+        not explored at the previous instant): the fixed draw (unless not ``fixed``: past the
+        robot's energy horizon, :mod:`app.planner.compile.horizon`), the motion, the sensing and
         transmission. The one place the sum of eq. 8 is written."""
-        cost = self.fixed_j + self.move_j(grid, i, j)
+        cost = (self.fixed_j if fixed else 0.0) + self.move_j(grid, i, j)
         if explores:
             cost += self.explore_j[j]
         return cost

@@ -19,7 +19,14 @@ from app.planner.compile.robots import Composition, LaunchPoint, Robot, RobotKin
 from app.planner.types.errors import FieldIssue, InvalidScenarioError, LimitExceededError, PlannerError
 from app.planner.types.limits import PlannerLimits
 from app.planner.types.profiles import EnergyProfile, builtin_profiles
-from app.planner.types.scenario import FleetObjective, MixedFleet, Scenario, StartPoint, check_input_sizes
+from app.planner.types.scenario import (
+    EnergyHorizon,
+    FleetObjective,
+    MixedFleet,
+    Scenario,
+    StartPoint,
+    check_input_sizes,
+)
 from app.planner.types.timebase import exact, instants, required_cells, seconds
 
 
@@ -56,6 +63,11 @@ class Instance:
     def time_s(self, t: int) -> float:
         """Seconds from deployment of 0-based instant t."""
         return float(self.time_offset + t * self.epoch) if self.time_offset else seconds(t, self.epoch)
+
+    @property
+    def energy_horizon(self) -> EnergyHorizon:
+        """Until when robots draw their fixed power (:mod:`app.planner.compile.horizon`)."""
+        return self.scenario.energy_horizon
 
     @property
     def objective(self) -> FleetObjective:

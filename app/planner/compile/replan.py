@@ -167,7 +167,13 @@ def build_replan(
         except InvalidScenarioError as exc:
             issues.extend(exc.issues)
             continue
-        if battery < energy.fixed_j * (n - 1) - battery_tolerance_j(energy):
+        # A robot that cannot pay the fixed draw to t_N is in no plan under "trt", nor under
+        # "completion" (it would oblige the mission to end before its battery does); under
+        # "last_move" it is powered down after its last move, at no cost.
+        lasts = base.energy_horizon == "last_move" or (
+            battery >= energy.fixed_j * (n - 1) - battery_tolerance_j(energy)
+        )
+        if not lasts:
             cannot_last.append(report.robot_id)
             seen_by_lost.add(cell)  # it was there: its cell is explored
             continue

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 from app.planner.compile.energy import EnergyModel, battery_tolerance_j
 from app.planner.compile.grid import Grid
+from app.planner.compile.horizon import charged_transitions, completion_instant, end_at_completion
 from app.planner.compile.instance import Instance
 from app.planner.compile.robots import Robot
 from app.planner.types.errors import SolverFailure
@@ -49,11 +50,14 @@ def replay(
     batteries_j: Sequence[float] | None = None,
     explored_at_start: frozenset[int] = frozenset(),
     instants: int | None = None,
+    charged: Sequence[int] | None = None,
 ) -> Replay:
     """Apply eqs. 4-6 and 8 to joint paths (paths[r][t] = cell index at instant t); robot r
     draws on ``energies[r]`` (one model for all robots when one is given) from
     ``batteries_j[r]`` (default: each model's full battery); ``explored_at_start`` is explored
-    at the first instant besides the robots' cells (replanning)."""
+    at the first instant besides the robots' cells (replanning). Robot r pays the fixed draw on
+    its first ``charged[r]`` transitions (default all: the paper's energy horizon; see
+    :mod:`app.planner.compile.horizon`)."""
     n = len(paths[0]) if paths else (instants or 1)
     models = list(energies) if len(energies) == len(paths) else [energies[0]] * len(paths)
     start_j = list(batteries_j) if batteries_j is not None else [e.battery_j for e in models]
@@ -61,12 +65,13 @@ def replay(
     counts = [len(explored)]
     battery = [[b] for b in start_j]
     firsts = [0] * len(paths)
+    ends = list(charged) if charged is not None else [n - 1] * len(paths)
     for t in range(n - 1):
         entered: set[int] = set()
         for r, path in enumerate(paths):
             c, c2 = path[t], path[t + 1]
             explores = c2 not in explored
-            cost = models[r].transition_j(grid, c, c2, explores)
+            cost = models[r].transition_j(grid, c, c2, explores, fixed=t < ends[r])
             firsts[r] += explores
             entered.add(c2)
             battery[r].append(battery[r][-1] - cost)
@@ -94,6 +99,10 @@ class Solution:
         """Replay ``paths`` of ``robots`` (default: as many robots of the fleet's one kind, from
         its one start); whether they respect the batteries is in ``battery_ok``.
 
+        Under an energy horizon that ends the mission at completion, the paths are first cut
+        there (every robot stays after tau), and each robot pays the fixed draw on its charged
+        transitions only (:mod:`app.planner.compile.horizon`).
+
         Paths that start where their robot may not, overfill a launch point or jump are not
         paths of the model at all: SolverFailure."""
         grid = instance.grid
@@ -110,7 +119,14 @@ class Solution:
         _check_launch_limits(instance, paths, robots)
         energies = [instance.kinds[robot.kind].energy for robot in robots]
         starts_j = [robot.battery_j for robot in robots]
-        rep = replay(grid, energies, paths, starts_j, instance.explored_at_start, instance.instants)
+        horizon = instance.energy_horizon
+        charged = None
+        if horizon != "trt" and paths:
+            counts = [len(s) for s in explored_sets(paths, instance.explored_at_start)]
+            tau = completion_instant(counts, instance.required_cells)
+            paths = end_at_completion(paths, tau)
+            charged = charged_transitions(horizon, paths, tau)
+        rep = replay(grid, energies, paths, starts_j, instance.explored_at_start, instance.instants, charged)
         battery_ok = all(
             min(series) >= -(_BATTERY_TOL_J + battery_tolerance_j(energy))
             for series, energy in zip(rep.battery_j, energies, strict=True)

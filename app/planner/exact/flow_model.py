@@ -188,19 +188,39 @@ def add_fleet_energy(m: pyo.ConcreteModel, fx: FlowIndex, instance: Instance) ->
             <= R (B_max - (P_RX + P_idle) dt (N - 1)).
 
     The fleet's batteries are pooled, so a solution may run one robot dry (the decomposed paths
-    are replayed; :func:`energy_cannot_bind` says when that cannot happen)."""
+    are replayed; :func:`energy_cannot_bind` says when that cannot happen).
+
+    The fixed draw follows the energy horizon (:mod:`app.planner.compile.horizon`): every robot
+    pays it on the N - 1 transitions ("trt"), on the transitions while d_t = 1 ("completion",
+    with eq. 7's d; the "coverage" objective never meets the target, so on all), or at least on
+    every transition with a move ("last_move": moves cost fixed + motion, from R B_max). The
+    last is a relaxation of the per-robot charge, as the pooling is."""
     if not m.SENSE:
         return
     energy, grid = instance.kinds[fx.team[0].kind].energy, instance.grid
     battery_j = fx.team[0].battery_j
+    horizon = instance.energy_horizon
+    per_move = energy.fixed_j if horizon == "last_move" else 0.0
     fx.stop.check()
     motion = sum(
-        polled_terms(fx.stop, (energy.move_j(grid, c, j) * m.z[t, c, j] for (t, c, j) in fx.arcs if c != j))
+        polled_terms(
+            fx.stop,
+            ((energy.move_j(grid, c, j) + per_move) * m.z[t, c, j] for (t, c, j) in fx.arcs if c != j),
+        )
     )
     sensing = sum(polled_terms(fx.stop, (energy.explore_j[c] * m.s[t, c] for (t, c) in m.SENSE)))
-    m.fleet_energy = pyo.Constraint(
-        expr=motion + sensing <= fx.robots * (battery_j - energy.fixed_j * (fx.instants - 1))
-    )
+    if horizon == "trt" or (horizon == "completion" and not hasattr(m, "d")):
+        fixed: object = fx.robots * energy.fixed_j * (fx.instants - 1)
+    elif horizon == "completion":
+        fixed = fx.robots * energy.fixed_j * sum(m.d[t] for t in range(fx.instants - 1))
+    else:
+        fixed = 0.0
+    if horizon == "trt":
+        m.fleet_energy = pyo.Constraint(
+            expr=motion + sensing <= fx.robots * (battery_j - energy.fixed_j * (fx.instants - 1))
+        )
+    else:
+        m.fleet_energy = pyo.Constraint(expr=motion + sensing + fixed <= fx.robots * battery_j)
 
 
 def add_frontier(m: pyo.ConcreteModel, fx: FlowIndex, bound: ExplorationBound) -> None:
@@ -229,6 +249,10 @@ def build_flow_model(
     stop.check()
     fx = _flow_index(instance, team, stop)
     m = pyo.ConcreteModel(name=f"RP_flow_R{len(team)}")
+
+    def energy() -> None:
+        add_fleet_energy(m, fx, instance)
+
     families: list[Callable[[], None]] = [
         lambda: add_arc_flow(m, fx),
         lambda: add_flow_conservation(m, fx),
@@ -241,14 +265,17 @@ def build_flow_model(
         lambda: add_sensing_upper(m, fx),
         lambda: add_exploration_count_cut(m, fx, sensed_by_instant(m.SENSE, instant_at=0)),
         lambda: add_exploring_cap(m, fx, bound),
-        lambda: add_fleet_energy(m, fx, instance),
+        *([energy] if instance.energy_horizon != "completion" else []),
         lambda: add_frontier(m, fx, bound),
+        lambda: add_objective(m, fx, bound, instance.required_cells, objective),
     ]
+    if instance.energy_horizon == "completion":
+        # The fleet's energy charges eq. 7's d_t, which the objective's family declares: last.
+        families.append(energy)
     for add in families:
         stop.check()
         add()
     stop.check()
-    add_objective(m, fx, bound, instance.required_cells, objective)
     return m
 
 

@@ -15,13 +15,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import pyomo.environ as pyo
 
 from app.planner.compile.bounds import ExplorationBound
+from app.planner.compile.horizon import charged_transitions, completion_instant
 from app.planner.compile.instance import Instance
 from app.planner.compile.robots import Robot
-from app.planner.compile.solution import explored_sets, replay
+from app.planner.compile.solution import Solution, explored_sets
 from app.planner.exact.constraints import (
     Arrivals,
     Objective,
@@ -197,10 +199,22 @@ def add_sensing_indicator(m: pyo.ConcreteModel, ix: ModelIndex) -> None:
 def add_battery(m: pyo.ConcreteModel, ix: ModelIndex, instance: Instance) -> None:
     """Eq. 8, in joules (powers times epoch_s), with robot r's kind's powers:
 
-    b[r,t+1] = b[r,t] - (P_RX + P_idle) dt - sum_{c != c'} P_move(c,c') dt x[r,t,c,c']
+    b[r,t+1] = b[r,t] - (P_RX + P_idle) dt h[r,t] - sum_{c != c'} P_move(c,c') dt x[r,t,c,c']
                - sum_c (P_SEN + P_TX(c)) dt s[r,t+1,c],     0 <= b[r,t] <= b[r,0],
 
-    b[r,0] = B_max (or the battery a robot in the field reported).
+    b[r,0] = B_max (or the battery a robot in the field reported). h[r,t] = 1 when transition t
+    is one of robot r's charged transitions (:mod:`app.planner.compile.horizon`):
+
+    - "trt": h = 1 (the paper's eq. 8);
+    - "completion": h[r,t] = d_t of eq. 7, 1 exactly while fewer than K cells are explored
+      (t < tau). A d_t of 1 past tau only charges more, and minimising eq. 9 sets it to 0; with
+      the "coverage" objective the target is not met, and h = 1;
+    - "last_move": h[r,t] = a[r,t] in [0, 1] with a[r,t] >= a[r,t+1] and a[r,t] >= the robot's
+      moves at t, sum_{c != c'} x[r,t,c,c']. So a[r,t] >= 1 up to the robot's last move, and it
+      may be 0 after; a continuous a is exact because a larger one only charges more.
+
+    Paths are cut at tau when read (the robots stay after it, which every mode allows), so
+    moves a model solution makes after tau cost nothing in the plan.
     """
     energies = [instance.kinds[robot.kind].energy for robot in ix.team]
     grid = instance.grid
@@ -217,13 +231,39 @@ def add_battery(m: pyo.ConcreteModel, ix: ModelIndex, instance: Instance) -> Non
         senses.setdefault((r, t), []).append(c)
     ix.stop.check()
 
+    charged = _charged_transitions(m, ix, instance, moves)
+
     def rule(m: pyo.ConcreteModel, r: int, t: int) -> object:
         energy = energies[r]
         motion = sum(cost * m.x[key] for key, cost in moves.get((r, t), []))
         sensing = sum(energy.explore_j[c] * m.s[r, t + 1, c] for c in senses.get((r, t + 1), []))
-        return m.b[r, t + 1] == m.b[r, t] - energy.fixed_j - motion - sensing
+        return m.b[r, t + 1] == m.b[r, t] - energy.fixed_j * charged(r, t) - motion - sensing
 
     m.battery = pyo.Constraint(range(ix.robots), range(ix.instants - 1), rule=polled(ix.stop, rule))
+
+
+def _charged_transitions(
+    m: pyo.ConcreteModel,
+    ix: ModelIndex,
+    instance: Instance,
+    moves: dict[tuple[int, int], list[tuple[tuple[int, int, int, int], float]]],
+) -> Callable[[int, int], Any]:
+    """h[r,t] of :func:`add_battery`: 1, d_t, or a[r,t] with its constraints."""
+    horizon = instance.energy_horizon
+    if horizon == "completion" and hasattr(m, "d"):
+        return lambda r, t: m.d[t]
+    if horizon != "last_move":
+        return lambda r, t: 1
+    steps = range(ix.instants - 1)
+    m.powered = pyo.Var(range(ix.robots), steps, bounds=(0, 1))
+    m.powered_monotone = pyo.Constraint(
+        range(ix.robots), range(ix.instants - 2), rule=lambda m, r, t: m.powered[r, t] >= m.powered[r, t + 1]
+    )
+    m.powered_moving = pyo.Constraint(
+        [(r, t) for r in range(ix.robots) for t in steps if moves.get((r, t))],
+        rule=polled(ix.stop, lambda m, r, t: m.powered[r, t] >= sum(m.x[key] for key, _ in moves[(r, t)])),
+    )
+    return lambda r, t: m.powered[r, t]
 
 
 def _sensed_by_robot(m: pyo.ConcreteModel, ix: ModelIndex) -> dict[int, list[tuple[int, int, int]]]:
@@ -279,6 +319,10 @@ def build_model(
     team = instance.robots((robots,)) if isinstance(robots, int) else robots
     ix = _index(instance, team, stop or Stopper())
     m = pyo.ConcreteModel(name=f"RP_R{ix.robots}")
+
+    def battery() -> None:
+        add_battery(m, ix, instance)
+
     families: list[Callable[[], None]] = [
         lambda: add_position_variables(m, ix, instance),
         lambda: add_one_place_per_robot(m, ix),
@@ -288,16 +332,19 @@ def build_model(
         lambda: add_explored_monotone(m, ix),
         lambda: add_explored_by_each_robot(m, ix),
         lambda: add_sensing_indicator(m, ix),
-        lambda: add_battery(m, ix, instance),
+        *([battery] if instance.energy_horizon != "completion" else []),
         lambda: add_exploration_count_cut(m, ix, sensed_by_instant(m.S_INDEX, instant_at=1)),
         lambda: add_energy_cut(m, ix, bound),
         lambda: add_symmetry_breaking(m, ix),
+        lambda: add_objective(m, ix, bound, instance.required_cells, objective),
     ]
+    if instance.energy_horizon == "completion":
+        # The battery charges eq. 7's d_t, which the objective's family declares: last.
+        families.append(battery)
     for add in families:
         ix.stop.check()
         add()
     ix.stop.check()
-    add_objective(m, ix, bound, instance.required_cells, objective)
     return m
 
 
@@ -321,6 +368,9 @@ def set_start_values(
     non-increasing)."""
     robots, n = len(paths), instance.instants
     team = team if team is not None else instance.robots((robots,))
+    # The plan as the energy horizon has it (cut at completion), which is a solution of the model.
+    solution = Solution.replayed(instance, paths, team)
+    paths = solution.paths
     explored_at = explored_sets(paths)
     for r, t, c in m.L_INDEX:
         if not m.l[r, t, c].fixed:
@@ -332,11 +382,15 @@ def set_start_values(
             m.e[t, c].set_value(1 if c in explored_at[t] else 0)
     for r, t, c in m.S_INDEX:
         m.s[r, t, c].set_value(1 if paths[r][t] == c and c not in explored_at[t - 1] else 0)
-    energies = [instance.kinds[robot.kind].energy for robot in team]
-    battery = replay(instance.grid, energies, paths, [robot.battery_j for robot in team]).battery_j
+    battery = solution.replay.battery_j
     for r in range(robots):
         for t in range(1, n):
             m.b[r, t].set_value(max(0.0, battery[r][t]))
+    if hasattr(m, "powered"):
+        tau = completion_instant(solution.replay.explored_by_instant, instance.required_cells)
+        ends = charged_transitions(instance.energy_horizon, paths, tau)
+        for r, t in m.powered:
+            m.powered[r, t].set_value(1 if t < ends[r] else 0)
     if hasattr(m, "d"):
         k = instance.required_cells
         for t in range(n):

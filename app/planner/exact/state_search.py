@@ -14,6 +14,14 @@ choose a multiset of moves), and a partial choice is dropped as soon as the coun
 its best completion falls short of the goal: the same states are kept as by enumerating every
 combination, at a fraction of the work.
 
+Energy horizons (:mod:`app.planner.compile.horizon`): under "trt" (and "completion" when the
+goal is coverage, the target not met) every robot keeps the fixed draw to t_N in reserve.
+Under "completion" a layer is reached only while every robot pays the draw of each transition
+(battery >= 0 after it), which is exactly what a plan completing at that layer pays; each
+further cell costs at least the draw, a straight move and its sensing. Under "last_move" a robot
+may also power down (battery ``POWERED_DOWN``): it stays and draws nothing from then on, which
+is the same as paying the draw to its last move only.
+
 Work is counted in states, deterministically: one unit per state expanded and one per successor
 state examined (a complete choice of moves for all robots that the partial bound did not drop,
 kept or then dominated). The search gives up (returns None) once ``max_states`` units are spent,
@@ -63,6 +71,12 @@ Option = tuple[tuple[Move, ...], int, int]
 """One group's multiset of moves, the cells it newly explores (bitmask) and its capacity bound."""
 
 
+POWERED_DOWN = -1.0
+"""The battery of a robot powered down after its last move ("last_move"): it stays and draws
+nothing. Below every battery a robot can have, so dominance holds: a robot still on can power
+down at no cost."""
+
+
 class _OutOfWork(Exception):
     """The work limit or the deadline ended the search (internal)."""
 
@@ -92,9 +106,15 @@ class _StateSearch:
         # The cheapest exploring move (straight move + sensing) of each kind, for the per-robot
         # capacity bound (with one launch point its cell is never explored by a move).
         sole = instance.launch[0].cell if len(instance.launch) == 1 else -1
+        # Energy horizons (module docstring): who owes the fixed draw to t_N, and whether a robot
+        # may power down.
+        energy_horizon = instance.energy_horizon
+        self.owes_to_end = energy_horizon == "trt" or (energy_horizon == "completion" and goal == "coverage")
+        self.powers_down = energy_horizon == "last_move"
         self.cheapest_j = [
             e.move_straight_j
             + min((e.explore_j[c] for c in range(grid.free_count) if c != sole), default=0.0)
+            + (0.0 if self.owes_to_end else e.fixed_j)
             for e in self.energies
         ]
         self.known = known
@@ -185,7 +205,8 @@ class _StateSearch:
     def _expand(self, layer: dict[Key, Parent], t: int, target: int, last: int) -> dict[Key, Parent]:
         """The next layer: successors that can still reach ``target`` cells by instant ``last``,
         non-dominated. Batteries keep the fixed draw of every transition up to t_N."""
-        reserve_j = [e.fixed_j * (self.n - 2 - t) - battery_tolerance_j(e) for e in self.energies]
+        owed = self.n - 2 - t if self.owes_to_end else 0
+        reserve_j = [e.fixed_j * owed - battery_tolerance_j(e) for e in self.energies]
         nxt: dict[Key, Parent] = {}
         fronts: Front = {}
         for key in layer:
@@ -229,6 +250,11 @@ class _StateSearch:
             energy, reserve_j, cheapest_j = self.energies[kind], reserves_j[kind], self.cheapest_j[kind]
             # (move, its new-cell bit, its capacity) for each affordable move of one robot.
             choices: list[tuple[Move, int, int]] = []
+            if battery == POWERED_DOWN:
+                groups.append([(((kind, cell, POWERED_DOWN),) * size, 0, 0)])
+                continue
+            if self.powers_down:
+                choices.append(((kind, cell, POWERED_DOWN), 0, 0))
             for j in self.moves[cell]:
                 explores = not mask >> j & 1
                 cost = energy.transition_j(grid, cell, j, explores)

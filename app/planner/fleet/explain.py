@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 from app.planner.compile.bounds import ExplorationBound, exploration_bound
 from app.planner.compile.energy import battery_tolerance_j
+from app.planner.compile.horizon import ends_at_completion
 from app.planner.compile.instance import Instance
 from app.planner.compile.robots import Robot
 from app.planner.compile.solution import Solution
@@ -54,15 +55,23 @@ def _energy_only(bound: ExplorationBound, team: Team) -> int:
     """The energy bound with neither time nor reach: the cells explored at instant 0, plus for
     each robot the most cells whose cheapest entries (a straight move and the cell's sensing and
     transmission) its battery pays for above the fixed draw to t_N. It only falls as the horizon
-    grows, the draw with it."""
+    grows, the draw with it.
+
+    Under the other energy horizons (:mod:`app.planner.compile.horizon`) a robot pays the fixed
+    draw at least on every transition with a move (its k cells take k transitions before tau,
+    and before its last move), so each cell costs the fixed draw too, from the whole battery:
+    the same at every horizon."""
     instance = bound.instance
     n = instance.instants
+    paper = instance.energy_horizon == "trt"
     total = bound.transit_bound(team, 0)
     for robot in team:
         energy = instance.kinds[robot.kind].energy
-        budget = robot.battery_j - energy.fixed_j * (n - 1) + battery_tolerance_j(energy)
+        owed = energy.fixed_j * (n - 1) if paper else 0.0
+        step = energy.move_straight_j + (0.0 if paper else energy.fixed_j)
+        budget = robot.battery_j - owed + battery_tolerance_j(energy)
         reachable = (c for c, d in enumerate(instance.distance) if d >= 0)
-        costs = sorted(energy.move_straight_j + energy.explore_j[c] for c in reachable)
+        costs = sorted(step + energy.explore_j[c] for c in reachable)
         for cost in costs:
             if cost > budget:
                 break
@@ -194,6 +203,13 @@ def _shortest_horizon(instance: Instance, limits: PlannerLimits, stop: Stopper) 
         end = last if upper is None else upper - 1
         if upper is not None:
             decided[upper] = True
+        if ends_at_completion(instance.energy_horizon):
+            # Monotone: a plan of n instants, its robots staying after completion, is a plan of
+            # every longer horizon (nothing is drawn after completion). So no shorter TRT than
+            # the mission's has one, and the longer ones are bisected.
+            decided.update(dict.fromkeys(range(first, n0), False))
+            _bisect_horizons(instance, n0, end + 1, decided, result, limits, stop)
+            return _summarise(decided, first, last, limit, result)
         longer = range(n0 + 1, end + 1)
         shorter = range(first, min(n0, end + 1))
         for side in (longer, shorter):
@@ -210,6 +226,38 @@ def _shortest_horizon(instance: Instance, limits: PlannerLimits, stop: Stopper) 
     except DeadlineReached:
         pass
     return _summarise(decided, first, last, limit, result)
+
+
+def _bisect_horizons(
+    instance: Instance,
+    low: int,
+    high: int,
+    decided: dict[int, bool],
+    result: _Horizons,
+    limits: PlannerLimits,
+    stop: Stopper,
+) -> None:
+    """Feasibility monotone in n, ``low`` without a plan and ``high`` with one (or past the
+    window): bisect for the fewest instants with a plan. An undecided horizon is left open and
+    the bisection goes on above it (a plan found there still bounds the answer)."""
+    while high - low > 1:
+        stop.check()
+        mid = (low + high) // 2
+        probe, verdict = mid, _decide(instance, mid, limits, stop)
+        while verdict is None and probe + 1 < high:
+            probe += 1
+            verdict = _decide(instance, probe, limits, stop)
+        result.looked_to = max(result.looked_to, probe)
+        if verdict is None:
+            return  # undecided from mid up: what lies above low stays open
+        if not verdict:
+            decided.update(dict.fromkeys(range(low + 1, probe + 1), False))
+            low = probe
+            continue
+        decided[probe] = True
+        if probe != mid:
+            return  # mid .. probe - 1 undecided: open, below the plan found
+        high = mid
 
 
 def _summarise(

@@ -23,14 +23,17 @@ for the rest of the horizon, which the energy reserve always pays for, so it is 
 
 from __future__ import annotations
 
+import math
 import random
 from collections import deque
 from dataclasses import dataclass
 
 from app.planner.compile.energy import battery_tolerance_j
+from app.planner.compile.horizon import ends_at_completion
 from app.planner.compile.instance import Instance
 from app.planner.compile.robots import Robot
 from app.planner.compile.starts import assign_starts
+from app.planner.types.errors import PlannerError
 from app.planner.types.stopping import Stopper
 
 _TOL = 1e-9
@@ -55,10 +58,16 @@ class _Run:
     """The state of one greedy run: explored cells, robots' cells, batteries, paths, routes."""
 
     def __init__(
-        self, instance: Instance, team: tuple[Robot, ...], rng: random.Random, cheapest_first: bool
+        self,
+        instance: Instance,
+        team: tuple[Robot, ...],
+        rng: random.Random,
+        cheapest_first: bool,
+        charged_instants: int,
     ) -> None:
         grid = instance.grid
         self.instance = instance
+        self.charged_instants = charged_instants
         self.rng = rng
         self.cheapest_first = cheapest_first
         self.neighbours = grid.neighbours
@@ -87,7 +96,7 @@ class _Run:
             for r in range(len(self.battery)):
                 self.battery[r] -= self.energies[r].fixed_j
         else:
-            later = self.instance.instants - 2 - t
+            later = max(0, self.charged_instants - 2 - t)
             self.rng.shuffle(self.order)
             claimed: set[int] = set()
             targets = {route[-1] for route in self.routes.values()}
@@ -193,6 +202,13 @@ class _Run:
         self.work += visited
         return path
 
+    def hold(self, instants: int) -> None:
+        """Every robot stays for ``instants`` more instants (past a shortened horizon, where no
+        energy horizon but "trt" charges anything; the batteries are not followed further)."""
+        for path in self.paths:
+            path.extend([path[-1]] * instants)
+        self.counts.extend([self.count] * instants)
+
     def result(self) -> Constructed:
         k = self.instance.required_cells
         reached = self.counts[-1] >= k
@@ -207,18 +223,32 @@ def greedy_once(
     stop_at_target: bool,
     cheapest_first: bool = False,
     stop: Stopper | None = None,
+    horizon: int | None = None,
 ) -> Constructed:
     """One randomised greedy run of ``robots`` (a number of the fleet's one kind, or the robots
     of a trial); ``cheapest_first`` ranks moves by energy before Warnsdorff's rule (for when
-    batteries bind). Past the deadline of ``stop`` every robot stays."""
+    batteries bind). Past the deadline of ``stop`` every robot stays.
+
+    The energy reserve follows the energy horizon (:mod:`app.planner.compile.horizon`): the
+    fixed draw of every later transition to t_N ("trt"); with a ``horizon``, to instant
+    ``horizon - 1``, after which every robot stays ("completion" and "last_move": a plan that
+    meets K by then pays the draw to its completion, no later); else none under "last_move" (a
+    robot that cannot afford a move powers down, and the waits it was charged before a move are
+    what the replay charges)."""
     team = instance.robots((robots,)) if isinstance(robots, int) else robots
-    run = _Run(instance, team, rng, cheapest_first)
+    n = instance.instants
+    if horizon is not None and not ends_at_completion(instance.energy_horizon):
+        raise PlannerError("a shortened horizon is a plan only when the mission ends at completion")
+    last = n if horizon is None else max(1, min(n, horizon))
+    charged = 0 if instance.energy_horizon == "last_move" and horizon is None else last
+    run = _Run(instance, team, rng, cheapest_first, charged)
     k = instance.required_cells
     out_of_time = False
-    for t in range(instance.instants - 1):
+    for t in range(last - 1):
         if stop is not None and not out_of_time and t % _POLL_EVERY == 0:
             out_of_time = stop.expired()
         run.transition(t, stay=out_of_time or (stop_at_target and run.count >= k))
+    run.hold(n - last)
     return run.result()
 
 
@@ -236,7 +266,40 @@ def construct(
 
     Runs alternate the two move rankings. Stops early when a run reaches ``target_completion``
     (the counting lower bound), when the runs have used ``max_work`` work units, after
-    ``max_restarts`` runs, or at the deadline of ``stop``; the first run always completes."""
+    ``max_restarts`` runs, or at the deadline of ``stop``; the first run always completes.
+
+    Under the "completion" and "last_move" energy horizons the reserve depends on when the
+    mission will end, so the runs are repeated for several horizons (:func:`_by_horizons`)."""
+    budget = _Budget(seed, max_restarts, max_work, target_completion, stop)
+    if ends_at_completion(instance.energy_horizon):
+        return _by_horizons(instance, robots, budget)
+    return _runs(instance, robots, budget, None, max_restarts)
+
+
+@dataclass(frozen=True)
+class _Budget:
+    """What bounds the runs of one construction (see :func:`construct`)."""
+
+    seed: int
+    max_restarts: int
+    max_work: int | None
+    target_completion: int | None
+    stop: Stopper | None
+
+
+def _runs(
+    instance: Instance,
+    robots: int | tuple[Robot, ...],
+    budget: _Budget,
+    horizon: int | None,
+    max_restarts: int,
+) -> Constructed:
+    seed, max_work, target_completion, stop = (
+        budget.seed,
+        budget.max_work,
+        budget.target_completion,
+        budget.stop,
+    )
     rng = random.Random(seed)
     best: Constructed | None = None
     work = runs = 0
@@ -244,7 +307,13 @@ def construct(
         if attempt and stop is not None and stop.expired():
             break
         run = greedy_once(
-            instance, robots, rng, stop_at_target=True, cheapest_first=attempt % 2 == 1, stop=stop
+            instance,
+            robots,
+            rng,
+            stop_at_target=True,
+            cheapest_first=attempt % 2 == 1,
+            stop=stop,
+            horizon=horizon,
         )
         work += run.work
         runs += 1
@@ -262,6 +331,74 @@ def construct(
     return Constructed(
         best.paths, best.explored_by_instant, best.reached_target, best.completion_epochs, work, runs
     )
+
+
+HORIZON_GROWTH = 1.1
+"""Ratio of two successive shortened horizons probed when the full one does not reach K."""
+
+
+def _by_horizons(instance: Instance, robots: int | tuple[Robot, ...], budget: _Budget) -> Constructed:
+    """The mission ends at completion ("completion", "last_move"): a plan that meets K at tau
+    pays the fixed draw to tau at most, so a run that keeps the draw in reserve only to a
+    shorter horizon H (and stops there) is a plan when it meets K by H - 1, and it has more
+    energy to explore with.
+
+    1. The runs of one construction over the whole horizon (under "last_move", with no reserve).
+    2. If they do not meet K: one run of each ranking per horizon H, from the counting lower
+       bound on completion up by ``HORIZON_GROWTH`` to t_N, until one meets K; the runs of one
+       construction there.
+    3. While the best plan completes at tau above the lower bound: the runs of one
+       construction at H = tau + 1, kept if they complete earlier.
+    Everything is counted in work units, so a seed gives the same plan anywhere."""
+    n = instance.instants
+    total = _Totals()
+    target_completion, stop = budget.target_completion, budget.stop
+
+    def at(horizon: int | None, restarts: int = budget.max_restarts) -> Constructed:
+        run = _runs(instance, robots, budget, horizon, restarts)
+        total.add(run)
+        return run
+
+    best = at(None)
+    if not best.reached_target:
+        horizon = (target_completion or 0) + 1
+        while 1 < horizon < n and not (stop is not None and stop.expired()):
+            probe = at(horizon, restarts=2)
+            if probe.reached_target:
+                full = at(horizon)
+                best = full if _better(full, probe) else probe
+                break
+            horizon = max(horizon + 1, math.ceil(horizon * HORIZON_GROWTH))
+    tried: set[int] = set()
+    while best.reached_target and best.completion_epochs + 1 not in tried:
+        if target_completion is not None and best.completion_epochs <= target_completion:
+            break
+        if stop is not None and stop.expired():
+            break
+        horizon = best.completion_epochs + 1
+        tried.add(horizon)
+        run = at(horizon)
+        if not _better(run, best):
+            break
+        best = run
+    return Constructed(
+        best.paths,
+        best.explored_by_instant,
+        best.reached_target,
+        best.completion_epochs,
+        total.work,
+        total.runs,
+    )
+
+
+@dataclass
+class _Totals:
+    work: int = 0
+    runs: int = 0
+
+    def add(self, run: Constructed) -> None:
+        self.work += run.work
+        self.runs += run.runs
 
 
 def _better(a: Constructed, b: Constructed) -> bool:

@@ -91,7 +91,8 @@ def improve(
         r = rng.randrange(len(team))
         t0 = _start_instant(rng, best.paths[r], n)
         take_over = rng.random() < 0.5
-        candidate, used = _reroute(instance, team, best.paths, r, t0, take_over, rng)
+        owed = _owed_instants(instance, best)
+        candidate, used = _reroute(instance, team, best.paths, r, t0, take_over, rng, owed)
         work += used + transitions
         moves += 1
         solution = Solution.replayed(instance, candidate, team)
@@ -102,6 +103,19 @@ def improve(
             improvements += new > score
             best, score = solution, new
     return Improved(best, work, moves, improvements)
+
+
+def _owed_instants(instance: Instance, best: Solution) -> int:
+    """The instants up to which a re-routed robot keeps the fixed draw in reserve: t_N under
+    "trt"; the current plan's completion instant under "completion" (a plan no worse completes
+    by then, and pays the draw no later); none under "last_move" (a robot that cannot afford a
+    move powers down). The replay decides, whatever the reserve."""
+    horizon = instance.energy_horizon
+    if horizon == "last_move":
+        return 0
+    if horizon == "completion" and best.completion_epochs < instance.instants:
+        return best.completion_epochs + 1
+    return instance.instants
 
 
 def _start_instant(rng: random.Random, path: list[int], n: int) -> int:
@@ -121,10 +135,11 @@ def _reroute(
     t0: int,
     take_over: bool,
     rng: random.Random,
+    owed: int,
 ) -> tuple[list[list[int]], int]:
     """``paths`` with robot r planned again from instant t0 (the others fixed), and the work.
     r heads for cells no other robot visits, and with ``take_over`` also for cells it reaches
-    before another robot does."""
+    before another robot does; it keeps the fixed draw to instant ``owed`` - 1 in reserve."""
     grid = instance.grid
     neighbours = grid.neighbours
     energy: EnergyModel = instance.kinds[team[r].kind].energy
@@ -160,7 +175,7 @@ def _reroute(
         return unexplored_at(j, t) and (take_over or j not in first_visit)
 
     for t in range(t0, n - 1):
-        budget = battery - energy.fixed_j * (n - 2 - t) + tolerance
+        budget = battery - energy.fixed_j * max(0, owed - 2 - t) + tolerance
         step, cost = _explore_step(grid, energy, c, t + 1, budget, wanted, first_visit, rng)
         work += len(neighbours[c])
         if step is None:

@@ -261,6 +261,7 @@ def assemble_plan(
         else None,
         exploration_rate=instance.scenario.exploration_rate,
         target_response_time_s=instance.scenario.target_response_time_s,
+        energy_horizon=instance.energy_horizon,
         start_time=instance.scenario.start_time,
         completion_epochs=completion,
         completion_s=instance.time_s(completion) if completion is not None else None,

@@ -227,6 +227,7 @@ def mission_summary(plan: Plan) -> dict[str, Any]:
         "explored_fraction": plan.explored_fraction,
         "exploration_rate": plan.exploration_rate,
         "target_response_time_s": plan.target_response_time_s,
+        "energy_horizon": plan.energy_horizon,
         "start_time": iso8601(plan.start_time) if plan.start_time is not None else None,
         "epoch_s": plan.grid.epoch_s,
         "instants": plan.grid.instants,

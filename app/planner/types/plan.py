@@ -17,6 +17,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 from app.planner.types.curve import CoverageCurve
 from app.planner.types.paths import CLOCK_DESCRIPTION, PathPoint, RobotPlan
 from app.planner.types.profiles import EnergyProfile
+from app.planner.types.scenario import EnergyHorizon
 
 __all__ = [
     "BestSoFar",
@@ -273,6 +274,14 @@ class Plan(_Value):
     )
     exploration_rate: float
     target_response_time_s: float
+    energy_horizon: EnergyHorizon = Field(
+        default="trt",
+        description=(
+            'Until when the batteries pay the fixed draw (the scenario\'s energy_horizon): "trt" to '
+            'the last instant of TRT, "completion" to the completion instant, "last_move" to '
+            "each robot's own last move; with the last two every robot stays after completion."
+        ),
+    )
     start_time: datetime | None = Field(
         default=None, description="The scenario's deployment time t_1 (None when it gives none)."
     )

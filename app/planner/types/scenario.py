@@ -88,6 +88,17 @@ def date_time(value: object) -> object:
 
 StartTime = Annotated[datetime, BeforeValidator(date_time)]
 
+EnergyHorizon = Literal["trt", "completion", "last_move"]
+"""Until when eq. 8 draws the fixed power (P_RX + P_idle) of a robot (:mod:`app.planner.compile.horizon`)."""
+
+ENERGY_HORIZON_DESCRIPTION = (
+    'Until when the robots draw their fixed power (P_RX + P_idle): "trt" (default, the paper\'s '
+    'eq. 8) every robot to the last instant of TRT; "completion" robots are recalled or powered '
+    'down once the target is met, so every robot draws to the completion instant; "last_move" '
+    "each robot is powered down after its own last move and draws to that move. With "
+    '"completion" and "last_move" the plan ends when the target is met.'
+)
+
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
@@ -410,6 +421,7 @@ class Scenario(_Strict):
     target_response_time_s: PositiveM = Field(description="TRT [s].")
     fleet: FleetSpec
     connectivity: Literal[4, 8] = 8
+    energy_horizon: EnergyHorizon = Field(default="trt", description=ENERGY_HORIZON_DESCRIPTION)
     start_time: StartTime | None = Field(
         default=None,
         description=(

@@ -10,7 +10,7 @@ import { useSession } from "../session";
 import { seriesStyle, viridis, UNEXPLORED } from "../palette";
 import { Errors, Field, ProblemBox, StatusBadge, fieldId, percent, seconds, when } from "../ui";
 import { progressText } from "./missions";
-import { FINISHED, type Infeasibility, type Mission, type Plan, type PlanMap, type RobotPlan, type Trial } from "../types";
+import { FINISHED, type EnergyHorizon, type Infeasibility, type Mission, type Plan, type PlanMap, type RobotPlan, type Trial } from "../types";
 
 function TrialTable(props: { trials: Trial[]; caption: string }) {
   if (props.trials.length === 0) return <p>No trial finished yet.</p>;
@@ -348,6 +348,12 @@ function ReplanForm(props: { mission: Mission; plan: Plan }) {
   );
 }
 
+/** A plan's energy_horizon in words, shown in its summary when it is not the paper's "trt". */
+const ENERGY_HORIZON_WORDS: Record<Exclude<EnergyHorizon, "trt">, string> = {
+  completion: "Energy to completion (robots recalled once the target is met)",
+  last_move: "Energy to each robot's last move (each powered down after it)",
+};
+
 const RESOURCE_WORDS: Record<Infeasibility["binding_resource"], string> = {
   time: "time: more time alone would do",
   energy: "energy: the batteries are short",
@@ -455,6 +461,12 @@ function PlanView(props: { mission: Mission; plan: Plan; doc: PlanMap }) {
         <div><dt>Completion</dt><dd>{seconds(props.plan.completion_s)}</dd></div>
         <div><dt>Explored</dt><dd>{percent(props.plan.explored_fraction)} (ERR {percent(props.plan.exploration_rate)})</dd></div>
         <div><dt>TRT</dt><dd>{seconds(props.plan.target_response_time_s)}</dd></div>
+        {props.plan.energy_horizon && props.plan.energy_horizon !== "trt" && (
+          <div data-summary="energy-horizon">
+            <dt>Energy horizon</dt>
+            <dd>{ENERGY_HORIZON_WORDS[props.plan.energy_horizon]}</dd>
+          </div>
+        )}
         <div><dt>Grid</dt><dd>{props.plan.grid.cols} × {props.plan.grid.rows} cells of {props.plan.grid.cell_size_m} m, {props.plan.grid.free_cells} free</dd></div>
       </dl>
       {props.plan.infeasibility && <InfeasibilityPanel why={props.plan.infeasibility} plan={props.plan} />}

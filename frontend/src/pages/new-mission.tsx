@@ -6,13 +6,21 @@ import { getJson, send } from "../api";
 import { DrawMap, type Drawing, type Tool } from "../draw";
 import { go } from "../router";
 import { Errors, Field, ProblemBox, fieldId } from "../ui";
-import type { Mission, Position, ProfileDoc } from "../types";
+import type { EnergyHorizon, Mission, Position, ProfileDoc } from "../types";
 
 interface MixRow {
   profile: string;
   available: string;
   cost: string;
 }
+
+/** The scenario's energy_horizon values, as the form offers them (the plan's summary names them
+ * with ENERGY_HORIZON_WORDS). */
+const ENERGY_HORIZONS: [EnergyHorizon, string][] = [
+  ["trt", "To TRT (paper)"],
+  ["completion", "To completion (recalled)"],
+  ["last_move", "To each robot's last move"],
+];
 
 const METRES_PER_DEGREE_LAT = 110_574;
 
@@ -64,6 +72,7 @@ export function NewMissionPage() {
   const [cellSize, setCellSize] = useState("10");
   const [speed, setSpeed] = useState("1");
   const [connectivity, setConnectivity] = useState("8");
+  const [energyHorizon, setEnergyHorizon] = useState<EnergyHorizon>("trt");
   const [json, setJson] = useState("");
   const [tool, setTool] = useState<Tool>("none");
   const [errors, setErrors] = useState(new Errors());
@@ -133,7 +142,7 @@ export function NewMissionPage() {
   });
 
   const scenario = (): Record<string, unknown> => {
-    const s: Record<string, unknown> = { name, cell_size_m: Number(cellSize), speed_mps: Number(speed), exploration_rate: Number(err) / 100, target_response_time_s: Number(trt), connectivity: Number(connectivity) };
+    const s: Record<string, unknown> = { name, cell_size_m: Number(cellSize), speed_mps: Number(speed), exploration_rate: Number(err) / 100, target_response_time_s: Number(trt), connectivity: Number(connectivity), energy_horizon: energyHorizon };
     // The service's local frame has its origin at the area's south-west corner: for a polygon,
     // that of its bounding box, so the drawing's obstacles and points move with it.
     let [dx, dy] = [0, 0];
@@ -187,7 +196,7 @@ export function NewMissionPage() {
       <input id={fieldId(pointer)} type="number" step="any" value={value} onInput={(e) => set(e.currentTarget.value)} aria-invalid={errors.forPointer(pointer) ? true : undefined} aria-describedby={errors.forPointer(pointer) ? fieldId(pointer) + "-error" : undefined} {...attrs} />
     </Field>
   );
-  const claimed = ["/name", "/area", "/cell_size_m", "/speed_mps", "/exploration_rate", "/target_response_time_s", "/fleet", "/obstacles", "/start", "/launch_points", "/connectivity"];
+  const claimed = ["/name", "/area", "/cell_size_m", "/speed_mps", "/exploration_rate", "/target_response_time_s", "/fleet", "/obstacles", "/start", "/launch_points", "/connectivity", "/energy_horizon"];
   const profileOptions = profiles.length ? profiles.map((p) => p.name) : ["wheeled", "quadruped"];
 
   return (
@@ -356,12 +365,19 @@ export function NewMissionPage() {
                   {num("/cell_size_m", "Cell size [m]", cellSize, setCellSize, { min: 0 })}
                   {num("/speed_mps", "Speed [m/s]", speed, setSpeed, { min: 0 })}
                 </div>
-                <Field label="Moves" pointer="/connectivity" errors={errors}>
-                  <select id={fieldId("/connectivity")} value={connectivity} onChange={(e) => setConnectivity(e.currentTarget.value)}>
-                    <option value="8">8 (king moves)</option>
-                    <option value="4">4 (side moves)</option>
-                  </select>
-                </Field>
+                <div class="row">
+                  <Field label="Moves" pointer="/connectivity" errors={errors}>
+                    <select id={fieldId("/connectivity")} value={connectivity} onChange={(e) => setConnectivity(e.currentTarget.value)}>
+                      <option value="8">8 (king moves)</option>
+                      <option value="4">4 (side moves)</option>
+                    </select>
+                  </Field>
+                  <Field label="Energy horizon" pointer="/energy_horizon" errors={errors} hint="until when each robot draws its fixed power">
+                    <select id={fieldId("/energy_horizon")} value={energyHorizon} onChange={(e) => setEnergyHorizon(e.currentTarget.value as EnergyHorizon)} aria-invalid={errors.forPointer("/energy_horizon") ? true : undefined} aria-describedby={errors.forPointer("/energy_horizon") ? fieldId("/energy_horizon") + "-error" : undefined}>
+                      {ENERGY_HORIZONS.map(([value, label]) => <option key={value} value={value}>{label}</option>)}
+                    </select>
+                  </Field>
+                </div>
               </fieldset>
               <ProblemBox errors={errors} claimed={claimed} />
             </div>
