@@ -26,7 +26,7 @@ from typing import Any
 
 import pytest
 
-from app.planner import parse_scenario, plan_mission
+from app.planner import ReplanRequest, parse_scenario, plan_mission, replan_mission
 from app.planner.compile.horizon import charged_transitions, completion_instant, end_at_completion
 from tests.planner.budgets import proving
 from tests.planner.conftest import load_example
@@ -146,3 +146,32 @@ def test_charged_transitions_follow_the_definitions() -> None:
 def test_the_horizon_is_validated_by_name() -> None:
     with pytest.raises(Exception, match="energy_horizon"):
         parse_scenario(corridor(320.0, "forever"))
+
+
+@pytest.mark.parametrize("horizon", MODES)
+def test_a_replan_keeps_a_low_robot_only_when_it_can_power_down(horizon: str) -> None:
+    """The corridor with a 420 J battery: one robot. At 10 s it reports 100 J at cell 1. The
+    replan has 9 instants left; the fixed draw to their end is 8 x 20 = 160 J, more than it has,
+    so under "trt" and "completion" it is in no plan (cannot_last) and a reinforcement does the
+    rest. Under "last_move" it is kept: it can still afford one exploring move (80 J) and power
+    down after it."""
+    scenario = parse_scenario(corridor(420.0, horizon))
+    parent = plan_mission(scenario)
+    robot = parent.robots[0]
+    at = robot.path[1]
+    request = ReplanRequest.model_validate(
+        {
+            "elapsed_s": 10,
+            "robots": [{"robot_id": 1, "status": "active", "x_m": at.x_m, "y_m": at.y_m, "battery_j": 100.0}],
+            "reinforcements": True,
+        }
+    )
+    plan = replan_mission(scenario, parent, request)
+    assert plan.replan is not None and plan.feasible
+    assert plan.energy_horizon == horizon
+    if horizon == "last_move":
+        assert plan.replan.cannot_last == [] and 1 in plan.replan.continuing
+    else:
+        assert plan.replan.cannot_last == [1] and 1 not in plan.replan.continuing
+    for r in plan.robots:
+        assert min(r.battery_j) >= -1e-6

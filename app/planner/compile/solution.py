@@ -66,13 +66,27 @@ def replay(
     battery = [[b] for b in start_j]
     firsts = [0] * len(paths)
     ends = list(charged) if charged is not None else [n - 1] * len(paths)
+    # EnergyModel.transition_j's sum, term for term in its order, with its terms looked up once
+    # (the replay runs for every plan the improvement phase tries; test_solution checks that the
+    # two agree to the bit).
+    fixed = [m.fixed_j for m in models]
+    straight = [m.move_straight_j for m in models]
+    diagonal = [m.move_diagonal_j for m in models]
+    explore = [m.explore_j for m in models]
+    cells = grid.cells
     for t in range(n - 1):
         entered: set[int] = set()
         for r, path in enumerate(paths):
             c, c2 = path[t], path[t + 1]
-            explores = c2 not in explored
-            cost = models[r].transition_j(grid, c, c2, explores, fixed=t < ends[r])
-            firsts[r] += explores
+            if c == c2:
+                move = 0.0
+            else:
+                (x0, y0), (x1, y1) = cells[c], cells[c2]
+                move = diagonal[r] if x0 != x1 and y0 != y1 else straight[r]
+            cost = (fixed[r] if t < ends[r] else 0.0) + move
+            if c2 not in explored:
+                cost += explore[r][c2]
+                firsts[r] += 1
             entered.add(c2)
             battery[r].append(battery[r][-1] - cost)
         explored |= entered
@@ -122,8 +136,7 @@ class Solution:
         horizon = instance.energy_horizon
         charged = None
         if horizon != "trt" and paths:
-            counts = [len(s) for s in explored_sets(paths, instance.explored_at_start)]
-            tau = completion_instant(counts, instance.required_cells)
+            tau = _first_reaching(paths, instance.explored_at_start, instance.required_cells)
             paths = end_at_completion(paths, tau)
             charged = charged_transitions(horizon, paths, tau)
         rep = replay(grid, energies, paths, starts_j, instance.explored_at_start, instance.instants, charged)
@@ -145,6 +158,19 @@ class Solution:
         if not solution.battery_ok:
             raise SolverFailure("a robot's battery drops below zero in the solver's plan")
         return solution
+
+
+def _first_reaching(paths: list[list[int]], before: frozenset[int], required: int) -> int:
+    """tau of :func:`app.planner.compile.horizon.completion_instant` for ``paths``, without
+    keeping the explored set of every instant."""
+    seen = set(before)
+    counts: list[int] = []
+    for t in range(len(paths[0])):
+        seen.update(path[t] for path in paths)
+        counts.append(len(seen))
+        if len(seen) >= required:
+            break
+    return completion_instant(counts, required) if counts[-1] >= required else len(paths[0]) - 1
 
 
 def _check_launch_limits(instance: Instance, paths: list[list[int]], robots: tuple[Robot, ...]) -> None:

@@ -273,7 +273,7 @@ def construct(
     budget = _Budget(seed, max_restarts, max_work, target_completion, stop)
     if ends_at_completion(instance.energy_horizon):
         return _by_horizons(instance, robots, budget)
-    return _runs(instance, robots, budget, None, max_restarts)
+    return _runs(instance, robots, budget, None, max_restarts, max_work)
 
 
 @dataclass(frozen=True)
@@ -293,14 +293,10 @@ def _runs(
     budget: _Budget,
     horizon: int | None,
     max_restarts: int,
+    max_work: int | None,
 ) -> Constructed:
-    seed, max_work, target_completion, stop = (
-        budget.seed,
-        budget.max_work,
-        budget.target_completion,
-        budget.stop,
-    )
-    rng = random.Random(seed)
+    target_completion, stop = budget.target_completion, budget.stop
+    rng = random.Random(budget.seed)
     best: Constructed | None = None
     work = runs = 0
     for attempt in range(max(1, max_restarts)):
@@ -349,21 +345,34 @@ def _by_horizons(instance: Instance, robots: int | tuple[Robot, ...], budget: _B
        construction there.
     3. While the best plan completes at tau above the lower bound: the runs of one
        construction at H = tau + 1, kept if they complete earlier.
-    Everything is counted in work units, so a seed gives the same plan anywhere."""
+    The work limit of one construction is shared: half for step 1, then half of what is left
+    for each construction of steps 2 and 3, which end when it is spent (the probes of step 2
+    count against it too). Everything is counted in work units, so a seed gives the same plan
+    anywhere."""
     n = instance.instants
     total = _Totals()
     target_completion, stop = budget.target_completion, budget.stop
+    limit = budget.max_work
 
-    def at(horizon: int | None, restarts: int = budget.max_restarts) -> Constructed:
-        run = _runs(instance, robots, budget, horizon, restarts)
+    def left() -> int | None:
+        return None if limit is None else limit - total.work
+
+    def spent() -> bool:
+        remaining = left()
+        return (remaining is not None and remaining <= 0) or (stop is not None and stop.expired())
+
+    def at(horizon: int | None, restarts: int = budget.max_restarts, share: float = 0.5) -> Constructed:
+        remaining = left()
+        work = None if remaining is None else max(1, int(remaining * share))
+        run = _runs(instance, robots, budget, horizon, restarts, work)
         total.add(run)
         return run
 
     best = at(None)
     if not best.reached_target:
         horizon = (target_completion or 0) + 1
-        while 1 < horizon < n and not (stop is not None and stop.expired()):
-            probe = at(horizon, restarts=2)
+        while 1 < horizon < n and not spent():
+            probe = at(horizon, restarts=2, share=1.0)
             if probe.reached_target:
                 full = at(horizon)
                 best = full if _better(full, probe) else probe
@@ -373,7 +382,7 @@ def _by_horizons(instance: Instance, robots: int | tuple[Robot, ...], budget: _B
     while best.reached_target and best.completion_epochs + 1 not in tried:
         if target_completion is not None and best.completion_epochs <= target_completion:
             break
-        if stop is not None and stop.expired():
+        if spent():
             break
         horizon = best.completion_epochs + 1
         tried.add(horizon)
