@@ -9,13 +9,15 @@ import random
 
 import pytest
 
-from app.planner import parse_scenario, plan_mission
+from app.planner import SearchProgress, parse_scenario, plan_mission
 from app.planner.compile.instance import Instance, build_instance
 from app.planner.compile.robots import Robot
 from app.planner.compile.solution import Solution
 from app.planner.heuristics.greedy import greedy_once
 from app.planner.heuristics.improve import improve
 from app.planner.types.limits import PlannerLimits
+from bench.frontier_cases import random_blocked, small_battery_j
+from bench.frontier_cases import scenario as frontier_scenario
 from bench.instances import grid_scenario
 from tests.planner.invariants import check_plan, check_trials_monotone
 from tests.planner.test_construct import CASES
@@ -157,3 +159,42 @@ def test_no_plan_is_not_the_answer_when_re_routing_finds_one() -> None:
     check_plan(after, data)
     assert after.fleet_size == 4 and after.status in ("optimal", "feasible")
     assert "re-routed" in after.trials[-1].reason
+
+
+def test_progress_shows_the_completion_narrowing_toward_its_bound() -> None:
+    """16 x 16 cells (10 % blocked), 60 instants, 20 kJ wheeled batteries: the constructive plan
+    of the 3 robots completes in 56 epochs, re-routing brings it to its bound of 53. Each plan on
+    the way that completes earlier is reported as the best so far, with its lower bound, not
+    only the final one."""
+    rng = random.Random(1)
+    data = frontier_scenario(
+        "narrowing",
+        16,
+        16,
+        instants=60,
+        start=(0, 0),
+        blocked=random_blocked(16, 16, 0.1, (0, 0), rng),
+        profile=small_battery_j(20_000),
+        exploration_rate=0.7,
+        available=30,
+    )
+    scenario = parse_scenario(data)
+    reports: list[tuple[int, int, int | None]] = []
+
+    def on_progress(progress: SearchProgress) -> None:
+        if progress.best is not None:
+            best = progress.best
+            reports.append((best.fleet_size, best.completion_epochs, best.completion_lower_bound_epochs))
+
+    before = plan_mission(scenario, limits=PlannerLimits(**BEYOND_EXACT, improve_work=0))
+    after = plan_mission(
+        scenario, limits=PlannerLimits(**BEYOND_EXACT, improve_work=2_000_000), on_progress=on_progress
+    )
+    check_plan(after, data)
+    assert before.completion_epochs is not None and after.completion_epochs is not None
+    assert before.completion_epochs - after.completion_epochs >= 2
+    completions = [c for size, c, _ in reports if size == after.fleet_size]
+    assert completions == sorted(completions, reverse=True)
+    gained = {c for c in completions if after.completion_epochs <= c < before.completion_epochs}
+    assert after.completion_epochs in gained and len(gained) >= 2, (before.completion_epochs, completions)
+    assert reports[-1][1:] == (after.completion_epochs, after.completion_lower_bound_epochs)

@@ -395,7 +395,12 @@ class _Search:
             return
         clock = time.perf_counter()
         team = answer.solution.robots
-        improved = self._improve(team, answer.solution.paths, lb)
+
+        def progress(better: Solution) -> None:
+            # Reported as the best so far, so that the gap to the lower bound shows as it narrows.
+            self.offer(team, better, lb)
+
+        improved = self._improve(team, answer.solution.paths, lb, progress)
         if improved.solution.completion_epochs >= answer.solution.completion_epochs:
             return
         how = (
@@ -409,7 +414,13 @@ class _Search:
         self.offer(team, improved.solution, lb)
         self.report(None)
 
-    def _improve(self, team: tuple[Robot, ...], paths: list[list[int]], lb: int) -> Improved:
+    def _improve(
+        self,
+        team: tuple[Robot, ...],
+        paths: list[list[int]],
+        lb: int,
+        on_better: Callable[[Solution], None] | None = None,
+    ) -> Improved:
         return improve(
             self.instance,
             team,
@@ -418,6 +429,7 @@ class _Search:
             max_work=self.limits.improve_work,
             completion_lower_bound=lb,
             stop=self.stop,
+            on_better=on_better,
         )
 
     def _undecided_before(self, counts: Composition) -> bool:

@@ -72,9 +72,11 @@ def improve(
     max_work: int,
     completion_lower_bound: int = 0,
     stop: Stopper | None = None,
+    on_better: Callable[[Solution], None] | None = None,
 ) -> Improved:
     """Re-route robots of ``paths`` (a plan of ``team`` whose batteries hold) while ``max_work``
-    units last; the best plan found."""
+    units last; the best plan found. ``on_better`` is told of each plan that reaches K first or
+    completes earlier than every plan before it (at most once per epoch gained: progress)."""
     best = Solution.replayed(instance, [list(p) for p in paths], team)
     if not team or not best.battery_ok:
         return Improved(best, 0, 0, 0)
@@ -101,6 +103,8 @@ def improve(
         new = _score(instance, solution)
         if new >= score:
             improvements += new > score
+            if on_better is not None and new[:2] > score[:2]:
+                on_better(solution)
             best, score = solution, new
     return Improved(best, work, moves, improvements)
 
