@@ -336,6 +336,11 @@ def met_target(family: str, r: dict[str, Any]) -> bool:
             fleet_ok = bool(r.get("proven_minimal")) or within_one
             completion_ok = completion is not None and clb is not None and completion <= 1.05 * clb
         return fleet_ok and completion_ok and r["wall_s"] < 60.0
+    if family == "K1":
+        planned = status in ("optimal", "feasible") and fleet is not None and lb is not None
+        completion_ok = completion is not None and clb is not None and completion <= 1.05 * clb
+        fleet_ok = planned and fleet <= lb + 1
+        return fleet_ok and completion_ok and r["wall_s"] < 300.0 and r["peak_rss_mb"] < 4096.0
     if family == "EH":
         # A plan under the energy horizon, within the budget, its fleet within 1 of its bound.
         planned = status in ("optimal", "feasible") and fleet is not None and lb is not None

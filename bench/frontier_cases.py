@@ -79,6 +79,12 @@ FAMILIES: dict[str, Family] = {
         60.0,
         "a feasible plan within 60 s when exactly the smallest fleet known to work is available",
     ),
+    "K1": Family(
+        "K1",
+        "1 km at 10 m",
+        300.0,
+        "a plan within 5 minutes and 4 GB, fleet at most 1 above its bound, completion within 5 %",
+    ),
     "EH": Family(
         "EH",
         "energy horizons",
@@ -418,5 +424,54 @@ def family_energy_horizon() -> list[Case]:
     return out
 
 
+K1_SEED = 10_000
+"""The obstacle draw of the 1 km cases (10 % of the cells, as T4's)."""
+
+
+def family_1km() -> list[Case]:
+    """Issue 20's target 5: 1 km x 1 km at 10 m cells (100 x 100, 10 % blocked, about 9,000 free
+    cells). Quadrupeds, TRT 1800 s, ERR 0.7, from the south-west corner and from the four corners;
+    wheeled robots with a 40 kJ battery, TRT 3600 s, ERR 0.5, from the corner."""
+    corners = [(0, 0), (99, 0), (0, 99), (99, 99)]
+    specs: list[tuple[str, str | dict[str, Any], int, float, list[tuple[int, int]]]] = [
+        ("quadruped-corner", "quadruped", 180, 0.7, corners[:1]),
+        ("quadruped-4-corners", "quadruped", 180, 0.7, corners),
+        ("40kJ-corner", small_battery_j(40_000), 360, 0.5, corners[:1]),
+    ]
+    out = []
+    for label, profile, instants, err, starts in specs:
+        rng = random.Random(K1_SEED)
+        blocked = [b for b in random_blocked(100, 100, 0.1, (0, 0), rng) if tuple(b) not in starts]
+        name = f"k1-1km-10pct-{label}"
+        doc = scenario(
+            name,
+            100,
+            100,
+            instants=instants,
+            start=starts[0],
+            blocked=blocked,
+            profile=profile,
+            exploration_rate=err,
+            available=150,
+            epoch_given=False,
+        )
+        if len(starts) > 1:
+            del doc["start"]
+            doc["launch_points"] = [
+                {"x_m": CELL_M * c + CELL_M / 2, "y_m": CELL_M * r + CELL_M / 2, "name": f"corner {i + 1}"}
+                for i, (c, r) in enumerate(starts)
+            ]
+        out.append(Case("K1", name, doc, ""))
+    return out
+
+
 def cases() -> list[Case]:
-    return family_t1() + family_t2() + family_t3() + family_t4() + family_tight() + family_energy_horizon()
+    return (
+        family_t1()
+        + family_t2()
+        + family_t3()
+        + family_t4()
+        + family_tight()
+        + family_energy_horizon()
+        + family_1km()
+    )
