@@ -42,7 +42,7 @@ from decimal import Decimal
 from pathlib import Path
 from typing import Any
 
-from bench.frontier_cases import FAMILIES, Case, cases, free_cells, neighbours, reachable_cells, start_cell
+from bench.frontier_cases import FAMILIES, Case, cases, free_cells, neighbours, reachable_cells, start_cells
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -70,13 +70,13 @@ def _motion_w(points: list[tuple[float, float]], speed: float) -> float:
 
 def check_plan(doc: dict[str, Any], plan: dict[str, Any]) -> list[str]:
     """Problems found by replaying the plan from its paths, independently of the planner's code:
-    free cells, N, K from the document; every path starts at the start cell and moves to a free
-    neighbour (or stays); explored cells by t_N >= K; completion = instants with fewer than K
+    free cells, N, K from the document; every path starts at a start (or launch point) cell and
+    moves to a free neighbour (or stays); explored cells by t_N >= K; completion = instants with fewer than K
     explored; battery by eq. 8 (constant P_TX: no base station here) >= 0 at every instant and equal
     to the plan's; and the plan's numbers against its own bounds."""
     problems: list[str] = []
     free = free_cells(doc)
-    start = start_cell(doc)
+    starts = start_cells(doc)
     connectivity = doc.get("connectivity", 8)
     epoch = Decimal(str(doc["epoch_s"])) if "epoch_s" in doc else None
     if epoch is None:
@@ -109,8 +109,8 @@ def check_plan(doc: dict[str, Any], plan: dict[str, Any]) -> list[str]:
         if [p["instant"] for p in robot["path"]] != list(range(1, n + 1)):
             problems.append(f"robot {robot['robot_id']}: path instants are not 1..{n}")
             return problems
-        if path[0] != start:
-            problems.append(f"robot {robot['robot_id']} starts at {path[0]}, not {start}")
+        if path[0] not in starts:
+            problems.append(f"robot {robot['robot_id']} starts at {path[0]}, not at a start {sorted(starts)}")
         for t, (a, b) in enumerate(itertools.pairwise(path), start=1):
             if b not in free or (a != b and b not in neighbours(a, connectivity)):
                 problems.append(f"robot {robot['robot_id']}: illegal move {a} -> {b} at t{t}")
@@ -139,8 +139,8 @@ def check_plan(doc: dict[str, Any], plan: dict[str, Any]) -> list[str]:
                 problems.append(f"robot {i + 1} moves after completion under {horizon!r}")
             moves = [t for t in range(tau) if path[t + 1] != path[t]]
             charged[i] = tau if horizon == "completion" else (moves[-1] + 1 if moves else 0)
-    explored = {start}
-    counts = [1]
+    explored = {path[0] for path in paths}
+    counts = [len(explored)]
     for t in range(n - 1):
         for i, path in enumerate(paths):
             a, b = path[t], path[t + 1]

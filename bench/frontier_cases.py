@@ -182,9 +182,11 @@ def free_cells(doc: dict[str, Any]) -> set[tuple[int, int]]:
     return {(c, r) for r in range(rows) for c in range(cols) if (c, r) not in blocked}
 
 
-def start_cell(doc: dict[str, Any]) -> tuple[int, int]:
+def start_cells(doc: dict[str, Any]) -> set[tuple[int, int]]:
+    """The cell of ``start``, or of each of ``launch_points``."""
     s = doc["cell_size_m"]
-    return (math.floor(doc["start"]["x_m"] / s), math.floor(doc["start"]["y_m"] / s))
+    points = doc["launch_points"] if "launch_points" in doc else [doc["start"]]
+    return {(math.floor(p["x_m"] / s), math.floor(p["y_m"] / s)) for p in points}
 
 
 def neighbours(cell: tuple[int, int], connectivity: int) -> list[tuple[int, int]]:
@@ -196,11 +198,10 @@ def neighbours(cell: tuple[int, int], connectivity: int) -> list[tuple[int, int]
 
 
 def reachable_cells(doc: dict[str, Any]) -> int:
-    """Free cells a robot can reach from the start (breadth-first search over the moves)."""
+    """Free cells a robot can reach from a start (breadth-first search over the moves)."""
     free = free_cells(doc)
-    start = start_cell(doc)
-    seen = {start}
-    queue = deque([start])
+    seen = start_cells(doc)
+    queue = deque(seen)
     while queue:
         cell = queue.popleft()
         for n in neighbours(cell, doc.get("connectivity", 8)):
@@ -452,7 +453,7 @@ def family_1km() -> list[Case]:
             blocked=blocked,
             profile=profile,
             exploration_rate=err,
-            available=150,
+            available=100,
             epoch_given=False,
         )
         if len(starts) > 1:
