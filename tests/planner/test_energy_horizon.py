@@ -30,6 +30,7 @@ from app.planner import ReplanRequest, parse_scenario, plan_mission, replan_miss
 from app.planner.compile.horizon import charged_transitions, completion_instant, end_at_completion
 from tests.planner.budgets import proving
 from tests.planner.conftest import load_example
+from tests.planner.invariants import check_plan
 from tests.planner.test_oracle_selfcheck import tiny
 
 MODES = ("trt", "completion", "last_move")
@@ -175,3 +176,49 @@ def test_a_replan_keeps_a_low_robot_only_when_it_can_power_down(horizon: str) ->
         assert plan.replan.cannot_last == [1] and 1 not in plan.replan.continuing
     for r in plan.robots:
         assert min(r.battery_j) >= -1e-6
+
+
+@pytest.mark.parametrize("objective", ["robots", "cost"])
+@pytest.mark.parametrize("horizon", MODES)
+def test_a_mix_whose_cheap_robots_suffice_once_recalled(objective: str, horizon: str) -> None:
+    """tests/planner/test_oracle_fleet.py's corridor of 5 cells from the middle, N = 4, K = 5,
+    with a mix of wheeled robots (72 kJ, cost 0.5) and "weak" ones (170 J, cost 0.2). A weak
+    robot doing one side alone moves 2 -> 3 -> 4 (80 + 80 J) and completes at instant 2; under
+    "trt" it then pays one more fixed draw (20 J): 180 J > 170 J, so a weak side needs a relay of
+    two (120 J and 140 J) and completes at 3. Under "completion" and "last_move" the mission ends
+    at 2 and the walk costs 160 J: two weak robots (cost 0.4) do both sides.
+
+    - "robots": two robots either way; "trt": only (2, 0) (cost 1.0), completion 2; the others:
+      (0, 2), the cheapest pair, completion 2.
+    - "cost": "trt": (1, 2) at 0.9 (a wheeled side and a relay), completion 3; the others:
+      (0, 2) at 0.4, completion 2."""
+    data = proving(
+        {
+            "name": "mix",
+            "area": {"width_m": 50, "height_m": 10},
+            "cell_size_m": 10,
+            "speed_mps": 1.0,
+            "epoch_s": 10,
+            "start": {"x_m": 25, "y_m": 5},
+            "exploration_rate": 1.0,
+            "target_response_time_s": 40,
+            "fleet": {
+                "mix": [
+                    {"profile": "wheeled", "available": 2, "cost": 0.5},
+                    {"profile": tiny(170.0) | {"name": "weak"}, "available": 3, "cost": 0.2},
+                ],
+                "objective": objective,
+            },
+            "energy_horizon": horizon,
+        }
+    )
+    plan = plan_mission(parse_scenario(data))
+    check_plan(plan, data)
+    assert plan.composition is not None
+    counts = tuple(entry.count for entry in plan.composition)
+    expected = {
+        ("robots", "trt"): ((2, 0), 2),
+        ("cost", "trt"): ((1, 2), 3),
+    }.get((objective, horizon), ((0, 2), 2))
+    assert (counts, plan.completion_epochs) == expected
+    assert plan.optimal
