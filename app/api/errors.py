@@ -255,7 +255,14 @@ async def _on_database_error(request: Request, exc: Exception) -> JSONResponse:
     may retry; any other database error is a bug (500)."""
     if not is_unavailable(exc):
         return await _on_unexpected(request, exc)
-    log.warning("database unavailable on %s %s: %s", request.method, request.url.path, type(exc).__name__)
+    reason = str(getattr(exc, "orig", None) or exc).strip().splitlines()
+    log.warning(
+        "database unavailable on %s %s: %s (%s)",
+        request.method,
+        request.url.path,
+        type(exc).__name__,
+        reason[0][:200] if reason else "no message",
+    )
     down = DatabaseUnavailableError("the database cannot be reached right now; try again shortly")
     return sarplan_error_response(down, request)
 
