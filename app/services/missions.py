@@ -333,7 +333,10 @@ def send_committed(engine: Engine, dispatcher: Dispatcher, mission_ids: list[str
     A mission whose send fails keeps its old ``enqueued_at`` (unset for a new one), so recovery
     sends it at its next round. A send that succeeds but is not recorded is sent again later,
     which is harmless: the claim is a compare-and-set.
-    """
+
+    Each mission is recorded in a transaction of its own: a worker may claim one of them
+    meanwhile, and one UPDATE of several rows, locking them in its own order, deadlocked with
+    such a claim (PostgreSQL "deadlock detected" on a study's points)."""
     sent = []
     for mission_id in mission_ids:
         try:
@@ -342,8 +345,10 @@ def send_committed(engine: Engine, dispatcher: Dispatcher, mission_ids: list[str
             log.exception("mission %s is stored but could not be sent; will retry", mission_id)
             continue
         sent.append(mission_id)
-    with session_scope(engine) as session:
-        repo.mark_enqueued(session, sent, now=utcnow())
+    now = utcnow()
+    for mission_id in sent:
+        with session_scope(engine) as session:
+            repo.mark_enqueued(session, [mission_id], now=now)
     return sent
 
 
