@@ -168,3 +168,27 @@ def problem_type(error: SarplanError) -> str:
 def problem_document(error: SarplanError) -> dict[str, object]:
     """The parts of a problem document that do not depend on HTTP (stored on failed missions)."""
     return {"type": problem_type(error), "title": error.title, "detail": error.detail}
+
+
+EncodedError = tuple[type, tuple[object, ...], dict[str, object]]
+"""A SarplanError as (class, args, attributes): what crosses a process boundary (a pickled
+exception is rebuilt by calling its class with its args, which several classes do not take)."""
+
+
+def encode_error(error: SarplanError) -> EncodedError:
+    """``error`` for another process (:func:`decode_error` there)."""
+    return (type(error), error.args, dict(error.__dict__))
+
+
+def decode_error(value: object, where: str) -> SarplanError:
+    """The error :func:`encode_error` made, rebuilt without calling its class's ``__init__``;
+    anything else (not a SarplanError's encoding) is an :class:`InternalError` naming ``where``."""
+    if not (isinstance(value, tuple) and len(value) == 3):
+        return InternalError(f"{where} answered with {value!r}")
+    cls, args, attributes = value
+    if not (isinstance(cls, type) and issubclass(cls, SarplanError)):
+        return InternalError(f"{where} answered with {cls!r}")
+    error: SarplanError = cls.__new__(cls)
+    Exception.__init__(error, *args)
+    error.__dict__.update(attributes)
+    return error

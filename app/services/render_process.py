@@ -15,7 +15,6 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
-import pickle
 import signal
 import threading
 from multiprocessing.connection import Connection
@@ -25,6 +24,7 @@ from typing import Any
 from app.config import Settings
 from app.planner import SarplanError
 from app.services.documents import Variant
+from app.services.errors import decode_error, encode_error
 from app.services.parent_watch import die_with_parent
 
 log = logging.getLogger(__name__)
@@ -69,7 +69,7 @@ class RenderProcess:
         if kind == "ok":
             return list(value)
         if kind == "error":
-            raise value
+            raise decode_error(value, "the rendering process")
         raise RuntimeError(f"rendering {name} of mission {mission_id} failed: {value}")
 
     def _connection(self) -> Connection:
@@ -110,14 +110,6 @@ class RenderProcess:
             self._stop()
 
 
-def _picklable(exc: BaseException) -> bool:
-    try:
-        pickle.loads(pickle.dumps(exc))
-    except Exception:
-        return False
-    return True
-
-
 def child_main(settings_data: dict[str, Any], conn: Connection) -> None:
     """Render what the API sends, until it closes the pipe or dies."""
     from app.db.engine import make_engine
@@ -140,9 +132,10 @@ def child_main(settings_data: dict[str, Any], conn: Connection) -> None:
             try:
                 reply: tuple[str, Any] = ("ok", render_and_store(engine, settings, mission_id, name))
             except SarplanError as exc:
-                # The service's own errors (a lon/lat format of a scenario without origin, ...)
-                # go back as they are; one that cannot be pickled is a crash.
-                reply = ("error", exc) if _picklable(exc) else ("crash", repr(exc))
+                # The service's own errors (a lon/lat format of a scenario without origin, a
+                # stored scenario above a limit lowered since, ...) go back as errors, encoded:
+                # several of them do not survive pickling as they are.
+                reply = ("error", encode_error(exc))
             except Exception as exc:
                 log.exception("rendering %s of mission %s failed", name, mission_id)
                 reply = ("crash", repr(exc))

@@ -94,6 +94,7 @@ class _Control:
 
 def _outcome(number: int, job: Any, control: _Control) -> tuple[Any, ...]:
     from app.planner import SarplanError
+    from app.services.errors import encode_error
     from app.services.solver_job import run_job
 
     def progress(value: Any) -> None:
@@ -102,7 +103,7 @@ def _outcome(number: int, job: Any, control: _Control) -> tuple[Any, ...]:
     try:
         plan = run_job(job, should_stop=control.should_stop, on_progress=progress)
     except SarplanError as exc:
-        return ("error", number, (type(exc), exc.args, dict(exc.__dict__)))
+        return ("error", number, encode_error(exc))
     except Exception as exc:
         log.exception("planning crashed")
         return ("crash", number, type(exc).__name__)

@@ -40,7 +40,7 @@ from typing import Any
 
 from app.config import Settings
 from app.planner import Plan, PlanningCanceled, PlanningTimeLimit, SarplanError, SearchProgress
-from app.services.errors import InternalError
+from app.services.errors import InternalError, decode_error
 from app.services.solver_job import PlanJob
 
 log = logging.getLogger(__name__)
@@ -236,14 +236,7 @@ def _decode(kind: str, value: Any) -> PlanOutcome:
         plan: Plan = value
         return plan
     if kind == "error":
-        cls, args, attributes = value
-        if not (isinstance(cls, type) and issubclass(cls, SarplanError)):
-            return InternalError(f"the solver process answered with {cls!r}")
-        # Rebuilt without calling the class's own __init__: several take other arguments.
-        error: SarplanError = cls.__new__(cls)
-        Exception.__init__(error, *args)
-        error.__dict__.update(attributes)
-        return error
+        return decode_error(value, "the solver process")
     return InternalError(f"planning failed unexpectedly ({value})")
 
 
