@@ -126,12 +126,12 @@ def check_plan(doc: dict[str, Any], plan: dict[str, Any]) -> list[str]:
     # ("trt"), before the completion instant tau ("completion"), or before each robot's last
     # move ("last_move"); with the last two nobody moves after tau.
     horizon = doc.get("energy_horizon", "trt")
-    explored_at: list[int] = []
+    counts: list[int] = []
     seen: set[tuple[int, int]] = set()
     for t in range(n):
         seen.update(path[t] for path in paths)
-        explored_at.append(len(seen))
-    tau = next((t for t, c in enumerate(explored_at) if c >= k), n - 1)
+        counts.append(len(seen))
+    tau = next((t for t, c in enumerate(counts) if c >= k), n - 1)
     charged = [n - 1] * len(paths)
     if horizon != "trt":
         for i, path in enumerate(paths):
@@ -140,7 +140,6 @@ def check_plan(doc: dict[str, Any], plan: dict[str, Any]) -> list[str]:
             moves = [t for t in range(tau) if path[t + 1] != path[t]]
             charged[i] = tau if horizon == "completion" else (moves[-1] + 1 if moves else 0)
     explored = {path[0] for path in paths}
-    counts = [len(explored)]
     for t in range(n - 1):
         for i, path in enumerate(paths):
             a, b = path[t], path[t + 1]
@@ -158,7 +157,6 @@ def check_plan(doc: dict[str, Any], plan: dict[str, Any]) -> list[str]:
                 problems.append(f"robot {i + 1}: battery {reported} reported, {battery[i]:.3f} replayed")
                 battery[i] = math.inf
         explored.update(path[t + 1] for path in paths)
-        counts.append(len(explored))
     if counts[-1] < k:
         problems.append(f"{counts[-1]} cells explored by t_N, K = {k}")
     completion = sum(1 for c in counts if c < k)

@@ -13,18 +13,26 @@ from typing import Any
 EXAMPLE_ORIGIN = {"lon": 11.3426, "lat": 44.4949}
 
 
-def _paper_50x50(profile: str, description: str) -> dict[str, Any]:
+def _example(
+    name: str, description: str, size_m: int, trt_s: int, profile: str, **extra: Any
+) -> dict[str, Any]:
+    """A square area of 10 m cells from its south-west cell, 10 robots, ERR 70 %, at 1 m/s."""
     return {
-        "name": f"paper-50x50-{profile}",
+        "name": name,
         "description": description,
-        "area": {"width_m": 50, "height_m": 50, "origin": EXAMPLE_ORIGIN},
+        "area": {"width_m": size_m, "height_m": size_m, "origin": EXAMPLE_ORIGIN},
         "cell_size_m": 10,
         "speed_mps": 1.0,
         "start": {"x_m": 5.0, "y_m": 5.0},
         "exploration_rate": 0.7,
-        "target_response_time_s": 90,
+        "target_response_time_s": trt_s,
         "fleet": {"profile": profile, "available": 10},
+        **extra,
     }
+
+
+def _paper_50x50(profile: str, description: str) -> dict[str, Any]:
+    return _example(f"paper-50x50-{profile}", description, 50, 90, profile)
 
 
 SCENARIO_EXAMPLES: dict[str, dict[str, Any]] = {
@@ -43,26 +51,19 @@ SCENARIO_EXAMPLES: dict[str, dict[str, Any]] = {
             "Paper Sec. VI-B, Fig. 3b: as above with quadrupeds. Paper result: 3 robots.",
         ),
     },
-}
-
-SCENARIO_EXAMPLES["quadrupeds-recalled-at-completion"] = {
-    "summary": "Robots recalled once the target is met (energy_horizon: completion; answer: 1)",
-    "value": {
-        "name": "quadrupeds-recalled-at-completion",
-        "description": (
+    "quadrupeds-recalled-at-completion": {
+        "summary": "Robots recalled once the target is met (energy_horizon: completion; answer: 1)",
+        "value": _example(
+            "quadrupeds-recalled-at-completion",
             "100x100 m, 10 quadrupeds available, ERR 70%, TRT 3600 s, 1 m/s, 10 s epochs, robots "
             'recalled once the target is met (energy_horizon "completion"). Under the paper\'s '
             'convention ("trt") the fixed draw to TRT, 345 kJ of 350 kJ, makes it infeasible for '
-            "any fleet; recalled at completion, 1 robot explores the 70 cells in 69 epochs."
+            "any fleet; recalled at completion, 1 robot explores the 70 cells in 69 epochs.",
+            100,
+            3600,
+            "quadruped",
+            energy_horizon="completion",
         ),
-        "area": {"width_m": 100, "height_m": 100, "origin": EXAMPLE_ORIGIN},
-        "cell_size_m": 10,
-        "speed_mps": 1.0,
-        "start": {"x_m": 5.0, "y_m": 5.0},
-        "exploration_rate": 0.7,
-        "target_response_time_s": 3600,
-        "fleet": {"profile": "quadruped", "available": 10},
-        "energy_horizon": "completion",
     },
 }
 

@@ -222,3 +222,16 @@ def test_a_mix_whose_cheap_robots_suffice_once_recalled(objective: str, horizon:
     }.get((objective, horizon), ((0, 2), 2))
     assert (counts, plan.completion_epochs) == expected
     assert plan.optimal
+
+
+@pytest.mark.parametrize("horizon", MODES)
+def test_the_shortest_trt_of_the_corridor(horizon: str) -> None:
+    """The corridor at 320 J with TRT 30 s (3 instants): the 4 exploring moves need 5 instants,
+    so the shortest TRT is 50 s under every horizon (under "trt" exactly: the 320 J pay the 4
+    moves and no more fixed draw; a longer TRT fails there, and the search over horizons decides
+    each. Under "completion" and "last_move" every longer TRT works too, and it bisects)."""
+    data = {**corridor(320.0, horizon), "target_response_time_s": 30}
+    plan = plan_mission(parse_scenario(data))
+    assert plan.status == "infeasible" and plan.infeasibility is not None
+    why = plan.infeasibility
+    assert (why.shortest_trt_s, why.shortest_trt_proven, why.shortest_trt_completion_s) == (50.0, True, 40.0)

@@ -59,17 +59,8 @@ def charged_transitions(horizon: EnergyHorizon, paths: Sequence[Sequence[int]], 
     """h_r of every robot (module docstring) for ``paths`` of N instants ending at ``tau``."""
     if not paths:
         return []
-    n = len(paths[0])
     if horizon == "trt":
-        return [n - 1] * len(paths)
+        return [len(paths[0]) - 1] * len(paths)
     if horizon == "completion":
         return [tau] * len(paths)
-    ends: list[int] = []
-    for path in paths:
-        end = 0
-        for t in range(min(tau, n - 1) - 1, -1, -1):
-            if path[t + 1] != path[t]:
-                end = t + 1
-                break
-        ends.append(end)
-    return ends
+    return [next((t + 1 for t in range(tau - 1, -1, -1) if path[t + 1] != path[t]), 0) for path in paths]

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from app.planner.compile.energy import EnergyModel, battery_tolerance_j
 from app.planner.compile.grid import Grid
-from app.planner.compile.horizon import charged_transitions, completion_instant, end_at_completion
+from app.planner.compile.horizon import charged_transitions, end_at_completion
 from app.planner.compile.instance import Instance
 from app.planner.compile.robots import Robot
 from app.planner.types.errors import SolverFailure
@@ -30,6 +30,8 @@ class Replay:
     """battery_j[r][t]"""
     first_explorations: list[int]
     """Per robot: cells it entered while unexplored (sensing paid)."""
+    charged_transitions: list[int]
+    """Per robot: the transitions on which it paid the fixed draw (:mod:`app.planner.compile.horizon`)."""
 
 
 def explored_sets(paths: list[list[int]], before: frozenset[int] = frozenset()) -> list[set[int]]:
@@ -91,7 +93,7 @@ def replay(
             battery[r].append(battery[r][-1] - cost)
         explored |= entered
         counts.append(len(explored))
-    return Replay(counts, battery, firsts)
+    return Replay(counts, battery, firsts, ends)
 
 
 @dataclass(frozen=True)
@@ -161,16 +163,14 @@ class Solution:
 
 
 def _first_reaching(paths: list[list[int]], before: frozenset[int], required: int) -> int:
-    """tau of :func:`app.planner.compile.horizon.completion_instant` for ``paths``, without
-    keeping the explored set of every instant."""
+    """tau (:func:`app.planner.compile.horizon.completion_instant`) of ``paths``, counted as
+    they go, without the explored set of every instant."""
     seen = set(before)
-    counts: list[int] = []
     for t in range(len(paths[0])):
         seen.update(path[t] for path in paths)
-        counts.append(len(seen))
         if len(seen) >= required:
-            break
-    return completion_instant(counts, required) if counts[-1] >= required else len(paths[0]) - 1
+            return t
+    return len(paths[0]) - 1
 
 
 def _check_launch_limits(instance: Instance, paths: list[list[int]], robots: tuple[Robot, ...]) -> None:

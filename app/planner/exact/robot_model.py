@@ -20,7 +20,6 @@ from typing import Any
 import pyomo.environ as pyo
 
 from app.planner.compile.bounds import ExplorationBound
-from app.planner.compile.horizon import charged_transitions, completion_instant
 from app.planner.compile.instance import Instance
 from app.planner.compile.robots import Robot
 from app.planner.compile.solution import Solution, explored_sets
@@ -387,8 +386,7 @@ def set_start_values(
         for t in range(1, n):
             m.b[r, t].set_value(max(0.0, battery[r][t]))
     if hasattr(m, "powered"):
-        tau = completion_instant(solution.replay.explored_by_instant, instance.required_cells)
-        ends = charged_transitions(instance.energy_horizon, paths, tau)
+        ends = solution.replay.charged_transitions
         for r, t in m.powered:
             m.powered[r, t].set_value(1 if t < ends[r] else 0)
     if hasattr(m, "d"):

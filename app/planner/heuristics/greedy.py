@@ -23,6 +23,7 @@ for the rest of the horizon, which the energy reserve always pays for, so it is 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 from collections import deque
@@ -273,7 +274,7 @@ def construct(
     budget = _Budget(seed, max_restarts, max_work, target_completion, stop)
     if ends_at_completion(instance.energy_horizon):
         return _by_horizons(instance, robots, budget)
-    return _runs(instance, robots, budget, None, max_restarts, max_work)
+    return _runs(instance, robots, budget, None)
 
 
 @dataclass(frozen=True)
@@ -292,9 +293,8 @@ def _runs(
     robots: int | tuple[Robot, ...],
     budget: _Budget,
     horizon: int | None,
-    max_restarts: int,
-    max_work: int | None,
 ) -> Constructed:
+    max_restarts, max_work = budget.max_restarts, budget.max_work
     target_completion, stop = budget.target_completion, budget.stop
     rng = random.Random(budget.seed)
     best: Constructed | None = None
@@ -364,7 +364,8 @@ def _by_horizons(instance: Instance, robots: int | tuple[Robot, ...], budget: _B
     def at(horizon: int | None, restarts: int = budget.max_restarts, share: float = 0.5) -> Constructed:
         remaining = left()
         work = None if remaining is None else max(1, int(remaining * share))
-        run = _runs(instance, robots, budget, horizon, restarts, work)
+        limits = dataclasses.replace(budget, max_restarts=restarts, max_work=work)
+        run = _runs(instance, robots, limits, horizon)
         total.add(run)
         return run
 
@@ -378,26 +379,15 @@ def _by_horizons(instance: Instance, robots: int | tuple[Robot, ...], budget: _B
                 best = full if _better(full, probe) else probe
                 break
             horizon = max(horizon + 1, math.ceil(horizon * HORIZON_GROWTH))
-    tried: set[int] = set()
-    while best.reached_target and best.completion_epochs + 1 not in tried:
+    # Each step completes strictly earlier than the one before (or ends the descent).
+    while best.reached_target and not spent():
         if target_completion is not None and best.completion_epochs <= target_completion:
             break
-        if spent():
-            break
-        horizon = best.completion_epochs + 1
-        tried.add(horizon)
-        run = at(horizon)
+        run = at(best.completion_epochs + 1)
         if not _better(run, best):
             break
         best = run
-    return Constructed(
-        best.paths,
-        best.explored_by_instant,
-        best.reached_target,
-        best.completion_epochs,
-        total.work,
-        total.runs,
-    )
+    return dataclasses.replace(best, work=total.work, runs=total.runs)
 
 
 @dataclass
