@@ -209,18 +209,16 @@ def add_fleet_energy(m: pyo.ConcreteModel, fx: FlowIndex, instance: Instance) ->
         )
     )
     sensing = sum(polled_terms(fx.stop, (energy.explore_j[c] * m.s[t, c] for (t, c) in m.SENSE)))
-    if horizon == "trt" or (horizon == "completion" and not hasattr(m, "d")):
-        fixed: object = fx.robots * energy.fixed_j * (fx.instants - 1)
-    elif horizon == "completion":
-        fixed = fx.robots * energy.fixed_j * sum(m.d[t] for t in range(fx.instants - 1))
-    else:
-        fixed = 0.0
     if horizon == "trt":
         m.fleet_energy = pyo.Constraint(
             expr=motion + sensing <= fx.robots * (battery_j - energy.fixed_j * (fx.instants - 1))
         )
-    else:
-        m.fleet_energy = pyo.Constraint(expr=motion + sensing + fixed <= fx.robots * battery_j)
+        return
+    fixed: object = 0.0  # "last_move": paid with each move, above
+    if horizon == "completion":
+        charged = sum(m.d[t] for t in range(fx.instants - 1)) if hasattr(m, "d") else fx.instants - 1
+        fixed = fx.robots * energy.fixed_j * charged
+    m.fleet_energy = pyo.Constraint(expr=motion + sensing + fixed <= fx.robots * battery_j)
 
 
 def add_frontier(m: pyo.ConcreteModel, fx: FlowIndex, bound: ExplorationBound) -> None:
