@@ -52,6 +52,7 @@ from app.planner.fleet.strategies import (
 )
 from app.planner.heuristics.greedy import construct, greedy_once
 from app.planner.heuristics.improve import Improved, improve
+from app.planner.heuristics.routing import route, routing_applies
 from app.planner.output.assemble import assemble_plan, every_composition_ruled_out
 from app.planner.types.errors import PlanningCanceled, PlanningTimeLimit
 from app.planner.types.limits import PlannerLimits
@@ -326,15 +327,13 @@ class _Search:
             target_completion=lb,
             stop=self.stop,
         )
-        improved = self._improve(team, built.paths, lb)
-        if improved.solution.replay.explored_by_instant[-1] < instance.required_cells:
+        solution, how = self._toward_target(team, built.paths, lb)
+        if solution.replay.explored_by_instant[-1] < instance.required_cells:
             return
-        how = (
-            f"its constructive plan re-routed ({improved.improvements} improvements in "
-            f"{improved.moves} re-routings)"
+        trial = feasible_trial(
+            instance, team, solution, lb, time.perf_counter() - clock, None, f"its constructive plan {how}"
         )
-        trial = feasible_trial(instance, team, improved.solution, lb, time.perf_counter() - clock, None, how)
-        self._adopt(index, counts, improved.solution, trial)
+        self._adopt(index, counts, solution, trial)
 
     def improve_answer(self) -> None:
         """After Algorithm 1, spend ``PlannerLimits.improve_work`` on the answer (issue 20): first
@@ -364,18 +363,47 @@ class _Search:
         paths = [path for r, path in enumerate(plan.paths) if r != drop]
         lb = self.bound.completion_lower_bound(team, self.instance.required_cells) or 0
         clock = time.perf_counter()
-        improved = self._improve(team, paths, lb)
-        if improved.solution.replay.explored_by_instant[-1] < self.instance.required_cells:
+        solution, how = self._toward_target(team, paths, lb)
+        if solution.replay.explored_by_instant[-1] < self.instance.required_cells:
             return False
-        how = (
-            f"the plan of {answer.counts[0]} robots less the one exploring least, re-routed "
-            f"({improved.improvements} improvements in {improved.moves} re-routings)"
-        )
-        trial = feasible_trial(
-            self.instance, team, improved.solution, lb, time.perf_counter() - clock, None, how
-        )
-        self._adopt(index, below, improved.solution, trial)
+        how = f"the plan of {answer.counts[0]} robots less the one exploring least, {how}"
+        trial = feasible_trial(self.instance, team, solution, lb, time.perf_counter() - clock, None, how)
+        self._adopt(index, below, solution, trial)
         return True
+
+    def _toward_target(
+        self, team: tuple[Robot, ...], paths: list[list[int]], lb: int
+    ) -> tuple[Solution, str]:
+        """``paths`` (a plan of ``team`` short of K) re-routed toward K; if that stays short,
+        routed as a vehicle-routing problem (:mod:`app.planner.heuristics.routing`: a tight fleet,
+        where every joule counts) and re-routed again. The better plan, and how it was made."""
+        instance, limits = self.instance, self.limits
+        improved = self._improve(team, paths, lb, stall_work=limits.improve_work // STALL_SHARE)
+        best = improved.solution
+        how = f"re-routed ({improved.improvements} improvements in {improved.moves} re-routings)"
+        if (
+            best.replay.explored_by_instant[-1] >= instance.required_cells
+            or limits.routing_iterations <= 0
+            or not routing_applies(instance, team, limits.routing_max_cells)
+            or self.stop.expired()
+        ):
+            return best, how
+        routed = route(
+            instance,
+            team,
+            best.paths,
+            iterations=limits.routing_iterations,
+            seed=instance.scenario.solver.seed,
+            stop=self.stop,
+        )
+        how += f", then routed by PyVRP ({routed.iterations} iterations"
+        if routed.solution.replay.explored_by_instant[-1] >= instance.required_cells:
+            return routed.solution, how + ")"
+        again = self._improve(team, routed.solution.paths, lb, until_target=True)
+        if _coverage_key(again.solution) <= _coverage_key(best):
+            return best, how + ")"  # (short of K either way: the caller keeps neither)
+        how += f") and re-routed again ({again.improvements} improvements in {again.moves} re-routings)"
+        return again.solution, how
 
     def _adopt(self, index: int, counts: Composition, plan: Solution, trial: Trial) -> None:
         """``trial`` (its plan ``plan``, of composition ``counts``) replaces trial ``index`` and
@@ -420,6 +448,8 @@ class _Search:
         paths: list[list[int]],
         lb: int,
         on_better: Callable[[Solution], None] | None = None,
+        stall_work: int | None = None,
+        until_target: bool = False,
     ) -> Improved:
         return improve(
             self.instance,
@@ -430,6 +460,8 @@ class _Search:
             completion_lower_bound=lb,
             stop=self.stop,
             on_better=on_better,
+            stall_work=stall_work,
+            until_target=until_target,
         )
 
     def _undecided_before(self, counts: Composition) -> bool:
@@ -452,6 +484,20 @@ class _Search:
         if other is None or other == counts:
             return None
         return f"composition {list(other)} was proven infeasible, and this one has no more robots of any kind"
+
+
+STALL_SHARE = 4
+"""Before the routing step, re-routing stops after improve_work / STALL_SHARE work units without
+a better plan: where it stalls short of K, routing is the stronger method, and the budget is
+better spent there."""
+
+
+def _coverage_key(solution: Solution) -> tuple[int, int]:
+    """Orders plans toward the target: reaching K first (then the earlier completion), else the
+    more cells explored by the last instant."""
+    if solution.completion_epochs < len(solution.replay.explored_by_instant):
+        return 1, -solution.completion_epochs
+    return 0, solution.replay.explored_by_instant[-1]
 
 
 @dataclass(frozen=True)

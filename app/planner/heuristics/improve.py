@@ -23,7 +23,9 @@ r's old path explored a cell first that it enters later; the replay catches that
 Work is counted, not timed (as in :mod:`app.planner.heuristics.greedy`): one unit per cell
 looked at while re-routing and one per robot transition replayed, so that a seed gives the same
 plan on any machine. The search stops at ``max_work`` units, when the plan reaches the
-completion lower bound (optimal), or at the deadline of ``stop`` (the best plan so far is kept).
+completion lower bound (optimal), after ``stall_work`` units without a better plan or once K is
+reached (when the caller asks for either), or at the deadline of ``stop`` (the best plan so far is
+kept).
 """
 
 from __future__ import annotations
@@ -73,10 +75,14 @@ def improve(
     completion_lower_bound: int = 0,
     stop: Stopper | None = None,
     on_better: Callable[[Solution], None] | None = None,
+    stall_work: int | None = None,
+    until_target: bool = False,
 ) -> Improved:
     """Re-route robots of ``paths`` (a plan of ``team`` whose batteries hold) while ``max_work``
     units last; the best plan found. ``on_better`` is told of each plan that reaches K first or
-    completes earlier than every plan before it (at most once per epoch gained: progress)."""
+    completes earlier than every plan before it (at most once per epoch gained: progress).
+    With ``stall_work`` the search also stops after that many units without a strictly better
+    plan; with ``until_target``, as soon as a plan reaches K (for a caller that only needs one)."""
     best = Solution.replayed(instance, [list(p) for p in paths], team)
     if not team or not best.battery_ok:
         return Improved(best, 0, 0, 0)
@@ -85,9 +91,12 @@ def improve(
     n = instance.instants
     work = moves = improvements = 0
     transitions = len(team) * (n - 1)
+    gained_at = 0
     while work < max_work:
-        if score[0] == 1 and -score[1] <= completion_lower_bound:
-            break  # optimal: the completion meets its lower bound
+        if score[0] == 1 and (until_target or -score[1] <= completion_lower_bound):
+            break  # K reached, as asked, or optimal: the completion meets its lower bound
+        if stall_work is not None and work - gained_at >= stall_work:
+            break
         if stop is not None and moves % 16 == 0 and stop.expired():
             break
         r = rng.randrange(len(team))
@@ -102,7 +111,9 @@ def improve(
             continue
         new = _score(instance, solution)
         if new >= score:
-            improvements += new > score
+            if new > score:
+                improvements += 1
+                gained_at = work
             if on_better is not None and new[:2] > score[:2]:
                 on_better(solution)
             best, score = solution, new

@@ -153,6 +153,26 @@ class PlannerLimits(BaseModel):
     one per cell looked at while re-routing a robot and one per robot transition replayed. The
     benchmark machine does about 3 million a second (50 x 50 cells, 180 instants, 19 robots:
     about 10 s a step); 0 turns the phase off."""
+    routing_iterations: int = Field(
+        default=60_000,
+        ge=0,
+        description=(
+            "PyVRP iterations of the routing step, when the improvement phase's plan misses the "
+            "exploration target (0: off)."
+        ),
+    )
+    """Iterations of PyVRP's iterated local search in the routing step
+    (:mod:`app.planner.heuristics.routing`), run when re-routing leaves a plan short of K (a
+    tight fleet); an iteration count, not a time, so the same input gives the same plan. Measured
+    on 50 x 50 cells and 19 robots (bench/results/frontier.md): about 1,000-2,000 iterations a
+    second; 0 turns the step off."""
+    routing_max_cells: int = Field(
+        default=4_000,
+        ge=0,
+        description="Most free cells of a scenario the routing step is tried on (its distance matrix).",
+    )
+    """The routing model holds two (cells + 1)^2 matrices of 64-bit integers, and PyVRP a copy of
+    each: 4,000 cells take about 0.5 GB; above this the step is skipped."""
     exhaustive_max_cells: int = Field(
         default=30, ge=0, description="Most free cells of a scenario the exact state search is tried on."
     )
