@@ -363,7 +363,7 @@ class _Search:
         paths = [path for r, path in enumerate(plan.paths) if r != drop]
         lb = self.bound.completion_lower_bound(team, self.instance.required_cells) or 0
         clock = time.perf_counter()
-        solution, how = self._toward_target(team, paths, lb)
+        solution, how = self._toward_target(team, paths, lb, ROUTING_SHARE_FOR_FEWER)
         if solution.replay.explored_by_instant[-1] < self.instance.required_cells:
             return False
         how = f"the plan of {answer.counts[0]} robots less the one exploring least, {how}"
@@ -372,11 +372,12 @@ class _Search:
         return True
 
     def _toward_target(
-        self, team: tuple[Robot, ...], paths: list[list[int]], lb: int
+        self, team: tuple[Robot, ...], paths: list[list[int]], lb: int, time_share: float = 1.0
     ) -> tuple[Solution, str]:
         """``paths`` (a plan of ``team`` short of K) re-routed toward K; if that stays short,
         routed as a vehicle-routing problem (:mod:`app.planner.heuristics.routing`: a tight fleet,
-        where every joule counts) and re-routed again. The better plan, and how it was made."""
+        where every joule counts; at most ``time_share`` of the time left before a deadline)
+        and re-routed again. The better plan, and how it was made."""
         instance, limits = self.instance, self.limits
         improved = self._improve(team, paths, lb, stall_work=limits.improve_work // STALL_SHARE)
         best = improved.solution
@@ -395,6 +396,7 @@ class _Search:
             iterations=limits.routing_iterations,
             seed=instance.scenario.solver.seed,
             stop=self.stop,
+            time_share=time_share,
         )
         how += f", then routed by PyVRP ({routed.iterations} iterations"
         if routed.solution.replay.explored_by_instant[-1] >= instance.required_cells:
@@ -486,6 +488,11 @@ class _Search:
         return f"composition {list(other)} was proven infeasible, and this one has no more robots of any kind"
 
 
+ROUTING_SHARE_FOR_FEWER = 0.5
+"""Before a deadline, the routing step of a try at one robot fewer stops after this share of the
+time left: the answer in hand then keeps the rest for an earlier completion. (Measured on the
+frontier's T4 block: a try at 19 quadrupeds that the deadline cut took all of it, and the answer
+of 20 completed in 95 epochs instead of 85.)"""
 STALL_SHARE = 4
 """Before the routing step, re-routing stops after improve_work / STALL_SHARE work units without
 a better plan: where it stalls short of K, routing is the stronger method, and the budget is

@@ -109,10 +109,12 @@ def route(
     iterations: int,
     seed: int,
     stop: Stopper | None = None,
+    time_share: float = 1.0,
 ) -> Routed:
     """The plan ``paths`` of ``team`` (its batteries hold), routed by PyVRP for ``iterations``
-    iterations from its own routes and scheduled again (see the module docstring). Call it only
-    where :func:`routing_applies`."""
+    iterations from its own routes and scheduled again (see the module docstring). With a
+    deadline in ``stop``, PyVRP also stops after ``time_share`` of the time left to it (so that
+    work after this step keeps the rest). Call it only where :func:`routing_applies`."""
     energy = instance.kinds[team[0].kind].energy
     starts = assign_starts(instance, team)
     model = _routing_data(instance, team, starts, energy)
@@ -120,7 +122,7 @@ def route(
     criterion: StoppingCriterion = MaxIterations(iterations)
     remaining = stop.remaining_s() if stop is not None else None
     if remaining is not None:
-        criterion = MultipleCriteria([MaxIterations(iterations), MaxRuntime(remaining)])
+        criterion = MultipleCriteria([MaxIterations(iterations), MaxRuntime(remaining * time_share)])
     params = pyvrp.SolveParams(neighbourhood=NeighbourhoodParams(num_neighbours=NEIGHBOURS))
     result = pyvrp.solve(
         model.data,
