@@ -51,7 +51,7 @@ from app.planner.fleet.strategies import (
     who,
 )
 from app.planner.heuristics.greedy import construct, greedy_once
-from app.planner.heuristics.improve import Improved, improve
+from app.planner.heuristics.improve import Improved, improve, plan_score
 from app.planner.heuristics.routing import route, routing_applies
 from app.planner.output.assemble import assemble_plan, every_composition_ruled_out
 from app.planner.types.errors import PlanningCanceled, PlanningTimeLimit
@@ -402,7 +402,7 @@ class _Search:
         if routed.solution.replay.explored_by_instant[-1] >= instance.required_cells:
             return routed.solution, how + ")"
         again = self._improve(team, routed.solution.paths, lb, until_target=True)
-        if _coverage_key(again.solution) <= _coverage_key(best):
+        if plan_score(instance, again.solution)[:2] <= plan_score(instance, best)[:2]:
             return best, how + ")"  # (short of K either way: the caller keeps neither)
         how += f") and re-routed again ({again.improvements} improvements in {again.moves} re-routings)"
         return again.solution, how
@@ -497,14 +497,6 @@ STALL_SHARE = 4
 """Before the routing step, re-routing stops after improve_work / STALL_SHARE work units without
 a better plan: where it stalls short of K, routing is the stronger method, and the budget is
 better spent there."""
-
-
-def _coverage_key(solution: Solution) -> tuple[int, int]:
-    """Orders plans toward the target: reaching K first (then the earlier completion), else the
-    more cells explored by the last instant."""
-    if solution.completion_epochs < len(solution.replay.explored_by_instant):
-        return 1, -solution.completion_epochs
-    return 0, solution.replay.explored_by_instant[-1]
 
 
 @dataclass(frozen=True)

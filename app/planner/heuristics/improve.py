@@ -57,7 +57,9 @@ class Improved:
     """Re-routings that made the plan strictly better."""
 
 
-def _score(instance: Instance, solution: Solution) -> tuple[int, int, int]:
+def plan_score(instance: Instance, solution: Solution) -> tuple[int, int, int]:
+    """The order of rules 1 and 2 above (higher is better); its first two terms order plans toward K
+    (reached, then the earlier completion; else the more cells explored)."""
     explored = solution.replay.explored_by_instant
     if explored[-1] >= instance.required_cells:
         completion = solution.completion_epochs
@@ -87,7 +89,7 @@ def improve(
     if not team or not best.battery_ok:
         return Improved(best, 0, 0, 0)
     rng = random.Random(seed)
-    score = _score(instance, best)
+    score = plan_score(instance, best)
     n = instance.instants
     work = moves = improvements = 0
     transitions = len(team) * (n - 1)
@@ -109,7 +111,7 @@ def improve(
         solution = Solution.replayed(instance, candidate, team)
         if not solution.battery_ok:
             continue
-        new = _score(instance, solution)
+        new = plan_score(instance, solution)
         if new >= score:
             if new > score:
                 improvements += 1

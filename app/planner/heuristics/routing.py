@@ -72,7 +72,8 @@ MISSING = 1 << 44
 NEIGHBOURS = 16
 """PyVRP's granular neighbourhood: the nearest clients each one is tried next to (its default is
 50). On a grid the useful ones are near: measured on issue 20's case (60,000 iterations from the
-same plan), 16 gives as many cells (1,569 against 1,566) at 0.6 ms an iteration against 1 ms."""
+same plan), 16 gave 1,569 cells at 0.6 ms an iteration and 50 gave 1,566 at 1 ms (that run had
+other work beside it, so the times compare loosely)."""
 PATIENCE_EPOCHS = 10
 """Epochs a robot waits before a cell another route explores, before it goes on regardless.
 Measured on issue 20's case (19 quadrupeds): 3, 10 and 30 give the same plan."""
@@ -221,7 +222,6 @@ def _routing_data(
             if k is not None and c != source:
                 distance[row, len(depots) + k] = _decijoules_up(motion_j) + explore_dj[c]
     distance[:, : len(depots)] = 0  # open routes: ending anywhere costs nothing
-    np.fill_diagonal(distance, 0)
     groups: dict[tuple[int, float], list[int]] = {}
     for r, robot in enumerate(team):
         groups.setdefault((starts[r], robot.battery_j), []).append(r)

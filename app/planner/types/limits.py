@@ -172,7 +172,8 @@ class PlannerLimits(BaseModel):
         description="Most free cells of a scenario the routing step is tried on (its distance matrix).",
     )
     """The routing model holds two (cells + 1)^2 matrices of 64-bit integers, and PyVRP a copy of
-    each: 4,000 cells take about 0.5 GB; above this the step is skipped."""
+    each: at 4,000 cells that is about 0.5 GB by arithmetic (not measured); above this the step
+    is skipped."""
     exhaustive_max_cells: int = Field(
         default=30, ge=0, description="Most free cells of a scenario the exact state search is tried on."
     )
