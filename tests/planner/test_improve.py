@@ -103,22 +103,71 @@ def test_work_not_time_decides_the_plan() -> None:
 BEYOND_EXACT = {"max_exact_binaries": 1, "construct_restarts": 1}
 
 
-def test_one_robot_fewer_from_the_plan_of_one_more() -> None:
+# The descent (app/planner/fleet/search.py, descend) runs where the trials would build exact
+# models; HiGHS is held to one node (a work limit), so the trials cannot close what it leaves.
+ONE_NODE = {"max_nodes": 1}
+QUICK_GREEDY = {"construct_restarts": 1}
+
+
+def test_the_descent_reaches_the_minimum_before_any_trial() -> None:
     """8 x 8 cells, 90 % in 13 epochs: the bounds rule out 3 robots, one greedy run of 4 misses K
-    and 5 succeed. Without improvement the answer is 5; re-routing the 5-robot plan less its
-    least useful robot reaches K with 4, at the counting bound: 4 is then proven minimal and
-    its completion optimal."""
+    and 5 succeed, so the constructive trials answer 5 (and, measured, the exact trials held to
+    one node take 43 s to answer 5 too). The descent re-routes the 5-robot plan less its least
+    useful robot to K with 4 before the first trial starts, at the counting bound: 4 is then
+    proven minimal and its completion optimal, and the trial of 4 starts from it."""
     data = grid_scenario("s5", 8, 8, 14, obstacle_fraction=0.1, seed=5, exploration_rate=0.9, available=12)
-    scenario = parse_scenario(data)
-    before = plan_mission(scenario, limits=PlannerLimits(**BEYOND_EXACT, improve_work=0))
+    before = plan_mission(parse_scenario(data), limits=PlannerLimits(**BEYOND_EXACT, improve_work=0))
     assert before.fleet_size == 5
     assert [(t.fleet_size, t.outcome) for t in before.trials][-2:] == [(4, "unknown"), (5, "feasible")]
-    after = plan_mission(scenario, limits=PlannerLimits(**BEYOND_EXACT, improve_work=1_000_000))
+    seen: list[tuple[int | None, int | None]] = []
+
+    def on_progress(progress: SearchProgress) -> None:
+        seen.append((progress.trying_fleet_size, progress.best.fleet_size if progress.best else None))
+
+    scenario = parse_scenario({**data, "solver": ONE_NODE})
+    limits = PlannerLimits(**QUICK_GREEDY, improve_work=1_000_000)
+    after = plan_mission(scenario, limits=limits, on_progress=on_progress)
     check_plan(after, data)
     check_trials_monotone(after)
     assert after.status == "optimal" and after.fleet_size == 4
-    assert after.trials[-1].fleet_size == 4 and "less the one exploring least" in after.trials[-1].reason
+    assert (
+        after.trials[-1].fleet_size == 4
+        and "re-routed plan found before the trial" in after.trials[-1].reason
+    )
     assert all(t.fleet_size < 4 and t.outcome == "infeasible_by_bound" for t in after.trials[:-1])
+    first_trial = next(i for i, (trying, _) in enumerate(seen) if trying is not None)
+    assert [best for _, best in seen[:first_trial]][-1] == 4, seen
+
+
+def test_a_tight_fleet_is_re_routed_to_a_plan_before_its_trial() -> None:
+    """The same 8 x 8 cells with exactly 4 robots available: one greedy run of 4 misses K, so the
+    search without improvement ends with no plan. Before the trial, the descent re-routes that
+    run to K with the 4 (so a MILP that could not finish would not leave the user without one)."""
+    data = grid_scenario("s5", 8, 8, 14, obstacle_fraction=0.1, seed=5, exploration_rate=0.9, available=4)
+    before = plan_mission(parse_scenario(data), limits=PlannerLimits(**BEYOND_EXACT, improve_work=0))
+    assert before.fleet_size is None and before.trials[-1].outcome == "unknown"
+    scenario = parse_scenario({**data, "solver": ONE_NODE})
+    after = plan_mission(scenario, limits=PlannerLimits(**QUICK_GREEDY, improve_work=1_000_000))
+    check_plan(after, data)
+    assert after.fleet_size == 4 and after.status == "optimal"
+    assert "re-routed plan found before the trial" in after.trials[-1].reason
+
+
+def test_one_robot_fewer_from_the_plan_of_one_more() -> None:
+    """6 x 5 open cells (30: small enough for the exact state search, so no descent), 90 % in 7
+    epochs, with the exact methods kept out: the greedy runs give 6 robots. After the trials, the
+    answer's plan less its least useful robot is re-routed to K, twice: 4 robots, at the counting
+    bound, so proven minimal and optimal."""
+    data = grid_scenario("f", 6, 5, 8, seed=0, exploration_rate=0.9, available=12)
+    scenario = parse_scenario(data)
+    small = {**BEYOND_EXACT, "exhaustive_max_states": 0}
+    before = plan_mission(scenario, limits=PlannerLimits(**small, improve_work=0))
+    assert before.fleet_size == 6
+    after = plan_mission(scenario, limits=PlannerLimits(**small, improve_work=1_000_000))
+    check_plan(after, data)
+    check_trials_monotone(after)
+    assert after.status == "optimal" and after.fleet_size == 4
+    assert "the plan of 5 robots less the one exploring least" in after.trials[-1].reason
 
 
 def test_the_answer_is_re_routed_to_its_lower_bound() -> None:
@@ -145,19 +194,6 @@ def test_the_answer_is_re_routed_to_its_lower_bound() -> None:
     assert after.completion_epochs is not None and before.completion_epochs is not None
     assert after.completion_epochs < before.completion_epochs
     assert after.completion_epochs == after.trials[-1].completion_lower_bound_epochs
-    assert "re-routed" in after.trials[-1].reason
-
-
-def test_no_plan_is_not_the_answer_when_re_routing_finds_one() -> None:
-    """The same 8 x 8 cells with exactly 4 robots available: one greedy run of 4 misses K, so
-    the search alone ends with no plan; re-routing that run reaches K with the 4."""
-    data = grid_scenario("s5", 8, 8, 14, obstacle_fraction=0.1, seed=5, exploration_rate=0.9, available=4)
-    scenario = parse_scenario(data)
-    before = plan_mission(scenario, limits=PlannerLimits(**BEYOND_EXACT, improve_work=0))
-    assert before.fleet_size is None and before.trials[-1].outcome == "unknown"
-    after = plan_mission(scenario, limits=PlannerLimits(**BEYOND_EXACT, improve_work=1_000_000))
-    check_plan(after, data)
-    assert after.fleet_size == 4 and after.status in ("optimal", "feasible")
     assert "re-routed" in after.trials[-1].reason
 
 

@@ -32,7 +32,7 @@ from app.planner.types.limits import PlannerLimits
 from app.planner.types.plan import Plan
 from app.planner.types.profiles import EnergyProfile
 from app.planner.types.scenario import Fleet, Scenario
-from app.planner.types.stopping import StopCallback, Stopper, StopRequested
+from app.planner.types.stopping import StopCallback, Stopper, StopRequested, work_deadline
 
 
 def coverage_curve(
@@ -62,7 +62,7 @@ def coverage_curve(
     if sized.solver.formulation == "paper":
         check_model_size(instance, limits)
     bound = exploration_bound(instance)
-    stop = Stopper(should_stop, deadline)
+    stop = Stopper(should_stop, work_deadline(deadline))
     try:
         stop.check()
         best, upper = best_coverage(instance, bound, limits, stop)

@@ -7,7 +7,8 @@ on to R + 1 (feasibility is monotone in R), but the answer is then not proven mi
 
 Stopping: ``should_stop`` (cancel, shutdown) raises ``PlanningCanceled`` with the trials so far,
 wherever it is seen. ``deadline`` (a ``time.monotonic()`` instant) bounds the whole search,
-model builds and translations included: the trial in progress ends with what it has, and then
+model builds and translations included (its work stops ``RETURN_RESERVE_S`` before it, so that the
+plan is assembled and returned by then): the trial in progress ends with what it has, and then
 the plan found so far is returned with ``time_limit_reached`` or, with none, ``PlanningTimeLimit``
 is raised. Everything else is bounded by work limits, so that without a deadline (or one far
 enough) the same scenario gives the same plan on any machine.
@@ -46,6 +47,7 @@ from app.planner.fleet.strategies import (
     cannot_bind,
     coverage_teams,
     default_trial,
+    exact_model_built,
     feasible_trial,
     paper_trial,
     who,
@@ -60,7 +62,7 @@ from app.planner.types.plan import BestSoFar, Infeasibility, Plan, ReplanSummary
 from app.planner.types.profiles import EnergyProfile
 from app.planner.types.replan import ReplanRequest
 from app.planner.types.scenario import Scenario
-from app.planner.types.stopping import StopCallback, Stopper, StopRequested
+from app.planner.types.stopping import StopCallback, Stopper, StopRequested, work_deadline
 
 
 @dataclass(frozen=True)
@@ -110,6 +112,8 @@ class _Search:
     answer: _Answer | None = None
     undecided: bool = False
     """Some composition before the answer (in the search's order) is neither ruled out nor feasible."""
+    short_of_target: tuple[tuple[Robot, ...], list[list[int]]] | None = None
+    """The last plan of :meth:`quick_upper_bound` (its robots and paths), when it missed K."""
     _infeasible: list[Composition] = field(default_factory=list)
     _bound_reasons: dict[Composition, str | None] = field(default_factory=dict)
 
@@ -226,8 +230,57 @@ class _Search:
                 lb = self.bound.completion_lower_bound(team, instance.required_cells) or 0
                 self.offer(team, Solution.from_paths(instance, built.paths, team), lb)
                 return
+            self.short_of_target = (team, built.paths)
             if self.stop.expired():
                 return
+
+    def descend(self) -> None:
+        """Issue 20: before any exact trial, the quick upper bound's plan one robot fewer at a
+        time, down to the first fleet size the bounds leave (and when no greedy run of it met
+        K, its last run first re-routed toward K, so that a MILP that cannot finish does not
+        leave a user with exactly the fleet needed without a plan): its robot that explores least is
+        dropped and the rest re-routed toward K (routed as a vehicle-routing problem where
+        re-routing stalls; :meth:`_toward_target`). Each plan that reaches K is offered as the
+        best so far, and the fleet search's trial of its size starts from it
+        (:meth:`fleet_sizes`), so the exact trials below it only have proofs left to find: where
+        they cannot finish within the budget (a small area whose MILP is tried, a deadline), the
+        answer is the fewest robots the heuristics reached, not the constructive plan's size.
+        One kind of robot, outside replans; work limits decide each step.
+
+        It runs only where the trials would spend the budget on exact models: not on areas
+        small enough for the exact state search (``PlannerLimits.exhaustive_max_cells``), which
+        decides their trials sooner than re-routing runs (measured on the frontier's T1 block:
+        3 x 3 cells proven in 0.01 s took 30 s with it), and not where the models are beyond
+        ``PlannerLimits.max_exact_binaries``: there the trials are constructive plans, quick,
+        and :meth:`improve_answer` goes one robot fewer from the trial's plan, the best of many
+        greedy runs (measured on the T3 and T4 blocks: descending from the quick upper bound's
+        one greedy run left t4-0 with 20 robots instead of 19 and t3-6 with 17 instead of 16)."""
+        instance, limits = self.instance, self.limits
+        if limits.improve_work <= 0 or len(instance.kinds) > 1 or instance.replanning:
+            return
+        first = self.first_unbounded
+        if first is None or instance.grid.free_count <= limits.exhaustive_max_cells:
+            return
+        if not exact_model_built(instance, self.robots_of(first), limits):
+            return
+        if self.incumbent is None and self.short_of_target is not None:
+            team, paths = self.short_of_target
+            lb = self.bound.completion_lower_bound(team, instance.required_cells) or 0
+            solution, _ = self._toward_target(team, paths, lb, ROUTING_SHARE_FOR_FEWER, until_target=True)
+            if solution.replay.explored_by_instant[-1] >= instance.required_cells:
+                self.offer(team, solution, lb)
+        while self.incumbent is not None and not self.stop.expired():
+            self.stop.check_cancel()
+            plan = self.incumbent.solution
+            below = (self.incumbent.counts[0] - 1,)
+            if below[0] < 1 or self.ruled_out_by_bound(below) is not None:
+                return
+            team, paths = _without_least_explorer(plan)
+            lb = self.bound.completion_lower_bound(team, instance.required_cells) or 0
+            solution, _ = self._toward_target(team, paths, lb, ROUTING_SHARE_FOR_FEWER, until_target=True)
+            if solution.replay.explored_by_instant[-1] < instance.required_cells:
+                return
+            self.offer(team, solution, lb)
 
     def time_limit_answer(self) -> Solution | None:
         """The deadline ended the search with no answer: the best plan found so far, as a trial
@@ -279,8 +332,15 @@ class _Search:
             if instance.scenario.solver.formulation == "paper":
                 trial, solution = paper_trial(instance, team, self.bound, self.stop)
             else:
+                known = self.incumbent
                 trial, solution = default_trial(
-                    instance, team, self.bound, self.limits, self.stop, self.offer
+                    instance,
+                    team,
+                    self.bound,
+                    self.limits,
+                    self.stop,
+                    self.offer,
+                    known=known.solution if known is not None and known.counts == counts else None,
                 )
             self.stop.check_cancel()
             self.trials.append(trial)
@@ -327,7 +387,7 @@ class _Search:
             target_completion=lb,
             stop=self.stop,
         )
-        solution, how = self._toward_target(team, built.paths, lb)
+        solution, how = self._toward_target(team, built.paths, lb, ROUTING_SHARE_FOR_UNANSWERED)
         if solution.replay.explored_by_instant[-1] < instance.required_cells:
             return
         trial = feasible_trial(
@@ -357,10 +417,7 @@ class _Search:
         index = next((i for i, t in enumerate(self.trials) if self._trial_counts(t) == below), None)
         if index is None or self.trials[index].outcome != "unknown" or self.stop.expired():
             return False
-        plan = answer.solution
-        drop = min(range(len(plan.paths)), key=lambda r: (plan.replay.first_explorations[r], r))
-        team = tuple(robot for r, robot in enumerate(plan.robots) if r != drop)
-        paths = [path for r, path in enumerate(plan.paths) if r != drop]
+        team, paths = _without_least_explorer(answer.solution)
         lb = self.bound.completion_lower_bound(team, self.instance.required_cells) or 0
         clock = time.perf_counter()
         solution, how = self._toward_target(team, paths, lb, ROUTING_SHARE_FOR_FEWER)
@@ -372,14 +429,21 @@ class _Search:
         return True
 
     def _toward_target(
-        self, team: tuple[Robot, ...], paths: list[list[int]], lb: int, time_share: float = 1.0
+        self,
+        team: tuple[Robot, ...],
+        paths: list[list[int]],
+        lb: int,
+        time_share: float = 1.0,
+        until_target: bool = False,
     ) -> tuple[Solution, str]:
-        """``paths`` (a plan of ``team`` short of K) re-routed toward K; if that stays short,
-        routed as a vehicle-routing problem (:mod:`app.planner.heuristics.routing`: a tight fleet,
-        where every joule counts; at most ``time_share`` of the time left before a deadline)
-        and re-routed again. The better plan, and how it was made."""
+        """``paths`` (a plan of ``team`` short of K) re-routed toward K (``until_target``: no
+        further once a plan reaches it); if that stays short, routed as a vehicle-routing
+        problem (:mod:`app.planner.heuristics.routing`: a tight fleet, where every joule counts;
+        at most ``time_share`` of the time left before a deadline) and re-routed again. The
+        better plan, and how it was made."""
         instance, limits = self.instance, self.limits
-        improved = self._improve(team, paths, lb, stall_work=limits.improve_work // STALL_SHARE)
+        stall = limits.improve_work // STALL_SHARE
+        improved = self._improve(team, paths, lb, stall_work=stall, until_target=until_target)
         best = improved.solution
         how = f"re-routed ({improved.improvements} improvements in {improved.moves} re-routings)"
         if (
@@ -488,15 +552,30 @@ class _Search:
         return f"composition {list(other)} was proven infeasible, and this one has no more robots of any kind"
 
 
+def _without_least_explorer(plan: Solution) -> tuple[tuple[Robot, ...], list[list[int]]]:
+    """The plan's robots and paths less the robot that explores fewest cells first (on a tie,
+    the lowest-numbered)."""
+    drop = min(range(len(plan.paths)), key=lambda r: (plan.replay.first_explorations[r], r))
+    team = tuple(robot for r, robot in enumerate(plan.robots) if r != drop)
+    return team, [path for r, path in enumerate(plan.paths) if r != drop]
+
+
 ROUTING_SHARE_FOR_FEWER = 0.5
 """Before a deadline, the routing step of a try at one robot fewer stops after this share of the
 time left: the answer in hand then keeps the rest for an earlier completion. (Measured on the
 frontier's T4 block: a try at 19 quadrupeds that the deadline cut took all of it, and the answer
 of 20 completed in 95 epochs instead of 85.)"""
-STALL_SHARE = 4
+ROUTING_SHARE_FOR_UNANSWERED = 0.75
+"""Before a deadline, the routing step of a search with no answer stops after this share of the
+time left, which keeps the rest for the re-routing after it: that is what reaches K (measured on
+the frontier's tight 19-quadruped case: from the 1,559-1,565 cells routing reached, 8-10 s of
+re-routing to the 1,571 needed)."""
+STALL_SHARE = 16
 """Before the routing step, re-routing stops after improve_work / STALL_SHARE work units without
 a better plan: where it stalls short of K, routing is the stronger method, and the budget is
-better spent there."""
+better spent there. (Measured on the frontier's tight 19-quadruped case: at 4, re-routing ran
+20 s from 1,517 to 1,537 cells and the deadline ended routing short of K; at 16, 4.5 s to 1,521,
+and routing then re-routing reached K at 55 s of the 60 s budget.)"""
 
 
 @dataclass(frozen=True)
@@ -525,14 +604,15 @@ def plan_mission(
     """Find the minimum fleet meeting ERR within TRT, and its plan (Algorithm 1).
 
     ``should_stop`` is polled throughout (also from HiGHS's thread, during a solve); True raises
-    PlanningCanceled. ``deadline`` is a ``time.monotonic()`` instant for the whole search: past
-    it, the plan found so far is returned with ``time_limit_reached``, or PlanningTimeLimit is
+    PlanningCanceled. ``deadline`` is a ``time.monotonic()`` instant for the whole search: its
+    work stops a little before it (:func:`app.planner.types.stopping.work_deadline`), and the
+    plan found so far is returned by then with ``time_limit_reached``, or PlanningTimeLimit is
     raised when there is none. A fleet size the deadline cut short is "unknown" or "feasible",
     never "infeasible"."""
     started = time.perf_counter()
     limits = limits or PlannerLimits()
     instance = build_instance(scenario, profiles=profiles, limits=limits)
-    return _plan(instance, limits, Stopper(should_stop, deadline), on_progress, started)
+    return _plan(instance, limits, Stopper(should_stop, work_deadline(deadline)), on_progress, started)
 
 
 def validate_replan(
@@ -565,7 +645,7 @@ def replan_mission(
     started = time.perf_counter()
     limits = limits or PlannerLimits()
     replan = build_replan(scenario, parent, request, profiles=profiles, limits=limits)
-    plan = _plan(replan.instance, limits, Stopper(should_stop, deadline), on_progress, started)
+    plan = _plan(replan.instance, limits, Stopper(should_stop, work_deadline(deadline)), on_progress, started)
     added = [r.robot_id for r in plan.robots if r.robot_id not in replan.continuing]
     deployed = dict(replan.deployed)
     for robot in plan.robots:
@@ -602,6 +682,7 @@ def _plan(
     try:
         if instance.scenario.solver.formulation != "paper":
             run.quick_upper_bound()
+            run.descend()
         answer = run.fleet_sizes()
         # Whether the deadline ended the fleet search (not the improvement after it).
         cut_short = stop.reached

@@ -96,6 +96,15 @@ def flow_model_applies(instance: Instance, team: tuple[Robot, ...]) -> bool:
     )
 
 
+def exact_model_built(instance: Instance, team: tuple[Robot, ...], limits: PlannerLimits) -> bool:
+    """A default trial of ``team`` may build an exact model: the flow relaxation for identical
+    robots from one launch point, else the per-robot model (within ``max_exact_binaries`` and
+    ``max_model_terms``)."""
+    if flow_model_applies(instance, team):
+        return flow_model_too_large(instance, limits) is None
+    return not robot_model_too_large(instance, len(team), limits)
+
+
 def cannot_bind(instance: Instance, team: tuple[Robot, ...]) -> bool:
     """No robot's battery can bind within the horizon (see ``energy_cannot_bind``)."""
     return all(energy_cannot_bind(instance, instance.kinds[r.kind].energy, r.battery_j) for r in team)
@@ -355,7 +364,11 @@ def default_trial(
     limits: PlannerLimits,
     stop: Stopper,
     on_plan: PlanFound | None = None,
+    known: Solution | None = None,
 ) -> tuple[Trial, Solution | None]:
+    """Constructive plan, then the exact stages. ``known``: a plan of this composition found
+    before the trial (the search's descent), which the trial starts from when it completes
+    earlier than the constructive plan or that plan misses K."""
     if not team:
         return nobody_trial(instance)
     lb = bound.completion_lower_bound(team, instance.required_cells) or 0
@@ -364,15 +377,18 @@ def default_trial(
     best = Solution.from_paths(instance, built.paths, team) if built.reached_target else None
     if best is not None and on_plan is not None:
         on_plan(team, best, lb)
+    source = "constructive plan"
+    if known is not None and _best(best, known) is known:
+        best, source = known, "re-routed plan found before the trial"
     if best is not None and best.completion_epochs <= lb:
-        how = f"constructive plan meets the counting lower bound of {lb} epochs"
+        how = f"{source} meets the counting lower bound of {lb} epochs"
         return feasible_trial(instance, team, best, lb, clock.elapsed(), None, how), best
-    stage = _Stage(best, lb, clock, built)
+    stage = _Stage(best, lb, clock, built, source)
     try:
         stop.check()
         return _exact_stages(instance, team, bound, limits, stop, stage)
     except DeadlineReached:
-        how = "best plan so far" if stage.best is not best else "constructive plan"
+        how = "best plan so far" if stage.best is not best else source
         return out_of_time_trial(instance, team, stage.best, stage.lb, clock.elapsed(), how)
 
 
@@ -384,6 +400,8 @@ class _Stage:
     lb: int
     clock: _Clock
     built: Constructed
+    source: str = "constructive plan"
+    """Where ``best`` came from, in words."""
 
 
 def _exact_stages(
@@ -406,14 +424,14 @@ def _exact_stages(
         if too_large is not None:
             explored = stage.built.explored_by_instant[-1]
             return _beyond_limits(
-                instance, team, stage.best, stage.lb, stage.clock.elapsed(), explored, too_large
+                instance, team, stage.best, stage.lb, stage.clock.elapsed(), explored, too_large, stage.source
             )
         return _robot_stage(instance, team, bound, stop, stage, instance.scenario.solver.time_limit_s)
     too_large = flow_model_too_large(instance, limits)
     if too_large is not None:
         explored = stage.built.explored_by_instant[-1]
         return _beyond_limits(
-            instance, team, stage.best, stage.lb, stage.clock.elapsed(), explored, too_large
+            instance, team, stage.best, stage.lb, stage.clock.elapsed(), explored, too_large, stage.source
         )
     outcome, relaxed = solve_flow_model(instance, team, bound, "completion", stage.best, stop)
     elapsed = stage.clock.elapsed()
@@ -517,10 +535,11 @@ def _beyond_limits(
     elapsed_s: float,
     explored: int,
     too_large: str,
+    source: str = "constructive plan",
 ) -> tuple[Trial, Solution | None]:
     """The exact model is not built (``too_large`` says why): the constructive plan, or "unknown"."""
     if best is not None:
-        how = f"constructive plan; {too_large}"
+        how = f"{source}; {too_large}"
         return feasible_trial(instance, team, best, lb, elapsed_s, None, how), best
     return Trial(
         **who(instance, team),

@@ -30,6 +30,21 @@ class DeadlineReached(Exception):
     """The deadline passed inside work that has no partial result (internal to the planner)."""
 
 
+RETURN_RESERVE_S = 0.5
+"""Of a search's deadline, the time kept to assemble and return the plan after the work stops
+(or a tenth of the time left, when that is less). Measured on the frontier's 50 x 50-cell
+blocks: without it, a search that ran to its deadline returned 0.07-0.17 s after it."""
+
+
+def work_deadline(deadline: float | None) -> float | None:
+    """The instant a search's work stops, so that its plan is returned by ``deadline`` (a
+    ``time.monotonic()`` instant; None: no deadline)."""
+    if deadline is None:
+        return None
+    left = max(0.0, deadline - time.monotonic())
+    return deadline - min(RETURN_RESERVE_S, left / 10)
+
+
 @dataclass
 class Stopper:
     """The caller's stop request and deadline (a ``time.monotonic()`` instant), polled as one."""
