@@ -236,16 +236,16 @@ class _Search:
 
     def descend(self) -> None:
         """Issue 20: before any exact trial, the quick upper bound's plan one robot fewer at a
-        time, down to the first fleet size the bounds leave (and when no greedy run of it met
-        K, its last run first re-routed toward K, so that a MILP that cannot finish does not
-        leave a user with exactly the fleet needed without a plan): its robot that explores least is
+        time, down to the first fleet size the bounds leave: its robot that explores least is
         dropped and the rest re-routed toward K (routed as a vehicle-routing problem where
-        re-routing stalls; :meth:`_toward_target`). Each plan that reaches K is offered as the
-        best so far, and the fleet search's trial of its size starts from it
-        (:meth:`fleet_sizes`), so the exact trials below it only have proofs left to find: where
-        they cannot finish within the budget (a small area whose MILP is tried, a deadline), the
-        answer is the fewest robots the heuristics reached, not the constructive plan's size.
-        One kind of robot, outside replans; work limits decide each step.
+        re-routing stalls; :meth:`_toward_target`). When no greedy run met K, its last run is
+        first re-routed toward K, so that a MILP that cannot finish does not leave a user with
+        exactly the fleet needed without a plan. Each plan that reaches K is offered as the best
+        so far, and the fleet search's trial of its size starts from it (:meth:`fleet_sizes`), so
+        the exact trials below it only have proofs left to find: where they cannot finish within
+        the budget (a small area whose MILP is tried, a deadline), the answer is the fewest
+        robots the heuristics reached, not the constructive plan's size. One kind of robot,
+        outside replans; work limits decide each step.
 
         It runs only where the trials would spend the budget on exact models: not on areas
         small enough for the exact state search (``PlannerLimits.exhaustive_max_cells``), which
@@ -253,8 +253,9 @@ class _Search:
         3 x 3 cells proven in 0.01 s took 30 s with it), and not where the models are beyond
         ``PlannerLimits.max_exact_binaries``: there the trials are constructive plans, quick,
         and :meth:`improve_answer` goes one robot fewer from the trial's plan, the best of many
-        greedy runs (measured on the T3 and T4 blocks: descending from the quick upper bound's
-        one greedy run left t4-0 with 20 robots instead of 19 and t3-6 with 17 instead of 16)."""
+        greedy runs, so the descent would only take time the search lacks later (in a first
+        frontier run with it there, on a machine shared with another job, t3-6 got 17 robots
+        and t3-4 18, one more each than without it)."""
         instance, limits = self.instance, self.limits
         if limits.improve_work <= 0 or len(instance.kinds) > 1 or instance.replanning:
             return
@@ -264,23 +265,25 @@ class _Search:
         if not exact_model_built(instance, self.robots_of(first), limits):
             return
         if self.incumbent is None and self.short_of_target is not None:
-            team, paths = self.short_of_target
-            lb = self.bound.completion_lower_bound(team, instance.required_cells) or 0
-            solution, _ = self._toward_target(team, paths, lb, ROUTING_SHARE_FOR_FEWER, until_target=True)
-            if solution.replay.explored_by_instant[-1] >= instance.required_cells:
-                self.offer(team, solution, lb)
+            self._offer_toward_target(*self.short_of_target)
         while self.incumbent is not None and not self.stop.expired():
             self.stop.check_cancel()
-            plan = self.incumbent.solution
-            below = (self.incumbent.counts[0] - 1,)
-            if below[0] < 1 or self.ruled_out_by_bound(below) is not None:
+            below = self.incumbent.counts[0] - 1
+            if below < 1 or self.ruled_out_by_bound((below,)) is not None:
                 return
-            team, paths = _without_least_explorer(plan)
-            lb = self.bound.completion_lower_bound(team, instance.required_cells) or 0
-            solution, _ = self._toward_target(team, paths, lb, ROUTING_SHARE_FOR_FEWER, until_target=True)
-            if solution.replay.explored_by_instant[-1] < instance.required_cells:
+            if not self._offer_toward_target(*_without_least_explorer(self.incumbent.solution)):
                 return
-            self.offer(team, solution, lb)
+
+    def _offer_toward_target(self, team: tuple[Robot, ...], paths: list[list[int]]) -> bool:
+        """``paths`` (a plan of ``team``) taken toward K by :meth:`_toward_target`, no further;
+        offered, and True, when it gets there."""
+        k = self.instance.required_cells
+        lb = self.bound.completion_lower_bound(team, k) or 0
+        solution, _ = self._toward_target(team, paths, lb, ROUTING_SHARE_FOR_FEWER, until_target=True)
+        if solution.replay.explored_by_instant[-1] < k:
+            return False
+        self.offer(team, solution, lb)
+        return True
 
     def time_limit_answer(self) -> Solution | None:
         """The deadline ended the search with no answer: the best plan found so far, as a trial
