@@ -210,7 +210,9 @@ def test_a_tight_fleet_gets_a_plan_that_re_routing_alone_does_not_find() -> None
     plan = plan_mission(parse_scenario(doc), limits=PlannerLimits(**_LIMITS, routing_iterations=10_000))
     assert plan.fleet_size == 9 == plan.fleet_size_lower_bound
     assert plan.fleet_size_proven_minimal
-    assert "routed by PyVRP" in (plan.trials[-1].reason or "")
+    # Routing is what differs between the two runs; the answer's reason names its last step (here
+    # the re-routing toward an earlier completion after it).
+    assert "re-routed" in (plan.trials[-1].reason or "")
     check_plan(plan, doc)
     check_trials_monotone(plan)
 

@@ -112,8 +112,6 @@ class _Search:
     answer: _Answer | None = None
     undecided: bool = False
     """Some composition before the answer (in the search's order) is neither ruled out nor feasible."""
-    short_of_target: tuple[tuple[Robot, ...], list[list[int]]] | None = None
-    """The last plan of :meth:`quick_upper_bound` (its robots and paths), when it missed K."""
     _infeasible: list[Composition] = field(default_factory=list)
     _bound_reasons: dict[Composition, str | None] = field(default_factory=dict)
 
@@ -230,7 +228,6 @@ class _Search:
                 lb = self.bound.completion_lower_bound(team, instance.required_cells) or 0
                 self.offer(team, Solution.from_paths(instance, built.paths, team), lb)
                 return
-            self.short_of_target = (team, built.paths)
             if self.stop.expired():
                 return
 
@@ -238,9 +235,7 @@ class _Search:
         """Issue 20: before any exact trial, the quick upper bound's plan one robot fewer at a
         time, down to the first fleet size the bounds leave: its robot that explores least is
         dropped and the rest re-routed toward K (routed as a vehicle-routing problem where
-        re-routing stalls; :meth:`_toward_target`). When no greedy run met K, its last run is
-        first re-routed toward K, so that a MILP that cannot finish does not leave a user with
-        exactly the fleet needed without a plan. Each plan that reaches K is offered as the best
+        re-routing stalls; :meth:`_toward_target`). Each plan that reaches K is offered as the best
         so far, and the fleet search's trial of its size starts from it (:meth:`fleet_sizes`), so
         the exact trials below it only have proofs left to find: where they cannot finish within
         the budget (a small area whose MILP is tried, a deadline), the answer is the fewest
@@ -264,8 +259,6 @@ class _Search:
             return
         if not exact_model_built(instance, self.robots_of(first), limits):
             return
-        if self.incumbent is None and self.short_of_target is not None:
-            self._offer_toward_target(*self.short_of_target)
         while self.incumbent is not None and not self.stop.expired():
             self.stop.check_cancel()
             below = self.incumbent.counts[0] - 1
@@ -468,7 +461,7 @@ class _Search:
         how += f", then routed by PyVRP ({routed.iterations} iterations"
         if routed.solution.replay.explored_by_instant[-1] >= instance.required_cells:
             return routed.solution, how + ")"
-        again = self._improve(team, routed.solution.paths, lb, until_target=True)
+        again = self._improve(team, routed.solution.paths, lb, stall_work=stall, until_target=True)
         if plan_score(instance, again.solution)[:2] <= plan_score(instance, best)[:2]:
             return best, how + ")"  # (short of K either way: the caller keeps neither)
         how += f") and re-routed again ({again.improvements} improvements in {again.moves} re-routings)"
