@@ -461,7 +461,7 @@ class _Search:
         how += f", then routed by PyVRP ({routed.iterations} iterations"
         if routed.solution.replay.explored_by_instant[-1] >= instance.required_cells:
             return routed.solution, how + ")"
-        again = self._improve(team, routed.solution.paths, lb, stall_work=stall, until_target=True)
+        again = self._improve(team, routed.solution.paths, lb, until_target=True)
         if plan_score(instance, again.solution)[:2] <= plan_score(instance, best)[:2]:
             return best, how + ")"  # (short of K either way: the caller keeps neither)
         how += f") and re-routed again ({again.improvements} improvements in {again.moves} re-routings)"
