@@ -564,8 +564,8 @@ of 20 completed in 95 epochs instead of 85.)"""
 ROUTING_SHARE_FOR_UNANSWERED = 0.75
 """Before a deadline, the routing step of a search with no answer stops after this share of the
 time left, which keeps the rest for the re-routing after it: that is what reaches K (measured on
-the frontier's tight 19-quadruped case: from the 1,559-1,565 cells routing reached, 8-10 s of
-re-routing to the 1,571 needed)."""
+the frontier's tight 19-quadruped case: from the 1,559-1,563 cells routing reached, 8-11 s of
+re-routing to the 1,571 needed; from 1,565 with 1 s left, short of it)."""
 STALL_SHARE = 16
 """Before the routing step, re-routing stops after improve_work / STALL_SHARE work units without
 a better plan: where it stalls short of K, routing is the stronger method, and the budget is

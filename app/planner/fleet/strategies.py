@@ -535,7 +535,7 @@ def _beyond_limits(
     elapsed_s: float,
     explored: int,
     too_large: str,
-    source: str = "constructive plan",
+    source: str,
 ) -> tuple[Trial, Solution | None]:
     """The exact model is not built (``too_large`` says why): the constructive plan, or "unknown"."""
     if best is not None:
