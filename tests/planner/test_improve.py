@@ -16,7 +16,7 @@ from app.planner.compile.solution import Solution
 from app.planner.heuristics.greedy import greedy_once
 from app.planner.heuristics.improve import improve
 from app.planner.types.limits import PlannerLimits
-from bench.frontier_cases import random_blocked, small_battery_j
+from bench.frontier_cases import family_t2, random_blocked, small_battery_j
 from bench.frontier_cases import scenario as frontier_scenario
 from bench.instances import grid_scenario
 from tests.planner.invariants import check_plan, check_trials_monotone
@@ -150,6 +150,26 @@ def test_no_plan_is_not_the_answer_when_re_routing_finds_one() -> None:
     check_plan(after, data)
     assert after.fleet_size == 4 and after.status in ("optimal", "feasible")
     assert "re-routed" in after.trials[-1].reason
+
+
+def test_a_greedy_run_short_of_k_is_re_routed_before_the_trials() -> None:
+    """The frontier's t2-16: 10 x 10 open cells from a corner, 90 % in 19 epochs, exactly the 5
+    quadrupeds the counting bound asks for. The greedy run of 5 misses K (below, the trials kept
+    to constructive plans), and the exact trial of 5 finds no plan within the frontier's 30 s
+    (measured: HiGHS's root node alone takes 120 s), so the search alone ends without one.
+    Re-routing the greedy run before the first trial reaches K at the counting bound on
+    completion: 5 robots, proven minimal and optimal, and no MILP is solved."""
+    data = next(case.scenario for case in family_t2() if case.name.startswith("t2-16-"))
+    scenario = parse_scenario(data)
+    before = plan_mission(scenario, limits=PlannerLimits(**BEYOND_EXACT, improve_work=0))
+    assert before.fleet_size is None and before.trials[-1].fleet_size == 5
+    assert before.trials[-1].outcome == "unknown"
+    after = plan_mission(scenario, limits=PlannerLimits(**QUICK_GREEDY))
+    check_plan(after, data)
+    check_trials_monotone(after)
+    assert after.status == "optimal" and after.fleet_size == 5
+    assert after.completion_epochs == after.trials[-1].completion_lower_bound_epochs
+    assert "re-routed plan found before the trial" in after.trials[-1].reason
 
 
 def test_one_robot_fewer_from_the_plan_of_one_more() -> None:

@@ -112,6 +112,8 @@ class _Search:
     answer: _Answer | None = None
     undecided: bool = False
     """Some composition before the answer (in the search's order) is neither ruled out nor feasible."""
+    short_of_target: tuple[tuple[Robot, ...], list[list[int]]] | None = None
+    """The last greedy run of :meth:`quick_upper_bound` (its robots and paths), when none met K."""
     _infeasible: list[Composition] = field(default_factory=list)
     _bound_reasons: dict[Composition, str | None] = field(default_factory=dict)
 
@@ -228,6 +230,7 @@ class _Search:
                 lb = self.bound.completion_lower_bound(team, instance.required_cells) or 0
                 self.offer(team, Solution.from_paths(instance, built.paths, team), lb)
                 return
+            self.short_of_target = (team, built.paths)
             if self.stop.expired():
                 return
 
@@ -259,6 +262,8 @@ class _Search:
             return
         if not exact_model_built(instance, self.robots_of(first), limits):
             return
+        if self.incumbent is None and self.short_of_target is not None:
+            self._rescue(*self.short_of_target)
         while self.incumbent is not None and not self.stop.expired():
             self.stop.check_cancel()
             below = self.incumbent.counts[0] - 1
@@ -266,6 +271,20 @@ class _Search:
                 return
             if not self._offer_toward_target(*_without_least_explorer(self.incumbent.solution)):
                 return
+
+    def _rescue(self, team: tuple[Robot, ...], paths: list[list[int]]) -> None:
+        """No greedy run met K, even at the largest fleet: that run re-routed toward K, with no
+        more than ``improve_work / RESCUE_SHARE`` units and no routing step, and offered if it
+        gets there; then the exact trials, which may not finish within the budget, do not leave
+        a user who has exactly the fleet needed without a plan. Kept small, since it holds the
+        first trial back (a full re-routing and routing step held it back 11 s on the test
+        suite's serpentine maze, whose trials decide in seconds)."""
+        k = self.instance.required_cells
+        lb = self.bound.completion_lower_bound(team, k) or 0
+        work = self.limits.improve_work // RESCUE_SHARE
+        improved = self._improve(team, paths, lb, stall_work=work // 4, until_target=True, max_work=work)
+        if improved.solution.replay.explored_by_instant[-1] >= k:
+            self.offer(team, improved.solution, lb)
 
     def _offer_toward_target(self, team: tuple[Robot, ...], paths: list[list[int]]) -> bool:
         """``paths`` (a plan of ``team``) taken toward K by :meth:`_toward_target`, no further;
@@ -512,13 +531,14 @@ class _Search:
         on_better: Callable[[Solution], None] | None = None,
         stall_work: int | None = None,
         until_target: bool = False,
+        max_work: int | None = None,
     ) -> Improved:
         return improve(
             self.instance,
             team,
             paths,
             seed=self.instance.scenario.solver.seed,
-            max_work=self.limits.improve_work,
+            max_work=self.limits.improve_work if max_work is None else max_work,
             completion_lower_bound=lb,
             stop=self.stop,
             on_better=on_better,
@@ -572,6 +592,10 @@ a better plan: where it stalls short of K, routing is the stronger method, and t
 better spent there. (Measured on the frontier's tight 19-quadruped case: at 4, re-routing ran
 20 s from 1,517 to 1,537 cells and the deadline ended routing short of K; at 16, 4.5 s to 1,521,
 and routing then re-routing reached K at 55 s of the 60 s budget.)"""
+RESCUE_SHARE = 64
+"""The re-routing of a greedy run short of K before the first trial (:meth:`_Search._rescue`)
+spends at most improve_work / RESCUE_SHARE work units, and stops after a quarter of them without
+a better plan."""
 
 
 @dataclass(frozen=True)
