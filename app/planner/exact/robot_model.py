@@ -306,9 +306,11 @@ def build_model(
     bound: ExplorationBound,
     objective: Objective = "completion",
     stop: Stopper | None = None,
+    symmetry: bool = True,
 ) -> pyo.ConcreteModel:
     """RP(T, R, kappa) for ``robots`` robots (a number of the fleet's one kind from its one
-    start, or a trial's robots).
+    start, or a trial's robots). Without ``symmetry``, no order between identical robots (for a
+    model some of whose robots are fixed to a plan's paths, which need not respect it).
 
     objective "completion": eq. 9, min sum_t d_t subject to eqs. 1-8.
     objective "coverage": max sum_c e[t_N, c] subject to eqs. 2-6 and 8 (the best a fleet can do
@@ -334,7 +336,7 @@ def build_model(
         *([battery] if instance.energy_horizon != "completion" else []),
         lambda: add_exploration_count_cut(m, ix, sensed_by_instant(m.S_INDEX, instant_at=1)),
         lambda: add_energy_cut(m, ix, bound),
-        lambda: add_symmetry_breaking(m, ix),
+        *([lambda: add_symmetry_breaking(m, ix)] if symmetry else []),
         lambda: add_objective(m, ix, bound, instance.required_cells, objective),
     ]
     if instance.energy_horizon == "completion":

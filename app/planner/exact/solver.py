@@ -52,6 +52,10 @@ class SolveOptions:
     threads: int = 1
     max_nodes: int | None = None
     """HiGHS mip_max_nodes (None: no node limit)."""
+    presolve: bool = True
+    """HiGHS presolve (off for a model most of whose variables are fixed: measured on a
+    10 x 10-cell RP model of 5 robots with 4 fixed, its presolve took 26 s, the solve without it
+    2.5 s; and a presolve cannot be interrupted)."""
 
 
 @dataclass(frozen=True)
@@ -347,6 +351,8 @@ def _configure(highs: Any, options: SolveOptions, time_limit_s: float) -> None:
     highs.setOptionValue("mip_abs_gap", 1e-6)
     if options.max_nodes is not None:
         highs.setOptionValue("mip_max_nodes", int(options.max_nodes))
+    if not options.presolve:
+        highs.setOptionValue("presolve", "off")
 
 
 def _time_limit_s(options: SolveOptions, stop: Stopper) -> tuple[float, bool]:

@@ -7,6 +7,9 @@
 1. the constructive plan (:mod:`app.planner.heuristics.greedy`); meeting the counting lower bound on
    completion proves it optimal;
 2. the exact state search (:mod:`app.planner.exact.state_search`) on instances small enough for it;
+2a. where the per-robot model is built and a gap is left, the plan's robots re-planned one at a
+   time by RP with the others fixed (:mod:`app.planner.exact.region`); reaching the counting
+   bound proves the plan optimal;
 3. the aggregated arc-flow relaxation (:mod:`app.planner.exact.flow_model`), started from the
    constructive plan: "infeasible" and its optimum are valid for RP, and when batteries cannot
    bind (or its decomposed paths pass the energy replay) its plan is optimal for RP;
@@ -23,6 +26,7 @@ deadline passes, the trial ends with what it has: its best plan ("feasible" unle
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import time
@@ -36,6 +40,7 @@ from app.planner.compile.robots import Robot, composition_cost, sent_composition
 from app.planner.compile.solution import Solution
 from app.planner.exact.flow_model import build_flow_model, decompose, energy_cannot_bind, set_flow_start
 from app.planner.exact.model_size import flow_model_too_large, robot_model_size_limit, robot_model_too_large
+from app.planner.exact.region import resolve_robots
 from app.planner.exact.robot_model import Objective, build_model, robot_paths, set_start_values
 from app.planner.exact.solver import SolveOptions, SolveOutcome, solve
 from app.planner.exact.state_search import ExactAnswer, search
@@ -418,6 +423,9 @@ def _exact_stages(
     if exact is not None:
         return _exhaustive_trial(instance, team, exact, stage)
     stop.check()
+    proven = _region_stage(instance, team, bound, limits, stop, stage)
+    if proven is not None:
+        return proven
     if not flow_model_applies(instance, team):
         # Robots of several kinds or starts: the per-robot model is the exact one.
         too_large = robot_model_size_limit(instance, len(team), limits)
@@ -455,6 +463,48 @@ def _exact_stages(
         ), best
     remaining = instance.scenario.solver.time_limit_s - outcome.stats.wall_time_s
     return _robot_stage(instance, team, bound, stop, stage, remaining)
+
+
+REGION_MAX_ROBOTS = 4
+"""Robots of a trial's plan re-planned one at a time by RP with the others fixed
+(:func:`_region_stage`), before the whole-team models: a count, so that work decides."""
+REGION_MAX_NODES = 1_000
+"""HiGHS nodes of each of those solves, which run without presolve (a work limit; measured on
+the frontier's T2 block, they close at the root in 2.6-3.4 s)."""
+
+
+def _region_stage(
+    instance: Instance,
+    team: tuple[Robot, ...],
+    bound: ExplorationBound,
+    limits: PlannerLimits,
+    stop: Stopper,
+    stage: _Stage,
+) -> tuple[Trial, Solution] | None:
+    """Step 2a: the best plan's robots re-planned one at a time by the exact RP model with the
+    others fixed (:mod:`app.planner.exact.region`), where that model is built. A plan that
+    completes earlier becomes the trial's best; one that meets the counting bound is the
+    trial's answer, proven optimal, and the whole-team models are not needed. (Measured on the
+    frontier's t2-18, 3 quadrupeds: the flow relaxation spends the 30 s budget at 19 epochs
+    against a bound of 18; the first robot re-planned gives 18, in a 2.6 s solve.)"""
+    best = stage.best
+    if best is None or best.completion_epochs <= stage.lb or len(team) < 2:
+        return None
+    if robot_model_too_large(instance, len(team), limits):
+        return None
+    remaining = instance.scenario.solver.time_limit_s - stage.clock.elapsed()
+    options = dataclasses.replace(_options(instance, remaining), max_nodes=REGION_MAX_NODES, presolve=False)
+    resolved = resolve_robots(instance, best, bound, stage.lb, options, stop, REGION_MAX_ROBOTS)
+    if resolved.improvements == 0:
+        return None
+    stage.best = resolved.solution
+    robots = "1 robot" if resolved.improvements == 1 else f"{resolved.improvements} robots"
+    solves = "1 solve" if resolved.solves == 1 else f"{resolved.solves} solves"
+    stage.source = f"{stage.source} with {robots} re-planned by the RP model, the others fixed ({solves})"
+    if stage.best.completion_epochs > stage.lb:
+        return None
+    how = f"{stage.source}, meets the counting lower bound of {stage.lb} epochs"
+    return feasible_trial(instance, team, stage.best, stage.lb, stage.clock.elapsed(), None, how), stage.best
 
 
 def _robot_stage(
