@@ -101,13 +101,18 @@ def flow_model_applies(instance: Instance, team: tuple[Robot, ...]) -> bool:
     )
 
 
-def exact_model_built(instance: Instance, team: tuple[Robot, ...], limits: PlannerLimits) -> bool:
-    """A default trial of ``team`` may build an exact model: the flow relaxation for identical
-    robots from one launch point, else the per-robot model (within ``max_exact_binaries`` and
-    ``max_model_terms``)."""
+def exact_model_limit(instance: Instance, team: tuple[Robot, ...], limits: PlannerLimits) -> str | None:
+    """Why a default trial of ``team`` builds no whole-team exact model (None: it builds one):
+    the flow relaxation for identical robots from one launch point, else the per-robot model,
+    each within ``max_exact_binaries`` and ``max_model_terms``."""
     if flow_model_applies(instance, team):
-        return flow_model_too_large(instance, limits) is None
-    return not robot_model_too_large(instance, len(team), limits)
+        return flow_model_too_large(instance, limits)
+    return robot_model_size_limit(instance, len(team), limits)
+
+
+def exact_model_built(instance: Instance, team: tuple[Robot, ...], limits: PlannerLimits) -> bool:
+    """A default trial of ``team`` may build a whole-team exact model (:func:`exact_model_limit`)."""
+    return exact_model_limit(instance, team, limits) is None
 
 
 def cannot_bind(instance: Instance, team: tuple[Robot, ...]) -> bool:
@@ -426,21 +431,15 @@ def _exact_stages(
     proven = _region_stage(instance, team, bound, limits, stop, stage)
     if proven is not None:
         return proven
-    if not flow_model_applies(instance, team):
-        # Robots of several kinds or starts: the per-robot model is the exact one.
-        too_large = robot_model_size_limit(instance, len(team), limits)
-        if too_large is not None:
-            explored = stage.built.explored_by_instant[-1]
-            return _beyond_limits(
-                instance, team, stage.best, stage.lb, stage.clock.elapsed(), explored, too_large, stage.source
-            )
-        return _robot_stage(instance, team, bound, stop, stage, instance.scenario.solver.time_limit_s)
-    too_large = flow_model_too_large(instance, limits)
+    too_large = exact_model_limit(instance, team, limits)
     if too_large is not None:
         explored = stage.built.explored_by_instant[-1]
         return _beyond_limits(
             instance, team, stage.best, stage.lb, stage.clock.elapsed(), explored, too_large, stage.source
         )
+    if not flow_model_applies(instance, team):
+        # Robots of several kinds or starts: the per-robot model is the exact one.
+        return _robot_stage(instance, team, bound, stop, stage, instance.scenario.solver.time_limit_s)
     outcome, relaxed = solve_flow_model(instance, team, bound, "completion", stage.best, stop)
     elapsed = stage.clock.elapsed()
     if outcome.status == "infeasible":
@@ -736,10 +735,10 @@ def _default_coverage(
         found.upper = exact.max_explored
         return True
     stop.check()
-    if not flow_model_applies(instance, team):
-        return robot_model_too_large(instance, len(team), limits)
-    if flow_model_too_large(instance, limits) is not None:
+    if exact_model_limit(instance, team, limits) is not None:
         return True
+    if not flow_model_applies(instance, team):
+        return False
     outcome, relaxed = solve_flow_model(instance, team, bound, "coverage", found.best, stop)
     found.upper = _floor_bound(outcome, found.upper)
     found.best = _more(found.best, relaxed)
