@@ -14,14 +14,57 @@ search's deadline end a solve early, like every solve.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from app.planner.compile.bounds import ExplorationBound
 from app.planner.compile.instance import Instance
+from app.planner.compile.robots import Robot
 from app.planner.compile.solution import Solution
 from app.planner.exact.robot_model import build_model, robot_paths, set_start_values
 from app.planner.exact.solver import SolveOptions, solve
 from app.planner.types.stopping import Stopper
+
+
+class PinnedModel:
+    """RP for a plan's team without the order between identical robots, whose position and
+    move variables can be pinned to a plan's paths except where a predicate frees them."""
+
+    def __init__(
+        self, instance: Instance, team: tuple[Robot, ...], bound: ExplorationBound, stop: Stopper
+    ) -> None:
+        self.instance, self.team = instance, team
+        self.model = build_model(instance, team, bound, "completion", stop, symmetry=False)
+        # Fixed by the build (the start cells): never freed.
+        self._fixed_l = {k for k in self.model.L_INDEX if self.model.l[k].fixed}
+        self._fixed_x = {k for k in self.model.X_INDEX if self.model.x[k].fixed}
+
+    def pin(self, paths: list[list[int]], free: Callable[[int, int], bool]) -> None:
+        """Every variable valued as in ``paths`` (a MIP start), and ``l[r, t, c]`` fixed there
+        unless ``free(r, t)``, ``x[r, t, c, c']`` unless ``free(r, t + 1)``."""
+        m = self.model
+        for k in m.L_INDEX:
+            if k not in self._fixed_l:
+                m.l[k].unfix()
+        for k in m.X_INDEX:
+            if k not in self._fixed_x:
+                m.x[k].unfix()
+        set_start_values(m, self.instance, paths, self.team)
+        for k in m.L_INDEX:
+            if not free(k[0], k[1]):
+                m.l[k].fix()
+        for k in m.X_INDEX:
+            if not free(k[0], k[1] + 1):
+                m.x[k].fix()
+
+    def paths(self) -> list[list[int]]:
+        """Each robot's cell at each instant in the model's solution."""
+        return robot_paths(self.model, len(self.team), self.instance.instants)
+
+
+def _only_robot(r: int) -> Callable[[int, int], bool]:
+    """Robot r free at every instant, every other robot pinned."""
+    return lambda robot, _instant: robot == r
 
 
 @dataclass(frozen=True)
@@ -45,33 +88,19 @@ def resolve_robots(
     first), each by RP with the others fixed, keeping every plan that completes earlier; stop at
     ``lower_bound``. Raises DeadlineReached or StopRequested as the solver does."""
     team = plan.robots
-    model = build_model(instance, team, bound, "completion", stop, symmetry=False)
-    fixed_l = {k for k in model.L_INDEX if model.l[k].fixed}
-    fixed_x = {k for k in model.X_INDEX if model.x[k].fixed}
+    pinned = PinnedModel(instance, team, bound, stop)
     order = sorted(range(len(team)), key=lambda r: (plan.replay.first_explorations[r], r))
     best, solves, improvements = plan, 0, 0
     for r in order[:max_robots]:
         if best.completion_epochs <= lower_bound:
             break
         stop.check()
-        for k in model.L_INDEX:
-            if k not in fixed_l:
-                model.l[k].unfix()
-        for k in model.X_INDEX:
-            if k not in fixed_x:
-                model.x[k].unfix()
-        set_start_values(model, instance, best.paths, team)
-        for k in model.L_INDEX:
-            if k[0] != r:
-                model.l[k].fix()
-        for k in model.X_INDEX:
-            if k[0] != r:
-                model.x[k].fix()
-        outcome = solve(model, options, 0.0, warm_start=True, stop=stop)
+        pinned.pin(best.paths, _only_robot(r))
+        outcome = solve(pinned.model, options, 0.0, warm_start=True, stop=stop)
         solves += 1
         if not outcome.has_solution:
             continue
-        paths = robot_paths(model, len(team), instance.instants)
+        paths = pinned.paths()
         if any(c < 0 for path in paths for c in path):
             continue
         candidate = Solution.replayed(instance, paths, team)

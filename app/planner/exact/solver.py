@@ -53,9 +53,9 @@ class SolveOptions:
     max_nodes: int | None = None
     """HiGHS mip_max_nodes (None: no node limit)."""
     presolve: bool = True
-    """HiGHS presolve (off for a model most of whose variables are fixed: measured on a
-    10 x 10-cell RP model of 5 robots with 4 fixed, its presolve took 26 s, the solve without it
-    2.5 s; and a presolve cannot be interrupted)."""
+    """HiGHS presolve (off for a model most of whose variables are fixed: on a 10 x 10-cell RP
+    model of 5 robots with 4 fixed, presolve took 26 s; without it, such one-robot solves took
+    2.5-3.4 s; and a presolve cannot be interrupted)."""
 
 
 @dataclass(frozen=True)

@@ -227,7 +227,7 @@ class _Search:
             built = greedy_once(instance, team, rng, True, cheapest_first=binds, stop=self.stop)
             work += built.work
             if built.reached_target:
-                lb = self.bound.completion_lower_bound(team, instance.required_cells) or 0
+                lb = self._completion_lb(team)
                 self.offer(team, Solution.from_paths(instance, built.paths, team), lb)
                 return
             self.short_of_target = (team, built.paths)
@@ -279,20 +279,25 @@ class _Search:
         a user who has exactly the fleet needed without a plan. Kept small, since it holds the
         first trial back (a full re-routing and routing step held it back 11 s on the test
         suite's serpentine maze, whose trials decide in seconds)."""
-        k = self.instance.required_cells
-        lb = self.bound.completion_lower_bound(team, k) or 0
+        lb = self._completion_lb(team)
         work = self.limits.improve_work // RESCUE_SHARE
         improved = self._improve(team, paths, lb, stall_work=work // 4, until_target=True, max_work=work)
-        if improved.solution.replay.explored_by_instant[-1] >= k:
-            self.offer(team, improved.solution, lb)
+        self._offer_at_target(team, improved.solution, lb)
 
     def _offer_toward_target(self, team: tuple[Robot, ...], paths: list[list[int]]) -> bool:
         """``paths`` (a plan of ``team``) taken toward K by :meth:`_toward_target`, no further;
         offered, and True, when it gets there."""
-        k = self.instance.required_cells
-        lb = self.bound.completion_lower_bound(team, k) or 0
+        lb = self._completion_lb(team)
         solution, _ = self._toward_target(team, paths, lb, ROUTING_SHARE_FOR_FEWER, until_target=True)
-        if solution.replay.explored_by_instant[-1] < k:
+        return self._offer_at_target(team, solution, lb)
+
+    def _completion_lb(self, team: tuple[Robot, ...]) -> int:
+        """The counting lower bound on ``team``'s completion (0 when K is out of its reach)."""
+        return self.bound.completion_lower_bound(team, self.instance.required_cells) or 0
+
+    def _offer_at_target(self, team: tuple[Robot, ...], solution: Solution, lb: int) -> bool:
+        """``solution`` offered, and True, when it explores K cells."""
+        if solution.replay.explored_by_instant[-1] < self.instance.required_cells:
             return False
         self.offer(team, solution, lb)
         return True
@@ -391,7 +396,7 @@ class _Search:
         index = max(unknown, key=lambda i: self.trials[i].fleet_size)
         counts = self._trial_counts(self.trials[index])
         team = self.robots_of(counts)
-        lb = self.bound.completion_lower_bound(team, instance.required_cells) or 0
+        lb = self._completion_lb(team)
         clock = time.perf_counter()
         built = construct(
             instance,
@@ -433,7 +438,7 @@ class _Search:
         if index is None or self.trials[index].outcome != "unknown" or self.stop.expired():
             return False
         team, paths = _without_least_explorer(answer.solution)
-        lb = self.bound.completion_lower_bound(team, self.instance.required_cells) or 0
+        lb = self._completion_lb(team)
         clock = time.perf_counter()
         solution, how = self._toward_target(team, paths, lb, ROUTING_SHARE_FOR_FEWER)
         if solution.replay.explored_by_instant[-1] < self.instance.required_cells:

@@ -469,7 +469,7 @@ REGION_MAX_ROBOTS = 4
 (:func:`_region_stage`), before the whole-team models: a count, so that work decides."""
 REGION_MAX_NODES = 1_000
 """HiGHS nodes of each of those solves, which run without presolve (a work limit; measured on
-the frontier's T2 block, they close at the root in 2.6-3.4 s)."""
+the frontier's t2-12 and t2-18, each closed at the root in 2.6-3.4 s)."""
 
 
 def _region_stage(
