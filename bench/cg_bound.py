@@ -43,19 +43,15 @@ import math
 import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import highspy
 import numpy as np
 
 from app.planner.compile.bounds import exploration_bound
-from app.planner.compile.instance import Instance, build_instance
+from app.planner.compile.instance import Instance
 from app.planner.types.limits import PlannerLimits
-from app.planner.types.scenario import parse_scenario
-from bench.frontier_cases import cases
+from bench.probe import INF, Report, add_row, frontier_case, quiet_highs
 
-RESULTS = Path(__file__).resolve().parent / "results"
-INF = highspy.kHighsInf
 TOL = 1e-6
 DEFAULT_CASES = [
     "t2-06-20pct-centre-c8-err70-R11-m6:10:6",
@@ -75,16 +71,6 @@ class Priced:
     cells: list[int]
 
 
-def _highs() -> highspy.Highs:
-    h = highspy.Highs()  # type: ignore[no-untyped-call]
-    h.setOptionValue("output_flag", False)
-    return h
-
-
-def _add_row(h: highspy.Highs, low: float, high: float, idx: list[int], val: list[float]) -> None:
-    h.addRow(low, high, len(idx), np.array(idx, dtype=np.int32), np.array(val, dtype=np.float64))
-
-
 def price(instance: Instance, moves: int, pi: list[float], usable_j: float, limit_s: float) -> Priced:
     """The column of largest ``sum pi`` over walks of at most ``moves`` moves from the start."""
     grid, energy, start, dist = instance.grid, instance.energy, instance.start, instance.distance
@@ -102,7 +88,7 @@ def price(instance: Instance, moves: int, pi: list[float], usable_j: float, limi
         )
     }
     n = len(arcs) + len(counted)
-    h = _highs()
+    h = quiet_highs()
     h.setOptionValue("time_limit", limit_s)
     h.setOptionValue("mip_rel_gap", 1e-9)
     h.addVars(n, np.zeros(n), np.ones(n))
@@ -121,20 +107,20 @@ def price(instance: Instance, moves: int, pi: list[float], usable_j: float, limi
         if i != j:
             into.setdefault(j, []).append(k)
     first = leaving[(1, start)]
-    _add_row(h, 1, 1, first, [1.0] * len(first))
+    add_row(h, 1, 1, first, [1.0] * len(first))
     for t in range(1, moves):
         for i in range(grid.free_count):
             a, b = entering.get((t, i), []), leaving.get((t + 1, i), [])
             if a or b:
-                _add_row(h, 0, 0, a + b, [1.0] * len(a) + [-1.0] * len(b))
+                add_row(h, 0, 0, a + b, [1.0] * len(a) + [-1.0] * len(b))
     for c, k in counted.items():
         a = into.get(c, [])
-        _add_row(h, -INF, 0, [k, *a], [1.0] + [-1.0] * len(a))
+        add_row(h, -INF, 0, [k, *a], [1.0] + [-1.0] * len(a))
     idx = [k for (t, i, j), k in arcs.items() if i != j]
     val = [energy.move_j(grid, i, j) for (t, i, j), k in arcs.items() if i != j]
     idx += list(counted.values())
     val += [energy.explore_j[c] for c in counted]
-    _add_row(h, -INF, usable_j, idx, val)
+    add_row(h, -INF, usable_j, idx, val)
     h.run()
     info = h.getInfo()
     sol = h.getSolution().col_value
@@ -159,13 +145,13 @@ def coverage_bound(
     free, start, k = instance.grid.free_count, instance.start, instance.required_cells
     energy = instance.energy
     usable_j = energy.battery_j - (instance.instants - 1) * energy.fixed_j
-    master = _highs()
+    master = quiet_highs()
     master.addVars(free, np.zeros(free), np.ones(free))
     master.changeColsCost(free, np.arange(free, dtype=np.int32), -np.ones(free))
     for c in range(free):
-        _add_row(master, -INF, 1.0 if c == start else 0.0, [c], [1.0])
+        add_row(master, -INF, 1.0 if c == start else 0.0, [c], [1.0])
     fleet_row = free
-    _add_row(master, -INF, float(robots), [], [])
+    add_row(master, -INF, float(robots), [], [])
     clock = time.perf_counter()
     best = math.inf
     for columns in range(max_columns):
@@ -200,30 +186,31 @@ def main() -> int:
     parser.add_argument("--pricing-limit-s", type=float, default=60.0)
     args = parser.parse_args()
     limits = PlannerLimits()
-    lines = [
-        "# Column-generation bound (issue 20), measured",
-        "",
-        f"`python -m bench.cg_bound` ({time.strftime('%Y-%m-%d %H:%M')}, 2 cores). The LP of the "
-        "docstring of `bench/cg_bound.py` at fleet R and instant T; K the cells to explore; counting LB "
-        "the planner's bound on completion at R.",
-        "",
-        "| instance | R | T | K | counting LB | RMP | Lagrangian bound | columns | s | verdict |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
+    report = Report(
+        "Column-generation bound (issue 20), measured",
+        "`python -m bench.cg_bound`: the LP of the docstring of `bench/cg_bound.py` at fleet R and "
+        "instant T; K the cells to explore; counting LB the planner's bound on completion at R",
+        ["instance", "R", "T", "K", "counting LB", "RMP", "Lagrangian bound", "columns", "s", "verdict"],
+    )
     for spec in args.case:
         prefix, robots, moves = spec.rsplit(":", 2)
-        case = next(c for c in cases() if c.name.startswith(prefix))
-        instance = build_instance(parse_scenario(case.scenario, limits), limits=limits)
+        probed = frontier_case(prefix, limits)
+        instance = probed.instance
         counting = exploration_bound(instance).completion_lower_bound(int(robots), instance.required_cells)
         out = coverage_bound(instance, int(robots), int(moves), args.pricing_limit_s)
-        row = (
-            f"| {case.name} | {robots} | {moves} | {instance.required_cells} | {counting} | {out.rmp:.2f} | "
-            f"{out.lagrangian:.2f} | {out.columns} | {out.seconds:.1f} | {out.verdict} |"
+        report.row(
+            probed.case.name,
+            robots,
+            moves,
+            instance.required_cells,
+            counting,
+            f"{out.rmp:.2f}",
+            f"{out.lagrangian:.2f}",
+            out.columns,
+            f"{out.seconds:.1f}",
+            out.verdict,
         )
-        print(row, flush=True)
-        lines.append(row)
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "cg_bound.md").write_text("\n".join(lines) + "\n")
+    report.write("cg_bound.md")
     return 0
 
 

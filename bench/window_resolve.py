@@ -19,20 +19,15 @@ import argparse
 import itertools
 import sys
 import time
-from pathlib import Path
 
 import highspy
 import numpy as np
 
-from app.planner.compile.instance import Instance, build_instance
+from app.planner.compile.instance import Instance
 from app.planner.compile.solution import Solution
-from app.planner.fleet.search import plan_mission
 from app.planner.types.limits import PlannerLimits
-from app.planner.types.scenario import parse_scenario
-from bench.cg_bound import INF, _add_row, _highs
-from bench.frontier_cases import cases
+from bench.probe import INF, Report, add_row, frontier_case, planned, quiet_highs
 
-RESULTS = Path(__file__).resolve().parent / "results"
 DEFAULT_CASES = ["t2-12-0pct-centre-c4-err90-R5-wheeled", "t2-18-20pct-corner-c4-err70-R6-quadruped"]
 
 
@@ -55,7 +50,7 @@ def resolve(
     seen = {c: len(arcs) + k for k, c in enumerate(new)}
     first = {(r, c): len(arcs) + len(new) * (1 + r) + k for r in range(robots) for k, c in enumerate(new)}
     n = len(arcs) + len(new) * (1 + robots)
-    h = _highs()
+    h = quiet_highs()
     h.setOptionValue("time_limit", limit_s)
     h.addVars(n, np.zeros(n), np.ones(n))
     cost = np.zeros(n)
@@ -73,22 +68,22 @@ def resolve(
             into.setdefault((r, j), []).append(k)
     for r in range(robots):
         out = leaving[(r, 1, start)]
-        _add_row(h, 1, 1, out, [1.0] * len(out))
+        add_row(h, 1, 1, out, [1.0] * len(out))
         for t in range(1, moves):
             for i in range(grid.free_count):
                 a, b = entering.get((r, t, i), []), leaving.get((r, t + 1, i), [])
                 if a or b:
-                    _add_row(h, 0, 0, a + b, [1.0] * len(a) + [-1.0] * len(b))
+                    add_row(h, 0, 0, a + b, [1.0] * len(a) + [-1.0] * len(b))
         for c in new:
             a = into.get((r, c), [])
-            _add_row(h, -INF, 0, [first[(r, c)], *a], [1.0] + [-1.0] * len(a))
+            add_row(h, -INF, 0, [first[(r, c)], *a], [1.0] + [-1.0] * len(a))
         idx = [k for (q, t, i, j), k in arcs.items() if q == r and i != j]
         val = [energy.move_j(grid, i, j) for (q, t, i, j), k in arcs.items() if q == r and i != j]
-        _add_row(
+        add_row(
             h, -INF, usable_j, idx + [first[(r, c)] for c in new], val + [energy.explore_j[c] for c in new]
         )
     for c in new:
-        _add_row(h, -INF, 0, [seen[c]] + [first[(r, c)] for r in range(robots)], [1.0] + [-1.0] * robots)
+        add_row(h, -INF, 0, [seen[c]] + [first[(r, c)] for r in range(robots)], [1.0] + [-1.0] * robots)
     h.run()
     sol = h.getSolution().col_value
     walks = []
@@ -114,27 +109,19 @@ def main() -> int:
     parser.add_argument("--solve-limit-s", type=float, default=120.0)
     args = parser.parse_args()
     limits = PlannerLimits()
-    lines = [
-        "# Exact re-solve of part of a plan (issue 20), measured",
-        "",
-        f"`python -m bench.window_resolve --group {args.group}` ({time.strftime('%Y-%m-%d %H:%M')}, "
-        "2 cores). "
-        "Each row: one set of robots re-planned by HiGHS over instants 0..T, the others fixed; "
-        "'short by' the cells it still lacks for K by T; replay = the planner's replay of the joint plan.",
-        "",
-        "| instance | plan (R, completion, LB) | T | robots | short by | s | replay |",
-        "|---|---|---|---|---|---|---|",
-    ]
+    report = Report(
+        "Exact re-solve of part of a plan (issue 20), measured",
+        f"`python -m bench.window_resolve --group {args.group}`. Each row: one set of robots re-planned "
+        "by HiGHS over instants 0..T, the others fixed; 'short by' the cells it still lacks for K by T; "
+        "replay = the planner's replay of the joint plan",
+        ["instance", "plan (R, completion, LB)", "T", "robots", "short by", "s", "replay"],
+    )
     for prefix in args.case:
-        case = next(c for c in cases() if c.name.startswith(prefix))
-        scenario = parse_scenario(case.scenario, limits)
-        instance = build_instance(scenario, limits=limits)
-        plan = plan_mission(scenario, limits=limits, deadline=time.monotonic() + args.plan_budget_s)
-        assert plan.completion_epochs is not None and plan.completion_lower_bound_epochs is not None
-        team = instance.robots((len(plan.robots),))
-        best = Solution.replayed(
-            instance, [[instance.grid.index[(p.col, p.row)] for p in r.path] for r in plan.robots], team
-        )
+        probed = frontier_case(prefix, limits)
+        instance = probed.instance
+        plan, best = planned(probed, limits, args.plan_budget_s)
+        assert plan.completion_lower_bound_epochs is not None
+        team = best.robots
         head = f"{len(team)}, {best.completion_epochs}, {plan.completion_lower_bound_epochs}"
         for moves in range(best.completion_epochs - 1, plan.completion_lower_bound_epochs - 1, -1):
             gained = False
@@ -152,19 +139,13 @@ def main() -> int:
                     "reaches K by T" if ok else ("battery fails" if not joint.battery_ok else "short of K")
                 )
                 seconds = time.perf_counter() - clock
-                cells = " | ".join(
-                    [case.name, head, str(moves), str(list(group)), str(short), f"{seconds:.1f}", verdict]
-                )
-                row = f"| {cells} |"
-                print(row, flush=True)
-                lines.append(row)
+                report.row(probed.case.name, head, moves, list(group), short, f"{seconds:.1f}", verdict)
                 if ok:
                     best, gained = joint, True
                     break
             if not gained:
                 break
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / f"window_resolve_g{args.group}.md").write_text("\n".join(lines) + "\n")
+    report.write(f"window_resolve_g{args.group}.md")
     return 0
 
 
