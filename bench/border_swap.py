@@ -35,7 +35,9 @@ CASES = (("t4-0", 19), ("t4-4", 12), ("t3-4", 16), ("t3-7", 13))
 """(frontier case, fleet size): one robot below each case's answer in bench/results/frontier.md."""
 
 
-def border_loser(instance: Instance, old: list[list[int]], new: list[list[int]], r: int) -> tuple[int, int] | None:
+def border_loser(
+    instance: Instance, old: list[list[int]], new: list[list[int]], r: int
+) -> tuple[int, int] | None:
     """The robot that lost most first explorations to r's re-routing (cells it entered first in
     ``old`` and r enters earlier in ``new``), and the instant before its first loss; None when r
     took over no cell."""
@@ -77,7 +79,9 @@ def search(
             loser = border_loser(instance, best.paths, candidate, r)
             if loser is not None:
                 q, t_lost = loser
-                candidate, more = _reroute(instance, team, candidate, q, t_lost, rng.random() < 0.5, rng, owed)
+                candidate, more = _reroute(
+                    instance, team, candidate, q, t_lost, rng.random() < 0.5, rng, owed
+                )
                 used += more
         work += used + transitions
         moves += 1
