@@ -435,7 +435,7 @@ def main(argv: list[str] | None = None) -> int:
     keys_sub = p_keys.add_subparsers(dest="keys_command", required=True)
     p_create = keys_sub.add_parser("create", help="create a key and print it (shown once)")
     p_create.add_argument("--tenant", required=True, help="tenant the key acts for (created if new)")
-    p_create.add_argument("--role", required=True, choices=["viewer", "operator", "admin"])
+    p_create.add_argument("--role", required=True, choices=["viewer", "operator", "admin", "robot"])
     p_create.add_argument("--label", default=None, help="what the key is for (shown in listings)")
     p_create.set_defaults(func=_cmd_keys_create)
     p_list = keys_sub.add_parser("list", help="list every key (never the keys themselves)")

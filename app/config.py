@@ -239,6 +239,54 @@ class Settings(BaseSettings):
     )
     page_size: int = Field(default=20, ge=1, description="Default page size of GET /missions.")
     max_page_size: int = Field(default=100, ge=1, description="Largest ?limit= honoured.")
+    execution_max_reports: int = Field(
+        default=2_000_000,
+        ge=1,
+        description="Reports one execution may store (100 robots at 1 Hz for 5.5 hours); beyond, 409.",
+    )
+    execution_position_tolerance_m: float = Field(
+        default=20.0,
+        ge=0,
+        description="How far outside the area a reported position may be before it is refused.",
+    )
+    execution_clock_skew_s: float = Field(
+        default=5.0,
+        ge=0,
+        description="How far before t0 or after now a report's time may be before it is refused.",
+    )
+    execution_silent_after_s: float = Field(
+        default=30.0, gt=0, description="A robot without a report for this long raises the silent alert."
+    )
+    execution_battery_margin: float = Field(
+        default=0.10,
+        gt=0,
+        le=1,
+        description="A battery below the plan's by more than this share of its capacity raises battery_low.",
+    )
+    execution_behind_epochs: int = Field(
+        default=5, ge=1, description="A robot more epochs than this behind its path raises the behind alert."
+    )
+    stream_max_per_key: int = Field(
+        default=5,
+        ge=1,
+        description="Open event streams one API key (or address, while open) may hold per API process.",
+    )
+    stream_heartbeat_s: float = Field(
+        default=15.0, gt=0, description="An event stream sends a heartbeat comment when idle this long."
+    )
+    stream_poll_s: float = Field(
+        default=1.0,
+        gt=0,
+        description="How often a mission's event stream looks for changes without a notification.",
+    )
+    stream_state_s: float = Field(
+        default=5.0,
+        gt=0,
+        description="An execution's event stream sends the execution now at least this often.",
+    )
+    stream_retry_ms: int = Field(
+        default=3000, ge=100, description="The reconnection delay an event stream tells its clients (retry:)."
+    )
     migrations_dir: Path | None = Field(
         default=None, description="Alembic folder; default the repository's migrations/."
     )

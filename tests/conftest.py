@@ -236,6 +236,7 @@ def clear_missions(engine: Engine) -> None:
     for attempt in range(5):
         try:
             with engine.begin() as conn:
+                conn.execute(sa.text("DELETE FROM executions"))  # its reports, cells and alerts cascade
                 conn.execute(sa.text("DELETE FROM trials"))
                 conn.execute(sa.text("DELETE FROM plans"))
                 conn.execute(sa.text("DELETE FROM missions"))

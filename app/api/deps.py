@@ -76,9 +76,8 @@ async def _principal(request: Request) -> Principal:
 def _requiring(role: Role) -> Callable[[Principal], Awaitable[Principal]]:
     async def check(principal: Annotated[Principal, Depends(_principal)]) -> Principal:
         if not principal.may(role):
-            raise ForbiddenError(
-                f"a {principal.role.value} key may not do this; it needs the {role.value} role"
-            )
+            needed = "the robot, operator or admin role" if role is Role.robot else f"the {role.value} role"
+            raise ForbiddenError(f"a {principal.role.value} key may not do this; it needs {needed}")
         return principal
 
     return check
@@ -90,6 +89,8 @@ Operator = Annotated[Principal, Depends(_requiring(Role.operator))]
 """Creating and cancelling missions, managing the tenant's profiles."""
 Admin = Annotated[Principal, Depends(_requiring(Role.admin))]
 """Managing the tenant's API keys."""
+Robot = Annotated[Principal, Depends(_requiring(Role.robot))]
+"""Posting field reports: robot keys, and operators' and admins'."""
 AuthenticatorDep = Annotated[Authenticator, Depends(get_authenticator)]
 
 

@@ -12,7 +12,8 @@ Outermost first, as :func:`install_http_middleware` stacks them:
   any other origin are refused.
 - :class:`HeadAsGet`: HEAD on every GET route, with GET's headers and no body.
 - :class:`ConditionalGet`: a strong ``ETag`` on every 200 answer to a GET (JSON and the plan's
-  exports alike), and 304 for a matching ``If-None-Match``. An answer that carries its own
+  exports alike; not an event stream, which never ends), and 304 for a matching
+  ``If-None-Match``. An answer that carries its own
   ``ETag`` (a plan's stored documents, :mod:`app.api.documents`) is left alone: its route
   validated it without rendering or hashing anything.
 - :class:`ContentNegotiation`: 406 when ``Accept`` admits none of the media types the operation
@@ -145,7 +146,9 @@ class ConditionalGet:
         async def send_tagged(message: Message) -> None:
             nonlocal start
             if message["type"] == "http.response.start":
-                if message["status"] == 200 and "etag" not in Headers(raw=message["headers"]):
+                headers = Headers(raw=message["headers"])
+                streamed = headers.get("content-type", "").startswith("text/event-stream")
+                if message["status"] == 200 and "etag" not in headers and not streamed:
                     start = message
                     return
             elif start is not None:

@@ -23,6 +23,8 @@ from app.api.http import install_http_middleware
 from app.api.openapi import build_openapi
 from app.api.routes import (
     dashboard,
+    events,
+    executions,
     exports,
     figures,
     health,
@@ -33,6 +35,7 @@ from app.api.routes import (
     profiles,
     studies,
 )
+from app.api.routes.events import StreamSlots
 from app.api.storable import RefuseUnstorableText
 from app.api.validation_gate import ValidationGate
 from app.config import Settings, get_settings
@@ -40,6 +43,7 @@ from app.db.engine import make_engine
 from app.services.access import DESCRIPTIONS, access_mode, failed_authentications, open_allowed, rate_limiter
 from app.services.embedded import EmbeddedDispatcher
 from app.services.keys import Authenticator
+from app.services.notify import LocalNotifier, RedisNotifier
 from app.services.queue import CeleryDispatcher, Dispatcher
 from app.services.reconciler import Reconciler, ReconcilerThread
 from app.services.render_process import RenderProcess
@@ -87,6 +91,12 @@ def create_app(
         app.state.validation_gate = ValidationGate(
             settings.validation_concurrency, settings.validation_wait_s
         )
+        app.state.notifier = (
+            RedisNotifier(settings.broker_url, settings.task_queue)
+            if settings.broker_url
+            else LocalNotifier()
+        )
+        app.state.stream_slots = StreamSlots()
         try:
             mode = await run_in_threadpool(access_mode, engine, allowed_open, settings)
             log.warning("sarplan API access: %s", DESCRIPTIONS[mode])
@@ -102,6 +112,7 @@ def create_app(
             yield
         finally:
             await run_in_threadpool(reconciler.stop)
+            await run_in_threadpool(app.state.notifier.close)
             await run_in_threadpool(app.state.documents.renderer.close)
             close = getattr(dispatcher, "close", None)
             if close is not None:
@@ -119,6 +130,8 @@ def create_app(
     app.add_middleware(RefuseUnstorableText)
     install_http_middleware(app, settings, port=port, bind_host=bind_host)
     app.include_router(missions.router)
+    app.include_router(executions.router)
+    app.include_router(events.router)
     app.include_router(figures.router)
     app.include_router(studies.router)
     app.include_router(exports.router)

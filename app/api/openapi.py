@@ -40,6 +40,8 @@ from pydantic.json_schema import models_json_schema
 from app.api.errors import PROBLEM_JSON, Problem
 from app.api.schemas import KeyRequest
 from app.planner import EXPORT_FORMATS, EnergyProfile, Plan, ReplanRequest, Scenario, StudyRequest
+from app.planner.types.execution import ReportBatch
+from app.services.executions import AdoptRequest, FromExecution, StartRequest
 
 REF = "#/components/schemas/{model}"
 PUBLIC_PATHS = frozenset({"/healthz", "/readyz"})
@@ -328,7 +330,7 @@ def _document_operation(method: str, path: str, operation: dict[str, Any], ids: 
             if schema is not None:
                 content["schema"] = schema
         headers = dict(SUCCESS_HEADERS.get((method, path, status), {}))
-        if method == "get" and status == "200" and response.get("content"):
+        if method == "get" and status == "200" and response.get("content") and not _streamed(responses):
             headers["ETag"] = ETAG
         if headers:
             response["headers"] = {**response.get("headers", {}), **headers}
@@ -339,7 +341,7 @@ def _document_operation(method: str, path: str, operation: dict[str, Any], ids: 
         }
         if links:
             response["links"] = links
-    if method == "get" and responses.get("200", {}).get("content"):
+    if method == "get" and responses.get("200", {}).get("content") and not _streamed(responses):
         responses["304"] = {
             "description": "Not modified: If-None-Match names the current ETag (no body).",
             "headers": not_modified_headers(responses["200"]),
@@ -356,6 +358,11 @@ def _document_operation(method: str, path: str, operation: dict[str, Any], ids: 
     for problem in problems:
         responses[str(problem)] = _problem_response(problem, key)
     operation["security"] = [] if path in PUBLIC_PATHS else [{"bearerAuth": []}]
+
+
+def _streamed(responses: dict[str, Any]) -> bool:
+    """An event stream: it never ends, so it has no ETag and no 304."""
+    return "text/event-stream" in responses.get("200", {}).get("content", {})
 
 
 def homogeneous_tuples_as_items(node: Any) -> None:
@@ -403,6 +410,10 @@ def build_openapi(app: FastAPI) -> dict[str, Any]:
             (EnergyProfile, "validation"),
             (KeyRequest, "validation"),
             (ReplanRequest, "validation"),
+            (FromExecution, "validation"),
+            (StartRequest, "validation"),
+            (AdoptRequest, "validation"),
+            (ReportBatch, "validation"),
             (StudyRequest, "validation"),
             (Plan, "serialization"),
             (Problem, "serialization"),

@@ -74,10 +74,18 @@ class Role(StrEnum):
     """Also create and cancel missions and manage the tenant's custom profiles."""
     admin = "admin"
     """Everything in the tenant."""
+    robot = "robot"
+    """Post field reports to the tenant's executions, and nothing else (operators and admins
+    may post them too)."""
 
     def includes(self, other: Role) -> bool:
-        order = list(Role)
+        if Role.robot in (self, other):
+            return other is Role.robot and self is not Role.viewer
+        order = _READ_TO_ADMIN
         return order.index(self) >= order.index(other)
+
+
+_READ_TO_ADMIN = (Role.viewer, Role.operator, Role.admin)
 
 
 SHARED_TENANT = "*"
@@ -346,3 +354,123 @@ class RenderedDocument(SQLModel, table=True):
     size_bytes: int
     content: bytes = Field(sa_type=sa.LargeBinary)
     created_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
+
+
+class ExecutionStatus(StrEnum):
+    active = "active"
+    ended = "ended"
+
+
+class Execution(SQLModel, table=True):
+    """A succeeded plan being carried out in the field: from the deployment time ``started_at``
+    (t0), robots report (:class:`ExecutionReport`) and the service compares them with the plan
+    it follows, the mission's or an adopted replan's (``plan_mission_id``)."""
+
+    __tablename__ = "executions"
+    __table_args__ = (
+        sa.CheckConstraint("status IN ('active', 'ended')", name="status"),
+        sa.Index("ix_executions_tenant_created_at_id", "tenant", "created_at", "id"),
+        # One active execution per mission.
+        sa.Index(
+            "ix_executions_active_mission",
+            "mission_id",
+            unique=True,
+            postgresql_where=sa.text("status = 'active'"),
+            sqlite_where=sa.text("status = 'active'"),
+        ),
+    )
+
+    id: str = Field(primary_key=True, max_length=36)
+    tenant: str = Field(max_length=64, foreign_key="tenants.name")
+    mission_id: str = Field(max_length=36, foreign_key="missions.id", description="The mission executed.")
+    plan_mission_id: str = Field(
+        max_length=36,
+        foreign_key="missions.id",
+        description="The plan followed now: the mission's own, or an adopted replan's.",
+    )
+    status: str = Field(default=ExecutionStatus.active.value, max_length=16)
+    started_at: datetime = Field(sa_type=UTCDateTime, description="Deployment time t0.")
+    ended_at: datetime | None = Field(default=None, sa_type=UTCDateTime)
+    created_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
+    report_count: int = Field(default=0, description="Reports stored (capped by a setting).")
+    last_report_at: datetime | None = Field(
+        default=None, sa_type=UTCDateTime, description="Last batch stored."
+    )
+    adopted: list[dict[str, Any]] = Field(
+        default_factory=list,
+        sa_type=JSONDocument,
+        description="The plans followed in turn: {mission_id, adopted_at, t_s}.",
+    )
+
+
+class ExecutionReport(SQLModel, table=True):
+    """One robot's field report, tracked on the plan's grid; idempotent by (robot, seq)."""
+
+    __tablename__ = "execution_reports"
+    __table_args__ = (
+        sa.UniqueConstraint("execution_id", "robot_id", "seq"),
+        sa.Index("ix_execution_reports_execution_id_robot_id_t_s", "execution_id", "robot_id", "t_s"),
+        sa.Index("ix_execution_reports_execution_id_t_s", "execution_id", "t_s"),
+    )
+
+    id: int | None = Field(default=None, primary_key=True)
+    execution_id: str = Field(max_length=36, foreign_key="executions.id", ondelete="CASCADE")
+    robot_id: int
+    seq: int = Field(sa_type=sa.BigInteger)
+    t_s: float = Field(description="Seconds since t0.")
+    x_m: float
+    y_m: float
+    col: int = Field(description="The free cell it is tracked at.")
+    row: int
+    on_obstacle: bool
+    battery_j: float
+    state: str = Field(max_length=16)
+    explored_cells: list[list[int]] | None = Field(default=None, sa_type=JSONDocument)
+    errors: list[dict[str, Any]] | None = Field(default=None, sa_type=JSONDocument)
+    received_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
+
+
+class ExecutionCell(SQLModel, table=True):
+    """A free cell reported explored, at the time of its earliest report (the as-run curve)."""
+
+    __tablename__ = "execution_cells"
+
+    execution_id: str = Field(
+        primary_key=True, max_length=36, foreign_key="executions.id", ondelete="CASCADE"
+    )
+    col: int = Field(primary_key=True)
+    row: int = Field(primary_key=True)
+    first_t_s: float
+
+
+class ExecutionAlert(SQLModel, table=True):
+    """An alert of an execution, raised once per (kind, subject) and acknowledged through the API."""
+
+    __tablename__ = "execution_alerts"
+    __table_args__ = (sa.UniqueConstraint("execution_id", "kind", "subject"),)
+
+    id: int | None = Field(default=None, primary_key=True)
+    execution_id: str = Field(max_length=36, foreign_key="executions.id", ondelete="CASCADE", index=True)
+    kind: str = Field(max_length=32)
+    subject: str = Field(max_length=32, description="robot:<id> or mission.")
+    robot_id: int | None = None
+    t_s: float = Field(description="When it became true, seconds since t0.")
+    raised_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
+    reason: str = Field(max_length=500)
+    acknowledged_at: datetime | None = Field(default=None, sa_type=UTCDateTime)
+    acknowledged_by: str | None = Field(default=None, max_length=64, description="The key's prefix, or open.")
+
+
+class ExecutionRobot(SQLModel, table=True):
+    """Each robot's latest report of an execution (by time, then seq): the execution's state
+    now is read from these few rows, not from every report."""
+
+    __tablename__ = "execution_robots"
+
+    execution_id: str = Field(
+        primary_key=True, max_length=36, foreign_key="executions.id", ondelete="CASCADE"
+    )
+    robot_id: int = Field(primary_key=True)
+    report_id: int = Field(foreign_key="execution_reports.id", ondelete="CASCADE")
+    t_s: float
+    seq: int = Field(sa_type=sa.BigInteger)

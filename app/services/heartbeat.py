@@ -25,6 +25,7 @@ from app.db import repository as repo
 from app.db.engine import is_unavailable, session_scope
 from app.db.models import MissionStatus, utcnow
 from app.planner import SearchProgress
+from app.services.notify import mission_channel, publish_to_redis
 
 log = logging.getLogger(__name__)
 
@@ -109,6 +110,10 @@ class Heartbeat:
             self._unreachable_since = None
         if renew:
             self._last_renewal = self._clock()
+        if progress is not None:
+            publish_to_redis(
+                self._settings.broker_url, self._settings.task_queue, mission_channel(self._mission_id)
+            )
         with self._lock:
             if self._pending is progress:
                 self._pending = None

@@ -186,11 +186,13 @@ def accept_replan(
     body: object,
     *,
     idempotency_key: str | None,
+    request_body: object = None,
 ) -> Accepted:
     """A replan of the tenant's mission ``parent_id`` from the field report ``body``: validated
     against the parent's plan (every error names the report's field), stored as a new mission
     linked to its parent, committed, then sent. The parent must have succeeded with robots. An
-    Idempotency-Key works as for a new mission (the key and the parent with the report)."""
+    Idempotency-Key works as for a new mission (the key and the parent with the request, which
+    is ``request_body`` when the report was built from it: a replan from an execution)."""
     request = parse_replan(body)
     with read_scope(engine) as session:
         parent = _load(session, tenant, parent_id)
@@ -217,7 +219,7 @@ def accept_replan(
     validate_replan(
         scenario, plan, request, profiles={p.name: p for p in profiles}, limits=settings.planner_limits
     )
-    digest = request_hash({"parent": parent_id, "replan": body})
+    digest = request_hash({"parent": parent_id, "replan": body if request_body is None else request_body})
     earlier = _replayed(engine, tenant, idempotency_key, digest)
     if earlier is not None:
         return earlier

@@ -31,6 +31,7 @@ from app.services.errors import (
     problem_document,
 )
 from app.services.heartbeat import Heartbeat
+from app.services.notify import mission_channel, publish_to_redis
 from app.services.solver_job import PlanJob
 from app.services.solver_supervisor import solver_pool
 
@@ -99,11 +100,13 @@ def run_mission(
             return RunOutcome.lost
         # The heartbeat keeps renewing the lease while the outcome waits out an outage, so that
         # no reconciler gives the mission to another process once the database is back.
-        return with_db_retry(
+        outcome = with_db_retry(
             lambda: _record_result(engine, mission_id, attempt, result),
             what=f"recording the outcome of mission {mission_id}",
             patience_s=settings.db_retry_s,
         )
+        publish_to_redis(settings.broker_url, settings.task_queue, mission_channel(mission_id))
+        return outcome
     finally:
         heart.stop()
 

@@ -57,8 +57,11 @@ def test_every_documented_304_has_the_headers_of_a_real_one(embedded_client: Tes
     mission_id = mission.json()["id"]
     assert wait_for_status(client, mission_id, FINISHED)["status"] == "succeeded"
     study = _finished_study(client)
+    execution = client.post(f"/missions/{mission_id}/executions", json={})
+    assert execution.status_code == 201, execution.text
     ids = {
         "mission_id": mission_id,
+        "execution_id": execution.json()["id"],
         "study_id": study["id"],
         "study_figure": study["figures"][0],
         "name": "wheeled",  # /profiles/{name}

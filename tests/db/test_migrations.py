@@ -30,6 +30,11 @@ TABLES = {
     "profiles",
     "studies",
     "trials",
+    "executions",
+    "execution_reports",
+    "execution_robots",
+    "execution_cells",
+    "execution_alerts",
 }
 
 

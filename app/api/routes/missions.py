@@ -18,6 +18,7 @@ from app.api.errors import PROBLEM_RESPONSES
 from app.api.examples import SCENARIO_EXAMPLES
 from app.api.schemas import MissionPage, MissionPublic
 from app.db.models import MissionStatus
+from app.services import executions
 from app.services import missions as service
 from app.services.documents import PLAN
 
@@ -97,7 +98,7 @@ async def create_mission(
 @router.post(
     "/{mission_id}/replans",
     status_code=202,
-    summary="Replan a mission from the field: robots' positions, batteries, losses",
+    summary="Replan a mission from the field: robots' positions, batteries, losses, or an execution",
     response_description="The replan was stored as a new mission linked to its parent, and queued.",
     openapi_extra={
         "requestBody": {
@@ -118,8 +119,9 @@ async def create_replan(
     idempotency_key: IdempotencyKey = None,
 ) -> MissionPublic:
     body = await read_json_body(request, settings)
+    accept = executions.accept_field_replan if executions.is_field_replan(body) else service.accept_replan
     accepted = await gate.run(
-        service.accept_replan,
+        accept,
         engine,
         dispatcher,
         settings,
