@@ -13,6 +13,11 @@ from app.planner.types.execution import PLAN_BREAKING, ExecutionNow
 from app.services.executions import ExecutionView, Stored
 
 
+def wall_time(execution: Execution, t_s: float) -> datetime:
+    """The wall-clock time of ``t_s`` seconds since t0 on the execution's clock."""
+    return execution.started_at + timedelta(seconds=t_s / execution.time_scale)
+
+
 class ExecutionLinks(BaseModel):
     self: str
     mission: str
@@ -36,7 +41,7 @@ class AlertPublic(BaseModel):
     )
     robot_id: int | None = Field(description="The robot (None: the whole mission).")
     t_s: float = Field(description="When it became true, seconds since t0.")
-    time: datetime = Field(description="The same, UTC.")
+    time: datetime = Field(description="The same as a wall-clock time (UTC).")
     raised_at: datetime = Field(description="When the service raised it.")
     reason: str
     breaks_plan: bool = Field(description="The plan no longer holds: a replan is suggested.")
@@ -46,14 +51,14 @@ class AlertPublic(BaseModel):
     )
 
     @classmethod
-    def of(cls, alert: ExecutionAlert, t0: datetime) -> AlertPublic:
+    def of(cls, alert: ExecutionAlert, execution: Execution) -> AlertPublic:
         assert alert.id is not None
         return cls(
             id=alert.id,
             kind=alert.kind,
             robot_id=alert.robot_id,
             t_s=alert.t_s,
-            time=t0 + timedelta(seconds=alert.t_s),
+            time=wall_time(execution, alert.t_s),
             raised_at=alert.raised_at,
             reason=alert.reason,
             breaks_plan=alert.kind in PLAN_BREAKING,
@@ -68,6 +73,7 @@ class ExecutionPublic(BaseModel):
     plan_mission_id: str = Field(description="Whose plan the execution follows now.")
     status: str = Field(description="active or ended.")
     started_at: datetime = Field(description="Deployment time t0.")
+    time_scale: float = Field(description="Execution seconds per wall-clock second (1 in the field).")
     ended_at: datetime | None
     created_at: datetime
     report_count: int
@@ -84,6 +90,7 @@ class ExecutionPublic(BaseModel):
             "plan_mission_id": e.plan_mission_id,
             "status": e.status,
             "started_at": e.started_at,
+            "time_scale": e.time_scale,
             "ended_at": e.ended_at,
             "created_at": e.created_at,
             "report_count": e.report_count,
@@ -119,7 +126,7 @@ class ExecutionDetail(ExecutionPublic):
         return cls(
             **cls.fields_of(e),
             now=view.now,
-            alerts=[AlertPublic.of(a, e.started_at) for a in view.alerts],
+            alerts=[AlertPublic.of(a, e) for a in view.alerts],
             replan_suggested=bool(view.replan_reasons),
             replan_reasons=view.replan_reasons,
         )
@@ -142,12 +149,12 @@ class ReportPublic(BaseModel):
     received_at: datetime
 
     @classmethod
-    def of(cls, r: ExecutionReport, t0: datetime) -> ReportPublic:
+    def of(cls, r: ExecutionReport, execution: Execution) -> ReportPublic:
         return cls(
             robot_id=r.robot_id,
             seq=r.seq,
             t_s=r.t_s,
-            time=t0 + timedelta(seconds=r.t_s),
+            time=wall_time(execution, r.t_s),
             x_m=r.x_m,
             y_m=r.y_m,
             col=r.col,
@@ -178,5 +185,5 @@ class ReportsStored(BaseModel):
         return cls(
             stored=stored.stored,
             duplicates=stored.duplicates,
-            alerts=[AlertPublic.of(a, stored.started_at) for a in stored.alerts],
+            alerts=[AlertPublic.of(a, stored.execution) for a in stored.alerts],
         )

@@ -390,6 +390,10 @@ class Execution(SQLModel, table=True):
     )
     status: str = Field(default=ExecutionStatus.active.value, max_length=16)
     started_at: datetime = Field(sa_type=UTCDateTime, description="Deployment time t0.")
+    time_scale: float = Field(
+        default=1.0,
+        description="Execution s per wall-clock s: 1 in the field, more in an accelerated exercise.",
+    )
     ended_at: datetime | None = Field(default=None, sa_type=UTCDateTime)
     created_at: datetime = Field(default_factory=utcnow, sa_type=UTCDateTime)
     report_count: int = Field(default=0, description="Reports stored (capped by a setting).")

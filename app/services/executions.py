@@ -70,6 +70,16 @@ class StartRequest(BaseModel):
     started_at: datetime | None = Field(
         default=None, description="Deployment time t0 (RFC 3339 with offset); default: now."
     )
+    time_scale: float = Field(
+        default=1.0,
+        strict=True,
+        ge=1,
+        le=1000,
+        description=(
+            "Execution seconds per wall-clock second: 1 in the field; more for an accelerated "
+            "exercise (sarplan simulate), whose reports are then timed in execution seconds (t_s)."
+        ),
+    )
 
 
 class AdoptRequest(BaseModel):
@@ -147,8 +157,9 @@ def _context(session: Session, execution: Execution, settings: Settings) -> _Con
     return context
 
 
-def _seconds_since(t0: datetime, now: datetime) -> float:
-    return (now - t0).total_seconds()
+def execution_seconds(execution: Execution, moment: datetime) -> float:
+    """Seconds since t0 at the wall-clock ``moment``, on the execution's clock (its time_scale)."""
+    return (moment - execution.started_at).total_seconds() * execution.time_scale
 
 
 def tracked(row: ExecutionReport) -> TrackedReport:
@@ -198,6 +209,7 @@ def start_execution(engine: Engine, tenant: str, mission_id: str, body: object) 
             plan_mission_id=mission_id,
             status=ExecutionStatus.active.value,
             started_at=started_at.astimezone(UTC),
+            time_scale=request.time_scale,
             created_at=now,
             adopted=[],
         )
@@ -254,7 +266,7 @@ def adopt_replan(engine: Engine, tenant: str, execution_id: str, body: object) -
             {
                 "mission_id": replan.id,
                 "adopted_at": now.isoformat(),
-                "t_s": _seconds_since(execution.started_at, now),
+                "t_s": execution_seconds(execution, now),
             },
         ]
         session.add(execution)
@@ -274,7 +286,7 @@ class Stored:
     stored: int
     duplicates: int
     alerts: list[ExecutionAlert]
-    started_at: datetime
+    execution: Execution
 
 
 def post_reports(engine: Engine, settings: Settings, tenant: str, execution_id: str, body: object) -> Stored:
@@ -302,7 +314,8 @@ def _store(engine: Engine, settings: Settings, tenant: str, execution_id: str, b
             grid=context.grid,
             capacities_j=context.capacities_j,
             started_at=execution.started_at,
-            now_s=_seconds_since(execution.started_at, now),
+            time_scale=execution.time_scale,
+            now_s=execution_seconds(execution, now),
             rules=rules,
         )
         reports = normalise(batch, field)
@@ -350,9 +363,7 @@ def _store(engine: Engine, settings: Settings, tenant: str, execution_id: str, b
         before = {(a.kind, a.subject) for a in db.list_alerts(session, execution.id)}
         db.raise_alerts(session, execution.id, [_alert_values(a) for a in raised], now=now)
         new = [a for a in db.list_alerts(session, execution.id) if (a.kind, a.subject) not in before]
-        return Stored(
-            stored=len(rows), duplicates=len(reports) - len(rows), alerts=new, started_at=execution.started_at
-        )
+        return Stored(stored=len(rows), duplicates=len(reports) - len(rows), alerts=new, execution=execution)
 
 
 def _robot_alerts(
@@ -443,7 +454,7 @@ def get_execution(engine: Engine, settings: Settings, tenant: str, execution_id:
         context = _context(session, execution, settings)
         now = utcnow()
         end = execution.ended_at or now
-        now_s = _seconds_since(execution.started_at, end)
+        now_s = execution_seconds(execution, end)
         latest = {i: tracked(r) for i, r in db.latest_of(session, execution.id).items()}
         ids = sorted(set(context.followed.robots) | set(latest))
         view = execution_now(

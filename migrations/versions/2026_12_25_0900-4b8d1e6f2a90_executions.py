@@ -41,6 +41,7 @@ def upgrade() -> None:
         sa.Column("plan_mission_id", sa.String(length=36), nullable=False),
         sa.Column("status", sa.String(length=16), nullable=False),
         sa.Column("started_at", TIME, nullable=False),
+        sa.Column("time_scale", sa.Float(), nullable=False),
         sa.Column("ended_at", TIME, nullable=True),
         sa.Column("created_at", TIME, nullable=False),
         sa.Column("report_count", sa.Integer(), nullable=False),

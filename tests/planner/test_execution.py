@@ -38,7 +38,9 @@ def planned() -> tuple[Scenario, Plan, Grid, Followed]:
 
 
 def _context(grid: Grid, plan: Plan, now_s: float = 60.0) -> FieldContext:
-    return FieldContext(grid=grid, capacities_j=capacities_j([plan]), started_at=T0, now_s=now_s, rules=RULES)
+    return FieldContext(
+        grid=grid, capacities_j=capacities_j([plan]), started_at=T0, time_scale=1.0, now_s=now_s, rules=RULES
+    )
 
 
 def _report(**fields: Any) -> dict[str, Any]:

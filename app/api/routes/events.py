@@ -184,7 +184,6 @@ async def execution_events(
 ) -> Response:
     tenant = principal.tenant
     execution = await run_in_threadpool(execution_service.get_row, engine, tenant, execution_id)
-    t0 = execution.started_at
     channel = execution_channel(execution_id)
 
     async def produce() -> AsyncIterator[bytes]:
@@ -198,7 +197,7 @@ async def execution_events(
             )
             for row in reports:
                 report_id = row.id or report_id
-                yield _event("report", ReportPublic.of(row, t0).model_dump_json(), str(report_id))
+                yield _event("report", ReportPublic.of(row, execution).model_dump_json(), str(report_id))
             now = time.monotonic()
             if changed or reports or now - state_at >= settings.stream_state_s:
                 view = await run_in_threadpool(
@@ -208,7 +207,9 @@ async def execution_events(
                     assert alert.id is not None
                     if alerts_sent.get(alert.id, False) != alert.acknowledged_at:
                         alerts_sent[alert.id] = alert.acknowledged_at
-                        yield _event("alert", AlertPublic.of(alert, t0).model_dump_json(), str(report_id))
+                        yield _event(
+                            "alert", AlertPublic.of(alert, execution).model_dump_json(), str(report_id)
+                        )
                 yield _event("execution", ExecutionDetail.of_view(view).model_dump_json(), str(report_id))
                 state_at = beat = now
                 changed = False

@@ -146,7 +146,7 @@ def list_reports(
     more = len(rows) > size
     rows = rows[:size]
     next_cursor = _encode((rows[-1].t_s, rows[-1].id or 0)) if more and rows else None
-    return ReportPage(items=[ReportPublic.of(r, execution.started_at) for r in rows], next_cursor=next_cursor)
+    return ReportPage(items=[ReportPublic.of(r, execution) for r in rows], next_cursor=next_cursor)
 
 
 @router.post("/executions/{execution_id}/alerts/{alert_id}/ack", summary="Acknowledge an alert")
@@ -157,7 +157,7 @@ def acknowledge_alert(
     by = f"key {principal.key_id}" if principal.key_id is not None else "open"
     alert = service.acknowledge(engine, principal.tenant, execution_id, alert_id, by)
     _changed(request, execution_id)
-    return AlertPublic.of(alert, execution.started_at)
+    return AlertPublic.of(alert, execution)
 
 
 @router.post(

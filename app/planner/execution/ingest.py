@@ -73,6 +73,8 @@ class FieldContext:
     capacities_j: Mapping[int, float]
     """robot_id -> battery capacity [J] of every robot the execution knows."""
     started_at: datetime
+    time_scale: float
+    """Execution seconds per wall-clock second (a report's timestamp is converted with it)."""
     now_s: float
     """Seconds since t0 now."""
     rules: ExecutionRules
@@ -156,7 +158,7 @@ def _time_s(
 ) -> float | None:
     if report.timestamp is not None:
         name = "timestamp"
-        t_s = (report.timestamp - context.started_at).total_seconds()
+        t_s = (report.timestamp - context.started_at).total_seconds() * context.time_scale
     else:
         name = "t_s"
         assert report.t_s is not None

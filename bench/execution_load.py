@@ -1,0 +1,246 @@
+"""Report ingestion under load (issue 21): 100 robots, each with its own robot key, each posting
+its own report once a second, against one ``sarplan serve`` on this 2-core machine.
+
+    python -m bench.execution_load [--robots 100] [--seconds 60] [--mode embedded|broker]
+
+The mission is a 100 x 10-cell strip with launch points along its south edge and a short TRT,
+so that its fewest robots are more than ``--robots`` (the first ``--robots`` of them report).
+Each robot is a thread that posts ``{"reports": [one report]}`` every second of wall time
+(its position and charge as planned), with its own key; a 429 or 503 is resent after its
+Retry-After (reports are idempotent). The run checks that every report sent was stored (the
+execution's ``report_count`` and ``GET /reports``) and writes the latency percentiles, the rate
+kept and the errors to ``bench/results/execution_load.{md,json}``.
+
+``embedded``: SQLite, no broker. ``broker``: a PostgreSQL database of its own on the machine's
+server (created and dropped) and Redis, as in production.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+import httpx
+import sqlalchemy as sa
+
+from tests.faults.procs import REPO, ApiServer, clean_env
+
+RESULTS = Path(__file__).resolve().parent / "results"
+PG_ADMIN = "postgresql+psycopg://postgres@127.0.0.1:5432/postgres"
+REDIS = "redis://127.0.0.1:6379/14"
+
+
+def strip_scenario() -> dict[str, Any]:
+    """100 x 10 cells of 10 m, wheeled robots from 25 launch points on the south edge, 5 instants:
+    a robot explores at most 5 cells, so K = 600 needs at least 120 robots."""
+    return {
+        "name": "load-strip",
+        "area": {"width_m": 1000, "height_m": 100},
+        "cell_size_m": 10,
+        "speed_mps": 1.0,
+        "epoch_s": 10,
+        "launch_points": [{"x_m": 20 + 40 * i, "y_m": 5, "name": f"L{i}"} for i in range(25)],
+        "exploration_rate": 0.6,
+        "target_response_time_s": 50,
+        "fleet": {"profile": "wheeled", "available": 200},
+    }
+
+
+def _keys(env: dict[str, str], count: int) -> list[str]:
+    keys = []
+    for i in range(count):
+        out = subprocess.run(
+            [sys.executable, "-m", "app.cli", "keys", "create", "--tenant", "default", "--role", "robot",
+             "--label", f"robot {i + 1}"],
+            cwd=REPO, env=env, capture_output=True, text=True, check=True,
+        )  # fmt: skip
+        keys.append(next(w for w in out.stdout.split() if w.startswith("sarplan_")))
+    return keys
+
+
+def _admin_key(env: dict[str, str]) -> str:
+    out = subprocess.run(
+        [sys.executable, "-m", "app.cli", "keys", "create", "--tenant", "default", "--role", "admin"],
+        cwd=REPO, env=env, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    return next(w for w in out.stdout.split() if w.startswith("sarplan_"))
+
+
+def _robot_loop(
+    base: str, key: str, eid: str, robot: dict[str, Any], seconds: float, out: dict[str, list[float]]
+) -> None:
+    path = robot["path"]
+    latencies, errors, resent = out["latency_s"], out["errors"], out["resent"]
+    with httpx.Client(base_url=base, headers={"Authorization": f"Bearer {key}"}, timeout=30) as client:
+        start = time.monotonic()
+        for seq in range(int(seconds)):
+            due = start + seq
+            wait = due - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            point = path[min(seq // 10, len(path) - 1)]
+            body = {
+                "reports": [
+                    {
+                        "robot_id": robot["robot_id"],
+                        "seq": seq + 1,
+                        "t_s": float(seq),
+                        "x_m": point["x_m"],
+                        "y_m": point["y_m"],
+                        "battery": {"charge_j": robot["battery_j"][min(seq // 10, len(path) - 1)]},
+                        "state": "exploring",
+                    }
+                ]
+            }
+            while True:
+                began = time.perf_counter()
+                response = client.post(f"/executions/{eid}/reports", json=body)
+                latencies.append(time.perf_counter() - began)
+                if response.status_code in (429, 503):
+                    resent.append(1.0)
+                    time.sleep(float(response.headers.get("Retry-After", "1")))
+                    continue
+                if response.status_code != 200:
+                    errors.append(float(response.status_code))
+                break
+
+
+def run(robots: int, seconds: float, mode: str) -> dict[str, Any]:
+    tmp = Path(tempfile.mkdtemp(prefix="sarplan-load-"))
+    extra = {"SARPLAN_STREAM_STATE_S": "5"}
+    database = None
+    if mode == "broker":
+        database = f"sarplan_load_{uuid.uuid4().hex[:8]}"
+        with sa.create_engine(PG_ADMIN, isolation_level="AUTOCOMMIT").connect() as conn:
+            conn.execute(sa.text(f'CREATE DATABASE "{database}"'))
+        extra |= {
+            "SARPLAN_DATABASE_URL": f"postgresql+psycopg://postgres@127.0.0.1:5432/{database}",
+            "SARPLAN_BROKER_URL": REDIS,
+            "SARPLAN_TASK_QUEUE": f"sarplan-load-{uuid.uuid4().hex[:6]}",
+        }
+    else:
+        extra["SARPLAN_DATABASE_URL"] = f"sqlite:///{tmp / 'sarplan.db'}"
+    env = clean_env(extra)
+    worker = None
+    api = ApiServer("api", env, tmp / "api.log")
+    try:
+        subprocess.run(
+            [sys.executable, "-m", "app.cli", "keys", "list"],
+            cwd=REPO,
+            env=env,
+            check=True,
+            capture_output=True,
+        )  # fmt: skip (migrates)
+        admin = _admin_key(env)
+        keys = _keys(env, robots)
+        api.start()
+        if mode == "broker":
+            worker = subprocess.Popen(
+                [sys.executable, "-m", "app.cli", "worker", "--concurrency", "1"],
+                cwd=REPO, env=env, stdout=(tmp / "worker.log").open("wb"), stderr=subprocess.STDOUT,
+            )  # fmt: skip
+        with httpx.Client(
+            base_url=api.base_url, headers={"Authorization": f"Bearer {admin}"}, timeout=60
+        ) as c:
+            mission_id = c.post("/missions", json=strip_scenario()).json()["id"]
+            while c.get(f"/missions/{mission_id}").json()["status"] not in {
+                "succeeded",
+                "failed",
+                "canceled",
+            }:
+                time.sleep(0.5)
+            plan = c.get(f"/missions/{mission_id}/plan").json()
+            if len(plan["robots"]) < robots:
+                raise SystemExit(f"the plan has {len(plan['robots'])} robots, fewer than {robots}")
+            eid = c.post(f"/missions/{mission_id}/executions", json={}).json()["id"]
+            out: dict[str, list[float]] = {"latency_s": [], "errors": [], "resent": []}
+            threads = [
+                threading.Thread(
+                    target=_robot_loop, args=(api.base_url, keys[i], eid, plan["robots"][i], seconds, out)
+                )
+                for i in range(robots)
+            ]
+            began = time.monotonic()
+            for thread in threads:
+                thread.start()
+            for thread in threads:
+                thread.join()
+            elapsed = time.monotonic() - began
+            execution = c.get(f"/executions/{eid}").json()
+            stored = execution["report_count"]
+            listed, cursor = 0, None
+            while True:
+                page = c.get(
+                    f"/executions/{eid}/reports",
+                    params={"limit": 5000, **({"cursor": cursor} if cursor else {})},
+                ).json()
+                listed += len(page["items"])
+                cursor = page["next_cursor"]
+                if not cursor:
+                    break
+        sent = robots * int(seconds)
+        lat = sorted(out["latency_s"])
+        return {
+            "mode": mode,
+            "robots": robots,
+            "seconds": seconds,
+            "sent": sent,
+            "stored": stored,
+            "listed": listed,
+            "dropped": sent - stored,
+            "errors": len(out["errors"]),
+            "resent_429_503": len(out["resent"]),
+            "rate_per_s": round(stored / elapsed, 1),
+            "wanted_rate_per_s": robots,
+            "p50_ms": round(1000 * statistics.median(lat), 1),
+            "p95_ms": round(1000 * lat[int(0.95 * (len(lat) - 1))], 1),
+            "p99_ms": round(1000 * lat[int(0.99 * (len(lat) - 1))], 1),
+            "max_ms": round(1000 * lat[-1], 1),
+            "elapsed_s": round(elapsed, 1),
+        }
+    finally:
+        api.stop()
+        if worker is not None:
+            worker.terminate()
+            worker.wait(timeout=30)
+        if database is not None:
+            with sa.create_engine(PG_ADMIN, isolation_level="AUTOCOMMIT").connect() as conn:
+                conn.execute(sa.text(f'DROP DATABASE IF EXISTS "{database}" WITH (FORCE)'))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robots", type=int, default=100)
+    parser.add_argument("--seconds", type=float, default=60)
+    parser.add_argument("--mode", choices=["embedded", "broker"], action="append")
+    args = parser.parse_args()
+    rows = [run(args.robots, args.seconds, mode) for mode in args.mode or ["embedded", "broker"]]
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "execution_load.json").write_text(json.dumps(rows, indent=2) + "\n")
+    stamp = time.strftime("%Y-%m-%d %H:%M")
+    columns = list(rows[0])
+    lines = [
+        "# Report ingestion under load",
+        "",
+        f"Each robot posts one report a second with its own robot key; `python -m bench.execution_load` "
+        f"({stamp}, 2 cores, the API and the robots' threads on the same machine).",
+        "",
+        "| " + " | ".join(columns) + " |",
+        "|" + "---|" * len(columns),
+        *("| " + " | ".join(str(r[c]) for c in columns) + " |" for r in rows),
+    ]
+    (RESULTS / "execution_load.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
