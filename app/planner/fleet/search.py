@@ -440,39 +440,13 @@ class _Search:
         team, paths = _without_least_explorer(answer.solution)
         lb = self._completion_lb(team)
         clock = time.perf_counter()
-        paths, origin = self._fewer_start(team, paths, lb, answer.counts[0])
         solution, how = self._toward_target(team, paths, lb, ROUTING_SHARE_FOR_FEWER)
         if solution.replay.explored_by_instant[-1] < self.instance.required_cells:
             return False
-        how = f"{origin}, {how}"
+        how = f"the plan of {answer.counts[0]} robots less the one exploring least, {how}"
         trial = feasible_trial(self.instance, team, solution, lb, time.perf_counter() - clock, None, how)
         self._adopt(index, below, solution, trial)
         return True
-
-    def _fewer_start(
-        self, team: tuple[Robot, ...], reduced: list[list[int]], lb: int, size: int
-    ) -> tuple[list[list[int]], str]:
-        """Where a try at one robot fewer starts: the answer's plan less its robot that explores
-        least, or the constructive plan of the smaller fleet, whichever ``plan_score`` ranks
-        higher (nearer K; a tie keeps the reduced plan). The reduced plan keeps the answer's
-        improvements but leaves a hole where the robot was; the constructive plan spreads the
-        smaller fleet from the start. (Measured at one robot below four T3/T4 answers: the
-        constructive plan was 6-74 cells nearer K on three, 3 cells farther on one.)"""
-        instance = self.instance
-        built = construct(
-            instance,
-            team,
-            seed=instance.scenario.solver.seed,
-            max_restarts=self.limits.construct_restarts,
-            max_work=self.limits.construct_work,
-            target_completion=lb,
-            stop=self.stop,
-        )
-        fresh = Solution.replayed(instance, built.paths, team)
-        kept = Solution.replayed(instance, reduced, team)
-        if fresh.battery_ok and plan_score(instance, fresh) > plan_score(instance, kept):
-            return built.paths, f"the constructive plan of {size - 1} robots"
-        return reduced, f"the plan of {size} robots less the one exploring least"
 
     def _toward_target(
         self,
