@@ -14,7 +14,7 @@ from typing import Any, TypeVar
 
 from pydantic import ValidationError
 
-from app import cli_simulate, cli_study
+from app import cli_bridge, cli_simulate, cli_study
 from app.planner import (
     EXPORT_FORMATS,
     InvalidScenarioError,
@@ -411,6 +411,7 @@ def main(argv: list[str] | None = None) -> int:
     p_export.set_defaults(func=_cmd_export)
     cli_study.add_parser(sub, _positive_int, _positive_float)
     cli_simulate.add_parser(sub, _positive_float)
+    cli_bridge.add_parser(sub)
     p_prof = sub.add_parser("profiles", help="list the built-in energy profiles")
     p_prof.add_argument("--json", action="store_true", help="print them as JSON")
     p_prof.set_defaults(func=_cmd_profiles)

@@ -13,18 +13,23 @@ execution and post reports: an operator's (or none while the service runs open).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
-from collections.abc import Callable
-from datetime import datetime
+from collections.abc import Callable, Mapping
+from datetime import datetime, timedelta
 from typing import Any
+from urllib.parse import urlparse
 
 import httpx
+import paho.mqtt.client as mqtt
+from paho.mqtt.enums import CallbackAPIVersion
 
 from app.planner import Plan
 from app.planner.execution.field import capacities_j
 from app.planner.execution.simulate import Faults, SimulatedFleet
+from app.planner.execution.vda5050 import connection_message, state_of_report
 
 
 def _robot_at(text: str) -> tuple[int, float]:
@@ -69,7 +74,51 @@ def add_parser(sub: Any, positive_float: Callable[[str], float]) -> None:
     )
     p.add_argument("--until-s", type=positive_float, default=None, help="stop at this execution time")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--mqtt",
+        metavar="URL",
+        default=None,
+        help="publish VDA 5050 state messages to this broker (mqtt://host:port) instead of posting reports; "
+        "a lost robot's connection goes CONNECTIONBROKEN",
+    )
+    p.add_argument("--interface", default="uagv", help="VDA 5050 interface name of the topics (with --mqtt)")
+    p.add_argument("--manufacturer", default="sarplan-sim", help="VDA 5050 manufacturer (with --mqtt)")
     p.set_defaults(func=run)
+
+
+class _Publisher:
+    """Reports as VDA 5050 messages on MQTT: robot N is serial ``robot-N`` of the manufacturer."""
+
+    def __init__(self, url: str, interface: str, manufacturer: str, t0: datetime, scale: float) -> None:
+        broker = urlparse(url)
+        self.client = mqtt.Client(CallbackAPIVersion.VERSION2, client_id=f"sarplan-sim-{os.getpid()}")
+        self.client.connect(broker.hostname or "127.0.0.1", broker.port or 1883)
+        self.client.loop_start()
+        self.interface, self.manufacturer, self.t0, self.scale = interface, manufacturer, t0, scale
+
+    def topic(self, robot_id: int, kind: str) -> str:
+        return f"{self.interface}/v2/{self.manufacturer}/robot-{robot_id}/{kind}"
+
+    def publish(self, reports: list[dict[str, Any]], capacities: Mapping[int, float]) -> None:
+        for report in reports:
+            rid = report["robot_id"]
+            serial = f"robot-{rid}"
+            if report["state"] == "lost":
+                moment = self.t0 + timedelta(seconds=report["t_s"] / self.scale)
+                body = connection_message(
+                    self.manufacturer, serial, "CONNECTIONBROKEN", moment, report["seq"]
+                )
+                kind = "connection"
+            else:
+                body = state_of_report(
+                    report, self.manufacturer, serial, self.t0, self.scale, capacities[rid]
+                )
+                kind = "state"
+            self.client.publish(self.topic(rid, kind), json.dumps(body), qos=1).wait_for_publish(timeout=30)
+
+    def close(self) -> None:
+        self.client.loop_stop()
+        self.client.disconnect()
 
 
 class _Client:
@@ -117,6 +166,7 @@ def run(args: argparse.Namespace) -> int:
     fleet = SimulatedFleet(plans[followed], capacities_j(plans.values()), faults, seed=args.seed)
     t0 = datetime.fromisoformat(execution["started_at"])
     scale = float(execution["time_scale"])
+    publisher = _Publisher(args.mqtt, args.interface, args.manufacturer, t0, scale) if args.mqtt else None
     tick = 0
     sent = 0
     while True:
@@ -128,7 +178,10 @@ def run(args: argparse.Namespace) -> int:
         if wait > 0:
             time.sleep(wait)
         reports = fleet.reports_at(t_s, tick + 1)
-        if reports:
+        if reports and publisher is not None:
+            publisher.publish(reports, fleet.capacities_j)
+            sent += len(reports)
+        elif reports:
             response = client.post(f"/executions/{args.execution_id}/reports", {"reports": reports})
             if response.status_code == 409:
                 print(f"sarplan simulate: {response.json().get('detail')}", file=sys.stderr)
@@ -146,5 +199,7 @@ def run(args: argparse.Namespace) -> int:
             fleet.follow(plans[followed])
             print(f"t={t_s:.0f} s following the plan of mission {followed}")
         tick += 1
+    if publisher is not None:
+        publisher.close()
     print(f"sarplan simulate: {sent} reports sent over {tick} ticks")
     return 0

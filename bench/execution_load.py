@@ -4,7 +4,8 @@ its own report once a second, against one ``sarplan serve`` on this 2-core machi
     python -m bench.execution_load [--robots 100] [--seconds 60] [--mode embedded|broker]
 
 The mission is a 100 x 10-cell strip with launch points along its south edge and a short TRT,
-so that its fewest robots are more than ``--robots`` (the first ``--robots`` of them report).
+so that its fewest robots are more than ``--robots`` (the first ``--robots`` of them report;
+``SARPLAN_MAX_FLEET_SIZE`` is raised to 200 for it).
 Each robot is a thread that posts ``{"reports": [one report]}`` every second of wall time
 (its position and charge as planned), with its own key; a 429 or 503 is resent after its
 Retry-After (reports are idempotent). The run checks that every report sent was stored (the
@@ -32,6 +33,9 @@ from typing import Any
 import httpx
 import sqlalchemy as sa
 
+from app.db.engine import make_engine
+from app.db.migrate import upgrade
+from app.services.keys import create_key
 from tests.faults.procs import REPO, ApiServer, clean_env
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -40,39 +44,31 @@ REDIS = "redis://127.0.0.1:6379/14"
 
 
 def strip_scenario() -> dict[str, Any]:
-    """100 x 10 cells of 10 m, wheeled robots from 25 launch points on the south edge, 5 instants:
-    a robot explores at most 5 cells, so K = 600 needs at least 120 robots."""
+    """100 x 10 cells of 10 m, wheeled robots from 20 launch points on the south edge, 6 instants:
+    a robot explores at most 5 cells besides its launch cell, so K = 550 needs more than 100
+    (the planner's answer: 122, against a bound of 108, after about 110 s)."""
     return {
         "name": "load-strip",
         "area": {"width_m": 1000, "height_m": 100},
         "cell_size_m": 10,
         "speed_mps": 1.0,
         "epoch_s": 10,
-        "launch_points": [{"x_m": 20 + 40 * i, "y_m": 5, "name": f"L{i}"} for i in range(25)],
-        "exploration_rate": 0.6,
-        "target_response_time_s": 50,
+        "launch_points": [{"x_m": 25 + 50 * i, "y_m": 5, "name": f"L{i}"} for i in range(20)],
+        "exploration_rate": 0.55,
+        "target_response_time_s": 60,
         "fleet": {"profile": "wheeled", "available": 200},
     }
 
 
-def _keys(env: dict[str, str], count: int) -> list[str]:
-    keys = []
-    for i in range(count):
-        out = subprocess.run(
-            [sys.executable, "-m", "app.cli", "keys", "create", "--tenant", "default", "--role", "robot",
-             "--label", f"robot {i + 1}"],
-            cwd=REPO, env=env, capture_output=True, text=True, check=True,
-        )  # fmt: skip
-        keys.append(next(w for w in out.stdout.split() if w.startswith("sarplan_")))
-    return keys
-
-
-def _admin_key(env: dict[str, str]) -> str:
-    out = subprocess.run(
-        [sys.executable, "-m", "app.cli", "keys", "create", "--tenant", "default", "--role", "admin"],
-        cwd=REPO, env=env, capture_output=True, text=True, check=True,
-    )  # fmt: skip
-    return next(w for w in out.stdout.split() if w.startswith("sarplan_"))
+def _keys(database_url: str, role: str, count: int) -> list[str]:
+    """``count`` new keys of ``role`` in the default tenant (as ``sarplan keys create`` makes them)."""
+    engine = make_engine(database_url)
+    try:
+        return [
+            create_key(engine, tenant="default", role=role, label=f"{role} {i}").key for i in range(count)
+        ]
+    finally:
+        engine.dispose()
 
 
 def _robot_loop(
@@ -116,7 +112,7 @@ def _robot_loop(
 
 def run(robots: int, seconds: float, mode: str) -> dict[str, Any]:
     tmp = Path(tempfile.mkdtemp(prefix="sarplan-load-"))
-    extra = {"SARPLAN_STREAM_STATE_S": "5"}
+    extra = {"SARPLAN_MAX_FLEET_SIZE": "200"}
     database = None
     if mode == "broker":
         database = f"sarplan_load_{uuid.uuid4().hex[:8]}"
@@ -133,15 +129,10 @@ def run(robots: int, seconds: float, mode: str) -> dict[str, Any]:
     worker = None
     api = ApiServer("api", env, tmp / "api.log")
     try:
-        subprocess.run(
-            [sys.executable, "-m", "app.cli", "keys", "list"],
-            cwd=REPO,
-            env=env,
-            check=True,
-            capture_output=True,
-        )  # fmt: skip (migrates)
-        admin = _admin_key(env)
-        keys = _keys(env, robots)
+        url = extra["SARPLAN_DATABASE_URL"]
+        upgrade(url)
+        admin = _keys(url, "admin", 1)[0]
+        keys = _keys(url, "robot", robots)
         api.start()
         if mode == "broker":
             worker = subprocess.Popen(

@@ -41,7 +41,7 @@ from app.api.errors import PROBLEM_JSON, Problem
 from app.api.schemas import KeyRequest
 from app.planner import EXPORT_FORMATS, EnergyProfile, Plan, ReplanRequest, Scenario, StudyRequest
 from app.planner.types.execution import ReportBatch
-from app.services.executions import AdoptRequest, FromExecution, StartRequest
+from app.services.executions import AdoptRequest, ConnectionReport, FromExecution, StartRequest
 
 REF = "#/components/schemas/{model}"
 PUBLIC_PATHS = frozenset({"/healthz", "/readyz"})
@@ -414,6 +414,7 @@ def build_openapi(app: FastAPI) -> dict[str, Any]:
             (StartRequest, "validation"),
             (AdoptRequest, "validation"),
             (ReportBatch, "validation"),
+            (ConnectionReport, "validation"),
             (StudyRequest, "validation"),
             (Plan, "serialization"),
             (Problem, "serialization"),

@@ -16,7 +16,7 @@ from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from sqlalchemy.engine import Engine
@@ -355,15 +355,27 @@ def _store(engine: Engine, settings: Settings, tenant: str, execution_id: str, b
                 cells[cell] = min(cells.get(cell, report.t_s), report.t_s)
         db.add_cells(session, execution.id, cells)
         db.count_reports(session, execution, len(rows), now=now)
+        # Each robot's newest report of the batch shows its battery and lag at that report's
+        # time (true then, even when a later report came first).
+        batch_latest = [tracked(newest[r]) for r in sorted(newest)]
         raised = alert_rules.report_alerts(fresh.values())
-        latest = db.latest_of(session, execution.id)
-        raised += _robot_alerts(
-            context, [tracked(latest[r]) for r in sorted(newest) if r in latest], field.now_s, rules
-        )
-        before = {(a.kind, a.subject) for a in db.list_alerts(session, execution.id)}
-        db.raise_alerts(session, execution.id, [_alert_values(a) for a in raised], now=now)
-        new = [a for a in db.list_alerts(session, execution.id) if (a.kind, a.subject) not in before]
+        raised += _robot_alerts(context, batch_latest, field.now_s, rules)
+        new = _raise(session, execution.id, raised, now)
         return Stored(stored=len(rows), duplicates=len(reports) - len(rows), alerts=new, execution=execution)
+
+
+def _raise(
+    session: Session, execution_id: str, alerts: Sequence[alert_rules.Alert], now: datetime
+) -> list[ExecutionAlert]:
+    """Raise ``alerts`` (those not raised before) and return the ones raised now."""
+    if not alerts:
+        return []
+    before = {(a.kind, a.subject) for a in db.list_alerts(session, execution_id)}
+    fresh = [a for a in alerts if (a.kind, a.subject) not in before]
+    if not fresh:
+        return []
+    db.raise_alerts(session, execution_id, [_alert_values(a) for a in fresh], now=now)
+    return [a for a in db.list_alerts(session, execution_id) if (a.kind, a.subject) not in before]
 
 
 def _robot_alerts(
@@ -624,3 +636,43 @@ def reports_after(
     with read_scope(engine) as session:
         execution = _load_execution(session, tenant, execution_id)
         return db.reports_after(session, execution.id, after_id, limit)
+
+
+class ConnectionReport(BaseModel):
+    """``POST /executions/{id}/connection``: a robot's link went down (VDA 5050 ``connection``)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    robot_id: int = Field(ge=1, strict=True)
+    connection_state: Literal["ONLINE", "OFFLINE", "CONNECTIONBROKEN"]
+    t_s: float | None = Field(default=None, strict=True, ge=0, description="Seconds since t0 (default: now).")
+
+
+def report_connection(
+    engine: Engine, settings: Settings, tenant: str, execution_id: str, body: object
+) -> list[ExecutionAlert]:
+    """A robot's connection state: OFFLINE or CONNECTIONBROKEN raises its ``silent`` alert at
+    once (without waiting for SARPLAN_EXECUTION_SILENT_AFTER_S); ONLINE changes nothing. The
+    alerts raised now."""
+    request: ConnectionReport = _parse(ConnectionReport, body)
+    with session_scope(engine) as session:
+        execution = _load_execution(session, tenant, execution_id, for_update=True)
+        _require_active(execution)
+        context = _context(session, execution, settings)
+        if request.robot_id not in context.capacities_j:
+            known = ", ".join(str(r) for r in sorted(context.capacities_j))
+            raise InvalidScenarioError.single(
+                ("robot_id",), f"no robot {request.robot_id} in the plan (robots {known})"
+            )
+        if request.connection_state == "ONLINE":
+            return []
+        now = utcnow()
+        t_s = request.t_s if request.t_s is not None else execution_seconds(execution, now)
+        alert = alert_rules.Alert(
+            "silent",
+            alert_rules.subject_of(request.robot_id),
+            request.robot_id,
+            t_s,
+            f"robot {request.robot_id}'s connection is {request.connection_state} (VDA 5050 connection)",
+        )
+        return _raise(session, execution.id, [alert], now)

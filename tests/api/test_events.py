@@ -10,35 +10,15 @@ import asyncio
 import itertools
 import json
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import httpx
-import pytest
 import redis
 
 from app.services.notify import RedisNotifier, execution_channel
 from tests.api.test_executions import _on_plan, block
 from tests.conftest import FINISHED
-from tests.faults.procs import ApiServer, clean_env
-
-
-@pytest.fixture
-def server(tmp_path: Path) -> Iterator[ApiServer]:
-    env = clean_env(
-        {
-            "SARPLAN_DATABASE_URL": f"sqlite:///{tmp_path / 'sarplan.db'}",
-            "SARPLAN_STREAM_HEARTBEAT_S": "0.5",
-            "SARPLAN_STREAM_STATE_S": "3600",
-            "SARPLAN_STREAM_MAX_PER_KEY": "2",
-        }
-    )
-    api = ApiServer("api", env, tmp_path / "api.log")
-    api.start()
-    try:
-        yield api
-    finally:
-        api.stop()
+from tests.faults.procs import ApiServer
 
 
 def _events(response: httpx.Response) -> Iterator[dict[str, Any]]:

@@ -7,11 +7,11 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from tests.api.test_events import _planned, server  # noqa: F401 (the fixture)
+from tests.api.test_events import _planned
 from tests.faults.procs import REPO, ApiServer
 
 
-def test_a_simulated_exercise_with_a_lost_robot(server: ApiServer) -> None:  # noqa: F811
+def test_a_simulated_exercise_with_a_lost_robot(server: ApiServer) -> None:
     with server.client(timeout_s=60) as client:
         mission_id, plan = _planned(client)
         execution = client.post(f"/missions/{mission_id}/executions", json={"time_scale": 50}).json()

@@ -105,6 +105,28 @@ async def post_reports(
     return ReportsStored.of(stored)
 
 
+@router.post(
+    "/executions/{execution_id}/connection",
+    summary="A robot's connection state (VDA 5050): OFFLINE or CONNECTIONBROKEN raises its silent alert",
+    openapi_extra={
+        "requestBody": {
+            "required": True,
+            "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ConnectionReport"}}},
+        }
+    },
+)
+async def post_connection(
+    execution_id: str, request: Request, engine: EngineDep, settings: SettingsDep, principal: Robot
+) -> list[AlertPublic]:
+    body = await read_json_body(request, settings)
+    raised = await run_in_threadpool(
+        service.report_connection, engine, settings, principal.tenant, execution_id, body
+    )
+    _changed(request, execution_id)
+    execution = await run_in_threadpool(service.get_row, engine, principal.tenant, execution_id)
+    return [AlertPublic.of(a, execution) for a in raised]
+
+
 def _changed(request: Request, execution_id: str) -> None:
     """Wake the execution's event streams (:mod:`app.services.notify`)."""
     cast(LocalNotifier, request.app.state.notifier).publish(execution_channel(execution_id))
