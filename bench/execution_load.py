@@ -1,16 +1,19 @@
-"""Report ingestion under load (issue 21): 100 robots, each with its own robot key, each posting
-its own report once a second, against one ``sarplan serve`` on this 2-core machine.
+"""Report ingestion under load (issue 21): 100 robots reporting once a second, against one
+``sarplan serve`` on this 2-core machine.
 
     python -m bench.execution_load [--robots 100] [--seconds 60] [--mode embedded|broker]
+                                   [--shape per-robot|gateway]
 
 The mission is a 100 x 10-cell strip with launch points along its south edge and a short TRT,
 so that its fewest robots are more than ``--robots`` (the first ``--robots`` of them report;
 ``SARPLAN_MAX_FLEET_SIZE`` is raised to 200 for it).
-Each robot is a thread that posts ``{"reports": [one report]}`` every second of wall time
-(its position and charge as planned), with its own key; a 429 or 503 is resent after its
-Retry-After (reports are idempotent). The run checks that every report sent was stored (the
-execution's ``report_count`` and ``GET /reports``) and writes the latency percentiles, the rate
-kept and the errors to ``bench/results/execution_load.{md,json}``.
+Shape ``per-robot``: each robot is a thread that posts ``{"reports": [one report]}`` every
+second of wall time (its position and charge as planned), with its own key. Shape
+``gateway``: one client posts all the robots' reports of each second as one batch, as
+``sarplan bridge mqtt`` does with what arrived while it sent the last batch. In both, a 429 or
+503 is resent after its Retry-After (reports are idempotent). The run checks that every report
+sent was stored (the execution's ``report_count`` and ``GET /reports``) and writes the latency
+percentiles, the rate kept and the errors to ``bench/results/execution_load.{md,json}``.
 
 ``embedded``: SQLite, no broker. ``broker``: a PostgreSQL database of its own on the machine's
 server (created and dropped) and Redis, as in production.
@@ -110,7 +113,46 @@ def _robot_loop(
                 break
 
 
-def run(robots: int, seconds: float, mode: str) -> dict[str, Any]:
+def _gateway_loop(
+    base: str, key: str, eid: str, fleet: list[dict[str, Any]], seconds: float, out: dict[str, list[float]]
+) -> None:
+    """One gateway (as ``sarplan bridge mqtt`` is) posting every robot's report of each second as
+    one batch."""
+    with httpx.Client(base_url=base, headers={"Authorization": f"Bearer {key}"}, timeout=30) as client:
+        start = time.monotonic()
+        for seq in range(int(seconds)):
+            wait = start + seq - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            reports = []
+            for robot in fleet:
+                k = min(seq // 10, len(robot["path"]) - 1)
+                point = robot["path"][k]
+                reports.append(
+                    {
+                        "robot_id": robot["robot_id"],
+                        "seq": seq + 1,
+                        "t_s": float(seq),
+                        "x_m": point["x_m"],
+                        "y_m": point["y_m"],
+                        "battery": {"charge_j": robot["battery_j"][k]},
+                        "state": "exploring",
+                    }
+                )
+            while True:
+                began = time.perf_counter()
+                response = client.post(f"/executions/{eid}/reports", json={"reports": reports})
+                out["latency_s"].append(time.perf_counter() - began)
+                if response.status_code in (429, 503):
+                    out["resent"].append(1.0)
+                    time.sleep(float(response.headers.get("Retry-After", "1")))
+                    continue
+                if response.status_code != 200:
+                    out["errors"].append(float(response.status_code))
+                break
+
+
+def run(robots: int, seconds: float, mode: str, shape: str = "per-robot") -> dict[str, Any]:
     tmp = Path(tempfile.mkdtemp(prefix="sarplan-load-"))
     extra = {"SARPLAN_MAX_FLEET_SIZE": "200"}
     database = None
@@ -182,6 +224,7 @@ def run(robots: int, seconds: float, mode: str) -> dict[str, Any]:
         lat = sorted(out["latency_s"])
         return {
             "mode": mode,
+            "shape": shape,
             "robots": robots,
             "seconds": seconds,
             "sent": sent,
@@ -213,21 +256,31 @@ def main() -> None:
     parser.add_argument("--robots", type=int, default=100)
     parser.add_argument("--seconds", type=float, default=60)
     parser.add_argument("--mode", choices=["embedded", "broker"], action="append")
+    parser.add_argument("--shape", choices=["per-robot", "gateway"], action="append")
     args = parser.parse_args()
-    rows = [run(args.robots, args.seconds, mode) for mode in args.mode or ["embedded", "broker"]]
+    rows = [
+        run(args.robots, args.seconds, mode, shape)
+        for mode in args.mode or ["embedded", "broker"]
+        for shape in args.shape or ["per-robot", "gateway"]
+    ]
     RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "execution_load.json").write_text(json.dumps(rows, indent=2) + "\n")
+    stored = RESULTS / "execution_load.json"
+    earlier = json.loads(stored.read_text()) if stored.exists() else []
+    fresh = {(r["mode"], r.get("shape", "per-robot")) for r in rows}
+    rows = [r for r in earlier if (r["mode"], r.get("shape", "per-robot")) not in fresh] + rows
+    stored.write_text(json.dumps(rows, indent=2) + "\n")
     stamp = time.strftime("%Y-%m-%d %H:%M")
-    columns = list(rows[0])
+    columns = list(rows[-1])
     lines = [
         "# Report ingestion under load",
         "",
-        f"Each robot posts one report a second with its own robot key; `python -m bench.execution_load` "
+        "100 robots report once a second: each in its own request with its own robot key (per-robot), "
+        "or all in one batch a second (gateway, as the MQTT bridge posts); `python -m bench.execution_load` "
         f"({stamp}, 2 cores, the API and the robots' threads on the same machine).",
         "",
         "| " + " | ".join(columns) + " |",
         "|" + "---|" * len(columns),
-        *("| " + " | ".join(str(r[c]) for c in columns) + " |" for r in rows),
+        *("| " + " | ".join(str(r.get(c, "per-robot")) for c in columns) + " |" for r in rows),
     ]
     (RESULTS / "execution_load.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -558,9 +558,12 @@ def test_openapi_documents_what_is_sent(embedded_client: TestClient) -> None:
                     assert response["headers"]["Retry-After"]["required"] is True, where
             if "401" in operation["responses"]:
                 assert "WWW-Authenticate" in operation["responses"]["401"]["headers"], where
-            if method == "get":
+            streamed = "text/event-stream" in operation["responses"].get("200", {}).get("content", {})
+            if method == "get" and not streamed:
                 assert "ETag" in operation["responses"]["200"]["headers"], where
                 assert "304" in operation["responses"], where
+            elif streamed:  # an event stream never ends: no ETag, no 304
+                assert "304" not in operation["responses"], where
             public = path in ("/healthz", "/readyz")
             assert operation["security"] == ([] if public else [{"bearerAuth": []}]), where
     assert schema["components"]["securitySchemes"]["bearerAuth"] == {
