@@ -21,6 +21,9 @@ from app.db.models import (
     ExecutionStatus,
 )
 
+ROWS_PER_STATEMENT = 2_000
+"""Rows of one multi-row INSERT (SQLite takes at most 32,766 bound values in one statement)."""
+
 
 def _insert(session: Session, table: Any) -> Any:
     """An INSERT with ON CONFLICT, in the session's dialect."""
@@ -119,7 +122,7 @@ def advance_latest(session: Session, execution_id: str, reports: Sequence[Execut
         {"execution_id": execution_id, "robot_id": r.robot_id, "report_id": r.id, "t_s": r.t_s, "seq": r.seq}
         for r in sorted(reports, key=lambda r: r.robot_id)
     ]
-    session.execute(statement, values)
+    session.execute(statement.values(values))  # one statement (one round trip), not one per row
 
 
 def add_cells(session: Session, execution_id: str, first_t_s: dict[tuple[int, int], float]) -> None:
