@@ -30,6 +30,7 @@ from typing import Annotated, Any, cast
 from fastapi import APIRouter, Header, Request
 from fastapi.responses import Response, StreamingResponse
 from starlette.concurrency import run_in_threadpool
+from starlette.types import Receive, Scope, Send
 
 from app.api.deps import EngineDep, SettingsDep, Viewer
 from app.api.errors import ORIGINAL_METHOD, PROBLEM_RESPONSES
@@ -88,6 +89,22 @@ def _event(kind: str, data: str, event_id: str | None = None) -> bytes:
     return ("\n".join(lines) + "\n\n").encode()
 
 
+class _HeldStream(StreamingResponse):
+    """A stream that gives its key's slot back when the answer ends, however it ends (the
+    client gone before the first event included: a generator that never started runs no
+    ``finally``)."""
+
+    def __init__(self, body: AsyncIterator[bytes], release: Callable[[], None]) -> None:
+        super().__init__(body, media_type="text/event-stream", headers=STREAM_HEADERS)
+        self._release = release
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        try:
+            await super().__call__(scope, receive, send)
+        finally:
+            self._release()
+
+
 def _stream(
     request: Request,
     principal: Principal,
@@ -100,16 +117,19 @@ def _stream(
     slots = cast(StreamSlots, request.app.state.stream_slots)
     who = _who(principal, request)
     slots.take(who, settings.stream_max_per_key)
+    released = threading.Event()
 
-    async def body() -> AsyncIterator[bytes]:
-        try:
-            yield f"retry: {int(settings.stream_retry_ms)}\n\n".encode()
-            async for chunk in produce():
-                yield chunk
-        finally:
+    def release() -> None:
+        if not released.is_set():
+            released.set()
             slots.give(who)
 
-    return StreamingResponse(body(), media_type="text/event-stream", headers=STREAM_HEADERS)
+    async def body() -> AsyncIterator[bytes]:
+        yield f"retry: {int(settings.stream_retry_ms)}\n\n".encode()
+        async for chunk in produce():
+            yield chunk
+
+    return _HeldStream(body(), release)
 
 
 async def _wait(request: Request, channel: str, timeout_s: float) -> bool:
