@@ -12,7 +12,8 @@ Outermost first, as :func:`install_http_middleware` stacks them:
   any other origin are refused.
 - :class:`HeadAsGet`: HEAD on every GET route, with GET's headers and no body.
 - :class:`ConditionalGet`: a strong ``ETag`` on every 200 answer to a GET (JSON and the plan's
-  exports alike; not an event stream, which never ends), and 304 for a matching
+  exports alike; not an event stream, which never ends, nor an answer marked ``no-store``,
+  which changes with the clock), and 304 for a matching
   ``If-None-Match``. An answer that carries its own
   ``ETag`` (a plan's stored documents, :mod:`app.api.documents`) is left alone: its route
   validated it without rendering or hashing anything.
@@ -148,7 +149,8 @@ class ConditionalGet:
             if message["type"] == "http.response.start":
                 headers = Headers(raw=message["headers"])
                 streamed = headers.get("content-type", "").startswith("text/event-stream")
-                if message["status"] == 200 and "etag" not in headers and not streamed:
+                live = "no-store" in headers.get("cache-control", "")
+                if message["status"] == 200 and "etag" not in headers and not streamed and not live:
                     start = message
                     return
             elif start is not None:

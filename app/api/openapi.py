@@ -330,7 +330,7 @@ def _document_operation(method: str, path: str, operation: dict[str, Any], ids: 
             if schema is not None:
                 content["schema"] = schema
         headers = dict(SUCCESS_HEADERS.get((method, path, status), {}))
-        if method == "get" and status == "200" and response.get("content") and not _streamed(responses):
+        if method == "get" and status == "200" and response.get("content") and not _unvalidated(operation):
             headers["ETag"] = ETAG
         if headers:
             response["headers"] = {**response.get("headers", {}), **headers}
@@ -341,7 +341,7 @@ def _document_operation(method: str, path: str, operation: dict[str, Any], ids: 
         }
         if links:
             response["links"] = links
-    if method == "get" and responses.get("200", {}).get("content") and not _streamed(responses):
+    if method == "get" and responses.get("200", {}).get("content") and not _unvalidated(operation):
         responses["304"] = {
             "description": "Not modified: If-None-Match names the current ETag (no body).",
             "headers": not_modified_headers(responses["200"]),
@@ -360,9 +360,15 @@ def _document_operation(method: str, path: str, operation: dict[str, Any], ids: 
     operation["security"] = [] if path in PUBLIC_PATHS else [{"bearerAuth": []}]
 
 
-def _streamed(responses: dict[str, Any]) -> bool:
-    """An event stream: it never ends, so it has no ETag and no 304."""
-    return "text/event-stream" in responses.get("200", {}).get("content", {})
+LIVE = "x-sarplan-live"
+"""An operation extension: its answer changes with the clock (an execution now), so it has no
+ETag and no 304 (``Cache-Control: no-store``)."""
+
+
+def _unvalidated(operation: dict[str, Any]) -> bool:
+    """An event stream (it never ends) or a live document: no ETag and no 304."""
+    streamed = "text/event-stream" in operation["responses"].get("200", {}).get("content", {})
+    return streamed or bool(operation.get(LIVE))
 
 
 def homogeneous_tuples_as_items(node: Any) -> None:

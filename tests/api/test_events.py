@@ -9,6 +9,7 @@ from __future__ import annotations
 import asyncio
 import itertools
 import json
+import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -106,9 +107,15 @@ def test_streams_per_key_are_limited_and_follow_the_get_authorisation(server: Ap
             assert (one.status_code, two.status_code) == (200, 200)
             third = client.get(url)
             assert third.status_code == 429 and "SARPLAN_STREAM_MAX_PER_KEY" in third.json()["detail"]
-        # The slots are given back when the streams close.
-        with client.stream("GET", url) as again:
-            assert again.status_code == 200
+        # The slots are given back once the server sees the streams closed (it learns of that
+        # a moment after the client: wait for it, bounded).
+        deadline = time.monotonic() + 60
+        while True:
+            with client.stream("GET", url) as again:
+                if again.status_code == 200 or time.monotonic() > deadline:
+                    break
+            time.sleep(0.2)
+        assert again.status_code == 200
         assert client.get("/missions/nope/events").status_code == 404
         assert client.get("/executions/nope/events").status_code == 404
         assert client.head(url).status_code == 200

@@ -121,7 +121,11 @@ def test_the_execution_against_its_plan_alerts_and_a_field_replan(
     eid = _start(client, mission_id, started_at=t0.isoformat())["id"]
     reports = [_on_plan(plan, robot, i, seq=i) for i in range(k + 1)]
     assert client.post(f"/executions/{eid}/reports", json={"reports": reports}).json()["alerts"] == []
-    now = client.get(f"/executions/{eid}").json()
+    live = client.get(f"/executions/{eid}")
+    assert (
+        live.headers["cache-control"] == "no-store" and "etag" not in live.headers
+    )  # changes with the clock
+    now = live.json()
     me = now["now"]["robots"][0]
     assert me["robot_id"] == robot["robot_id"] and me["behind_epochs"] == 0
     assert me["battery_planned_j"] == pytest.approx(robot["battery_j"][k])

@@ -559,10 +559,11 @@ def test_openapi_documents_what_is_sent(embedded_client: TestClient) -> None:
             if "401" in operation["responses"]:
                 assert "WWW-Authenticate" in operation["responses"]["401"]["headers"], where
             streamed = "text/event-stream" in operation["responses"].get("200", {}).get("content", {})
-            if method == "get" and not streamed:
+            live = streamed or operation.get("x-sarplan-live", False)
+            if method == "get" and not live:
                 assert "ETag" in operation["responses"]["200"]["headers"], where
                 assert "304" in operation["responses"], where
-            elif streamed:  # an event stream never ends: no ETag, no 304
+            elif live:  # an event stream never ends, a live document changes with the clock
                 assert "304" not in operation["responses"], where
             public = path in ("/healthz", "/readyz")
             assert operation["security"] == ([] if public else [{"bearerAuth": []}]), where

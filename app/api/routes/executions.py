@@ -21,6 +21,7 @@ from app.api.execution_schemas import (
     ReportPublic,
     ReportsStored,
 )
+from app.api.openapi import LIVE
 from app.planner.execution.trails import trails_csv, trails_geojson
 from app.services import executions as service
 from app.services.errors import InvalidCursorError
@@ -82,10 +83,14 @@ def list_executions(mission_id: str, engine: EngineDep, principal: Viewer) -> li
 @router.get(
     "/executions/{execution_id}",
     summary="The execution now: each robot and the mission against the plan, and the alerts",
+    openapi_extra={LIVE: True},
 )
 def get_execution(
-    execution_id: str, engine: EngineDep, settings: SettingsDep, principal: Viewer
+    execution_id: str, response: Response, engine: EngineDep, settings: SettingsDep, principal: Viewer
 ) -> ExecutionDetail:
+    """Live: report ages and projections move with the clock, so the answer is never stored and
+    has no ETag (``Cache-Control: no-store``)."""
+    response.headers["Cache-Control"] = "no-store"
     return ExecutionDetail.of_view(service.get_execution(engine, settings, principal.tenant, execution_id))
 
 
