@@ -218,6 +218,9 @@ async def execution_events(
             for row in reports:
                 report_id = row.id or report_id
                 yield _event("report", ReportPublic.of(row, execution).model_dump_json(), str(report_id))
+            if len(reports) >= REPORTS_PER_READ:
+                changed = True
+                continue  # a backlog (a stream resumed far back): the next step at once, the state after it
             now = time.monotonic()
             if changed or reports or now - state_at >= settings.stream_state_s:
                 view = await run_in_threadpool(
@@ -233,8 +236,6 @@ async def execution_events(
                 yield _event("execution", ExecutionDetail.of_view(view).model_dump_json(), str(report_id))
                 state_at = beat = now
                 changed = False
-                if len(reports) >= REPORTS_PER_READ:
-                    continue  # a backlog: the next step at once
             elif now - beat >= settings.stream_heartbeat_s:
                 beat = now
                 yield b": heartbeat\n\n"
