@@ -18,6 +18,7 @@ from pydantic import JsonValue, ValidationError
 
 from app.planner.compile.grid import scenario_work
 from app.planner.types.errors import FieldIssue, InvalidScenarioError
+from app.planner.types.issues import field_issues
 from app.planner.types.limits import PlannerLimits
 from app.planner.types.scenario import MixedFleet, Scenario, parse_scenario
 from app.planner.types.study import (
@@ -180,18 +181,7 @@ def _request_of(data: object) -> StudyRequest:
     try:
         return StudyRequest.model_validate(data)
     except ValidationError as exc:
-        issues = []
-        for err in exc.errors():
-            loc = _user_loc(err["loc"])
-            message = err["msg"]
-            if err["type"] == "extra_forbidden":
-                message = "unknown field"
-            elif err["type"] == "missing":
-                message = "field required"
-            elif err["type"] == "value_error":
-                message = message.removeprefix("Value error, ")
-            issues.append(FieldIssue(loc, message))
-        raise InvalidStudyError(issues) from None
+        raise InvalidStudyError(field_issues(exc, _user_loc)) from None
 
 
 def _user_loc(raw: tuple[int | str, ...]) -> tuple[str | int, ...]:

@@ -11,7 +11,8 @@ from typing import Annotated, Literal
 
 from pydantic import BeforeValidator, Field, ValidationError, model_validator
 
-from app.planner.types.errors import FieldIssue, InvalidScenarioError
+from app.planner.types.errors import InvalidScenarioError
+from app.planner.types.issues import field_issues
 from app.planner.types.scenario import CellIndex, StartPoint, _Strict, not_bool
 
 MAX_REPORTED_ROBOTS = 200
@@ -73,15 +74,4 @@ def parse_replan(data: object) -> ReplanRequest:
     try:
         return ReplanRequest.model_validate(data)
     except ValidationError as exc:
-        issues = []
-        for err in exc.errors():
-            message = err["msg"]
-            if err["type"] == "extra_forbidden":
-                message = "unknown field"
-            elif err["type"] == "missing":
-                message = "field required"
-            elif err["type"] == "value_error":
-                message = message.removeprefix("Value error, ")
-            loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and (p[:1].isupper() or "[" in p)))
-            issues.append(FieldIssue(loc, message))
-        raise InvalidScenarioError(issues) from None
+        raise InvalidScenarioError(field_issues(exc)) from None
