@@ -19,6 +19,7 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 from fractions import Fraction
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -74,6 +75,22 @@ class Grid:
     @property
     def free_count(self) -> int:
         return len(self.cells)
+
+    @cached_property
+    def centres_m(self) -> npt.NDArray[np.float64]:
+        """The centre (x, y) [m] of every free cell, by index (an array of shape (cells, 2))."""
+        cells = np.array(self.cells, dtype=np.float64).reshape(-1, 2)
+        return (cells + 0.5) * self.cell_size_m
+
+    def nearest_free(self, x_m: float, y_m: float) -> tuple[int, bool]:
+        """The index of the free cell holding (x_m, y_m) (floor(x/s), floor(y/s)), and True; where
+        that cell is not free, the free cell whose centre is nearest (ties: the lower index), and
+        False."""
+        cell = (math.floor(x_m / self.cell_size_m), math.floor(y_m / self.cell_size_m))
+        if cell in self.index:
+            return self.index[cell], True
+        d2 = (self.centres_m[:, 0] - x_m) ** 2 + (self.centres_m[:, 1] - y_m) ** 2
+        return int(np.argmin(d2)), False
 
     def centre_m(self, i: int) -> tuple[float, float]:
         c, r = self.cells[i]

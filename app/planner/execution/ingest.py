@@ -21,15 +21,13 @@ counted as explored.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import datetime
 
-import numpy as np
 from shapely import Point, intersects_xy
 
-from app.planner.compile.grid import Cell, Grid
+from app.planner.compile.grid import Cell, Grid, locate_point
 from app.planner.execution.rules import ExecutionRules
 from app.planner.types.errors import FieldIssue, InvalidScenarioError
 from app.planner.types.execution import FieldReport, ReportBatch
@@ -79,29 +77,6 @@ class FieldContext:
     """Seconds since t0 now."""
     rules: ExecutionRules
 
-    def nearest_free(self, x_m: float, y_m: float) -> Cell:
-        """The free cell whose centre is nearest (x_m, y_m) (ties: the lower index)."""
-        grid = self.grid
-        s = grid.cell_size_m
-        cell = (math.floor(x_m / s), math.floor(y_m / s))
-        if cell in grid.index:
-            return cell
-        centres = _centres(grid)
-        d2 = (centres[:, 0] - x_m) ** 2 + (centres[:, 1] - y_m) ** 2
-        return grid.cells[int(np.argmin(d2))]
-
-
-_CENTRES: dict[int, np.ndarray] = {}
-
-
-def _centres(grid: Grid) -> np.ndarray:
-    key = id(grid)
-    if key not in _CENTRES:
-        cells = np.array(grid.cells, dtype=np.float64).reshape(-1, 2)
-        _CENTRES.clear()
-        _CENTRES[key] = (cells + 0.5) * grid.cell_size_m
-    return _CENTRES[key]
-
 
 def normalise(batch: ReportBatch, context: FieldContext) -> list[TrackedReport]:
     """The batch tracked on the grid, in its order; InvalidScenarioError naming every report
@@ -135,9 +110,8 @@ def _track(
     if capacity is None or t_s is None or position is None or battery_j is None or issues:
         return None
     x_m, y_m = position
-    cell = context.nearest_free(x_m, y_m)
-    s = context.grid.cell_size_m
-    inside = (math.floor(x_m / s), math.floor(y_m / s)) == cell
+    index, inside = context.grid.nearest_free(x_m, y_m)
+    cell = context.grid.cells[index]
     return TrackedReport(
         robot_id=report.robot_id,
         seq=report.seq,
@@ -182,15 +156,12 @@ def _position(
     report: FieldReport, loc: tuple[str | int, ...], context: FieldContext, issues: list[FieldIssue]
 ) -> tuple[float, float] | None:
     grid = context.grid
-    if report.x_m is not None and report.y_m is not None:
-        name, x_m, y_m = "x_m", report.x_m, report.y_m
-    else:
-        assert report.lon is not None and report.lat is not None
-        name = "lon"
-        if grid.frame is None:
-            issues.append(FieldIssue((*loc, name), "lon/lat needs a georeferenced area: give x_m and y_m"))
-            return None
-        x_m, y_m = grid.frame.to_local(report.lon, report.lat)
+    name = "x_m" if report.x_m is not None else "lon"
+    try:
+        x_m, y_m = locate_point(grid, report, (*loc, name))
+    except InvalidScenarioError as exc:
+        issues.extend(exc.issues)
+        return None
     if intersects_xy(grid.area_local, x_m, y_m):
         return x_m, y_m
     off_m = grid.area_local.distance(Point(x_m, y_m))

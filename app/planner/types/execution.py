@@ -18,7 +18,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 
 from app.planner.types.errors import InvalidScenarioError
 from app.planner.types.issues import field_issues
-from app.planner.types.scenario import CellIndex, FiniteM, Lat, Lon, _Strict, date_time, not_bool
+from app.planner.types.scenario import CellIndex, StartPoint, _Strict, date_time, not_bool
 
 MAX_REPORTS_PER_BATCH = 1_000
 MAX_CELLS_PER_REPORT = 10_000
@@ -51,8 +51,8 @@ class ReportedError(_Strict):
     description: str | None = Field(default=None, max_length=500)
 
 
-class FieldReport(_Strict):
-    """One robot's state at one moment."""
+class FieldReport(StartPoint):
+    """One robot's state at one moment; its position as the start's, x_m/y_m or lon/lat."""
 
     robot_id: Annotated[int, Field(ge=1), BeforeValidator(not_bool)] = Field(
         description="The robot's id in the plan (RobotPlan.robot_id)."
@@ -66,10 +66,6 @@ class FieldReport(_Strict):
     t_s: float | None = Field(
         default=None, strict=True, ge=0, description="Or: seconds since the deployment."
     )
-    x_m: FiniteM | None = None
-    y_m: FiniteM | None = None
-    lon: Lon | None = None
-    lat: Lat | None = None
     battery: BatteryReading
     state: RobotState
     explored_cells: list[tuple[CellIndex, CellIndex]] | None = Field(
@@ -80,14 +76,9 @@ class FieldReport(_Strict):
     errors: list[ReportedError] = Field(default_factory=list, max_length=MAX_ERRORS_PER_REPORT)
 
     @model_validator(mode="after")
-    def _one_time_one_position(self) -> FieldReport:
+    def _one_time(self) -> FieldReport:
         if (self.timestamp is None) == (self.t_s is None):
             raise ValueError("give the time either as timestamp or as t_s")
-        local = self.x_m is not None and self.y_m is not None
-        geo = self.lon is not None and self.lat is not None
-        partial = (self.x_m is None) != (self.y_m is None) or (self.lon is None) != (self.lat is None)
-        if partial or local == geo:
-            raise ValueError("give the position either as x_m and y_m or as lon and lat")
         return self
 
 
