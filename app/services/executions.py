@@ -381,24 +381,13 @@ def _raise(
 def _robot_alerts(
     context: _Context, latest: Sequence[TrackedReport], now_s: float, rules: ExecutionRules
 ) -> list[alert_rules.Alert]:
-    """The battery and behind alerts of the robots whose latest report came in this batch."""
+    """The battery and behind alerts of each robot's newest report in this batch."""
     planned = context.followed.robots
     robots = [
         robot_now(r.robot_id, planned.get(r.robot_id), r, now_s, context.followed.connectivity)
         for r in latest
     ]
-    view = ExecutionNow(
-        now_s=now_s,
-        robots=robots,
-        explored_cells=0,
-        explored_fraction=0.0,
-        planned_explored_fraction=0.0,
-        required_cells=context.followed.plan.grid.required_cells,
-        target_met_s=None,
-        projected_completion_s=None,
-        target_response_time_s=context.followed.plan.target_response_time_s,
-    )
-    return [a for a in alert_rules.state_alerts(view, context.capacities_j, rules) if a.kind != "silent"]
+    return alert_rules.robot_alerts(robots, context.capacities_j, rules)
 
 
 def _alert_values(alert: alert_rules.Alert) -> dict[str, Any]:

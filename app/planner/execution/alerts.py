@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 from app.planner.execution.ingest import TrackedReport
 from app.planner.execution.rules import ExecutionRules
-from app.planner.types.execution import ExecutionNow
+from app.planner.types.execution import ExecutionNow, RobotNow
 
 MISSION = "mission"
 """The subject of a mission-wide alert."""
@@ -74,34 +74,46 @@ def report_alerts(reports: Iterable[TrackedReport]) -> list[Alert]:
 
 
 def state_alerts(now: ExecutionNow, capacities_j: Mapping[int, float], rules: ExecutionRules) -> list[Alert]:
-    """The alerts that the execution's state now shows."""
+    """The alerts that the execution's state now shows: each robot's silence and its report's
+    (:func:`robot_alerts`), and the mission's late completion."""
     alerts: list[Alert] = []
     for robot in now.robots:
-        rid = robot.robot_id
-
-        def add(kind: str, t_s: float, reason: str, rid: int = rid) -> None:
-            alerts.append(Alert(kind, subject_of(rid), rid, t_s, reason))
-
         if robot.state == "lost":
             continue
+        rid = robot.robot_id
         since = robot.last_report_t_s if robot.last_report_t_s is not None else 0.0
         if now.now_s - since > rules.silent_after_s:
             heard = f"since its report at {since:.1f} s" if robot.last_report_t_s is not None else "since t0"
-            add(
-                "silent",
-                since + rules.silent_after_s,
-                f"robot {rid} has sent nothing for {now.now_s - since:.0f} s ({heard})",
-            )
-        t = robot.last_report_t_s
-        if t is None or robot.battery_j is None:
+            reason = f"robot {rid} has sent nothing for {now.now_s - since:.0f} s ({heard})"
+            alerts.append(Alert("silent", subject_of(rid), rid, since + rules.silent_after_s, reason))
+    alerts += robot_alerts(now.robots, capacities_j, rules)
+    late = now.projected_completion_s
+    if late is not None and late > now.target_response_time_s + 1e-9:
+        trt = now.target_response_time_s
+        reason = f"the projected completion {late:.0f} s is after TRT {trt:.0f} s"
+        alerts.append(Alert("completion_late", MISSION, None, now.now_s, reason))
+    return alerts
+
+
+def robot_alerts(
+    robots: Iterable[RobotNow], capacities_j: Mapping[int, float], rules: ExecutionRules
+) -> list[Alert]:
+    """The battery and behind alerts that each robot's last report shows (at its time)."""
+    alerts: list[Alert] = []
+    for robot in robots:
+        rid, t = robot.robot_id, robot.last_report_t_s
+        if robot.state == "lost" or t is None or robot.battery_j is None:
             continue
+
+        def add(kind: str, reason: str, rid: int = rid, t: float = t) -> None:
+            alerts.append(Alert(kind, subject_of(rid), rid, t, reason))
+
         capacity = capacities_j.get(rid)
         if robot.battery_planned_j is not None and capacity:
             deficit = robot.battery_planned_j - robot.battery_j
             if deficit > rules.battery_margin * capacity:
                 add(
                     "battery_low",
-                    t,
                     f"robot {rid}'s battery {robot.battery_j:.0f} J is {deficit:.0f} J below the plan's "
                     f"{robot.battery_planned_j:.0f} J (margin {rules.battery_margin:.0%} of {capacity:.0f})",
                 )
@@ -110,16 +122,10 @@ def state_alerts(now: ExecutionNow, capacities_j: Mapping[int, float], rules: Ex
             dry_s = t + robot.battery_j / robot.drain_w
             add(
                 "battery_dry",
-                t,
                 f"robot {rid} drains {robot.drain_w:.2f} W: its battery runs out at about {dry_s:.0f} s, "
                 f"before its path ends at {robot.path_end_s:.0f} s",
             )
         if robot.behind_epochs is not None and robot.behind_epochs > rules.behind_epochs:
             limit = rules.behind_epochs
-            add("behind", t, f"robot {rid} is {robot.behind_epochs} epochs behind its path (limit {limit})")
-    late = now.projected_completion_s
-    if late is not None and late > now.target_response_time_s + 1e-9:
-        trt = now.target_response_time_s
-        reason = f"the projected completion {late:.0f} s is after TRT {trt:.0f} s"
-        alerts.append(Alert("completion_late", MISSION, None, now.now_s, reason))
+            add("behind", f"robot {rid} is {robot.behind_epochs} epochs behind its path (limit {limit})")
     return alerts

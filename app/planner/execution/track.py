@@ -25,6 +25,7 @@ from __future__ import annotations
 import bisect
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 from app.planner.execution.ingest import TrackedReport
 from app.planner.types.execution import ExecutionNow, RobotNow, TrackedPosition
@@ -40,15 +41,14 @@ class Followed:
     connectivity: int
     free_cells: int
 
-    @property
+    @cached_property
     def robots(self) -> dict[int, RobotPlan]:
         return {r.robot_id: r for r in self.plan.robots}
 
 
 def instant_at(path: Sequence[PathPoint], t_s: float) -> int:
     """Index in ``path`` of the last point at or before ``t_s`` (0 before it starts)."""
-    times = [p.time_s for p in path]
-    return max(0, bisect.bisect_right(times, t_s + 1e-9) - 1)
+    return max(0, bisect.bisect_right(path, t_s + 1e-9, key=lambda p: p.time_s) - 1)
 
 
 def behind_epochs(path: Sequence[PathPoint], cell: tuple[int, int], t_s: float, connectivity: int) -> int:
