@@ -428,10 +428,12 @@ def list_reports(
     since_s: float | None,
     after: tuple[float, int] | None,
     limit: int,
-) -> list[ExecutionReport]:
+) -> tuple[Execution, list[ExecutionReport]]:
     with read_scope(engine) as session:
         execution = _load_execution(session, tenant, execution_id)
-        return db.list_reports(session, execution.id, robot=robot, since_s=since_s, after=after, limit=limit)
+        return execution, db.list_reports(
+            session, execution.id, robot=robot, since_s=since_s, after=after, limit=limit
+        )
 
 
 # --- the execution now -------------------------------------------------------------------------
@@ -448,26 +450,34 @@ class ExecutionView:
 
 def get_execution(engine: Engine, settings: Settings, tenant: str, execution_id: str) -> ExecutionView:
     """The execution now: each robot and the mission against the plan followed, and the alerts
-    (those its state shows now are raised first)."""
+    (those its state shows now are raised first). A read; it writes only when the state shows
+    an alert not raised before (every poll and stream tick reads, and most raise nothing)."""
     rules = rules_of(settings)
-    with session_scope(engine) as session:
+    with read_scope(engine) as session:
         execution = _load_execution(session, tenant, execution_id)
         context = _context(session, execution, settings)
         now = utcnow()
-        end = execution.ended_at or now
-        now_s = execution_seconds(execution, end)
+        now_s = execution_seconds(execution, execution.ended_at or now)
         latest = {i: tracked(r) for i, r in db.latest_of(session, execution.id).items()}
         ids = sorted(set(context.followed.robots) | set(latest))
         view = execution_now(
             context.followed, ids, latest, db.first_explored_times(session, execution.id), now_s
         )
-        if execution.status == ExecutionStatus.active.value:
-            found = alert_rules.state_alerts(view, context.capacities_j, rules)
-            found = [a for a in found if a.robot_id is None or a.robot_id in context.followed.robots]
-            db.raise_alerts(session, execution.id, [_alert_values(a) for a in found], now=now)
         alerts = db.list_alerts(session, execution.id)
-        reasons = [a.reason for a in alerts if a.kind in PLAN_BREAKING and a.t_s >= _adopted_at(execution)]
-        return ExecutionView(execution=execution, now=view, alerts=alerts, replan_reasons=reasons)
+    if execution.status == ExecutionStatus.active.value:
+        raised = {(a.kind, a.subject) for a in alerts}
+        found = [
+            a
+            for a in alert_rules.state_alerts(view, context.capacities_j, rules)
+            if (a.robot_id is None or a.robot_id in context.followed.robots)
+            and (a.kind, a.subject) not in raised
+        ]
+        if found:
+            with session_scope(engine) as session:
+                db.raise_alerts(session, execution.id, [_alert_values(a) for a in found], now=now)
+                alerts = db.list_alerts(session, execution.id)
+    reasons = [a.reason for a in alerts if a.kind in PLAN_BREAKING and a.t_s >= _adopted_at(execution)]
+    return ExecutionView(execution=execution, now=view, alerts=alerts, replan_reasons=reasons)
 
 
 def _adopted_at(execution: Execution) -> float:
@@ -483,7 +493,9 @@ def list_executions(engine: Engine, tenant: str, mission_id: str) -> list[Execut
         return list(db.list_executions(session, tenant, mission_id))
 
 
-def acknowledge(engine: Engine, tenant: str, execution_id: str, alert_id: int, by: str) -> ExecutionAlert:
+def acknowledge(
+    engine: Engine, tenant: str, execution_id: str, alert_id: int, by: str
+) -> tuple[Execution, ExecutionAlert]:
     with session_scope(engine) as session:
         execution = _load_execution(session, tenant, execution_id)
         alert = db.get_alert(session, execution.id, alert_id)
@@ -493,7 +505,7 @@ def acknowledge(engine: Engine, tenant: str, execution_id: str, alert_id: int, b
             alert.acknowledged_at = utcnow()
             alert.acknowledged_by = by[:64]
             session.add(alert)
-        return alert
+        return execution, alert
 
 
 # --- replan from the field ---------------------------------------------------------------------
@@ -639,10 +651,10 @@ class ConnectionReport(BaseModel):
 
 def report_connection(
     engine: Engine, settings: Settings, tenant: str, execution_id: str, body: object
-) -> list[ExecutionAlert]:
+) -> tuple[Execution, list[ExecutionAlert]]:
     """A robot's connection state: OFFLINE or CONNECTIONBROKEN raises its ``silent`` alert at
     once (without waiting for SARPLAN_EXECUTION_SILENT_AFTER_S); ONLINE changes nothing. The
-    alerts raised now."""
+    execution, and the alerts raised now."""
     request: ConnectionReport = _parse(ConnectionReport, body)
     with session_scope(engine) as session:
         execution = _load_execution(session, tenant, execution_id, for_update=True)
@@ -654,7 +666,7 @@ def report_connection(
                 ("robot_id",), f"no robot {request.robot_id} in the plan (robots {known})"
             )
         if request.connection_state == "ONLINE":
-            return []
+            return execution, []
         now = utcnow()
         t_s = request.t_s if request.t_s is not None else execution_seconds(execution, now)
         alert = alert_rules.Alert(
@@ -664,4 +676,4 @@ def report_connection(
             t_s,
             f"robot {request.robot_id}'s connection is {request.connection_state} (VDA 5050 connection)",
         )
-        return _raise(session, execution.id, [alert], now)
+        return execution, _raise(session, execution.id, [alert], now)

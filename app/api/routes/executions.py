@@ -124,11 +124,10 @@ async def post_connection(
     execution_id: str, request: Request, engine: EngineDep, settings: SettingsDep, principal: Robot
 ) -> list[AlertPublic]:
     body = await read_json_body(request, settings)
-    raised = await run_in_threadpool(
+    execution, raised = await run_in_threadpool(
         service.report_connection, engine, settings, principal.tenant, execution_id, body
     )
     _changed(request, execution_id)
-    execution = await run_in_threadpool(service.get_row, engine, principal.tenant, execution_id)
     return [AlertPublic.of(a, execution) for a in raised]
 
 
@@ -166,8 +165,7 @@ def list_reports(
 ) -> ReportPage:
     size = min(limit or 500, 5_000)
     after = _decode(cursor) if cursor is not None else None
-    execution = service.get_row(engine, principal.tenant, execution_id)
-    rows = service.list_reports(
+    execution, rows = service.list_reports(
         engine, principal.tenant, execution_id, robot=robot, since_s=since, after=after, limit=size + 1
     )
     more = len(rows) > size
@@ -180,9 +178,8 @@ def list_reports(
 def acknowledge_alert(
     execution_id: str, alert_id: int, request: Request, engine: EngineDep, principal: Operator
 ) -> AlertPublic:
-    execution = service.get_row(engine, principal.tenant, execution_id)
     by = f"key {principal.key_id}" if principal.key_id is not None else "open"
-    alert = service.acknowledge(engine, principal.tenant, execution_id, alert_id, by)
+    execution, alert = service.acknowledge(engine, principal.tenant, execution_id, alert_id, by)
     _changed(request, execution_id)
     return AlertPublic.of(alert, execution)
 
