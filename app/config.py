@@ -16,6 +16,7 @@ from pydantic import Field, field_validator, model_validator
 from pydantic.fields import FieldInfo
 from pydantic_settings import BaseSettings, EnvSettingsSource, PydanticBaseSettingsSource, SettingsConfigDict
 
+from app.planner.execution.rules import ExecutionRules
 from app.planner.types.limits import PlannerLimits
 from app.services.hosts import HostSyntaxError, parse_patterns
 
@@ -38,6 +39,10 @@ class PlannerLimitsEnv(EnvSettingsSource):
             if value is not None:
                 found[name] = value
         return {"planner": found} if found else {}
+
+
+_RULES = ExecutionRules()
+"""The execution thresholds' defaults, declared once in the planner's ExecutionRules."""
 
 
 class Settings(BaseSettings):
@@ -245,26 +250,30 @@ class Settings(BaseSettings):
         description="Reports one execution may store (100 robots at 1 Hz for 5.5 hours); beyond, 409.",
     )
     execution_position_tolerance_m: float = Field(
-        default=20.0,
+        default=_RULES.position_tolerance_m,
         ge=0,
         description="How far outside the area a reported position may be before it is refused.",
     )
     execution_clock_skew_s: float = Field(
-        default=5.0,
+        default=_RULES.clock_skew_s,
         ge=0,
         description="How far before t0 or after now a report's time may be before it is refused.",
     )
     execution_silent_after_s: float = Field(
-        default=30.0, gt=0, description="A robot without a report for this long raises the silent alert."
+        default=_RULES.silent_after_s,
+        gt=0,
+        description="A robot without a report for this long raises the silent alert.",
     )
     execution_battery_margin: float = Field(
-        default=0.10,
+        default=_RULES.battery_margin,
         gt=0,
         le=1,
         description="A battery below the plan's by more than this share of its capacity raises battery_low.",
     )
     execution_behind_epochs: int = Field(
-        default=5, ge=1, description="A robot more epochs than this behind its path raises the behind alert."
+        default=_RULES.behind_epochs,
+        ge=1,
+        description="A robot more epochs than this behind its path raises the behind alert.",
     )
     stream_max_per_key: int = Field(
         default=5,
