@@ -31,6 +31,7 @@ import httpx
 import paho.mqtt.client as mqtt
 from paho.mqtt.enums import CallbackAPIVersion
 
+from app.cli_http import send_until_answered
 from app.planner.execution.vda5050 import BROKEN, NotAState, report_of_state, topic_key
 
 log = logging.getLogger("sarplan.bridge")
@@ -118,18 +119,7 @@ class Bridge:
 
     def post(self, path: str, body: Any) -> httpx.Response | None:
         """POST until the service answers other than 429/503 or the bridge stops."""
-        while not self.stop.is_set():
-            try:
-                response = self.http.post(path, json=body)
-            except httpx.TransportError as exc:
-                log.warning("the service cannot be reached (%s); again in 2 s", exc)
-                self.stop.wait(2)
-                continue
-            if response.status_code in (429, 503):
-                self.stop.wait(float(response.headers.get("Retry-After", "2")))
-                continue
-            return response
-        return None
+        return send_until_answered(self.http, "POST", path, body, say=log.warning, stop=self.stop)
 
     def send_reports(self, reports: list[dict[str, Any]]) -> None:
         path = f"/executions/{self.execution}/reports"

@@ -26,6 +26,7 @@ import httpx
 import paho.mqtt.client as mqtt
 from paho.mqtt.enums import CallbackAPIVersion
 
+from app.cli_http import send_until_answered
 from app.planner import Plan
 from app.planner.execution.field import capacities_j
 from app.planner.execution.simulate import Faults, SimulatedFleet
@@ -134,21 +135,15 @@ class _Client:
         return self._send("POST", path, body)
 
     def _send(self, method: str, path: str, body: Any) -> httpx.Response:
-        while True:
-            try:
-                response = self.http.request(method, path, json=body)
-            except httpx.TransportError as exc:
-                print(f"sarplan simulate: {exc}; again in 2 s", file=sys.stderr)
-                time.sleep(2)
-                continue
-            if response.status_code in (429, 503):
-                wait = float(response.headers.get("Retry-After", "2"))
-                print(f"sarplan simulate: {response.status_code}, again in {wait:g} s", file=sys.stderr)
-                time.sleep(wait)
-                continue
-            if response.status_code >= 400 and response.status_code != 409:
-                raise SystemExit(f"sarplan simulate: {method} {path}: {response.status_code} {response.text}")
-            return response
+        response = send_until_answered(self.http, method, path, body, say=_say)
+        assert response is not None  # no stop: it answers or the simulator waits on
+        if response.status_code >= 400 and response.status_code != 409:
+            raise SystemExit(f"sarplan simulate: {method} {path}: {response.status_code} {response.text}")
+        return response
+
+
+def _say(text: str) -> None:
+    print(f"sarplan simulate: {text}", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:

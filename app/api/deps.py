@@ -69,7 +69,7 @@ async def _principal(request: Request) -> Principal:
         failures.record(client, authorization, refusal)
         raise
     limiter = cast(RateLimiter, request.app.state.rate_limiter)
-    limiter.hit(f"key:{principal.key_id}" if principal.key_id is not None else f"addr:{client}")
+    limiter.hit(principal.bucket(client))
     return principal
 
 

@@ -48,6 +48,11 @@ class Principal:
     def may(self, role: Role) -> bool:
         return self.role.includes(role)
 
+    def bucket(self, client: str) -> str:
+        """What the request is counted against (rate, streams): its key, or while the service
+        runs open its client's address."""
+        return f"key:{self.key_id}" if self.key_id is not None else f"addr:{client}"
+
 
 @dataclass(frozen=True)
 class KeyInfo:

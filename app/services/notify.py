@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import logging
 import threading
 from collections import defaultdict
@@ -110,16 +111,19 @@ class RedisNotifier(LocalNotifier):
         self._redis.close()
 
 
+@functools.cache
+def _client(url: str) -> redis.Redis:
+    """One client (and connection pool) per URL for the process's one-off notifications, not a
+    connection per notification."""
+    return redis.Redis.from_url(url, socket_timeout=2, socket_connect_timeout=1)
+
+
 def publish_to_redis(url: str | None, queue: str, channel: str) -> None:
     """A one-off notification from a process that holds no notifier (a worker); nothing without
     Redis or when it is down."""
     if not url or not url.startswith(("redis://", "rediss://")):
         return
     try:
-        client = redis.Redis.from_url(url, socket_timeout=2, socket_connect_timeout=1)
-        try:
-            client.publish(f"sarplan:{queue}:events", channel)
-        finally:
-            client.close()
+        _client(url).publish(f"sarplan:{queue}:events", channel)
     except redis.RedisError as exc:
         log.debug("event notification not published: %s", exc)

@@ -75,12 +75,6 @@ class StreamSlots:
                 del self._open[who]
 
 
-def _who(principal: Principal, request: Request) -> str:
-    if principal.key_id is not None:
-        return f"key:{principal.key_id}"
-    return f"addr:{request.client.host if request.client else 'unknown'}"
-
-
 def _event(kind: str, data: str, event_id: str | None = None) -> bytes:
     lines = [f"event: {kind}"]
     if event_id is not None:
@@ -115,7 +109,7 @@ def _stream(
     if request.scope.get(ORIGINAL_METHOD) == "HEAD":
         return Response(media_type="text/event-stream", headers=STREAM_HEADERS)
     slots = cast(StreamSlots, request.app.state.stream_slots)
-    who = _who(principal, request)
+    who = principal.bucket(request.client.host if request.client else "unknown")
     slots.take(who, settings.stream_max_per_key)
     released = threading.Event()
 
