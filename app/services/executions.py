@@ -48,6 +48,13 @@ from app.services import missions
 from app.services.errors import ConflictError, NotFoundError
 from app.services.queue import Dispatcher
 
+
+class _Request(BaseModel):
+    """A request body of executions: unknown fields refused, read-only once read."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
 CONTEXT_CACHE_SIZE = 32
 """Executions whose grid and plan are kept in memory per process (a plan never changes)."""
 
@@ -62,10 +69,8 @@ def rules_of(settings: Settings) -> ExecutionRules:
     )
 
 
-class StartRequest(BaseModel):
+class StartRequest(_Request):
     """``POST /missions/{id}/executions``."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     started_at: datetime | None = Field(
         default=None, description="Deployment time t0 (RFC 3339 with offset); default: now."
@@ -82,10 +87,8 @@ class StartRequest(BaseModel):
     )
 
 
-class AdoptRequest(BaseModel):
+class AdoptRequest(_Request):
     """``POST /executions/{id}/adopt``."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     mission_id: str = Field(
         max_length=36, description="A succeeded replan of the plan the execution follows."
@@ -518,10 +521,8 @@ class FieldReplan:
     request: ReplanRequest
 
 
-class FromExecution(BaseModel):
+class FromExecution(_Request):
     """``POST /missions/{id}/replans`` from an execution's latest reports."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     from_execution: str = Field(
         max_length=36, description="The execution whose reports give the field state."
@@ -639,10 +640,8 @@ def reports_after(
         return db.reports_after(session, execution.id, after_id, limit)
 
 
-class ConnectionReport(BaseModel):
+class ConnectionReport(_Request):
     """``POST /executions/{id}/connection``: a robot's link went down (VDA 5050 ``connection``)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     robot_id: int = Field(ge=1, strict=True)
     connection_state: Literal["ONLINE", "OFFLINE", "CONNECTIONBROKEN"]

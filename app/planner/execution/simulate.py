@@ -20,6 +20,7 @@ When the execution adopts a replan, the robots follow the replan's paths from it
 from __future__ import annotations
 
 import bisect
+import itertools
 import math
 import random
 from collections.abc import Mapping
@@ -51,6 +52,32 @@ def _interpolate(times: list[float], values: list[float], t: float) -> float:
     return values[k] + w * (values[k + 1] - values[k])
 
 
+@dataclass(frozen=True)
+class _Track:
+    """A robot's path as the series it is interpolated on (built once per path)."""
+
+    robot: RobotPlan
+    times: list[float]
+    xs: list[float]
+    ys: list[float]
+    charges: list[float]
+    last_arrival_s: float
+    """When its last move arrives (it is "exploring" before, "idle" after)."""
+
+    @classmethod
+    def of(cls, robot: RobotPlan) -> _Track:
+        path = robot.path
+        moves = [b.time_s for a, b in itertools.pairwise(path) if (a.col, a.row) != (b.col, b.row)]
+        return cls(
+            robot=robot,
+            times=[p.time_s for p in path],
+            xs=[p.x_m for p in path],
+            ys=[p.y_m for p in path],
+            charges=list(robot.battery_j),
+            last_arrival_s=max(moves, default=float("-inf")),
+        )
+
+
 @dataclass
 class SimulatedFleet:
     """The fleet of a plan (then of each replan adopted) and its faults."""
@@ -61,6 +88,7 @@ class SimulatedFleet:
     seed: int = 0
     _rng: random.Random = field(init=False)
     _gone: set[int] = field(init=False, default_factory=set)
+    _tracks: dict[int, _Track] = field(init=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         self._rng = random.Random(self.seed)
@@ -91,11 +119,17 @@ class SimulatedFleet:
             out.append(report)
         return out
 
+    def _track(self, robot: RobotPlan) -> _Track:
+        track = self._tracks.get(robot.robot_id)
+        if track is None or track.robot is not robot:
+            track = self._tracks[robot.robot_id] = _Track.of(robot)
+        return track
+
     def _report(self, robot: RobotPlan, t_s: float, seq: int) -> dict[str, Any]:
-        times = [p.time_s for p in robot.path]
-        x = _interpolate(times, [p.x_m for p in robot.path], t_s)
-        y = _interpolate(times, [p.y_m for p in robot.path], t_s)
-        planned_j = _interpolate(times, list(robot.battery_j), t_s)
+        track = self._track(robot)
+        x = _interpolate(track.times, track.xs, t_s)
+        y = _interpolate(track.times, track.ys, t_s)
+        planned_j = _interpolate(track.times, track.charges, t_s)
         capacity = self.capacities_j.get(robot.robot_id, max(robot.battery_j))
         factor = self.faults.drain_factor.get(robot.robot_id, 1.0)
         charge = capacity - factor * (capacity - planned_j)
@@ -106,11 +140,7 @@ class SimulatedFleet:
         if faults.battery_noise > 0:
             charge += rng.gauss(0.0, faults.battery_noise * capacity)
         charge = min(max(charge, 0.0), capacity)
-        moving = any(
-            (a.col, a.row) != (b.col, b.row)
-            for a, b in zip(robot.path, robot.path[1:], strict=False)
-            if b.time_s > t_s
-        )
+        moving = t_s < track.last_arrival_s
         return {
             "robot_id": robot.robot_id,
             "seq": seq,
