@@ -74,74 +74,37 @@ def _keys(database_url: str, role: str, count: int) -> list[str]:
         engine.dispose()
 
 
-def _robot_loop(
-    base: str, key: str, eid: str, robot: dict[str, Any], seconds: float, out: dict[str, list[float]]
-) -> None:
-    path = robot["path"]
-    latencies, errors, resent = out["latency_s"], out["errors"], out["resent"]
-    with httpx.Client(base_url=base, headers={"Authorization": f"Bearer {key}"}, timeout=30) as client:
-        start = time.monotonic()
-        for seq in range(int(seconds)):
-            due = start + seq
-            wait = due - time.monotonic()
-            if wait > 0:
-                time.sleep(wait)
-            point = path[min(seq // 10, len(path) - 1)]
-            body = {
-                "reports": [
-                    {
-                        "robot_id": robot["robot_id"],
-                        "seq": seq + 1,
-                        "t_s": float(seq),
-                        "x_m": point["x_m"],
-                        "y_m": point["y_m"],
-                        "battery": {"charge_j": robot["battery_j"][min(seq // 10, len(path) - 1)]},
-                        "state": "exploring",
-                    }
-                ]
-            }
-            while True:
-                began = time.perf_counter()
-                response = client.post(f"/executions/{eid}/reports", json=body)
-                latencies.append(time.perf_counter() - began)
-                if response.status_code in (429, 503):
-                    resent.append(1.0)
-                    time.sleep(float(response.headers.get("Retry-After", "1")))
-                    continue
-                if response.status_code != 200:
-                    errors.append(float(response.status_code))
-                break
+def _report(robot: dict[str, Any], seq: int) -> dict[str, Any]:
+    """Robot ``robot``'s report number ``seq + 1``, at ``seq`` s, where and as charged as its plan
+    has it then (the plan's instants are 10 s apart)."""
+    k = min(seq // 10, len(robot["path"]) - 1)
+    point = robot["path"][k]
+    return {
+        "robot_id": robot["robot_id"],
+        "seq": seq + 1,
+        "t_s": float(seq),
+        "x_m": point["x_m"],
+        "y_m": point["y_m"],
+        "battery": {"charge_j": robot["battery_j"][k]},
+        "state": "exploring",
+    }
 
 
-def _gateway_loop(
+def _client_loop(
     base: str, key: str, eid: str, fleet: list[dict[str, Any]], seconds: float, out: dict[str, list[float]]
 ) -> None:
-    """One gateway (as ``sarplan bridge mqtt`` is) posting every robot's report of each second as
-    one batch."""
+    """One client posting the reports of ``fleet`` of each second as one batch: a robot (the
+    per-robot shape) or a gateway for all of them (as ``sarplan bridge mqtt`` is)."""
     with httpx.Client(base_url=base, headers={"Authorization": f"Bearer {key}"}, timeout=30) as client:
         start = time.monotonic()
         for seq in range(int(seconds)):
             wait = start + seq - time.monotonic()
             if wait > 0:
                 time.sleep(wait)
-            reports = []
-            for robot in fleet:
-                k = min(seq // 10, len(robot["path"]) - 1)
-                point = robot["path"][k]
-                reports.append(
-                    {
-                        "robot_id": robot["robot_id"],
-                        "seq": seq + 1,
-                        "t_s": float(seq),
-                        "x_m": point["x_m"],
-                        "y_m": point["y_m"],
-                        "battery": {"charge_j": robot["battery_j"][k]},
-                        "state": "exploring",
-                    }
-                )
+            body = {"reports": [_report(robot, seq) for robot in fleet]}
             while True:
                 began = time.perf_counter()
-                response = client.post(f"/executions/{eid}/reports", json={"reports": reports})
+                response = client.post(f"/executions/{eid}/reports", json=body)
                 out["latency_s"].append(time.perf_counter() - began)
                 if response.status_code in (429, 503):
                     out["resent"].append(1.0)
@@ -196,11 +159,11 @@ def run(robots: int, seconds: float, mode: str, shape: str = "per-robot") -> dic
                 raise SystemExit(f"the plan has {len(plan['robots'])} robots, fewer than {robots}")
             eid = c.post(f"/missions/{mission_id}/executions", json={}).json()["id"]
             out: dict[str, list[float]] = {"latency_s": [], "errors": [], "resent": []}
+            fleet = plan["robots"][:robots]
+            clients = [[r] for r in fleet] if shape == "per-robot" else [fleet]
             threads = [
-                threading.Thread(
-                    target=_robot_loop, args=(api.base_url, keys[i], eid, plan["robots"][i], seconds, out)
-                )
-                for i in range(robots)
+                threading.Thread(target=_client_loop, args=(api.base_url, keys[i], eid, group, seconds, out))
+                for i, group in enumerate(clients)
             ]
             began = time.monotonic()
             for thread in threads:
