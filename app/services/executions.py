@@ -295,15 +295,12 @@ class Stored:
 def post_reports(engine: Engine, settings: Settings, tenant: str, execution_id: str, body: object) -> Stored:
     """Store a batch of reports (all or none) and raise the alerts they show."""
     batch = parse_reports(body)
-    for attempt in range(2):
-        try:
-            return _store(engine, settings, tenant, execution_id, batch)
-        except IntegrityError:
-            # Another request stored one of these (robot, seq) at the same time: they are
-            # duplicates now, which the second pass sees.
-            if attempt:
-                raise
-    raise AssertionError("unreachable")
+    try:
+        return _store(engine, settings, tenant, execution_id, batch)
+    except IntegrityError:
+        # Another request stored one of these (robot, seq) at the same time: they are
+        # duplicates now, which the second pass sees.
+        return _store(engine, settings, tenant, execution_id, batch)
 
 
 def _store(engine: Engine, settings: Settings, tenant: str, execution_id: str, batch: Any) -> Stored:
@@ -344,14 +341,14 @@ def _store(engine: Engine, settings: Settings, tenant: str, execution_id: str, b
                 f"execution {execution.id} holds {execution.report_count} reports and may hold "
                 f"{settings.execution_max_reports} (SARPLAN_EXECUTION_MAX_REPORTS): none of these were stored"
             )
-        rows = [_row(execution.id, r, now) for r in fresh.values()]
-        db.add_reports(session, rows)
-        newest: dict[int, ExecutionReport] = {}
-        for row in rows:
-            best = newest.get(row.robot_id)
-            if best is None or (row.t_s, row.seq) > (best.t_s, best.seq):
-                newest[row.robot_id] = row
-        db.advance_latest(session, execution.id, list(newest.values()))
+        rows = {key: _row(execution.id, r, now) for key, r in fresh.items()}
+        db.add_reports(session, list(rows.values()))
+        newest: dict[int, TrackedReport] = {}
+        for report in fresh.values():
+            best = newest.get(report.robot_id)
+            if best is None or (report.t_s, report.seq) > (best.t_s, best.seq):
+                newest[report.robot_id] = report
+        db.advance_latest(session, execution.id, [rows[(r.robot_id, r.seq)] for r in newest.values()])
         cells: dict[tuple[int, int], float] = {}
         for report in fresh.values():
             for cell in report.free_cells(context.grid):
@@ -360,9 +357,8 @@ def _store(engine: Engine, settings: Settings, tenant: str, execution_id: str, b
         db.count_reports(session, execution, len(rows), now=now)
         # Each robot's newest report of the batch shows its battery and lag at that report's
         # time (true then, even when a later report came first).
-        batch_latest = [tracked(newest[r]) for r in sorted(newest)]
         raised = alert_rules.report_alerts(fresh.values())
-        raised += _robot_alerts(context, batch_latest, field.now_s, rules)
+        raised += _robot_alerts(context, [newest[r] for r in sorted(newest)], field.now_s, rules)
         new = _raise(session, execution.id, raised, now)
         return Stored(stored=len(rows), duplicates=len(reports) - len(rows), alerts=new, execution=execution)
 

@@ -14,7 +14,7 @@ import pytest
 
 from app.planner import InvalidScenarioError, Plan, parse_scenario, plan_mission, validate_replan
 from app.planner.compile.grid import Grid
-from app.planner.execution.alerts import report_alerts, state_alerts
+from app.planner.execution.alerts import report_alerts, robot_alerts, state_alerts
 from app.planner.execution.field import capacities_j, field_grid, followed, replan_request
 from app.planner.execution.ingest import FieldContext, TrackedReport, normalise
 from app.planner.execution.rules import ExecutionRules
@@ -286,3 +286,27 @@ def test_trails_as_geojson_and_csv(planned: Any) -> None:
     assert tuple(rows[0]) == CSV_COLUMNS and len(rows) == 4
     with pytest.raises(Exception, match="not georeferenced"):
         trails_geojson(reports, None, T0)
+
+
+def test_a_robot_more_epochs_behind_than_the_limit_raises_behind(planned: Any) -> None:
+    _, plan, _, follow = planned
+    caps = capacities_j([plan])
+    robot = plan.robots[0]
+    k = 3
+    start = robot.path[0]
+    # Still at its launch cell when the plan has it k epochs on, with the plan's charge then.
+    latest = {
+        robot.robot_id: _tracked(
+            robot.robot_id, robot.path[k].time_s, (start.col, start.row), robot.battery_j[k]
+        )
+    }
+    now = execution_now(follow, [robot.robot_id], latest, [], robot.path[k].time_s)
+    assert now.robots[0].behind_epochs == k
+    strict = ExecutionRules(behind_epochs=k - 1)
+    assert ("behind", robot.robot_id) in {
+        (a.kind, a.robot_id) for a in robot_alerts(now.robots, caps, strict)
+    }
+    lenient = ExecutionRules(behind_epochs=k)
+    assert ("behind", robot.robot_id) not in {
+        (a.kind, a.robot_id) for a in robot_alerts(now.robots, caps, lenient)
+    }
