@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -11,6 +12,14 @@ from sqlalchemy.engine import Engine
 from sqlmodel import Session
 
 _READ_ONLY = "sarplan_read_only"
+_HOLDS_WRITER = "sarplan_holds_writer"
+POOL_SIZE = 20
+"""PostgreSQL connections a process keeps open once it has used them."""
+POOL_OVERFLOW = 20
+"""PostgreSQL connections a process may open beyond POOL_SIZE at a peak (closed when given back)."""
+WRITER_WAIT_S = 30.0
+"""How long a SQLite write transaction waits for the process's writer turn before it falls back
+to SQLite's own busy wait (the same 30 s as its busy timeout)."""
 
 
 def is_sqlite(url: str) -> bool:
@@ -35,20 +44,50 @@ def make_engine(url: str) -> Engine:
             cursor.execute("PRAGMA busy_timeout=30000")
             cursor.close()
 
+        # The threads of this process take turns at writing on a lock of their own: SQLite's
+        # busy handler sleeps 1, 2, 5, ... 100 ms between tries, so writers contending on the
+        # file lock alone leave it idle between transactions (100 robots posting at 1 Hz kept
+        # 60 % of one core busy and fell behind). Other processes (a CLI command) still meet
+        # the file lock and its busy timeout.
+        writer = threading.Lock()
+
+        def _release(info: dict[str, Any]) -> None:
+            if info.pop(_HOLDS_WRITER, False):
+                writer.release()
+
         @sa.event.listens_for(engine, "begin")
         def _begin(connection: sa.Connection) -> None:
             # A deferred transaction that reads and then writes fails at once with "database is
             # locked" when another thread writes meanwhile; taking the write lock up front makes
-            # concurrent writers wait for the busy timeout instead. Reads (read_scope) take no
-            # lock at all: under WAL they see the last commit and never wait for a writer.
+            # concurrent writers wait their turn instead. Reads (read_scope) take no lock at
+            # all: under WAL they see the last commit and never wait for a writer.
             if connection.get_execution_options().get(_READ_ONLY):
                 connection.exec_driver_sql("BEGIN DEFERRED")
-            else:
-                connection.exec_driver_sql("BEGIN IMMEDIATE")
+                return
+            if not connection.info.get(_HOLDS_WRITER) and writer.acquire(timeout=WRITER_WAIT_S):
+                connection.info[_HOLDS_WRITER] = True
+            connection.exec_driver_sql("BEGIN IMMEDIATE")
+
+        # The turn passes on when the connection goes back to the pool, after its COMMIT or
+        # ROLLBACK has run (the "commit" event comes before it), or when it is dropped.
+        @sa.event.listens_for(engine, "checkin")
+        @sa.event.listens_for(engine, "invalidate")
+        @sa.event.listens_for(engine, "close")
+        def _returned(_dbapi_connection: Any, record: Any, *_args: Any) -> None:
+            _release(record.info)
 
         return engine
     # A server that does not answer fails a connection attempt after 5 s instead of hanging.
-    return sa.create_engine(url, pool_pre_ping=True, connect_args={"connect_timeout": 5})
+    # Connections beyond the pool's size are closed when given back: with the default 5, the
+    # API's 40 request threads under load opened and closed a PostgreSQL connection (a backend
+    # process) for most requests. The pool grows only as far as a process uses it.
+    return sa.create_engine(
+        url,
+        pool_pre_ping=True,
+        pool_size=POOL_SIZE,
+        max_overflow=POOL_OVERFLOW,
+        connect_args={"connect_timeout": 5},
+    )
 
 
 def is_unavailable(exc: BaseException) -> bool:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from datetime import datetime
+from functools import cache
 from typing import Any
 
 import sqlalchemy as sa
@@ -21,14 +22,43 @@ from app.db.models import (
     ExecutionStatus,
 )
 
-ROWS_PER_STATEMENT = 2_000
-"""Rows of one multi-row INSERT (SQLite takes at most 32,766 bound values in one statement)."""
+
+@cache
+def _latest_upsert(dialect: str) -> Any:
+    """Make a report its robot's latest where it is later than the one there (built once per
+    dialect: building and compiling it for each batch cost a tenth of a report's CPU)."""
+    table = ExecutionRobot.__table__  # type: ignore[attr-defined]
+    insert = (postgresql.insert if dialect == "postgresql" else sqlite.insert)(table)
+    excluded = insert.excluded
+    later = sa.or_(
+        excluded.t_s > table.c.t_s, sa.and_(excluded.t_s == table.c.t_s, excluded.seq > table.c.seq)
+    )
+    return insert.on_conflict_do_update(
+        index_elements=["execution_id", "robot_id"],
+        set_={"report_id": excluded.report_id, "t_s": excluded.t_s, "seq": excluded.seq},
+        where=later,
+    )
+
+
+@cache
+def _cell_upsert(dialect: str) -> Any:
+    """Record a cell's first explored time, keeping the earliest (built once per dialect)."""
+    table = ExecutionCell.__table__  # type: ignore[attr-defined]
+    insert = (postgresql.insert if dialect == "postgresql" else sqlite.insert)(table)
+    return insert.on_conflict_do_update(
+        index_elements=["execution_id", "col", "row"],
+        set_={"first_t_s": insert.excluded.first_t_s},
+        where=insert.excluded.first_t_s < table.c.first_t_s,
+    )
+
+
+def _dialect(session: Session) -> str:
+    return session.get_bind().dialect.name
 
 
 def _insert(session: Session, table: Any) -> Any:
     """An INSERT with ON CONFLICT, in the session's dialect."""
-    dialect = session.get_bind().dialect.name
-    return (postgresql.insert if dialect == "postgresql" else sqlite.insert)(table)
+    return (postgresql.insert if _dialect(session) == "postgresql" else sqlite.insert)(table)
 
 
 # --- executions ------------------------------------------------------------------------------
@@ -107,40 +137,22 @@ def advance_latest(session: Session, execution_id: str, reports: Sequence[Execut
     """Make each of ``reports`` (one per robot, stored) its robot's latest where it is later."""
     if not reports:
         return
-    table = ExecutionRobot.__table__  # type: ignore[attr-defined]
-    insert = _insert(session, table)
-    excluded = insert.excluded
-    later = sa.or_(
-        excluded.t_s > table.c.t_s, sa.and_(excluded.t_s == table.c.t_s, excluded.seq > table.c.seq)
-    )
-    statement = insert.on_conflict_do_update(
-        index_elements=["execution_id", "robot_id"],
-        set_={"report_id": excluded.report_id, "t_s": excluded.t_s, "seq": excluded.seq},
-        where=later,
-    )
     values = [
         {"execution_id": execution_id, "robot_id": r.robot_id, "report_id": r.id, "t_s": r.t_s, "seq": r.seq}
         for r in sorted(reports, key=lambda r: r.robot_id)
     ]
-    session.execute(statement.values(values))  # one statement (one round trip), not one per row
+    session.execute(_latest_upsert(_dialect(session)), values)
 
 
 def add_cells(session: Session, execution_id: str, first_t_s: dict[tuple[int, int], float]) -> None:
     """Record cells explored at the given times, keeping each cell's earliest."""
     if not first_t_s:
         return
-    table = ExecutionCell.__table__  # type: ignore[attr-defined]
-    insert = _insert(session, table)
-    statement = insert.on_conflict_do_update(
-        index_elements=["execution_id", "col", "row"],
-        set_={"first_t_s": insert.excluded.first_t_s},
-        where=insert.excluded.first_t_s < table.c.first_t_s,
-    )
     values = [
         {"execution_id": execution_id, "col": c, "row": r, "first_t_s": t}
         for (c, r), t in sorted(first_t_s.items())
     ]
-    session.execute(statement, values)
+    session.execute(_cell_upsert(_dialect(session)), values)
 
 
 def first_explored_times(session: Session, execution_id: str) -> list[float]:
