@@ -139,3 +139,57 @@ export function studyCurvesChart(container: HTMLElement, curves: StudyCurve[], e
   };
   return responsive(new uPlot(opts, data as uPlot.AlignedData, container), container);
 }
+
+/** An execution's explored % as reported (a step per newly explored cell) against the followed
+ * plan's curve, with ERR and TRT marked and a dotted line at "now". `update` redraws it. */
+export function liveExploredChart(container: HTMLElement): { update: (plan: Plan, reported: [number, number][], nowS: number) => void; destroy: () => void } {
+  let nowS = 0;
+  let trt = 0;
+  let chart: uPlot | null = null;
+  let stop: (() => void) | null = null;
+  const build = (plan: Plan) => {
+    stop?.();
+    trt = plan.target_response_time_s;
+    const planned = seriesStyle(0);
+    const reported = seriesStyle(1);
+    const opts: uPlot.Options = {
+      ...sized(container),
+      title: "Explored %: reported against the plan",
+      scales: { x: { time: false, range: (_u, lo, hi) => [Math.min(lo, 0), Math.max(hi, trt)] }, y: { range: [0, 100] } },
+      axes: [{ label: "time since deployment [s]" }, { label: "explored [%]" }],
+      series: [
+        { label: "time [s]" },
+        { label: "planned", stroke: planned.colour, width: 1.5, dash: [6, 4], spanGaps: true, points: { show: false } },
+        { label: "reported", stroke: reported.colour, width: 2.5, spanGaps: true, points: { show: false } },
+        { label: `ERR ${Math.round(100 * plan.exploration_rate)}%`, stroke: "#000", width: 1, dash: [2, 3], spanGaps: true, points: { show: false } },
+      ],
+      hooks: { draw: [verticalLine(trt, `TRT ${trt} s`), (u) => verticalLine(nowS, "now")(u)] },
+    };
+    chart = new uPlot(opts, [[], [], [], []], container);
+    stop = responsive(chart, container);
+  };
+  let shownPlan: Plan | null = null;
+  return {
+    update(plan, reported, now) {
+      nowS = now;
+      if (plan !== shownPlan) {
+        build(plan);
+        shownPlan = plan;
+      }
+      // One x axis for both curves: the plan's instants and the reported steps, with gaps.
+      const xs = [...new Set([...plan.timeline.map((t) => t.time_s), ...reported.map((r) => r[0]), now])].sort((a, b) => a - b);
+      const planAt = new Map(plan.timeline.map((t) => [t.time_s, 100 * t.explored_fraction]));
+      const reportedAt = new Map(reported.map((r) => [r[0], 100 * r[1]]));
+      let last = 0;
+      const steps = xs.map((x) => {
+        if (x > now) return null;
+        last = reportedAt.get(x) ?? last;
+        return last;
+      });
+      chart!.setData([xs, xs.map((x) => planAt.get(x) ?? null), steps, xs.map(() => 100 * plan.exploration_rate)]);
+    },
+    destroy() {
+      stop?.();
+    },
+  };
+}

@@ -1,8 +1,9 @@
-// The sarplan dashboard: missions (live), a new mission, a plan, studies, profiles; a key prompt when
+// The sarplan dashboard: missions (live), a new mission, a plan, an execution (live), studies, profiles; a key prompt when
 // the service needs API keys, and no create buttons for a viewer.
 import { render } from "preact";
 import { useCallback, useEffect, useState } from "preact/hooks";
 import { ApiError, getJson, storeKey, storedKey } from "./api";
+import { ExecutionPage } from "./pages/execution";
 import { MissionPage } from "./pages/mission";
 import { MissionsPage } from "./pages/missions";
 import { NewMissionPage } from "./pages/new-mission";
@@ -87,7 +88,7 @@ function App() {
   if (fatal) return <main id="main"><p class="problem" role="alert">The service cannot be reached: {fatal}</p></main>;
   if (!me) return <main id="main"><p>Loading…</p></main>;
   const canWrite = me.role !== "viewer";
-  const current = route.page === "mission" ? "missions" : route.page === "study" || route.page === "new-study" ? "studies" : route.page;
+  const current = route.page === "mission" || route.page === "execution" ? "missions" : route.page === "study" || route.page === "new-study" ? "studies" : route.page;
   return (
     <Session.Provider value={{ me, canWrite }}>
       <a class="skip" href="#main">Skip to content</a>
@@ -121,6 +122,7 @@ function App() {
         {route.page === "missions" && <MissionsPage />}
         {route.page === "new" && (canWrite ? <NewMissionPage /> : <p>A viewer key cannot create missions.</p>)}
         {route.page === "mission" && <MissionPage id={route.id} key={route.id} />}
+        {route.page === "execution" && <ExecutionPage id={route.id} key={route.id} />}
         {route.page === "profiles" && <ProfilesPage />}
         {route.page === "studies" && <StudiesPage />}
         {route.page === "new-study" && (canWrite ? <NewStudyPage /> : <p>A viewer key cannot create studies.</p>)}

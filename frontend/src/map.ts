@@ -37,12 +37,43 @@ export function latLng(frame: "local" | "lonlat", p: Position): L.LatLng {
   return frame === "local" ? L.latLng(p[1], p[0]) : L.latLng(p[1], p[0]);
 }
 
-function robotIcon(id: number, colour: string, marker: string): L.DivIcon {
+/** A cell's four corners in the map's frame (a georeferenced grid has its own corners). */
+export function cellCorners(doc: PlanMap, c: number, r: number): Position[] {
+  const s = doc.cell_size_m;
+  const cols = doc.cols + 1;
+  return doc.corners
+    ? [doc.corners[r * cols + c], doc.corners[r * cols + c + 1], doc.corners[(r + 1) * cols + c + 1], doc.corners[(r + 1) * cols + c]]
+    : [[c * s, r * s], [(c + 1) * s, r * s], [(c + 1) * s, (r + 1) * s], [c * s, (r + 1) * s]];
+}
+
+/** The area's outline and the obstacles, drawn on `map` (SVG, not interactive). */
+export function drawArea(map: L.Map, doc: PlanMap): void {
+  const at = (p: Position) => latLng(doc.frame, p);
+  const svg = L.svg();
+  for (const polygon of doc.obstacles) {
+    L.polygon(polygon.map((ring) => ring.map(at)), { color: "#000", weight: 1, fillColor: OBSTACLE, fillOpacity: 0.9, renderer: svg, className: "obstacle", interactive: false }).addTo(map);
+  }
+  for (const polygon of doc.area) {
+    L.polygon(polygon.map((ring) => ring.map(at)), { color: "#000", weight: 2, fill: false, renderer: svg, className: "area-outline", interactive: false }).addTo(map);
+  }
+}
+
+/** The start and launch points, labelled. */
+export function drawSites(map: L.Map, doc: PlanMap): void {
+  for (const site of doc.sites) {
+    const label = document.createElement("span");
+    label.className = "site-marker";
+    label.textContent = site.kind === "start" ? "Start" : site.name ?? "Launch";
+    L.marker(latLng(doc.frame, site.position), { icon: L.divIcon({ html: label, className: "site-icon", iconSize: undefined, iconAnchor: [0, 28] }), keyboard: false, interactive: false }).addTo(map);
+  }
+}
+
+export function robotIcon(id: number, colour: string, marker: string, note = ""): L.DivIcon {
   const html = document.createElement("span");
   html.className = "robot-marker";
   html.style.borderColor = colour;
-  html.textContent = `${marker}${id}`;
-  return L.divIcon({ html, className: `robot-icon robot-icon-${id}`, iconSize: [34, 20], iconAnchor: [17, 10] });
+  html.textContent = `${marker}${id}${note}`;
+  return L.divIcon({ html, className: `robot-icon robot-icon-${id}`, iconSize: note ? undefined : [34, 20], iconAnchor: [17, 10] });
 }
 
 export class PlanMapView {
@@ -51,7 +82,8 @@ export class PlanMapView {
   private robots: { marker: L.Marker; positions: Position[] }[] = [];
   private instants: number;
 
-  constructor(container: HTMLElement, private doc: PlanMap, basemap: Basemap | null) {
+  /** `styleOf` gives a robot its colour, dash and marker (default: by its place in the plan). */
+  constructor(container: HTMLElement, private doc: PlanMap, basemap: Basemap | null, styleOf: (robotId: number, i: number) => ReturnType<typeof seriesStyle> = (_id, i) => seriesStyle(i)) {
     const frame = doc.frame;
     this.instants = doc.instants;
     this.map = makeMap(container, frame, basemap);
@@ -59,27 +91,16 @@ export class PlanMapView {
     // The view first: a renderer added to a map without one has no pixel bounds.
     this.map.fitBounds(L.latLngBounds(doc.area.flat(2).map(at)).pad(0.05));
     const cellRenderer = L.canvas({ padding: 0.2 });
-    const svg = L.svg();
-    const area = L.featureGroup();
-    for (const polygon of doc.area) {
-      L.polygon(polygon.map((ring) => ring.map(at)), { color: "#000", weight: 2, fill: false, renderer: svg, className: "area-outline", interactive: false }).addTo(area);
-    }
-    const s = doc.cell_size_m;
-    const cols = doc.cols + 1;
     for (const [c, r, first] of doc.cells) {
-      const corners: Position[] = doc.corners
-        ? [doc.corners[r * cols + c], doc.corners[r * cols + c + 1], doc.corners[(r + 1) * cols + c + 1], doc.corners[(r + 1) * cols + c]]
-        : [[c * s, r * s], [(c + 1) * s, r * s], [(c + 1) * s, (r + 1) * s], [c * s, (r + 1) * s]];
-      const layer = L.polygon(corners.map(at), { renderer: cellRenderer, weight: 0.5, color: "#ffffff", fillOpacity: 0.85, interactive: false });
+      const layer = L.polygon(cellCorners(doc, c, r).map(at), { renderer: cellRenderer, weight: 0.5, color: "#ffffff", fillOpacity: 0.85, interactive: false });
       layer.addTo(this.map);
       this.cells.push({ layer, first });
     }
-    for (const polygon of doc.obstacles) {
-      L.polygon(polygon.map((ring) => ring.map(at)), { color: "#000", weight: 1, fillColor: OBSTACLE, fillOpacity: 0.9, renderer: svg, className: "obstacle", interactive: false }).addTo(this.map);
-    }
-    area.addTo(this.map);
+    drawArea(this.map, doc);
+    const svg = L.svg();
+    drawSites(this.map, doc);
     doc.robots.forEach((robot, i) => {
-      const style = seriesStyle(i);
+      const style = styleOf(robot.robot_id, i);
       L.polyline(robot.positions.map(at), {
         color: style.colour,
         weight: 3,
@@ -89,14 +110,8 @@ export class PlanMapView {
         interactive: false,
       }).addTo(this.map);
     });
-    for (const site of doc.sites) {
-      const label = document.createElement("span");
-      label.className = "site-marker";
-      label.textContent = site.kind === "start" ? "Start" : site.name ?? "Launch";
-      L.marker(at(site.position), { icon: L.divIcon({ html: label, className: "site-icon", iconSize: undefined, iconAnchor: [0, 28] }), keyboard: false, interactive: false }).addTo(this.map);
-    }
     doc.robots.forEach((robot, i) => {
-      const style = seriesStyle(i);
+      const style = styleOf(robot.robot_id, i);
       const marker = L.marker(at(robot.positions[0]), { icon: robotIcon(robot.robot_id, style.colour, style.marker), keyboard: false, title: `Robot ${robot.robot_id}` });
       marker.addTo(this.map);
       this.robots.push({ marker, positions: robot.positions });

@@ -5,6 +5,7 @@ export type Route =
   | { page: "missions" }
   | { page: "new" }
   | { page: "mission"; id: string }
+  | { page: "execution"; id: string }
   | { page: "profiles" }
   | { page: "studies" }
   | { page: "new-study" }
@@ -14,6 +15,7 @@ export function parse(hash: string): Route {
   const parts = hash.replace(/^#\/?/, "").split("/").filter(Boolean);
   if (parts[0] === "missions" && parts[1] === "new") return { page: "new" };
   if (parts[0] === "missions" && parts[1]) return { page: "mission", id: decodeURIComponent(parts[1]) };
+  if (parts[0] === "executions" && parts[1]) return { page: "execution", id: decodeURIComponent(parts[1]) };
   if (parts[0] === "profiles") return { page: "profiles" };
   if (parts[0] === "studies" && parts[1] === "new") return { page: "new-study" };
   if (parts[0] === "studies" && parts[1]) return { page: "study", id: decodeURIComponent(parts[1]) };

@@ -257,3 +257,86 @@ export interface Study extends StudySummary {
   table: StudyRow[];
   figures: string[];
 }
+
+/** Executions (issue 21): the plan followed in the field, robots' reports, alerts. */
+export type RobotState = "exploring" | "returning" | "idle" | "lost" | "error";
+export interface TrackedPosition {
+  col: number;
+  row: number;
+  x_m: number;
+  y_m: number;
+  on_obstacle: boolean | null;
+}
+export interface RobotNow {
+  robot_id: number;
+  state: RobotState | null;
+  last_seq: number | null;
+  last_report_t_s: number | null;
+  last_report_age_s: number | null;
+  planned: TrackedPosition | null;
+  actual: TrackedPosition | null;
+  behind_epochs: number | null;
+  battery_j: number | null;
+  battery_planned_j: number | null;
+  drain_w: number | null;
+  battery_at_path_end_j: number | null;
+  path_end_s: number | null;
+}
+export interface ExecutionNow {
+  now_s: number;
+  robots: RobotNow[];
+  explored_cells: number;
+  explored_fraction: number;
+  planned_explored_fraction: number;
+  required_cells: number;
+  target_met_s: number | null;
+  projected_completion_s: number | null;
+  target_response_time_s: number;
+}
+export interface Alert {
+  id: number;
+  kind: string;
+  robot_id: number | null;
+  t_s: number;
+  time: string;
+  raised_at: string;
+  reason: string;
+  breaks_plan: boolean;
+  acknowledged_at: string | null;
+  acknowledged_by: string | null;
+}
+export interface ExecutionSummary {
+  id: string;
+  mission_id: string;
+  plan_mission_id: string;
+  status: "active" | "ended";
+  started_at: string;
+  time_scale: number;
+  ended_at: string | null;
+  created_at: string;
+  report_count: number;
+  last_report_at: string | null;
+  adopted: { mission_id: string; adopted_at: string; t_s: number }[];
+  links: { self: string; mission: string; plan: string; reports: string; trails_geojson: string; trails_csv: string; replan: string };
+}
+export interface Execution extends ExecutionSummary {
+  now: ExecutionNow;
+  alerts: Alert[];
+  replan_suggested: boolean;
+  replan_reasons: string[];
+}
+export interface Report {
+  robot_id: number;
+  seq: number;
+  t_s: number;
+  time: string;
+  x_m: number;
+  y_m: number;
+  col: number;
+  row: number;
+  on_obstacle: boolean;
+  battery_j: number;
+  state: RobotState;
+  explored_cells: [number, number][] | null;
+  received_at: string;
+}

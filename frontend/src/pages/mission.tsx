@@ -1,16 +1,17 @@
-// One mission: its live status and progress while it plans, then its plan: the map with a time
+// One mission: its live status and progress while it plans (its event stream), then its plan: the map with a time
 // slider and play button, the explored-% and battery charts, the trial table, downloads of
-// every export format; cancel, and a replan from the field.
+// every export format; its executions and "Start execution"; cancel, and a replan by hand.
 import { useEffect, useRef, useState } from "preact/hooks";
 import { exploredChart, batteryChart } from "../charts";
 import { basemapSetting, PlanMapView } from "../map";
-import { getJson, poll, send, storedKey } from "../api";
+import { getJson, send, storedKey } from "../api";
+import { follow } from "../stream";
 import { go } from "../router";
 import { useSession } from "../session";
 import { seriesStyle, viridis, UNEXPLORED } from "../palette";
 import { Errors, Field, ProblemBox, StatusBadge, fieldId, percent, seconds, when } from "../ui";
 import { progressText } from "./missions";
-import { FINISHED, type EnergyHorizon, type Infeasibility, type Mission, type Plan, type PlanMap, type RobotPlan, type Trial } from "../types";
+import { FINISHED, type EnergyHorizon, type ExecutionSummary, type Infeasibility, type Mission, type Plan, type PlanMap, type RobotPlan, type Trial } from "../types";
 
 function TrialTable(props: { trials: Trial[]; caption: string }) {
   if (props.trials.length === 0) return <p>No trial finished yet.</p>;
@@ -408,6 +409,59 @@ function InfeasibilityPanel(props: { why: Infeasibility; plan: Plan }) {
 
 type Tab = "map" | "charts" | "trials" | "downloads" | "replan";
 
+/** The plan's executions in the field, and "Start execution" (an exercise may run faster). */
+function Executions(props: { mission: Mission; plan: Plan }) {
+  const { canWrite } = useSession();
+  const [list, setList] = useState<ExecutionSummary[] | null>(null);
+  const [scale, setScale] = useState("1");
+  const [errors, setErrors] = useState(new Errors());
+  const [busy, setBusy] = useState(false);
+  useEffect(() => {
+    getJson<ExecutionSummary[]>(`/missions/${props.mission.id}/executions`).then(setList, (e) => setErrors(Errors.of(e)));
+  }, [props.mission.id]);
+  const start = async (e: Event) => {
+    e.preventDefault();
+    setBusy(true);
+    try {
+      const execution = await send<ExecutionSummary>("POST", `/missions/${props.mission.id}/executions`, { time_scale: Number(scale) });
+      go(`#/executions/${execution.id}`);
+    } catch (err) {
+      setErrors(Errors.of(err));
+    } finally {
+      setBusy(false);
+    }
+  };
+  const active = list?.find((x) => x.status === "active");
+  return (
+    <section class="executions" aria-labelledby="executions-title">
+      <h2 id="executions-title">In the field</h2>
+      {list && list.length > 0 ? (
+        <ul class="execution-list">
+          {list.map((x) => (
+            <li key={x.id} data-execution={x.id}>
+              <a href={`#/executions/${x.id}`}>Execution {x.id.slice(0, 8)}</a> · {x.status} · t0 {when(x.started_at)} · {x.report_count} report(s)
+              {x.plan_mission_id !== props.mission.id && " · follows a replan"}
+            </li>
+          ))}
+        </ul>
+      ) : (
+        list && <p>Not executed yet.</p>
+      )}
+      {canWrite && props.plan.feasible && !active && list && (
+        <form class="start-execution" onSubmit={start}>
+          <Field label="Time scale (execution seconds per second; 1 in the field, more for an exercise)" pointer="/time_scale" errors={errors}>
+            <input id={fieldId("/time_scale")} type="number" min={1} max={1000} step="any" value={scale} onInput={(e) => setScale(e.currentTarget.value)} />
+          </Field>
+          <button type="submit" class="primary" id="start-execution" disabled={busy}>
+            Start execution (deploy now)
+          </button>
+        </form>
+      )}
+      <ProblemBox errors={errors} claimed={["/time_scale"]} />
+    </section>
+  );
+}
+
 function PlanView(props: { mission: Mission; plan: Plan; doc: PlanMap }) {
   const { canWrite } = useSession();
   const [tab, setTab] = useState<Tab>("map");
@@ -470,6 +524,7 @@ function PlanView(props: { mission: Mission; plan: Plan; doc: PlanMap }) {
         <div><dt>Grid</dt><dd>{props.plan.grid.cols} × {props.plan.grid.rows} cells of {props.plan.grid.cell_size_m} m, {props.plan.grid.free_cells} free</dd></div>
       </dl>
       {props.plan.infeasibility && <InfeasibilityPanel why={props.plan.infeasibility} plan={props.plan} />}
+      <Executions mission={props.mission} plan={props.plan} />
       <div class="tabs" role="tablist" aria-label="Plan">
         {tabs.map(([id, label]) => (
           <button key={id} type="button" role="tab" id={`tab-${id}`} aria-selected={tab === id} aria-controls={`panel-${id}`} onClick={() => setTab(id)}>
@@ -493,11 +548,19 @@ export function MissionPage(props: { id: string }) {
   const [mission, setMission] = useState<Mission | null>(null);
   const [plan, setPlan] = useState<{ plan: Plan; doc: PlanMap } | null>(null);
   const [errors, setErrors] = useState(new Errors());
-  useEffect(
-    () =>
-      poll<Mission>(`/missions/${props.id}`, setMission, (e) => setErrors(Errors.of(e)), (m) => !FINISHED.includes(m.status), 2),
-    [props.id],
-  );
+  // Read once (a missing mission's problem shows), then follow its event stream while it plans.
+  const finishedNow = mission !== null && FINISHED.includes(mission.status);
+  useEffect(() => {
+    getJson<Mission>(`/missions/${props.id}`).then(setMission, (e) => setErrors(Errors.of(e)));
+  }, [props.id]);
+  useEffect(() => {
+    if (mission === null || finishedNow) return;
+    return follow(`/missions/${props.id}/events`, {
+      onEvent: (e) => {
+        if (e.event === "mission") setMission(JSON.parse(e.data) as Mission);
+      },
+    });
+  }, [props.id, mission === null, finishedNow]);
   useEffect(() => {
     if (mission?.status !== "succeeded" || plan) return;
     const basemap = basemapSetting();
