@@ -77,3 +77,41 @@ PROFILE_EXAMPLE: dict[str, Any] = {
     "battery_j": 400.0,
     "max_speed_mps": 2.0,
 }
+
+
+REPORTS_EXAMPLES: dict[str, dict[str, Any]] = {
+    "first-report": {
+        "summary": "Robot 1 at the start cell, fully charged, at t0 (the examples above start there)",
+        "value": {
+            "reports": [
+                {
+                    "robot_id": 1,
+                    "seq": 1,
+                    "t_s": 0.0,
+                    "x_m": 5.0,
+                    "y_m": 5.0,
+                    "battery": {"percent": 100.0},
+                    "state": "exploring",
+                }
+            ]
+        },
+    },
+    "with-cells-and-an-error": {
+        "summary": "A report at 20 s naming the cells its sensors covered, with a warning",
+        "value": {
+            "reports": [
+                {
+                    "robot_id": 1,
+                    "seq": 2,
+                    "t_s": 20.0,
+                    "x_m": 15.2,
+                    "y_m": 4.9,
+                    "battery": {"percent": 97.5},
+                    "state": "exploring",
+                    "explored_cells": [[1, 0], [2, 0]],
+                    "errors": [{"level": "warning", "type": "wheelSlip"}],
+                }
+            ]
+        },
+    },
+}

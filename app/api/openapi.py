@@ -56,6 +56,7 @@ FIGURES = f"{MISSION}/figures/{{name}}"
 EXPORTS = {f"{MISSION}/plan.{fmt.extension}": fmt for fmt in EXPORT_FORMATS.values()}
 """The plan's export routes and their formats."""
 STUDY = "/studies/{study_id}"
+EXECUTION = "/executions/{execution_id}"
 STUDY_FIGURES = f"{STUDY}/figures/{{name}}"
 DOMAIN: dict[tuple[str, str], tuple[int, ...]] = {
     ("get", "/missions"): (400,),  # a cursor this service did not issue
@@ -75,6 +76,12 @@ DOMAIN: dict[tuple[str, str], tuple[int, ...]] = {
     ("post", "/profiles"): (409,),  # the name exists
     ("put", "/profiles/{name}"): (409,),  # one of the paper's (read-only) profiles
     ("delete", "/profiles/{name}"): (409,),  # read-only, or an active mission uses it
+    ("post", f"{MISSION}/executions"): (409,),  # no plan to execute, or an active execution
+    ("post", f"{EXECUTION}/reports"): (409,),  # ended, or full (SARPLAN_EXECUTION_MAX_REPORTS)
+    ("get", f"{EXECUTION}/reports"): (400,),  # a cursor this service did not issue
+    ("post", f"{EXECUTION}/connection"): (409,),  # ended
+    ("post", f"{EXECUTION}/adopt"): (409,),  # ended
+    ("get", f"{EXECUTION}/trails.geojson"): (409,),  # the area is not georeferenced
 }
 """Problems that come from the domain, not from HTTP, per operation."""
 
@@ -135,6 +142,8 @@ LINKS: dict[tuple[str, str, str], tuple[tuple[str, str, str, str, str], ...]] = 
         ("GetMission", "get", MISSION, "mission_id", "$response.body#/id"),
         ("CancelMission", "post", f"{MISSION}/cancel", "mission_id", "$response.body#/id"),
         ("GetPlan", "get", f"{MISSION}/plan", "mission_id", "$response.body#/id"),
+        ("StartExecution", "post", f"{MISSION}/executions", "mission_id", "$response.body#/id"),
+        ("ListExecutions", "get", f"{MISSION}/executions", "mission_id", "$response.body#/id"),
         *(
             (
                 f"GetPlan{re.sub(r'[^A-Za-z0-9]', '', fmt.title)}",
@@ -148,6 +157,20 @@ LINKS: dict[tuple[str, str, str], tuple[tuple[str, str, str, str, str], ...]] = 
     ),
     ("post", f"{MISSION}/cancel", "202"): (
         ("GetMission", "get", MISSION, "mission_id", "$response.body#/id"),
+    ),
+    # An execution's operations, but not its event stream (an answer that never ends).
+    ("post", f"{MISSION}/executions", "201"): tuple(
+        (name, method, f"{EXECUTION}{tail}", "execution_id", "$response.body#/id")
+        for name, method, tail in (
+            ("GetExecution", "get", ""),
+            ("PostReports", "post", "/reports"),
+            ("ListReports", "get", "/reports"),
+            ("PostConnection", "post", "/connection"),
+            ("AdoptReplan", "post", "/adopt"),
+            ("EndExecution", "post", "/end"),
+            ("GetTrailsGeojson", "get", "/trails.geojson"),
+            ("GetTrailsCsv", "get", "/trails.csv"),
+        )
     ),
     ("post", "/studies", "202"): (
         ("GetStudy", "get", STUDY, "study_id", "$response.body#/id"),

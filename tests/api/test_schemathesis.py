@@ -25,18 +25,23 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from collections.abc import Iterator
+import time
+from collections.abc import Iterator, Sequence
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
+import httpx
 import pytest
 import sqlalchemy as sa
 
 from tests.api.schemathesis_hooks import string_locations, with_nul
-from tests.conftest import PG_URL, drop_database, recreate_database
+from tests.api.test_executions import _on_plan, block
+from tests.conftest import FINISHED, PG_URL, drop_database, recreate_database
 from tests.faults.procs import ApiServer, clean_env
 
 MAX_EXAMPLES = 50
 MIN_REQUESTS = 1000
+MIN_EXECUTION_REQUESTS = 200
 SCHEMATHESIS = str(Path(sys.executable).with_name("schemathesis"))
 HOOKS = Path(__file__).with_name("schemathesis_hooks.py")
 
@@ -99,8 +104,7 @@ def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str
         drop_database(own)
 
 
-def test_the_live_service_conforms_to_its_openapi_document(tmp_path: Path, database_url: str) -> None:
-    env = clean_env({"SARPLAN_DATABASE_URL": database_url, **SERVER_SETTINGS})
+def _operator_key(env: dict[str, str]) -> str:
     created = subprocess.run(
         [sys.executable, "-m", "app.cli", "keys", "create", "--tenant", "schemathesis", "--role", "operator"],
         env=env,
@@ -108,32 +112,102 @@ def test_the_live_service_conforms_to_its_openapi_document(tmp_path: Path, datab
         text=True,
         check=True,
     )
-    key = created.stdout.strip()
+    return created.stdout.strip()
+
+
+def _schemathesis(
+    server: ApiServer, key: str, tmp_path: Path, *, extra_config: str = "", options: Sequence[str] = ()
+) -> tuple[subprocess.CompletedProcess[str], int]:
+    """One schemathesis run against ``server`` with every check on; its result and the number
+    of requests it sent."""
     config = tmp_path / "schemathesis.toml"
-    config.write_text(f"hooks = {json.dumps(str(HOOKS))}\n{CONFIG}")
+    config.write_text(f"hooks = {json.dumps(str(HOOKS))}\n{extra_config}\n{CONFIG}")
     report = tmp_path / "schemathesis.ndjson"
+    argv = [
+        SCHEMATHESIS, "--config-file", str(config), "run", f"{server.base_url}/openapi.json",
+        "--header", f"Authorization: Bearer {key}",
+        "--checks", "all",
+        "--max-examples", str(MAX_EXAMPLES),
+        "--generation-deterministic",  # implies no example database
+        "--workers", "1",
+        "--request-timeout", "60",
+        "--no-color",
+        "--report", "ndjson", "--report-ndjson-path", str(report),
+        *options,
+    ]  # fmt: skip
+    # The timeout only ends a hung run; the examples budget, not a clock, bounds a normal one.
+    run = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=1800)
+    return run, _requests_sent(report) if report.exists() else 0
+
+
+def test_the_live_service_conforms_to_its_openapi_document(tmp_path: Path, database_url: str) -> None:
+    env = clean_env({"SARPLAN_DATABASE_URL": database_url, **SERVER_SETTINGS})
+    key = _operator_key(env)
     server = ApiServer("schemathesis-api", env, tmp_path / "serve.log")
     try:
         server.start()
-        argv = [
-            SCHEMATHESIS, "--config-file", str(config), "run", f"{server.base_url}/openapi.json",
-            "--header", f"Authorization: Bearer {key}",
-            "--checks", "all",
-            "--phases", "examples,coverage,fuzzing,stateful",
-            "--max-examples", str(MAX_EXAMPLES),
-            "--generation-deterministic",  # implies no example database
-            "--workers", "1",
-            "--request-timeout", "60",
-            "--no-color",
-            "--report", "ndjson", "--report-ndjson-path", str(report),
-        ]  # fmt: skip
-        # The timeout only ends a hung run; the examples budget, not a clock, bounds a normal one.
-        run = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=1800)
+        run, sent = _schemathesis(
+            server, key, tmp_path, options=["--phases", "examples,coverage,fuzzing,stateful"]
+        )
     finally:
         server.stop()
     assert run.returncode == 0, f"{run.stdout[-30000:]}\n{run.stderr[-5000:]}\n{server.log_tail()}"
-    sent = _requests_sent(report)
     assert sent >= MIN_REQUESTS, f"schemathesis sent only {sent} requests:\n{run.stdout[-5000:]}"
+
+
+def _executing(client: httpx.Client) -> tuple[str, str, int]:
+    """A planned mission, its execution and a first report of each robot: (mission, execution,
+    reports stored)."""
+    mission_id = client.post("/missions", json=block()).json()["id"]
+    deadline = 600
+    while client.get(f"/missions/{mission_id}").json()["status"] not in FINISHED and deadline:
+        time.sleep(0.2)
+        deadline -= 1
+    plan = client.get(f"/missions/{mission_id}/plan").json()
+    # Deployed ten minutes ago, so that the document's example reports (at 0 and 20 s) are past.
+    t0 = datetime.now(UTC) - timedelta(minutes=10)
+    execution = client.post(f"/missions/{mission_id}/executions", json={"started_at": t0.isoformat()}).json()
+    reports = [_on_plan(plan, robot, 0, 1000) for robot in plan["robots"]]  # a seq the examples do not use
+    stored = client.post(f"/executions/{execution['id']}/reports", json={"reports": reports})
+    assert stored.status_code == 200, stored.text
+    return mission_id, execution["id"], len(reports)
+
+
+def test_an_execution_conforms_to_the_document(tmp_path: Path, database_url: str) -> None:
+    """The execution operations on a real execution: its id (and its mission's) fixed in every
+    request, so that reports, connections, adoptions, reads and trails meet the stored
+    execution, not a 404. Its event stream (an answer that never ends) and its end (after which
+    every report is a 409) are left to the run above, which sends them unknown ids."""
+    env = clean_env({"SARPLAN_DATABASE_URL": database_url, **SERVER_SETTINGS})
+    key = _operator_key(env)
+    server = ApiServer("schemathesis-execution", env, tmp_path / "serve.log")
+    try:
+        server.start()
+        with httpx.Client(
+            base_url=server.base_url, headers={"Authorization": f"Bearer {key}"}, timeout=60
+        ) as c:
+            mission_id, execution_id, first = _executing(c)
+        run, sent = _schemathesis(
+            server,
+            key,
+            tmp_path,
+            extra_config=f'[parameters]\nexecution_id = "{execution_id}"\nmission_id = "{mission_id}"\n',
+            options=[
+                "--phases", "examples,coverage,fuzzing",
+                "--include-path-regex", "^/executions/|/executions$",
+                "--exclude-path-regex", "/(events|end)$",
+            ],
+        )  # fmt: skip
+        with httpx.Client(
+            base_url=server.base_url, headers={"Authorization": f"Bearer {key}"}, timeout=60
+        ) as c:
+            after = c.get(f"/executions/{execution_id}").json()
+    finally:
+        server.stop()
+    assert run.returncode == 0, f"{run.stdout[-30000:]}\n{run.stderr[-5000:]}\n{server.log_tail()}"
+    assert sent >= MIN_EXECUTION_REQUESTS, f"schemathesis sent only {sent} requests:\n{run.stdout[-5000:]}"
+    # The run reached the execution: reports it generated were stored beside the first ones.
+    assert after["report_count"] > first
 
 
 def test_the_hooks_put_a_nul_into_one_string_of_a_copy() -> None:

@@ -7,12 +7,13 @@ import binascii
 import json
 from typing import Annotated, cast
 
-from fastapi import APIRouter, Query, Request, Response
+from fastapi import APIRouter, Path, Query, Request, Response
 from starlette.concurrency import run_in_threadpool
 
 from app.api.body import read_json_body
 from app.api.deps import EngineDep, Operator, Robot, SettingsDep, Viewer
 from app.api.errors import PROBLEM_RESPONSES
+from app.api.examples import REPORTS_EXAMPLES
 from app.api.execution_schemas import (
     AlertPublic,
     ExecutionDetail,
@@ -29,6 +30,9 @@ from app.services.notify import LocalNotifier, execution_channel
 
 router = APIRouter(tags=["executions"], responses=PROBLEM_RESPONSES)
 
+ID_MAX = 2**31 - 1
+"""The largest robot or alert id: their columns are INTEGER (PostgreSQL's int4); a larger number
+in a query or path is a 422 naming it, not a database error."""
 _START_BODY = {
     "requestBody": {
         "required": False,
@@ -38,7 +42,12 @@ _START_BODY = {
 _REPORTS_BODY = {
     "requestBody": {
         "required": True,
-        "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ReportBatch"}}},
+        "content": {
+            "application/json": {
+                "schema": {"$ref": "#/components/schemas/ReportBatch"},
+                "examples": REPORTS_EXAMPLES,
+            }
+        },
     }
 }
 _ADOPT_BODY = {
@@ -156,7 +165,7 @@ def list_reports(
     engine: EngineDep,
     settings: SettingsDep,
     principal: Viewer,
-    robot: Annotated[int | None, Query(ge=1, description="Only this robot's reports.")] = None,
+    robot: Annotated[int | None, Query(ge=1, le=ID_MAX, description="Only this robot's reports.")] = None,
     since: Annotated[
         float | None, Query(ge=0, description="Only reports from this time on, seconds since t0.")
     ] = None,
@@ -176,7 +185,11 @@ def list_reports(
 
 @router.post("/executions/{execution_id}/alerts/{alert_id}/ack", summary="Acknowledge an alert")
 def acknowledge_alert(
-    execution_id: str, alert_id: int, request: Request, engine: EngineDep, principal: Operator
+    execution_id: str,
+    alert_id: Annotated[int, Path(ge=1, le=ID_MAX)],
+    request: Request,
+    engine: EngineDep,
+    principal: Operator,
 ) -> AlertPublic:
     by = f"key {principal.key_id}" if principal.key_id is not None else "open"
     execution, alert = service.acknowledge(engine, principal.tenant, execution_id, alert_id, by)
