@@ -40,7 +40,8 @@ services:
 
   api:
     build: .
-    command: ["sarplan", "serve", "--host", "0.0.0.0", "--port", "8000"]
+    # Two API processes on the one port (broker mode: they share PostgreSQL and Redis).
+    command: ["sarplan", "serve", "--host", "0.0.0.0", "--port", "8000", "--workers", "2"]
     environment: *sarplan-env
     ports:
       - "8000:8000"

@@ -249,7 +249,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     from app.services.access import StartupRefused
 
     try:
-        serve(host=args.host, port=args.port)
+        serve(host=args.host, port=args.port, workers=args.workers)
     except StartupRefused as exc:
         print(f"sarplan serve: {exc.detail}", file=sys.stderr)
         return 2
@@ -418,6 +418,12 @@ def main(argv: list[str] | None = None) -> int:
     p_serve = sub.add_parser("serve", help="apply migrations and start the API")
     p_serve.add_argument("--host", default="127.0.0.1")
     p_serve.add_argument("--port", type=int, default=8000)
+    p_serve.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        help="API processes sharing the port (default SARPLAN_API_WORKERS, 1; more need a broker)",
+    )
     p_serve.set_defaults(func=_cmd_serve)
     p_worker = sub.add_parser("worker", help="start a Celery worker with the service settings")
     p_worker.add_argument(

@@ -116,6 +116,12 @@ class Settings(BaseSettings):
         gt=0,
         description="How long a worker waits out a database outage before giving up a step.",
     )
+    api_workers: int = Field(
+        default=1,
+        ge=1,
+        le=32,
+        description="API processes of `sarplan serve`, sharing its port (more than 1 needs a broker).",
+    )
     worker_concurrency: int = Field(
         default=1, ge=1, le=64, description="Planning processes of one `sarplan worker`."
     )

@@ -2,7 +2,7 @@
 ``sarplan serve`` on this 2-core machine.
 
     python -m bench.execution_load [--robots 100] [--seconds 60] [--mode embedded|broker]
-                                   [--shape per-robot|gateway]
+                                   [--shape per-robot|gateway] [--api-processes N]
 
 The mission is a 100 x 10-cell strip with launch points along its south edge and a short TRT,
 so that its fewest robots are more than ``--robots`` (the first ``--robots`` of them report;
@@ -16,7 +16,8 @@ sent was stored (the execution's ``report_count`` and ``GET /reports``) and writ
 percentiles, the rate kept and the errors to ``bench/results/execution_load.{md,json}``.
 
 ``embedded``: SQLite, no broker. ``broker``: a PostgreSQL database of its own on the machine's
-server (created and dropped) and Redis, as in production.
+server (created and dropped) and Redis, as in production, with one API process and with two
+(``sarplan serve --workers 2``, unless ``--api-processes`` names one count).
 """
 
 from __future__ import annotations
@@ -115,9 +116,11 @@ def _client_loop(
                 break
 
 
-def run(robots: int, seconds: float, mode: str, shape: str = "per-robot") -> dict[str, Any]:
+def run(
+    robots: int, seconds: float, mode: str, shape: str = "per-robot", api_processes: int = 1
+) -> dict[str, Any]:
     tmp = Path(tempfile.mkdtemp(prefix="sarplan-load-"))
-    extra = {"SARPLAN_MAX_FLEET_SIZE": "200"}
+    extra = {"SARPLAN_MAX_FLEET_SIZE": "200", "SARPLAN_API_WORKERS": str(api_processes)}
     database = None
     if mode == "broker":
         database = f"sarplan_load_{uuid.uuid4().hex[:8]}"
@@ -188,6 +191,7 @@ def run(robots: int, seconds: float, mode: str, shape: str = "per-robot") -> dic
         return {
             "mode": mode,
             "shape": shape,
+            "api_processes": api_processes,
             "robots": robots,
             "seconds": seconds,
             "sent": sent,
@@ -220,17 +224,30 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60)
     parser.add_argument("--mode", choices=["embedded", "broker"], action="append")
     parser.add_argument("--shape", choices=["per-robot", "gateway"], action="append")
+    parser.add_argument(
+        "--api-processes",
+        type=int,
+        default=None,
+        help="sarplan serve --workers in broker mode (default: 1 and 2)",
+    )
     args = parser.parse_args()
     rows = [
-        run(args.robots, args.seconds, mode, shape)
+        run(args.robots, args.seconds, mode, shape, processes)
         for mode in args.mode or ["embedded", "broker"]
         for shape in args.shape or ["per-robot", "gateway"]
+        for processes in (
+            [1] if mode == "embedded" else [args.api_processes] if args.api_processes else [1, 2]
+        )
     ]
     RESULTS.mkdir(exist_ok=True)
     stored = RESULTS / "execution_load.json"
     earlier = json.loads(stored.read_text()) if stored.exists() else []
-    fresh = {(r["mode"], r.get("shape", "per-robot")) for r in rows}
-    rows = [r for r in earlier if (r["mode"], r.get("shape", "per-robot")) not in fresh] + rows
+
+    def key(r: dict[str, Any]) -> tuple[str, str, int]:
+        return r["mode"], r.get("shape", "per-robot"), r.get("api_processes", 1)
+
+    fresh = {key(r) for r in rows}
+    rows = [r for r in earlier if key(r) not in fresh] + rows
     stored.write_text(json.dumps(rows, indent=2) + "\n")
     stamp = time.strftime("%Y-%m-%d %H:%M")
     columns = list(rows[-1])
@@ -243,7 +260,12 @@ def main() -> None:
         "",
         "| " + " | ".join(columns) + " |",
         "|" + "---|" * len(columns),
-        *("| " + " | ".join(str(r.get(c, "per-robot")) for c in columns) + " |" for r in rows),
+        *(
+            "| "
+            + " | ".join(str(r.get(c, 1 if c == "api_processes" else "per-robot")) for c in columns)
+            + " |"
+            for r in rows
+        ),
     ]
     (RESULTS / "execution_load.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -54,14 +54,14 @@ def test_compose_services_healthchecks_and_order() -> None:
 def test_compose_commands_and_environment_match_the_settings() -> None:
     services = _compose()["services"]
     api, worker = services["api"], services["worker"]
-    assert api["command"] == ["sarplan", "serve", "--host", "0.0.0.0", "--port", "8000"]
+    assert api["command"] == ["sarplan", "serve", "--host", "0.0.0.0", "--port", "8000", "--workers", "2"]
     assert api["ports"] == ["8000:8000"]
     assert worker["command"] == ["sarplan", "worker", "--name", "sarplan@%h"]
     assert "-d sarplan@$$HOSTNAME" in " ".join(worker["healthcheck"]["test"])
     assert api["environment"] == worker["environment"]
 
     settings = _settings_from(api["environment"])
-    assert not settings.embedded
+    assert not settings.embedded  # so more than one API process may run
     db = settings.database_url
     pg = services["postgres"]["environment"]
     assert db == (
