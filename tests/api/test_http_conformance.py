@@ -541,10 +541,24 @@ def test_openapi_documents_what_is_sent(embedded_client: TestClient) -> None:
         "GetPlanCSV",
         "GetPlanWaypoints",
     }
-    assert set(links) == {"GetMission", "CancelMission", "GetPlan", *exports}
+    assert set(links) == {
+        "GetMission",
+        "CancelMission",
+        "GetPlan",
+        "StartExecution",
+        "ListExecutions",
+        *exports,
+    }
     assert all(link["parameters"] == {"mission_id": "$response.body#/id"} for link in links.values())
     operation_ids = {op["operationId"] for item in paths.values() for op in item.values()}
     assert {link["operationId"] for link in links.values()} <= operation_ids
+    # A started execution links to its operations, but not to its event stream (it never ends).
+    started = paths["/missions/{mission_id}/executions"]["post"]["responses"]["201"]["links"]
+    assert all(link["parameters"] == {"execution_id": "$response.body#/id"} for link in started.values())
+    assert {link["operationId"] for link in started.values()} <= operation_ids
+    stream = paths["/executions/{execution_id}/events"]["get"]["operationId"]
+    assert stream not in {link["operationId"] for link in started.values()}
+    assert len(started) == 8
 
     for path, item in paths.items():
         for method, operation in item.items():

@@ -146,6 +146,10 @@ def test_a_lost_robot_an_alert_a_replan_adopted(page: Page, field_service: Servi
     expect(page.locator("path.planned-path")).to_have_count(len(replan["robots"]))
     assert LOST not in [r["robot_id"] for r in replan["robots"]]  # lost robots are in no later plan
     expect(page.locator(f"path.planned-path-{LOST}")).to_have_count(0)
-    expect(page.locator("#replan-suggested")).to_be_hidden()
+    # The lost alert came before the replan was adopted: it no longer suggests one. (Alerts
+    # raised since may: the exercise's clock runs on after the simulator stopped at 50 s, and
+    # the robots fall behind the new plan as it does, sooner on a busy machine.)
+    assert not any("reported lost" in reason for reason in now["replan_reasons"]), now["replan_reasons"]
+    expect(page.locator("#replan-suggested", has_text="reported lost")).to_have_count(0)
     shot(page, artifacts, "63-execution-follows-the-replan")
     no_trouble(page)
