@@ -3,6 +3,7 @@
 
     python -m bench.execution_load [--robots 100] [--seconds 60] [--mode embedded|broker]
                                    [--shape per-robot|gateway] [--api-processes N]
+                                   [--warm-up-s S]
 
 The mission is a 100 x 10-cell strip with launch points along its south edge and a short TRT,
 so that its fewest robots are more than ``--robots`` (the first ``--robots`` of them report;
@@ -43,6 +44,8 @@ from app.services.keys import create_key
 from tests.faults.procs import REPO, ApiServer, clean_env
 
 RESULTS = Path(__file__).resolve().parent / "results"
+DEFAULTS: dict[str, Any] = {"shape": "per-robot", "api_processes": 1, "warm_up_s": 0}
+"""The columns of rows stored before they were measured."""
 PG_ADMIN = "postgresql+psycopg://postgres@127.0.0.1:5432/postgres"
 REDIS = "redis://127.0.0.1:6379/14"
 
@@ -116,8 +119,39 @@ def _client_loop(
                 break
 
 
+def _load(
+    c: httpx.Client,
+    base: str,
+    keys: list[str],
+    mission_id: str,
+    fleet: list[dict[str, Any]],
+    shape: str,
+    seconds: float,
+) -> tuple[str, dict[str, list[float]], float]:
+    """A new execution of the mission, and ``seconds`` of reports into it: its id, what the
+    clients saw and the time from the first send to the last answer."""
+    eid = c.post(f"/missions/{mission_id}/executions", json={}).json()["id"]
+    out: dict[str, list[float]] = {"latency_s": [], "errors": [], "resent": []}
+    clients = [[r] for r in fleet] if shape == "per-robot" else [fleet]
+    threads = [
+        threading.Thread(target=_client_loop, args=(base, keys[i], eid, group, seconds, out))
+        for i, group in enumerate(clients)
+    ]
+    began = time.monotonic()
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    return eid, out, time.monotonic() - began
+
+
 def run(
-    robots: int, seconds: float, mode: str, shape: str = "per-robot", api_processes: int = 1
+    robots: int,
+    seconds: float,
+    mode: str,
+    shape: str = "per-robot",
+    api_processes: int = 1,
+    warm_up_s: float = 0,
 ) -> dict[str, Any]:
     tmp = Path(tempfile.mkdtemp(prefix="sarplan-load-"))
     extra = {"SARPLAN_MAX_FLEET_SIZE": "200", "SARPLAN_API_WORKERS": str(api_processes)}
@@ -160,20 +194,13 @@ def run(
             plan = c.get(f"/missions/{mission_id}/plan").json()
             if len(plan["robots"]) < robots:
                 raise SystemExit(f"the plan has {len(plan['robots'])} robots, fewer than {robots}")
-            eid = c.post(f"/missions/{mission_id}/executions", json={}).json()["id"]
-            out: dict[str, list[float]] = {"latency_s": [], "errors": [], "resent": []}
             fleet = plan["robots"][:robots]
-            clients = [[r] for r in fleet] if shape == "per-robot" else [fleet]
-            threads = [
-                threading.Thread(target=_client_loop, args=(api.base_url, keys[i], eid, group, seconds, out))
-                for i, group in enumerate(clients)
-            ]
-            began = time.monotonic()
-            for thread in threads:
-                thread.start()
-            for thread in threads:
-                thread.join()
-            elapsed = time.monotonic() - began
+            if warm_up_s:
+                # The same load on an execution of its own first, then ended: the measured run
+                # meets tables that already hold reports (and PostgreSQL's statistics of them).
+                warm_id, _, _ = _load(c, api.base_url, keys, mission_id, fleet, shape, warm_up_s)
+                c.post(f"/executions/{warm_id}/end")
+            eid, out, elapsed = _load(c, api.base_url, keys, mission_id, fleet, shape, seconds)
             execution = c.get(f"/executions/{eid}").json()
             stored = execution["report_count"]
             listed, cursor = 0, None
@@ -192,6 +219,7 @@ def run(
             "mode": mode,
             "shape": shape,
             "api_processes": api_processes,
+            "warm_up_s": warm_up_s,
             "robots": robots,
             "seconds": seconds,
             "sent": sent,
@@ -230,9 +258,12 @@ def main() -> None:
         default=None,
         help="sarplan serve --workers in broker mode (default: 1 and 2)",
     )
+    parser.add_argument(
+        "--warm-up-s", type=float, default=0, help="the same load on an execution of its own first"
+    )
     args = parser.parse_args()
     rows = [
-        run(args.robots, args.seconds, mode, shape, processes)
+        run(args.robots, args.seconds, mode, shape, processes, args.warm_up_s)
         for mode in args.mode or ["embedded", "broker"]
         for shape in args.shape or ["per-robot", "gateway"]
         for processes in (
@@ -243,8 +274,8 @@ def main() -> None:
     stored = RESULTS / "execution_load.json"
     earlier = json.loads(stored.read_text()) if stored.exists() else []
 
-    def key(r: dict[str, Any]) -> tuple[str, str, int]:
-        return r["mode"], r.get("shape", "per-robot"), r.get("api_processes", 1)
+    def key(r: dict[str, Any]) -> tuple[str, str, int, float]:
+        return r["mode"], r.get("shape", "per-robot"), r.get("api_processes", 1), r.get("warm_up_s", 0)
 
     fresh = {key(r) for r in rows}
     rows = [r for r in earlier if key(r) not in fresh] + rows
@@ -260,12 +291,7 @@ def main() -> None:
         "",
         "| " + " | ".join(columns) + " |",
         "|" + "---|" * len(columns),
-        *(
-            "| "
-            + " | ".join(str(r.get(c, 1 if c == "api_processes" else "per-robot")) for c in columns)
-            + " |"
-            for r in rows
-        ),
+        *("| " + " | ".join(str(r.get(c, DEFAULTS.get(c))) for c in columns) + " |" for r in rows),
     ]
     (RESULTS / "execution_load.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
