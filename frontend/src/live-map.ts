@@ -67,7 +67,8 @@ export class ExecutionMapView {
     return seriesStyle(this.styleOf.get(robotId)!);
   }
 
-  /** Reports in the order they came: each extends its robot's trail and shades its cells. */
+  /** Reports in the order they came: each extends its robot's trail; `firstSeen` are the cells
+   * whose first explored time they set. */
   addReports(reports: Report[], firstSeen: Map<string, number>): void {
     const touched = new Set<number>();
     for (const r of reports) {
@@ -134,17 +135,21 @@ export class ExecutionMapView {
   }
 }
 
-/** Each cell's first report time ("c,r" -> t_s), as the service counts explored cells: a
- * report's own (tracked) cell and the free cells it lists. */
-export function firstExplored(reports: Report[], free: Set<string>): Map<string, number> {
-  const first = new Map<string, number>();
+/** Note in `first` ("c,r" -> t_s) each cell's first report time from `reports`, as the service
+ * counts explored cells: a report's own (tracked) cell and the free cells it lists. Returns the
+ * cells whose time this changed (new, or seen earlier by a late report). */
+export function noteExplored(first: Map<string, number>, reports: Report[], free: Set<string>): Map<string, number> {
+  const changed = new Map<string, number>();
   const see = (key: string, t: number) => {
     const was = first.get(key);
-    if (was === undefined || t < was) first.set(key, t);
+    if (was === undefined || t < was) {
+      first.set(key, t);
+      changed.set(key, t);
+    }
   };
   for (const r of reports) {
     see(`${r.col},${r.row}`, r.t_s);
     for (const [c, rr] of r.explored_cells ?? []) if (free.has(`${c},${rr}`)) see(`${c},${rr}`, r.t_s);
   }
-  return first;
+  return changed;
 }

@@ -5,7 +5,7 @@
 // execution's event stream (reports, alerts, the execution now); a dropped stream resumes.
 import { useEffect, useMemo, useRef, useState } from "preact/hooks";
 import { liveExploredChart } from "../charts";
-import { ExecutionMapView, firstExplored } from "../live-map";
+import { ExecutionMapView, noteExplored } from "../live-map";
 import { PlanMapView } from "../map";
 import type { seriesStyle } from "../palette";
 import { getJson, send } from "../api";
@@ -311,21 +311,25 @@ export function ExecutionPage(props: { id: string }) {
     [],
   );
   const free = useMemo(() => new Set(followed?.doc.cells.map(([c, r]) => `${c},${r}`) ?? []), [followed?.doc]);
-  const first = useMemo(() => firstExplored(reports, free), [reports, free]);
+  // Each cell's first report time, kept up with each new batch (not recounted from all reports).
+  const first = useRef(new Map<string, number>());
+  const [explored, setExplored] = useState(0);
   useEffect(() => {
     if (!view.current || !followed) return;
-    view.current.addReports(reports.slice(drawn.current), first);
+    const fresh = reports.slice(drawn.current);
+    view.current.addReports(fresh, noteExplored(first.current, fresh, free));
     drawn.current = reports.length;
-  }, [reports, followed, first]);
+    setExplored(first.current.size);
+  }, [reports, followed, free]);
   useEffect(() => {
     if (execution && view.current) view.current.setRobots(execution.now.robots);
   }, [execution, followed]);
   useEffect(() => {
     if (!execution || !followed || !chart.current) return;
-    const times = [...first.values()].sort((a, b) => a - b);
+    const times = [...first.current.values()].sort((a, b) => a - b);
     const total = followed.plan.grid.free_cells || 1;
     chart.current.update(followed.plan, times.map((t, k) => [t, (k + 1) / total]), execution.now.now_s);
-  }, [execution, followed, first]);
+  }, [execution, followed, explored]);
 
   const end = async () => {
     if (!window.confirm("End this execution? Reports are refused after it.")) return;
