@@ -46,8 +46,9 @@ def make_engine(url: str) -> Engine:
 
         # The threads of this process take turns at writing on a lock of their own: SQLite's
         # busy handler sleeps 1, 2, 5, ... 100 ms between tries, so writers contending on the
-        # file lock alone leave it idle between transactions (100 robots posting at 1 Hz kept
-        # 60 % of one core busy and fell behind). Other processes (a CLI command) still meet
+        # file lock alone can leave it idle between transactions. (Measured alone, with 100
+        # robots posting at 1 Hz, it changed little: 78 -> 80 reports/s; the upserts built once,
+        # in app/db/executions.py, took it to 97/s.) Other processes (a CLI command) still meet
         # the file lock and its busy timeout.
         writer = threading.Lock()
 
@@ -79,8 +80,8 @@ def make_engine(url: str) -> Engine:
         return engine
     # A server that does not answer fails a connection attempt after 5 s instead of hanging.
     # Connections beyond the pool's size are closed when given back: with the default 5, the
-    # API's 40 request threads under load opened and closed a PostgreSQL connection (a backend
-    # process) for most requests. The pool grows only as far as a process uses it.
+    # API's 40 request threads under load kept opening and closing PostgreSQL connections (new
+    # backend processes came and went in `top`). The pool grows only as far as a process uses it.
     return sa.create_engine(
         url,
         pool_pre_ping=True,
